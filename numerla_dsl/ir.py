@@ -1,0 +1,293 @@
+"""The intermediate representation (IR) of a compiled rule file.
+
+The IR is the hinge of the pipeline: the front end (text -> CST -> IR) produces it, the compiled SSC
+function and the reference interpreter evaluate it, the Z3 analyses translate it to SMT, and
+`numerla compile` prints it as JSON. It is plain data (pydantic models) so that loading the JSON gives
+back the same function.
+
+Conventions that every consumer relies on:
+
+* Numbers are exact rationals (`fractions.Fraction`), serialised as the string "p/q".
+* `let`s are already inlined: every `Linear` refers to real mode variables only.
+* A comparison is normalised to `expr OP 0` (`Cmp`), so `x < y` becomes `x - y < 0`.
+* `x != A` and `x not in {..}` on an enumeration are lowered to `EnumIn` with the complement set.
+* `a => b` is lowered to `Or(Not(a), b)`; chained comparisons to `And` of `Cmp`s.
+* Every predicate node keeps the source `span` and `text` it came from, for `explain` and diagnostics.
+* Enumerated values are encoded as their member index (declaration order) in vectors and batches.
+"""
+
+from __future__ import annotations
+
+from fractions import Fraction
+from typing import Annotated, Literal, Union
+
+from pydantic import BaseModel, ConfigDict, Field
+
+IR_VERSION = "1"
+
+Q = Fraction
+CmpOp = Literal["<", "<=", ">", ">=", "==", "!="]
+BoundOp = Literal["<", "<=", ">", ">=", "=="]
+
+
+class _Node(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+
+class Span(_Node):
+    """A 1-based, inclusive-start / exclusive-end source region (end_column points past the last char)."""
+
+    line: int
+    column: int
+    end_line: int
+    end_column: int
+
+
+# ----------------------------------------------------------------------------------------------
+# Mode space
+# ----------------------------------------------------------------------------------------------
+
+
+class RealVar(_Node):
+    kind: Literal["real"] = "real"
+    name: str
+    lo: Q
+    hi: Q
+    span: Span | None = None
+
+
+class EnumVar(_Node):
+    kind: Literal["enum"] = "enum"
+    name: str
+    members: list[str]
+    span: Span | None = None
+
+
+ModeVar = Annotated[Union[RealVar, EnumVar], Field(discriminator="kind")]
+
+
+# ----------------------------------------------------------------------------------------------
+# Controls: actions and params
+# ----------------------------------------------------------------------------------------------
+
+
+class NumericChoice(_Node):
+    """`action NAME : {N1, N2, ...}`: the order written is the action index."""
+
+    kind: Literal["numeric_choice"] = "numeric_choice"
+    role: Literal["action", "param"] = "action"
+    name: str
+    choices: list[Q]
+    span: Span | None = None
+
+
+class SymbolicChoice(_Node):
+    """`action NAME : {A, B, ...}` (for example highway-env's LANE_LEFT, IDLE, ...)."""
+
+    kind: Literal["symbolic_choice"] = "symbolic_choice"
+    role: Literal["action", "param"] = "action"
+    name: str
+    choices: list[str]
+    span: Span | None = None
+
+
+class Interval(_Node):
+    """`action NAME : real [LO, HI]` or `param NAME : real [LO, HI]`."""
+
+    kind: Literal["interval"] = "interval"
+    role: Literal["action", "param"] = "action"
+    name: str
+    lo: Q
+    hi: Q
+    span: Span | None = None
+
+
+Control = Annotated[Union[NumericChoice, SymbolicChoice, Interval], Field(discriminator="kind")]
+
+
+# ----------------------------------------------------------------------------------------------
+# Expressions and predicates
+# ----------------------------------------------------------------------------------------------
+
+
+class Linear(_Node):
+    """sum(coeffs[v] * v) + const over real mode variables (lets inlined)."""
+
+    coeffs: dict[str, Q] = Field(default_factory=dict)
+    const: Q = Fraction(0)
+
+
+class _Pred(_Node):
+    span: Span | None = None
+    text: str | None = None  # the source text this node came from, for explain and messages
+
+
+class Const(_Pred):
+    kind: Literal["const"] = "const"
+    value: bool
+
+
+class Cmp(_Pred):
+    """`expr OP 0` over real mode variables."""
+
+    kind: Literal["cmp"] = "cmp"
+    expr: Linear
+    op: CmpOp
+
+
+class EnumIn(_Pred):
+    """The enumerated mode variable `var` takes one of `members`."""
+
+    kind: Literal["enum_in"] = "enum_in"
+    var: str
+    members: list[str]
+
+
+class CtlCmp(_Pred):
+    """`control OP bound` where bound is linear in the mode. Only inside `require` constraints."""
+
+    kind: Literal["ctl_cmp"] = "ctl_cmp"
+    control: str
+    op: CmpOp
+    bound: Linear
+
+
+class CtlIn(_Pred):
+    """The discrete control takes one of `values`. Only inside `require` constraints."""
+
+    kind: Literal["ctl_in"] = "ctl_in"
+    control: str
+    values: list[Q | str]
+
+
+class And(_Pred):
+    kind: Literal["and"] = "and"
+    args: list["Pred"]
+
+
+class Or(_Pred):
+    kind: Literal["or"] = "or"
+    args: list["Pred"]
+
+
+class Not(_Pred):
+    kind: Literal["not"] = "not"
+    arg: "Pred"
+
+
+Pred = Annotated[
+    Union[Const, Cmp, EnumIn, CtlCmp, CtlIn, And, Or, Not], Field(discriminator="kind")
+]
+And.model_rebuild()
+Or.model_rebuild()
+Not.model_rebuild()
+
+
+# ----------------------------------------------------------------------------------------------
+# Allowed sets
+# ----------------------------------------------------------------------------------------------
+
+
+class Member(_Node):
+    """A discrete control restricted to `values` (`in`, `==`; `not in`/`!=` lowered to the complement)."""
+
+    kind: Literal["member"] = "member"
+    control: str
+    values: list[Q | str]
+    span: Span | None = None
+    text: str | None = None
+
+
+class Bound(_Node):
+    """`control OP bound(mode)`: filters a numeric choice, or cuts an interval control."""
+
+    kind: Literal["bound"] = "bound"
+    control: str
+    op: BoundOp
+    bound: Linear
+    span: Span | None = None
+    text: str | None = None
+
+
+AllowConstraint = Annotated[Union[Member, Bound], Field(discriminator="kind")]
+
+
+class AllowSet(_Node):
+    """`allow *` (constraints empty) or a conjunction of per-control constraints."""
+
+    constraints: list[AllowConstraint] = Field(default_factory=list)
+    span: Span | None = None
+    text: str | None = None
+
+
+# ----------------------------------------------------------------------------------------------
+# Top-level items
+# ----------------------------------------------------------------------------------------------
+
+
+class Let(_Node):
+    name: str
+    expr: Linear
+    span: Span | None = None
+    text: str | None = None
+
+
+class Assume(_Node):
+    pred: Pred
+    span: Span | None = None
+
+
+class Rule(_Node):
+    name: str
+    description: str | None = None
+    when: Pred
+    allow: AllowSet
+    span: Span | None = None
+
+
+class Otherwise(_Node):
+    allow: AllowSet
+    span: Span | None = None
+
+
+class Fallback(_Node):
+    """One value for every control: a choice (number or symbol) or a number inside an interval."""
+
+    values: dict[str, Q | str]
+    span: Span | None = None
+
+
+class Require(_Node):
+    """Every allowed action, in every mode satisfying `pred` (and the assumes), satisfies `constraint`."""
+
+    name: str
+    pred: Pred
+    constraint: Pred
+    span: Span | None = None
+
+
+class RulesetIR(_Node):
+    ir_version: Literal["1"] = IR_VERSION
+    name: str
+    description: str | None = None
+    source_path: str | None = None
+    mode: list[ModeVar]
+    controls: list[Control]
+    lets: list[Let] = Field(default_factory=list)
+    assumes: list[Assume] = Field(default_factory=list)
+    rules: list[Rule] = Field(default_factory=list)
+    otherwise: Otherwise | None = None
+    fallback: Fallback
+    requires: list[Require] = Field(default_factory=list)
+
+    def mode_var(self, name: str) -> RealVar | EnumVar:
+        for v in self.mode:
+            if v.name == name:
+                return v
+        raise KeyError(name)
+
+    def control(self, name: str) -> NumericChoice | SymbolicChoice | Interval:
+        for c in self.controls:
+            if c.name == name:
+                return c
+        raise KeyError(name)
