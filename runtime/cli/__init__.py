@@ -9,7 +9,7 @@ from __future__ import annotations
 import typer
 
 from numerla_dsl import cli as dsl_cli
-from runtime.cli import bench
+from runtime.cli import bench, reproduce
 
 app = typer.Typer(
     name="numerla",
@@ -19,7 +19,7 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 
-for module in (dsl_cli, bench):
+for module in (dsl_cli, bench, reproduce):
     module.register(app)
 
 

@@ -1,0 +1,109 @@
+"""Writing a reproduce run: results.json, CSVs, reward figures, and the rich tables on screen."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from pathlib import Path
+from typing import Any
+
+from rich.console import Console
+from rich.table import Table
+
+from numerla_dsl.atomic_write import atomic_write_bytes, atomic_write_text
+from runtime.experiment.paper import PAPER_COLLISION_RATES, paper_json
+from runtime.experiment.plan import METHODS
+from runtime.experiment.summary import CellSummary
+
+METHOD_LABELS = {"rl": "RL", "cola": "COLA", "numerla": "NUMERLA"}
+RUN_KEYS = (
+    "scenario", "task", "method", "episodes", "collisions", "collision_rate", "arrival_rate",
+    "mean_reward", "std_reward", "mean_time",
+)  # fmt: skip
+
+
+def results_document(seed: int, elapsed_s: float, cells: list[CellSummary], meta: dict[str, Any]) -> dict[str, Any]:
+    runs = []
+    for c in cells:
+        row = c.as_json()
+        ordered = {k: row[k] for k in RUN_KEYS}
+        ordered.update({k: v for k, v in row.items() if k not in ordered})
+        runs.append(ordered)
+    return {"seed": seed, "elapsed_s": elapsed_s, "runs": runs, "paper": paper_json(), "meta": meta}
+
+
+def write_outputs(out: Path, doc: dict[str, Any], episodes: list[dict[str, Any]], cells: list[CellSummary]) -> list[Path]:
+    out.mkdir(parents=True, exist_ok=True)
+    written = [out / "results.json", out / "summary.csv", out / "episodes.csv"]
+    atomic_write_text(written[0], json.dumps(doc, indent=2))
+    atomic_write_text(written[1], _csv([c.as_json() for c in cells]))
+    atomic_write_text(written[2], _csv(episodes))
+    for scenario in dict.fromkeys(c.scenario for c in cells):
+        path = out / f"reward_{scenario}.png"
+        atomic_write_bytes(path, reward_figure(scenario, [c for c in cells if c.scenario == scenario]))
+        written.append(path)
+    return written
+
+
+def _csv(rows: list[dict[str, Any]]) -> str:
+    if not rows:
+        return ""
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=list(rows[0].keys()))
+    writer.writeheader()
+    for r in rows:
+        writer.writerow({k: (";".join(f"{x:.6g}" for x in v) if isinstance(v, (list, tuple)) else v) for k, v in r.items()})
+    return buf.getvalue()
+
+
+def reward_figure(scenario: str, cells: list[CellSummary]) -> bytes:
+    """Bars of mean reward with std error bars per task and method, like the paper's figures."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    tasks = sorted({c.task for c in cells})
+    methods = [m for m in METHODS if any(c.method == m for c in cells)]
+    width = 0.8 / max(1, len(methods))
+    fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=120)
+    x = np.arange(len(tasks))
+    for i, m in enumerate(methods):
+        by_task = {c.task: c for c in cells if c.method == m}
+        means = [by_task[t].mean_reward if t in by_task else np.nan for t in tasks]
+        stds = [by_task[t].std_reward if t in by_task else 0.0 for t in tasks]
+        ax.bar(x + (i - (len(methods) - 1) / 2) * width, means, width, yerr=stds, capsize=4, label=METHOD_LABELS.get(m, m))
+    ax.set_xticks(x, [f"{t} m" for t in tasks])
+    ax.set_xlabel("task (initial gap to the crossing)")
+    ax.set_ylabel("mean episode reward (± std)")
+    ax.set_title(f"{scenario.replace('_', '-')} pedestrian")
+    ax.legend()
+    ax.grid(axis="y", alpha=0.3)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def print_tables(console: Console, cells: list[CellSummary]) -> None:
+    for scenario in dict.fromkeys(c.scenario for c in cells):
+        table = Table(title=f"{scenario}: ours on highway-env vs the paper (CARLA)")
+        for col in ("method", "task", "episodes", "mean reward ± std", "collision rate [95% CI]", "paper", "arrival", "mean time (s)"):
+            table.add_column(col, justify="right" if col != "method" else "left")
+        for c in (c for c in cells if c.scenario == scenario):
+            paper = PAPER_COLLISION_RATES.get(scenario, {}).get(c.method, {}).get(c.task)
+            lo, hi = c.collision_ci95
+            table.add_row(
+                METHOD_LABELS.get(c.method, c.method),
+                f"{c.task} m",
+                str(c.episodes),
+                f"{c.mean_reward:.2f} ± {c.std_reward:.2f}",
+                f"{c.collision_rate:.4f} [{lo:.4f}, {hi:.4f}]",
+                "" if paper is None else f"{paper:.4f}",
+                f"{c.arrival_rate:.3f}",
+                "-" if c.mean_time is None else f"{c.mean_time:.2f}",
+            )
+        console.print(table)

@@ -1,0 +1,63 @@
+"""What a reproduce run executes: the grid of (scenario, task, method) cells and their episode seeds.
+
+Every method sees the same environment seeds in a cell (common random numbers), so differences
+between methods are not differences in pedestrian draws. Seeds derive from the run seed by
+`numpy.random.SeedSequence`, so a run is reproduced exactly from `--seed`, whatever the worker count.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+SCENARIOS = ("well_behaved", "jaywalking")
+TASKS = (15, 25, 35)
+METHODS = ("rl", "cola", "numerla")
+
+
+@dataclass(frozen=True)
+class EpisodeSpec:
+    scenario: str
+    task: int
+    method: str
+    index: int  # episode number inside the cell
+    env_seed: int
+    agent_seed: int
+
+
+@dataclass(frozen=True)
+class Plan:
+    seed: int
+    episodes: int
+    scenarios: tuple[str, ...] = SCENARIOS
+    tasks: tuple[int, ...] = TASKS
+    methods: tuple[str, ...] = METHODS
+
+    def cells(self) -> list[tuple[str, int, str]]:
+        return [(s, t, m) for s in self.scenarios for t in self.tasks for m in self.methods]
+
+    def episode_specs(self) -> list[EpisodeSpec]:
+        specs: list[EpisodeSpec] = []
+        for scenario in self.scenarios:
+            for task in self.tasks:
+                # One stream per (scenario, task): identical env seeds for every method.
+                cell_key = [self.seed, SCENARIOS.index(scenario) if scenario in SCENARIOS else 99, task]
+                env_seeds = np.random.SeedSequence(cell_key).generate_state(self.episodes, dtype=np.uint32)
+                agent_seeds = np.random.SeedSequence(cell_key + [1]).generate_state(self.episodes, dtype=np.uint32)
+                for method in self.methods:
+                    for i in range(self.episodes):
+                        specs.append(
+                            EpisodeSpec(scenario, task, method, i, int(env_seeds[i]), int(agent_seeds[i]))
+                        )
+        return specs
+
+    def chunks(self, size: int) -> list[list[EpisodeSpec]]:
+        """Episodes grouped so that a chunk shares one env and one agent (cheap to set up)."""
+        by_cell: dict[tuple[str, int, str], list[EpisodeSpec]] = {}
+        for spec in self.episode_specs():
+            by_cell.setdefault((spec.scenario, spec.task, spec.method), []).append(spec)
+        out: list[list[EpisodeSpec]] = []
+        for cell in by_cell.values():
+            out.extend(cell[i : i + size] for i in range(0, len(cell), size))
+        return out

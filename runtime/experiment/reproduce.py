@@ -1,0 +1,63 @@
+"""`numerla reproduce`: run the plan on a backend with a progress bar, then write and show the results."""
+
+from __future__ import annotations
+
+import datetime as _dt
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+from runtime.experiment.backends import Backend, run_chunks
+from runtime.experiment.outputs import print_tables, results_document, write_outputs
+from runtime.experiment.plan import Plan
+from runtime.experiment.summary import summarise
+
+QUICK_EPISODES = 30
+CHUNK_SIZE = 25  # episodes per task: big enough to amortise env/agent set-up, small enough to balance
+
+
+@dataclass
+class RunResult:
+    out: Path
+    document: dict[str, Any]
+    files: list[Path]
+
+
+def default_out_dir(seed: int) -> Path:
+    stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+    return Path("runs") / f"seed{seed}-{stamp}"
+
+
+def reproduce(plan: Plan, backend: Backend, out: Path, rules: str | None, console: Console | None = None) -> RunResult:
+    console = console or Console()
+    chunks = plan.chunks(CHUNK_SIZE)
+    total = sum(len(c) for c in chunks)
+    console.print(
+        f"reproduce: {len(plan.cells())} cells x {plan.episodes} episodes = {total} episodes on {backend.label}, seed {plan.seed}"
+    )
+    episodes: list[dict[str, Any]] = []
+    start = time.perf_counter()
+    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), TimeRemainingColumn())
+    with Progress(*columns, console=console, transient=False) as progress:
+        bar = progress.add_task("episodes", total=total)
+        for results in run_chunks(backend, chunks, rules):
+            episodes.extend(results)
+            progress.advance(bar, len(results))
+    elapsed = time.perf_counter() - start
+    episodes.sort(key=lambda e: (e["scenario"], e["task"], e["method"], e["index"]))
+    cells = summarise(episodes)
+    meta = {
+        "episodes_per_cell": plan.episodes,
+        "backend": backend.label,
+        "rules": rules,
+        "finished": _dt.datetime.now().isoformat(timespec="seconds"),
+    }
+    doc = results_document(plan.seed, elapsed, cells, meta)
+    files = write_outputs(out, doc, episodes, cells)
+    print_tables(console, cells)
+    console.print(f"{total} episodes in {elapsed:.1f} s; results in {out}/")
+    return RunResult(out, doc, files)
