@@ -1,0 +1,1331 @@
+"""The compiled SSC function: what `runtime/` calls every control step.
+
+`Ruleset.from_ir(ir)` compiles the IR once into two evaluators that decide exactly like the
+reference interpreter (`numerla_dsl.interpreter`, exact rationals):
+
+* **one mode** (`decide`): a Python function generated for this rule file (`if guard0: return ...`
+  with every guard a straight-line boolean expression over local floats), returning a decision
+  precomputed at compile time whenever the deciding rule's allowed set does not move with the mode;
+* **a batch** (`decide_batch`): numpy. Every atom of every guard and every moving bound is one row
+  of a matrix `A`, so one `A @ X.T + b` per chunk gives all of them; guards are DNFs over those atoms
+  (conjunction counts by a second matrix product), enumeration atoms are table lookups. There is no
+  Python loop over modes.
+
+Exactness (why the differential test can demand equality). Inputs are float64 (a Python int or
+Fraction is first converted to float64); the meaning of a guard is the exact rational comparison
+of that float with the rule file's rational constants, which is what the interpreter computes with
+`Fraction(x)`. The compiled evaluators reach the same answer in float arithmetic:
+
+* an atom over one variable, `c*x + k > 0`, is `x > t` with `t = -k/c` exact; with `f = float(t)`
+  (correctly rounded) `x > t` is `x >= f` when `f > t` and `x > f` otherwise, for every float `x`;
+  the batch path writes it as the row `x - f` (or `f - x`), whose float sign is exact;
+* an atom over several variables is computed in float with an a-priori error bound `eps` (from the
+  variables' ranges, which are checked first); when `|value| <= eps` the atom is re-evaluated with
+  Fractions. Such near-ties are rare on real data and the exact path keeps them right.
+
+Interval endpoints that move with the mode are reported as floats within a few ulps of the exact
+value (a bound over one variable with unit coefficient, or a constant, is exact); whether the set is
+empty is decided exactly.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import numbers
+from dataclasses import dataclass, field
+from fractions import Fraction
+from typing import TYPE_CHECKING, Any, Literal, Mapping, Sequence
+
+import numpy as np
+
+from numerla_dsl import ir as I
+
+if TYPE_CHECKING:  # torch is imported lazily: `import numerla_dsl` must stay cheap
+    import torch
+
+Source = Literal["rule", "otherwise", "fallback"]
+ReasonCode = Literal["missing", "nan", "infinite", "out_of_range", "unknown_member", "no_rule", "empty_set", "error"]
+
+# Index of each reason code in `BatchDecision.reason_index` (0 means "no fallback").
+REASON_CODES: tuple[str, ...] = (
+    "",
+    "missing",
+    "nan",
+    "infinite",
+    "out_of_range",
+    "unknown_member",
+    "no_rule",
+    "empty_set",
+    "error",
+)
+_OUT_OF_SPACE_CODES = frozenset({"missing", "nan", "infinite", "out_of_range", "unknown_member"})
+SOURCES: tuple[str, ...] = ("rule", "otherwise", "fallback")
+
+_U = 2.0**-53  # unit roundoff of float64
+_TINY = 2.0**-1000  # absolute slack for underflow in products
+
+
+# ----------------------------------------------------------------------------------------------
+# Decisions
+# ----------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Decision:
+    """The allowed set for one mode, and where it came from."""
+
+    rule: str | None  # deciding rule's name; None for otherwise / fallback
+    index: int | None  # its position in ir.rules
+    source: Source
+    reason: str | None  # why the fallback applied (human text, names the variable and value)
+    reason_code: str | None  # see REASON_CODES
+    out_of_space: bool  # rule 1 of the contract fired: a novel-mode candidate (for SSCA)
+    masks: dict[str, np.ndarray]  # each discrete control: bool mask over its choices
+    intervals: dict[str, tuple[float, float]]  # each interval control: closure [lo, hi]
+    interval_open: dict[str, tuple[bool, bool]] = field(default_factory=dict)  # strict ends
+
+    def allows(self, control: str, value: float) -> bool:
+        """Whether `value` lies in the allowed interval of the continuous `control`.
+
+        (A discrete control needs its choice list: use `Ruleset.allows`.)
+        """
+        if control not in self.intervals:
+            raise ValueError(f"{control!r} is not an interval control of this decision; use Ruleset.allows")
+        lo, hi = self.intervals[control]
+        lo_open, hi_open = self.interval_open.get(control, (False, False))
+        v = float(value)
+        return (lo < v if lo_open else lo <= v) and (v < hi if hi_open else v <= hi)
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready view (masks as lists of bools)."""
+        return {
+            "rule": self.rule,
+            "index": self.index,
+            "source": self.source,
+            "reason": self.reason,
+            "reason_code": self.reason_code,
+            "out_of_space": self.out_of_space,
+            "masks": {k: [bool(b) for b in v] for k, v in self.masks.items()},
+            "intervals": {k: [lo, hi] for k, (lo, hi) in self.intervals.items()},
+            "interval_open": {k: [a, b] for k, (a, b) in self.interval_open.items()},
+        }
+
+
+@dataclass(eq=False)
+class BatchDecision:
+    """`decide_batch` for N modes, as arrays (row i is mode i)."""
+
+    rule_index: np.ndarray  # int: rule position, -1 otherwise, -2 fallback
+    reason_index: np.ndarray  # int8 index into REASON_CODES (0: no fallback)
+    out_of_space: np.ndarray  # bool
+    masks: dict[str, np.ndarray]  # (N, n_choices) bool
+    intervals: dict[str, np.ndarray]  # (N, 2) float
+    interval_open: dict[str, np.ndarray]  # (N, 2) bool
+    bad_column: np.ndarray  # int: first out-of-space column, -1 if none
+    _ruleset: "Ruleset"
+    _modes: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.rule_index.shape[0])
+
+    @property
+    def source(self) -> np.ndarray:
+        """'rule' / 'otherwise' / 'fallback' per mode."""
+        code = np.where(self.rule_index >= 0, 0, np.where(self.rule_index == -1, 1, 2))
+        return np.asarray(SOURCES)[code]
+
+    @property
+    def reason_code(self) -> np.ndarray:
+        """The reason code per mode ('' when no fallback applied)."""
+        return np.asarray(REASON_CODES)[self.reason_index]
+
+    @property
+    def rule(self) -> np.ndarray:
+        """The deciding rule's name per mode (None for otherwise / fallback), as an object array."""
+        names = np.asarray([r.name for r in self._ruleset.ir.rules] + [None, None], dtype=object)
+        return names[self.rule_index]
+
+    def decision(self, i: int) -> Decision:
+        """The full `Decision` (with the reason text) for mode i."""
+        return self._ruleset.decide(self._modes[i])
+
+
+@dataclass(frozen=True)
+class FailedConjunct:
+    """Why an earlier rule did not decide: the first conjunct of its `when` that is false."""
+
+    rule: str
+    index: int
+    text: str | None
+    span: I.Span | None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "rule": self.rule,
+            "index": self.index,
+            "text": self.text,
+            "span": None if self.span is None else self.span.model_dump(),
+        }
+
+
+@dataclass(frozen=True)
+class Explanation:
+    decision: Decision
+    failed: list[FailedConjunct]  # every rule tried before the deciding one, in order
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"decision": self.decision.to_dict(), "failed": [f.to_dict() for f in self.failed]}
+
+
+# ----------------------------------------------------------------------------------------------
+# Reading a mode (shared by the compiled slow path and the interpreter: same checks, same texts)
+# ----------------------------------------------------------------------------------------------
+
+_MISSING = object()
+
+
+def _fmt_q(q: Fraction) -> str:
+    return str(q.numerator) if q.denominator == 1 else repr(float(q)) if float(q) == q else str(q)
+
+
+def reason_text(code: str, var: I.RealVar | I.EnumVar | None, value: Any = None, rule: str | None = None, control: str | None = None) -> str:
+    """The human reason for a fallback; names the variable and its value."""
+    if code == "missing":
+        return f"mode variable {var.name!r} is missing"
+    if code == "nan":
+        return f"mode variable {var.name!r} is NaN"
+    if code == "infinite":
+        return f"mode variable {var.name!r} is {value!r}, not finite"
+    if code == "out_of_range":
+        assert isinstance(var, I.RealVar)
+        return f"mode variable {var.name!r} = {value!r} is outside its range [{_fmt_q(var.lo)}, {_fmt_q(var.hi)}]"
+    if code == "unknown_member":
+        assert isinstance(var, I.EnumVar)
+        return f"mode variable {var.name!r} = {value!r} is not a member of {{{', '.join(var.members)}}}"
+    if code == "no_rule":
+        return "no rule matches this mode and there is no otherwise"
+    if code == "empty_set":
+        return f"{rule} allows nothing for {control!r} in this mode"
+    return "internal error"
+
+
+def read_value(var: I.RealVar | I.EnumVar, raw: Any) -> tuple[float | int | None, str | None]:
+    """Check one raw value: (float for a real / member index for an enum, None) or (None, reason code).
+
+    Raises ValueError for a value of the wrong type (a programmer error, not an out-of-space mode).
+    """
+    if raw is _MISSING or raw is None:
+        return None, "missing"
+    if isinstance(var, I.RealVar):
+        if isinstance(raw, str) or not isinstance(raw, (numbers.Real, np.bool_)):
+            raise ValueError(f"mode variable {var.name!r} is real; got {type(raw).__name__} {raw!r}")
+        try:
+            x = float(raw)
+        except OverflowError:  # a huge int or Fraction
+            return None, "out_of_range"
+        if x != x:
+            return None, "nan"
+        if x in (math.inf, -math.inf):
+            return None, "infinite"
+        fx = Fraction(x)
+        if not (var.lo <= fx <= var.hi):
+            return None, "out_of_range"
+        return x, None
+    if isinstance(raw, str):
+        try:
+            return var.members.index(raw), None
+        except ValueError:
+            return None, "unknown_member"
+    if not isinstance(raw, (numbers.Real, np.bool_)):
+        raise ValueError(
+            f"mode variable {var.name!r} is an enumeration; got {type(raw).__name__} {raw!r}"
+            " (give a member name or its index)"
+        )
+    try:
+        x = float(raw)
+    except OverflowError:
+        return None, "unknown_member"
+    if x != x:
+        return None, "nan"
+    if x in (math.inf, -math.inf):
+        return None, "infinite"
+    if x != int(x) or not (0 <= x < len(var.members)):
+        return None, "unknown_member"
+    return int(x), None
+
+
+def raw_values(mode_vars: Sequence[I.RealVar | I.EnumVar], mode: Any) -> list[Any]:
+    """The raw values in declaration order (`_MISSING` for absent keys); ValueError on a bad shape."""
+    names = [v.name for v in mode_vars]
+    if isinstance(mode, Mapping):
+        unknown = [k for k in mode if k not in names]
+        if unknown:
+            k = unknown[0]
+            close = difflib.get_close_matches(str(k), names, n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else f"; known: {', '.join(names)}"
+            raise ValueError(f"unknown mode variable {k!r}{hint}")
+        return [mode.get(n, _MISSING) for n in names]
+    if isinstance(mode, np.ndarray):
+        if mode.ndim != 1:
+            raise ValueError(
+                f"a single mode must be 1-D with {len(names)} values; got shape {mode.shape}"
+                " (use decide_batch for a batch)"
+            )
+        if mode.dtype.kind not in "biuf":
+            raise ValueError(f"a mode vector must be numeric; got dtype {mode.dtype}")
+        mode = mode.tolist()
+    if isinstance(mode, (str, bytes)) or not isinstance(mode, Sequence):
+        raise ValueError(f"a mode is a mapping or a sequence of {len(names)} values; got {type(mode).__name__}")
+    if len(mode) != len(names):
+        raise ValueError(
+            f"a mode vector needs {len(names)} values in declaration order ({', '.join(names)}); got {len(mode)}"
+        )
+    return list(mode)
+
+
+# ----------------------------------------------------------------------------------------------
+# Exact comparisons of floats with rationals
+# ----------------------------------------------------------------------------------------------
+
+
+def float_threshold(t: Fraction, op: str) -> tuple[str, float] | bool:
+    """(op', f) such that, for every finite float x, `x op t` (exact) equals `x op' f` (float).
+
+    f = float(t) is correctly rounded, so no float lies strictly between f and t; only x == f needs
+    the exact comparison of f with t, which is decided here once. A t beyond the float range gives
+    a constant.
+    """
+    try:
+        f = float(t)
+    except OverflowError:
+        return (op in ("<", "<=")) == (t > 0)
+    if op == ">":
+        return (">=" if f > t else ">", f)
+    if op == ">=":
+        return (">=" if f >= t else ">", f)
+    if op == "<":
+        return ("<=" if f < t else "<", f)
+    if op == "<=":
+        return ("<=" if f <= t else "<", f)
+    raise AssertionError(op)
+
+
+# ----------------------------------------------------------------------------------------------
+# Compilation: atoms ("rows"), guards in negation normal form, DNF
+# ----------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _Row:
+    """The atom `sum(coeffs) + const > 0` (strict) or `>= 0`, over real mode positions."""
+
+    coeffs: tuple[tuple[int, Fraction], ...]
+    const: Fraction
+    strict: bool
+
+    def exact(self, xs: Sequence[float]) -> bool:
+        v = self.const + sum(c * Fraction(xs[p]) for p, c in self.coeffs)
+        return v > 0 if self.strict else v >= 0
+
+
+# NNF trees: ("row", id) | ("enum", pos, frozenset) | ("const", bool) | ("and", [..]) | ("or", [..])
+_Tree = tuple
+
+
+_NEG_OP = {"<": ">=", "<=": ">", ">": "<=", ">=": "<", "==": "!=", "!=": "=="}
+
+
+class _Compiler:
+    def __init__(self, ir: I.RulesetIR):
+        self.ir = ir
+        self.names = [v.name for v in ir.mode]
+        self.pos = {v.name: i for i, v in enumerate(ir.mode)}
+        self.vars = {v.name: v for v in ir.mode}
+        self.rows: list[_Row] = []
+        self.row_ids: dict[_Row, int] = {}
+        # |x| <= mag[p] for every in-space mode, for the error bounds of multi-variable rows.
+        self.mag = [
+            float(max(abs(v.lo), abs(v.hi))) * (1 + 4 * _U) if isinstance(v, I.RealVar) else 0.0
+            for v in ir.mode
+        ]
+
+    # -- linear forms --------------------------------------------------------------------------
+    def linear(self, lin: I.Linear, where: str) -> tuple[dict[int, Fraction], Fraction]:
+        coeffs: dict[int, Fraction] = {}
+        for name, c in lin.coeffs.items():
+            var = self.vars.get(name)
+            if var is None:
+                raise ValueError(f"{where}: unknown mode variable {name!r}")
+            if not isinstance(var, I.RealVar):
+                raise ValueError(f"{where}: {name!r} is an enumeration, not a real variable")
+            if c != 0:
+                coeffs[self.pos[name]] = coeffs.get(self.pos[name], Fraction(0)) + Fraction(c)
+        return {p: c for p, c in coeffs.items() if c != 0}, Fraction(lin.const)
+
+    def row(self, coeffs: dict[int, Fraction], const: Fraction, strict: bool) -> _Tree:
+        """The atom `coeffs.x + const > 0` (or >= 0), registered once; constant atoms fold."""
+        if not coeffs:
+            return ("const", const > 0 if strict else const >= 0)
+        items = sorted(coeffs.items())
+        scale = abs(items[0][1])  # a positive scale keeps the sign: canonical key for sharing
+        items = tuple((p, c / scale) for p, c in items)
+        const = const / scale
+        if len(items) == 1 and float_threshold(-const / items[0][1], ">") in (True, False):
+            t = -const / items[0][1]
+            op = (">" if strict else ">=") if items[0][1] > 0 else ("<" if strict else "<=")
+            return ("const", float_threshold(t, op))
+        r = _Row(items, const, strict)
+        rid = self.row_ids.get(r)
+        if rid is None:
+            rid = self.row_ids[r] = len(self.rows)
+            self.rows.append(r)
+        return ("row", rid)
+
+    def cmp(self, coeffs: dict[int, Fraction], const: Fraction, op: str) -> _Tree:
+        neg = {p: -c for p, c in coeffs.items()}
+        if op == ">":
+            return self.row(coeffs, const, True)
+        if op == ">=":
+            return self.row(coeffs, const, False)
+        if op == "<":
+            return self.row(neg, -const, True)
+        if op == "<=":
+            return self.row(neg, -const, False)
+        if op == "==":
+            return _and([self.row(coeffs, const, False), self.row(neg, -const, False)])
+        if op == "!=":
+            return _or([self.row(coeffs, const, True), self.row(neg, -const, True)])
+        raise ValueError(f"unknown comparison {op!r}")
+
+    # -- guards --------------------------------------------------------------------------------
+    def nnf(self, p: Any, positive: bool = True) -> _Tree:
+        if isinstance(p, I.Const):
+            return ("const", p.value == positive)
+        if isinstance(p, I.Cmp):
+            coeffs, const = self.linear(p.expr, p.text or "comparison")
+            return self.cmp(coeffs, const, p.op if positive else _NEG_OP[p.op])
+        if isinstance(p, I.EnumIn):
+            var = self.vars.get(p.var)
+            if not isinstance(var, I.EnumVar):
+                raise ValueError(f"{p.text or 'enum test'}: {p.var!r} is not an enumerated mode variable")
+            unknown = [m for m in p.members if m not in var.members]
+            if unknown:
+                raise ValueError(f"{p.text or 'enum test'}: {unknown[0]!r} is not a member of {p.var!r}")
+            idx = frozenset(var.members.index(m) for m in p.members)
+            if not positive:
+                idx = frozenset(range(len(var.members))) - idx
+            if not idx:
+                return ("const", False)
+            if len(idx) == len(var.members):
+                return ("const", True)
+            return ("enum", self.pos[p.var], idx)
+        if isinstance(p, I.And):
+            kids = [self.nnf(a, positive) for a in p.args]
+            return _and(kids) if positive else _or(kids)
+        if isinstance(p, I.Or):
+            kids = [self.nnf(a, positive) for a in p.args]
+            return _or(kids) if positive else _and(kids)
+        if isinstance(p, I.Not):
+            return self.nnf(p.arg, not positive)
+        if isinstance(p, (I.CtlCmp, I.CtlIn)):
+            raise ValueError(f"{p.text or 'a control test'}: actions and params may not appear in a `when`")
+        raise ValueError(f"unknown predicate node {type(p).__name__}")
+
+
+def _and(kids: list[_Tree]) -> _Tree:
+    out: list[_Tree] = []
+    for k in kids:
+        if k[0] == "const":
+            if not k[1]:
+                return ("const", False)
+            continue
+        out.extend(k[1] if k[0] == "and" else [k])
+    if not out:
+        return ("const", True)
+    return out[0] if len(out) == 1 else ("and", out)
+
+
+def _or(kids: list[_Tree]) -> _Tree:
+    out: list[_Tree] = []
+    for k in kids:
+        if k[0] == "const":
+            if k[1]:
+                return ("const", True)
+            continue
+        out.extend(k[1] if k[0] == "or" else [k])
+    if not out:
+        return ("const", False)
+    return out[0] if len(out) == 1 else ("or", out)
+
+
+_DNF_LIMIT = 512  # conjuncts per guard; beyond this the batch path evaluates the tree instead
+
+
+def _dnf(tree: _Tree, lit: dict[tuple, int]) -> list[frozenset[int]] | None:
+    """The guard as a list of conjunctions of literal ids (None when it would exceed _DNF_LIMIT)."""
+    kind = tree[0]
+    if kind == "const":
+        return [frozenset()] if tree[1] else []
+    if kind in ("row", "enum"):
+        return [frozenset([lit[_lit_key(tree)]])]
+    parts = [_dnf(k, lit) for k in tree[1]]
+    if any(p is None for p in parts):
+        return None
+    if kind == "or":
+        out = list(dict.fromkeys(c for p in parts for c in p))
+        return out if len(out) <= _DNF_LIMIT else None
+    acc: list[frozenset[int]] = [frozenset()]
+    for p in parts:
+        acc = list(dict.fromkeys(a | c for a in acc for c in p))
+        if len(acc) > _DNF_LIMIT:
+            return None
+    return acc
+
+
+def _lit_key(tree: _Tree) -> tuple:
+    return ("row", tree[1]) if tree[0] == "row" else ("enum", tree[1], tree[2])
+
+
+def _walk_literals(tree: _Tree, out: dict[tuple, int]) -> None:
+    if tree[0] in ("row", "enum"):
+        out.setdefault(_lit_key(tree), len(out))
+    elif tree[0] in ("and", "or"):
+        for k in tree[1]:
+            _walk_literals(k, out)
+
+
+# ----------------------------------------------------------------------------------------------
+# Allowed sets
+# ----------------------------------------------------------------------------------------------
+
+
+@dataclass
+class _DiscretePlan:
+    """A discrete control in one allowed set: a static mask and, per choice, atoms that must hold."""
+
+    static: np.ndarray  # bool (n_choices,)
+    dynamic: list[tuple[int, list[_Tree]]]  # (choice index, atoms that must all hold)
+
+
+@dataclass
+class _Side:
+    """One moving lower or upper bound of an interval control: value = coeffs.x + const."""
+
+    coeffs: dict[int, Fraction]
+    const: Fraction
+    strict: bool
+
+
+@dataclass
+class _IntervalPlan:
+    lo: Fraction
+    lo_open: bool
+    hi: Fraction
+    hi_open: bool
+    lowers: list[_Side]  # moving lower bounds
+    uppers: list[_Side]
+    nonempty: list[_Tree]  # atoms that must all hold for the set to be non-empty
+    static_empty: bool
+
+
+@dataclass
+class _AllowPlan:
+    label: str  # "rule 'walk'" / "otherwise"
+    discrete: dict[str, _DiscretePlan]
+    intervals: dict[str, _IntervalPlan]
+
+    @property
+    def is_static(self) -> bool:
+        return not any(d.dynamic for d in self.discrete.values()) and not any(
+            i.lowers or i.uppers for i in self.intervals.values()
+        )
+
+
+def _plan_allow(comp: _Compiler, allow: I.AllowSet, label: str) -> _AllowPlan:
+    ir = comp.ir
+    by_control: dict[str, list[Any]] = {c.name: [] for c in ir.controls}
+    for con in allow.constraints:
+        if con.control not in by_control:
+            raise ValueError(f"{label}: unknown control {con.control!r}")
+        by_control[con.control].append(con)
+    discrete: dict[str, _DiscretePlan] = {}
+    intervals: dict[str, _IntervalPlan] = {}
+    for ctl in ir.controls:
+        cons = by_control[ctl.name]
+        if isinstance(ctl, I.Interval):
+            intervals[ctl.name] = _plan_interval(comp, ctl, cons, label)
+            continue
+        choices = list(ctl.choices)
+        static = np.ones(len(choices), dtype=bool)
+        per_choice: dict[int, list[_Tree]] = {}
+        for con in cons:
+            if isinstance(con, I.Member):
+                vals = [_as_choice(ctl, v, label) for v in con.values]
+                static &= np.array([c in vals for c in choices], dtype=bool)
+                continue
+            if isinstance(ctl, I.SymbolicChoice):
+                raise ValueError(f"{label}: {ctl.name!r} is symbolic; it cannot be compared with a number")
+            coeffs, const = comp.linear(con.bound, label)
+            for k, v in enumerate(choices):
+                # v OP bound(x)  <=>  (v - bound(x)) OP 0
+                atom = comp.cmp({p: -c for p, c in coeffs.items()}, Fraction(v) - const, con.op)
+                per_choice.setdefault(k, []).append(atom)
+        dynamic: list[tuple[int, list[_Tree]]] = []
+        for k, atoms in per_choice.items():
+            tree = _and(atoms)
+            if tree == ("const", False):
+                static[k] = False
+            elif tree != ("const", True) and static[k]:
+                dynamic.append((k, [tree]))
+        discrete[ctl.name] = _DiscretePlan(static, dynamic)
+    return _AllowPlan(label, discrete, intervals)
+
+
+def _as_choice(ctl: I.NumericChoice | I.SymbolicChoice, v: Fraction | str, label: str) -> Fraction | str:
+    if isinstance(ctl, I.NumericChoice):
+        if isinstance(v, str):
+            raise ValueError(f"{label}: {ctl.name!r} is numeric; got {v!r}")
+        return Fraction(v)
+    if not isinstance(v, str):
+        raise ValueError(f"{label}: {ctl.name!r} is symbolic; got {v}")
+    return v
+
+
+def _plan_interval(comp: _Compiler, ctl: I.Interval, cons: list[Any], label: str) -> _IntervalPlan:
+    lo, hi = Fraction(ctl.lo), Fraction(ctl.hi)
+    lo_open = hi_open = False
+    lowers: list[_Side] = []
+    uppers: list[_Side] = []
+    for con in cons:
+        if isinstance(con, I.Member):
+            if len(con.values) != 1 or isinstance(con.values[0], str):
+                raise ValueError(f"{label}: {ctl.name!r} is an interval; only `== NUMBER` can restrict it to a point")
+            op, coeffs, const = "==", {}, Fraction(con.values[0])
+        else:
+            op = con.op
+            coeffs, const = comp.linear(con.bound, label)
+        sides = []
+        if op in ("<", "<=", "=="):
+            sides.append(("hi", op == "<"))
+        if op in (">", ">=", "=="):
+            sides.append(("lo", op == ">"))
+        for side, strict in sides:
+            if coeffs:
+                (uppers if side == "hi" else lowers).append(_Side(coeffs, const, strict))
+            elif side == "hi":
+                if const < hi or (const == hi and strict):
+                    hi_open = strict if const < hi else True
+                    hi = const
+            else:
+                if const > lo or (const == lo and strict):
+                    lo_open = strict if const > lo else True
+                    lo = const
+    static_empty = lo > hi or (lo == hi and (lo_open or hi_open))
+    # Non-empty iff every lower bound is below every upper bound (strictly if either end is open).
+    nonempty: list[_Tree] = []
+    for L in lowers + [None]:
+        for U in uppers + [None]:
+            if L is None and U is None:
+                continue
+            lc, lk, ls = (L.coeffs, L.const, L.strict) if L else ({}, lo, lo_open)
+            uc, uk, us = (U.coeffs, U.const, U.strict) if U else ({}, hi, hi_open)
+            diff = dict(uc)
+            for p, c in lc.items():
+                diff[p] = diff.get(p, Fraction(0)) - c
+            diff = {p: c for p, c in diff.items() if c != 0}
+            nonempty.append(comp.row(diff, uk - lk, ls or us))
+    tree = _and(nonempty)
+    if tree == ("const", False):
+        static_empty = True
+    return _IntervalPlan(lo, lo_open, hi, hi_open, lowers, uppers, [tree] if tree[0] != "const" else [], static_empty)
+
+
+# ----------------------------------------------------------------------------------------------
+# The compiled function
+# ----------------------------------------------------------------------------------------------
+
+
+class Ruleset:
+    """The compiled SSC function of one rule file (see the module doc for the exactness argument)."""
+
+    ir: I.RulesetIR
+    mode_names: list[str]
+
+    def __init__(self, ir: I.RulesetIR):
+        self.ir = ir
+        self.mode_names = [v.name for v in ir.mode]
+        self._compile()
+
+    # -- construction / serialisation ---------------------------------------------------------
+    @classmethod
+    def from_ir(cls, ir: I.RulesetIR) -> "Ruleset":
+        return cls(ir)
+
+    def to_json(self) -> str:
+        return self.ir.model_dump_json(indent=2)
+
+    @classmethod
+    def from_json(cls, text: str | bytes) -> "Ruleset":
+        """Load `numerla compile` output; ValueError (pydantic's ValidationError) on bad JSON."""
+        return cls(I.RulesetIR.model_validate_json(text))
+
+    def __repr__(self) -> str:
+        return f"Ruleset({self.ir.name!r}, {len(self.ir.rules)} rules, mode={self.mode_names})"
+
+    # -- public evaluation --------------------------------------------------------------------
+    def decide(self, mode: Mapping[str, float | str | int] | Sequence[float] | np.ndarray) -> Decision:
+        """The decision for one mode (a mapping, or a vector in declaration order).
+
+        Values outside the mode space give the fallback with a reason; a wrong shape, an unknown
+        name or a value of the wrong type raises ValueError.
+        """
+        t = type(mode)
+        if t is dict:
+            return self._fast_map(mode)
+        if t is list or t is tuple:
+            return self._fast_vec(mode)
+        if isinstance(mode, np.ndarray) and mode.ndim == 1 and mode.dtype.kind in "biuf":
+            return self._fast_vec(mode.tolist())
+        return self._slow(mode)
+
+    def explain(self, mode: Mapping[str, Any] | Sequence[float] | np.ndarray) -> Explanation:
+        """The decision plus, for each rule tried before the deciding one, its first failed conjunct."""
+        from numerla_dsl.interpreter import Interpreter
+
+        decision = self.decide(mode)
+        failed: list[FailedConjunct] = []
+        if not decision.out_of_space:
+            interp = Interpreter(self.ir)
+            values = interp.read(mode)
+            assert not isinstance(values, Decision)
+            stop = decision.index if decision.source == "rule" else len(self.ir.rules)
+            if decision.reason_code == "empty_set":
+                stop = interp.deciding_index(values)
+            for i, rule in enumerate(self.ir.rules[:stop]):
+                node = interp.first_failed(rule.when, values)
+                failed.append(FailedConjunct(rule.name, i, _node_text(node), getattr(node, "span", None) or rule.span))
+        return Explanation(decision, failed)
+
+    def allows(self, decision: Decision, control: str, value: float | str) -> bool:
+        """Whether `value` of `control` is in `decision`'s allowed set."""
+        ctl = self._controls.get(control)
+        if ctl is None:
+            raise ValueError(f"unknown control {control!r}; known: {', '.join(self._controls)}")
+        if isinstance(ctl, I.Interval):
+            return decision.allows(control, value)
+        try:
+            k = self.choice_index(control, value)
+        except ValueError:
+            return False
+        return bool(decision.masks[control][k])
+
+    def choice_index(self, control: str, value: float | str) -> int:
+        """Position of `value` among a discrete control's choices (ValueError when it is not one)."""
+        ctl = self._controls.get(control)
+        if ctl is None or isinstance(ctl, I.Interval):
+            raise ValueError(f"{control!r} is not a discrete control")
+        for k, c in enumerate(ctl.choices):
+            if (c == value) if isinstance(ctl, I.SymbolicChoice) else (not isinstance(value, str) and c == Fraction(value)):
+                return k
+        raise ValueError(f"{value!r} is not a choice of {control!r}")
+
+    # -- compilation ----------------------------------------------------------------------------
+    def _compile(self) -> None:
+        ir = self.ir
+        comp = _Compiler(ir)
+        self._comp = comp
+        self._controls = {c.name: c for c in ir.controls}
+        if len(self._controls) != len(ir.controls):
+            raise ValueError("duplicate control names")
+        if len(set(self.mode_names)) != len(self.mode_names):
+            raise ValueError("duplicate mode variable names")
+        self._fallback_masks, self._fallback_intervals = self._fallback_sets()
+        self._guards = [comp.nnf(r.when) for r in ir.rules]
+        self._plans = [_plan_allow(comp, r.allow, f"rule {r.name!r}") for r in ir.rules]
+        self._other_plan = _plan_allow(comp, ir.otherwise.allow, "otherwise") if ir.otherwise else None
+        self._build_single()
+        self._build_batch()
+
+    def _fallback_sets(self) -> tuple[dict[str, np.ndarray], dict[str, tuple[float, float]]]:
+        masks: dict[str, np.ndarray] = {}
+        intervals: dict[str, tuple[float, float]] = {}
+        values = self.ir.fallback.values
+        for ctl in self.ir.controls:
+            if ctl.name not in values:
+                raise ValueError(f"the fallback gives no value for {ctl.name!r}")
+            v = values[ctl.name]
+            if isinstance(ctl, I.Interval):
+                if isinstance(v, str) or not (ctl.lo <= v <= ctl.hi):
+                    raise ValueError(f"the fallback value {v} of {ctl.name!r} is outside [{ctl.lo}, {ctl.hi}]")
+                intervals[ctl.name] = (float(v), float(v))
+            else:
+                k = self.choice_index(ctl.name, v if isinstance(v, str) else Fraction(v))
+                m = np.zeros(len(ctl.choices), dtype=bool)
+                m[k] = True
+                m.flags.writeable = False
+                masks[ctl.name] = m
+        unknown = set(values) - set(self._controls)
+        if unknown:
+            raise ValueError(f"the fallback names unknown control {sorted(unknown)[0]!r}")
+        return masks, intervals
+
+    def _fallback(self, code: str, reason: str) -> Decision:
+        return Decision(
+            rule=None,
+            index=None,
+            source="fallback",
+            reason=reason,
+            reason_code=code,
+            out_of_space=code in _OUT_OF_SPACE_CODES,
+            masks=self._fallback_masks,
+            intervals=self._fallback_intervals,
+            interval_open={k: (False, False) for k in self._fallback_intervals},
+        )
+
+    # -- single mode ---------------------------------------------------------------------------
+    def _row_code(self, rid: int, env: dict[str, Any]) -> str:
+        """A Python boolean expression for row `rid` over locals x0, x1, ... (exact, see module doc)."""
+        row = self._comp.rows[rid]
+        if len(row.coeffs) == 1:
+            p, c = row.coeffs[0]
+            t = -row.const / c
+            op = (">" if row.strict else ">=") if c > 0 else ("<" if row.strict else "<=")
+            th = float_threshold(t, op)
+            assert not isinstance(th, bool)  # constant rows were folded at compile time
+            return f"(x{p} {th[0]} {th[1]!r})"
+        terms = []
+        for p, c in row.coeffs:
+            cf = float(c)
+            terms.append(f"+ x{p}" if cf == 1.0 else f"- x{p}" if cf == -1.0 else f"+ {cf!r}*x{p}")
+        expr = " ".join(terms)
+        expr = (expr[2:] if expr.startswith("+ ") else expr) + f" + {float(row.const)!r}"
+        eps = self._eps(row)
+        env[f"_row{rid}"] = row
+        args = "(" + ", ".join(f"x{i}" if isinstance(v, I.RealVar) else "0" for i, v in enumerate(self.ir.mode)) + ",)"
+        return f"((_r := {expr}) > {eps!r} or (_r >= {-eps!r} and _row{rid}.exact({args})))"
+
+    def _eps(self, row: _Row) -> float:
+        """A bound on |float(row value) - exact value| for in-space modes, for any summation order."""
+        n_real = sum(1 for v in self.ir.mode if isinstance(v, I.RealVar))
+        mag = sum(abs(float(c)) * self._comp.mag[p] for p, c in row.coeffs) + abs(float(row.const))
+        return 2.0 * (n_real + 4) * _U * mag * (1 + 1e-6) + _TINY
+
+    def _tree_code(self, tree: _Tree, env: dict[str, Any]) -> str:
+        kind = tree[0]
+        if kind == "const":
+            return "True" if tree[1] else "False"
+        if kind == "row":
+            return self._row_code(tree[1], env)
+        if kind == "enum":
+            _, p, idx = tree
+            if len(idx) == 1:
+                return f"(i{p} == {next(iter(idx))})"
+            name = f"_set{len(env)}"
+            env[name] = idx
+            return f"(i{p} in {name})"
+        joiner = " and " if kind == "and" else " or "
+        return "(" + joiner.join(self._tree_code(k, env) for k in tree[1]) + ")"
+
+    def _static_decision(self, plan: _AllowPlan, index: int | None) -> Decision:
+        """The decision of an allowed set that does not move with the mode (or its empty-set fallback)."""
+        for name, d in plan.discrete.items():
+            if not d.static.any():
+                return self._fallback("empty_set", reason_text("empty_set", None, rule=plan.label, control=name))
+        for name, iv in plan.intervals.items():
+            if iv.static_empty:
+                return self._fallback("empty_set", reason_text("empty_set", None, rule=plan.label, control=name))
+        masks = {}
+        for name, d in plan.discrete.items():
+            m = d.static.copy()
+            m.flags.writeable = False
+            masks[name] = m
+        return Decision(
+            rule=None if index is None else self.ir.rules[index].name,
+            index=index,
+            source="otherwise" if index is None else "rule",
+            reason=None,
+            reason_code=None,
+            out_of_space=False,
+            masks=masks,
+            intervals={n: (float(iv.lo), float(iv.hi)) for n, iv in plan.intervals.items()},
+            interval_open={n: (iv.lo_open, iv.hi_open) for n, iv in plan.intervals.items()},
+        )
+
+    def _dynamic_decision(self, plan: _AllowPlan, index: int | None, xs: tuple[float, ...]) -> Decision:
+        """Evaluate an allowed set with moving bounds at one (in-space) mode."""
+        masks: dict[str, np.ndarray] = {}
+        for name, d in plan.discrete.items():
+            m = d.static.copy()
+            for k, atoms in d.dynamic:
+                if not all(self._eval_tree(a, xs, None) for a in atoms):
+                    m[k] = False
+            if not m.any():
+                return self._fallback("empty_set", reason_text("empty_set", None, rule=plan.label, control=name))
+            masks[name] = m
+        intervals: dict[str, tuple[float, float]] = {}
+        opens: dict[str, tuple[bool, bool]] = {}
+        for name, iv in plan.intervals.items():
+            if iv.static_empty or not all(self._eval_tree(a, xs, None) for a in iv.nonempty):
+                return self._fallback("empty_set", reason_text("empty_set", None, rule=plan.label, control=name))
+            lo, lo_open = float(iv.lo), iv.lo_open
+            for s in iv.lowers:
+                v = _side_value(s, xs)
+                if v > lo or (v == lo and s.strict):
+                    lo_open = s.strict if v > lo else True
+                    lo = v
+            hi, hi_open = float(iv.hi), iv.hi_open
+            for s in iv.uppers:
+                v = _side_value(s, xs)
+                if v < hi or (v == hi and s.strict):
+                    hi_open = s.strict if v < hi else True
+                    hi = v
+            if lo > hi:  # exactly non-empty, but the float endpoints crossed by an ulp
+                lo = hi = (lo + hi) / 2
+            intervals[name] = (lo, hi)
+            opens[name] = (lo_open, hi_open)
+        return Decision(
+            rule=None if index is None else self.ir.rules[index].name,
+            index=index,
+            source="otherwise" if index is None else "rule",
+            reason=None,
+            reason_code=None,
+            out_of_space=False,
+            masks=masks,
+            intervals=intervals,
+            interval_open=opens,
+        )
+
+    def _eval_tree(self, tree: _Tree, xs: Sequence[float], idx: Sequence[int] | None) -> bool:
+        """Generic (slow) exact evaluation of an NNF tree at one mode; used for moving bounds."""
+        kind = tree[0]
+        if kind == "const":
+            return tree[1]
+        if kind == "row":
+            return self._comp.rows[tree[1]].exact(xs)
+        if kind == "enum":
+            return idx[tree[1]] in tree[2]  # type: ignore[index]
+        if kind == "and":
+            return all(self._eval_tree(k, xs, idx) for k in tree[1])
+        return any(self._eval_tree(k, xs, idx) for k in tree[1])
+
+    def _build_single(self) -> None:
+        """Generate the single-mode Python functions for this rule file (numbers only, via repr)."""
+        ir = self.ir
+        env: dict[str, Any] = {"_slow": self._slow}
+        args = ", ".join(f"x{i}" if isinstance(v, I.RealVar) else f"i{i}" for i, v in enumerate(ir.mode))
+        xs_tuple = "(" + ", ".join(f"x{i}" if isinstance(v, I.RealVar) else "0" for i, v in enumerate(ir.mode)) + ",)"
+        body = [f"def _core({args}):"]
+        for k, (tree, plan) in enumerate(zip(self._guards, self._plans)):
+            cond = self._tree_code(tree, env)
+            if plan.is_static:
+                env[f"_D{k}"] = self._static_decision(plan, k)
+                body.append(f"    if {cond}: return _D{k}")
+            else:
+                env[f"_P{k}"] = plan
+                body.append(f"    if {cond}: return _dyn(_P{k}, {k}, {xs_tuple})")
+        if self._other_plan is None:
+            env["_DO"] = self._fallback("no_rule", reason_text("no_rule", None))
+            body.append("    return _DO")
+        elif self._other_plan.is_static:
+            env["_DO"] = self._static_decision(self._other_plan, None)
+            body.append("    return _DO")
+        else:
+            env["_PO"] = self._other_plan
+            body.append(f"    return _dyn(_PO, None, {xs_tuple})")
+        env["_dyn"] = self._dynamic_decision
+        n = len(ir.mode)
+        # Entry points: anything unusual (missing key, non-float, out of range, unknown member)
+        # goes to `_slow`, which classifies it exactly (fallback) or raises ValueError.
+        for entry, fetch in (("_fast_map", "m[{name!r}]"), ("_fast_vec", "m[{i}]")):
+            lines = [f"def {entry}(m):", f"    if len(m) != {n}: return _slow(m)", "    try:"]
+            for i, v in enumerate(ir.mode):
+                lines.append(f"        v{i} = " + fetch.format(name=v.name, i=i))
+            lines.append("    except KeyError: return _slow(m)")
+            checks = []
+            for i, v in enumerate(ir.mode):
+                if isinstance(v, I.RealVar):
+                    lo = float_threshold(Fraction(v.lo), ">=")
+                    hi = float_threshold(Fraction(v.hi), "<=")
+                    assert not isinstance(lo, bool) and not isinstance(hi, bool)
+                    lines.append(f"    if v{i}.__class__ is not float: return _slow(m)")
+                    checks.append(f"v{i} {lo[0]} {lo[1]!r} and v{i} {hi[0]} {hi[1]!r}")
+            if checks:
+                lines.append(f"    if not ({' and '.join(checks)}): return _slow(m)")
+            for i, v in enumerate(ir.mode):
+                if isinstance(v, I.EnumVar):
+                    env[f"_E{i}"] = {**{m: k for k, m in enumerate(v.members)}, **{k: k for k in range(len(v.members))}}
+                    lines.append("    try:")
+                    lines.append(f"        v{i} = _E{i}[v{i}]")
+                    lines.append("    except (KeyError, TypeError): return _slow(m)")
+            lines.append("    return _core(" + ", ".join(f"v{i}" for i in range(n)) + ")")
+            body += [""] + lines
+        self._source = "\n".join(body) + "\n"
+        exec(compile(self._source, f"<numerla ruleset {ir.name}>", "exec"), env)  # noqa: S102 - numbers only
+        self._core = env["_core"]
+        self._fast_map = env["_fast_map"]
+        self._fast_vec = env["_fast_vec"]
+
+    def _slow(self, mode: Any) -> Decision:
+        """Full checking of one mode: fallback with the reason, or ValueError for a programmer error."""
+        raws = raw_values(self.ir.mode, mode)
+        vals: list[float | int] = []
+        for var, raw in zip(self.ir.mode, raws):
+            v, code = read_value(var, raw)
+            if code is not None:
+                shown = raw if raw is not _MISSING else None
+                if isinstance(shown, (numbers.Real, np.bool_)) and not isinstance(shown, str):
+                    try:
+                        shown = float(shown)
+                    except OverflowError:
+                        pass
+                return self._fallback(code, reason_text(code, var, shown))
+            vals.append(v)  # type: ignore[arg-type]
+        return self._core(*vals)
+
+    # -- batch ---------------------------------------------------------------------------------
+    def _build_batch(self) -> None:
+        ir, comp = self.ir, self._comp
+        plans = self._plans + ([self._other_plan] if self._other_plan else [])
+        # Every literal (row or enum test) used by a guard or an allowed set.
+        lit: dict[tuple, int] = {}
+        for t in self._guards:
+            _walk_literals(t, lit)
+        for plan in plans:
+            for d in plan.discrete.values():
+                for _, atoms in d.dynamic:
+                    for a in atoms:
+                        _walk_literals(a, lit)
+            for iv in plan.intervals.values():
+                for a in iv.nonempty:
+                    _walk_literals(a, lit)
+        self._lit = lit
+        n = len(ir.mode)
+        row_lits = [key for key in lit if key[0] == "row"]
+        enum_lits = [key for key in lit if key[0] == "enum"]
+        # Literal order: rows first (one matrix product), then enum lookups.
+        order = {key: i for i, key in enumerate(row_lits + enum_lits)}
+        self._lit_order = order
+        A = np.zeros((len(row_lits), n))
+        b = np.zeros(len(row_lits))
+        flip = np.zeros(len(row_lits), dtype=bool)
+        eps = np.zeros(len(row_lits))
+        near_rows: list[int] = []
+        for j, key in enumerate(row_lits):
+            row = comp.rows[key[1]]
+            if len(row.coeffs) == 1:
+                p, c = row.coeffs[0]
+                t = -row.const / c
+                op = (">" if row.strict else ">=") if c > 0 else ("<" if row.strict else "<=")
+                fop, f = float_threshold(t, op)  # type: ignore[misc]
+                # x >= f  <=>  not (f - x > 0);  x > f  <=>  x - f > 0;  float sign of x - f is exact
+                sign, strict = {">": (1.0, True), ">=": (1.0, False), "<": (-1.0, True), "<=": (-1.0, False)}[fop]
+                coef, const = sign, -sign * f
+            else:
+                strict = row.strict
+                coef = None
+                near_rows.append(j)
+                eps[j] = self._eps(row)
+            if coef is not None:
+                if strict:
+                    A[j, p], b[j] = coef, const
+                else:  # g >= 0 <=> not (-g > 0)
+                    A[j, p], b[j], flip[j] = -coef, -const, True
+            else:
+                for p, c in row.coeffs:
+                    A[j, p] = float(c) if strict else -float(c)
+                b[j] = float(row.const) if strict else -float(row.const)
+                flip[j] = not strict
+        self._A, self._b, self._flip, self._eps_rows = A, b, flip, eps
+        self._near_rows = np.asarray(near_rows, dtype=np.intp)
+        self._row_lits = row_lits
+        self._enum_lits = [(key[1], np.array([i in key[2] for i in range(len(ir.mode[key[1]].members))])) for key in enum_lits]
+        # Guards: DNF -> conjunct matrix P (n_conj, n_lit) and rule matrix Rm (n_rules, n_conj).
+        conj: list[frozenset[int]] = []
+        owner: list[int] = []
+        self._tree_rules: list[tuple[int, _Tree]] = []
+        for k, tree in enumerate(self._guards):
+            d = _dnf(tree, order)
+            if d is None:
+                self._tree_rules.append((k, tree))
+                continue
+            for c in d:
+                conj.append(c)
+                owner.append(k)
+        n_lit = len(order)
+        P = np.zeros((len(conj), n_lit), dtype=np.float32)
+        for i, c in enumerate(conj):
+            for l in c:
+                P[i, l] = 1.0
+        self._P = P
+        self._npos = P.sum(axis=1)
+        Rm = np.zeros((len(ir.rules), len(conj)), dtype=np.float32)
+        for i, k in enumerate(owner):
+            Rm[k, i] = 1.0
+        self._Rm = Rm
+        # Allowed sets: static mask tables indexed by plan (rules, then otherwise/no-rule, then fallback).
+        n_plans = len(ir.rules) + 2
+        self._mask_tables: dict[str, np.ndarray] = {}
+        for ctl in ir.controls:
+            if isinstance(ctl, I.Interval):
+                continue
+            tab = np.zeros((n_plans, len(ctl.choices)), dtype=bool)
+            for k, plan in enumerate(self._plans):
+                tab[k] = plan.discrete[ctl.name].static
+            if self._other_plan is not None:
+                tab[len(ir.rules)] = self._other_plan.discrete[ctl.name].static
+            tab[-1] = self._fallback_masks[ctl.name]
+            self._mask_tables[ctl.name] = tab
+        self._static_empty = np.zeros(n_plans, dtype=bool)
+        for k, plan in enumerate(self._plans + [self._other_plan]):
+            if plan is not None and isinstance(self._static_decision(plan, None), Decision):
+                self._static_empty[k] = self._static_decision(plan, None).reason_code == "empty_set"
+        self._real_cols = [i for i, v in enumerate(ir.mode) if isinstance(v, I.RealVar)]
+
+    _CHUNK = 16384
+
+    def decide_batch(self, modes: np.ndarray) -> BatchDecision:
+        """Decide N modes at once: `modes` is an (N, n_mode_vars) float array, columns in declaration
+        order, enumerated values as member indices. Vectorised; no Python loop over modes."""
+        X = self._check_batch(modes)
+        N = X.shape[0]
+        rule_index = np.empty(N, dtype=np.int64)
+        reason = np.zeros(N, dtype=np.int8)
+        bad_col = np.full(N, -1, dtype=np.int64)
+        masks = {name: np.empty((N, tab.shape[1]), dtype=bool) for name, tab in self._mask_tables.items()}
+        intervals = {c.name: np.empty((N, 2)) for c in self.ir.controls if isinstance(c, I.Interval)}
+        opens = {name: np.zeros((N, 2), dtype=bool) for name in intervals}
+        for s in range(0, N, self._CHUNK):
+            e = min(N, s + self._CHUNK)
+            self._batch_chunk(X[s:e], rule_index[s:e], reason[s:e], bad_col[s:e],
+                              {k: v[s:e] for k, v in masks.items()},
+                              {k: v[s:e] for k, v in intervals.items()},
+                              {k: v[s:e] for k, v in opens.items()})
+        oos = (reason >= 1) & (reason <= 5)
+        return BatchDecision(rule_index, reason, oos, masks, intervals, opens, bad_col, self, X)
+
+    def _check_batch(self, modes: Any) -> np.ndarray:
+        if not isinstance(modes, np.ndarray):
+            try:
+                modes = np.asarray(modes)
+            except Exception as exc:  # ragged lists and the like
+                raise ValueError(f"decide_batch needs an (N, {len(self.mode_names)}) numeric array: {exc}") from None
+        if modes.ndim != 2 or modes.shape[1] != len(self.mode_names):
+            raise ValueError(
+                f"decide_batch needs an (N, {len(self.mode_names)}) array with columns "
+                f"{', '.join(self.mode_names)}; got shape {modes.shape}"
+            )
+        if modes.dtype.kind not in "biuf":
+            raise ValueError(f"decide_batch needs a numeric array; got dtype {modes.dtype}")
+        return np.ascontiguousarray(modes, dtype=np.float64)
+
+    def _batch_chunk(self, X, rule_index, reason, bad_col, masks, intervals, opens) -> None:  # noqa: ANN001
+        ir = self.ir
+        N = X.shape[0]
+        # 1. The mode space (rule 1 of the contract): the first bad column decides the reason.
+        valid = np.ones(N, dtype=bool)
+        idx_cols: dict[int, np.ndarray] = {}
+        for p in reversed(range(len(ir.mode))):
+            var = ir.mode[p]
+            col = X[:, p]
+            with np.errstate(invalid="ignore"):
+                if isinstance(var, I.RealVar):
+                    lo = float_threshold(Fraction(var.lo), ">=")
+                    hi = float_threshold(Fraction(var.hi), "<=")
+                    ok = (col >= lo[1] if lo[0] == ">=" else col > lo[1]) & (col <= hi[1] if hi[0] == "<=" else col < hi[1])
+                    bad_code = 4
+                else:
+                    ok = (col >= 0) & (col < len(var.members)) & (col == np.floor(col))
+                    bad_code = 5
+            if ok.all():
+                if isinstance(var, I.EnumVar):
+                    idx_cols[p] = col.astype(np.intp)
+                continue
+            bad = ~ok
+            code = np.where(np.isnan(col), 2, np.where(np.isinf(col), 3, bad_code)).astype(np.int8)
+            reason[bad] = code[bad]
+            bad_col[bad] = p
+            valid &= ok
+            if isinstance(var, I.EnumVar):
+                idx_cols[p] = np.where(ok, col, 0).astype(np.intp)
+        if not valid.all():
+            # Out-of-space rows are decided by the fallback; give them a harmless in-space value.
+            ref = np.array([float(v.lo) if isinstance(v, I.RealVar) else 0.0 for v in ir.mode])
+            X = np.where(valid[:, None], X, ref)
+        # 2. Every literal at once.
+        T = self._literals(X, idx_cols)
+        # 3. Guards: conjunct counts, then the first rule that holds.
+        n_rules = len(ir.rules)
+        if self._P.shape[0]:
+            Tf = T.astype(np.float32)
+            conj_ok = (self._P @ Tf) == self._npos[:, None]
+            sat = (self._Rm @ conj_ok.astype(np.float32)) > 0
+        else:
+            sat = np.zeros((n_rules, N), dtype=bool)
+        for k, tree in self._tree_rules:
+            sat[k] = self._tree_batch(tree, T)
+        decided = np.full(N, -1, dtype=np.int64)
+        for k in range(n_rules - 1, -1, -1):
+            np.copyto(decided, k, where=sat[k])
+        # plan index: rule k, n_rules for otherwise / no rule, n_rules + 1 for fallback
+        plan = np.where(decided >= 0, decided, n_rules)
+        if self._other_plan is None:
+            none = (decided < 0) & valid
+            reason[none] = 6
+            plan[decided < 0] = n_rules + 1
+        plan[~valid] = n_rules + 1
+        # 4. Allowed sets: static tables, then the moving bounds of the plans that decide some row.
+        for name, tab in self._mask_tables.items():
+            np.take(tab, plan, axis=0, out=masks[name])
+        fb_iv = self._fallback_intervals
+        for name, out in intervals.items():
+            out[:, 0] = fb_iv[name][0]
+            out[:, 1] = fb_iv[name][1]
+        all_plans = self._plans + [self._other_plan]
+        empty = self._static_empty[np.minimum(plan, n_rules)] & (plan <= n_rules)
+        present = np.unique(plan)
+        for k in present.tolist():
+            if k > n_rules or (k == n_rules and self._other_plan is None):
+                continue
+            p = all_plans[k]
+            rows = np.nonzero(plan == k)[0]
+            Tk = T[:, rows]
+            for name, d in p.discrete.items():
+                m = masks[name]
+                for choice, atoms in d.dynamic:
+                    ok = np.ones(rows.size, dtype=bool)
+                    for a in atoms:
+                        ok &= self._tree_batch(a, Tk)
+                    m[rows, choice] &= ok
+                if d.dynamic:
+                    empty[rows] |= ~m[rows].any(axis=1)
+            for name, iv in p.intervals.items():
+                ok = np.ones(rows.size, dtype=bool)
+                for a in iv.nonempty:
+                    ok &= self._tree_batch(a, Tk)
+                if iv.static_empty:
+                    ok[:] = False
+                empty[rows] |= ~ok
+                Xk = X[rows]
+                lo = np.full(rows.size, float(iv.lo))
+                lo_open = np.full(rows.size, iv.lo_open)
+                for sd in iv.lowers:
+                    v = _side_values(sd, Xk)
+                    lo_open = np.where(v > lo, sd.strict, lo_open | ((v == lo) & sd.strict))
+                    lo = np.maximum(lo, v)
+                hi = np.full(rows.size, float(iv.hi))
+                hi_open = np.full(rows.size, iv.hi_open)
+                for sd in iv.uppers:
+                    v = _side_values(sd, Xk)
+                    hi_open = np.where(v < hi, sd.strict, hi_open | ((v == hi) & sd.strict))
+                    hi = np.minimum(hi, v)
+                crossed = lo > hi
+                mid = (lo + hi) / 2
+                intervals[name][rows, 0] = np.where(crossed, mid, lo)
+                intervals[name][rows, 1] = np.where(crossed, mid, hi)
+                opens[name][rows, 0] = lo_open
+                opens[name][rows, 1] = hi_open
+        if empty.any():
+            reason[empty] = 7
+            plan[empty] = n_rules + 1
+            for name, tab in self._mask_tables.items():
+                masks[name][empty] = tab[-1]
+            for name, out in intervals.items():
+                out[empty] = fb_iv[name]
+                opens[name][empty] = False
+        rule_index[:] = np.where(plan < n_rules, plan, np.where(plan == n_rules, -1, -2))
+
+    def _literals(self, X: np.ndarray, idx_cols: dict[int, np.ndarray]) -> np.ndarray:
+        """(n_literals, N) bool: rows by one matrix product (exact, see the module doc), then enums."""
+        n_rows = self._A.shape[0]
+        N = X.shape[0]
+        T = np.empty((n_rows + len(self._enum_lits), N), dtype=bool)
+        if n_rows:
+            R = self._A @ X.T
+            R += self._b[:, None]
+            np.greater(R, 0.0, out=T[:n_rows])
+            T[:n_rows] ^= self._flip[:, None]
+            if self._near_rows.size:
+                sub = R[self._near_rows]
+                near = np.abs(sub) <= self._eps_rows[self._near_rows][:, None]
+                if near.any():
+                    for jj, i in zip(*np.nonzero(near)):
+                        j = int(self._near_rows[jj])
+                        row = self._comp.rows[self._row_lits[j][1]]
+                        T[j, i] = row.exact(X[i].tolist())
+        for e, (p, table) in enumerate(self._enum_lits):
+            T[n_rows + e] = table[idx_cols[p]]
+        return T
+
+    def _tree_batch(self, tree: _Tree, T: np.ndarray) -> np.ndarray:
+        kind = tree[0]
+        if kind == "const":
+            return np.full(T.shape[1], tree[1], dtype=bool)
+        if kind in ("row", "enum"):
+            return T[self._lit_order[_lit_key(tree)]]
+        parts = [self._tree_batch(k, T) for k in tree[1]]
+        return np.logical_and.reduce(parts) if kind == "and" else np.logical_or.reduce(parts)
+
+    # -- torch ---------------------------------------------------------------------------------
+    def discrete_actions(self) -> list[str]:
+        return [c.name for c in self.ir.controls if not isinstance(c, I.Interval)]
+
+    def mask_logits(self, logits: "torch.Tensor", modes: Any, action: str | None = None) -> "torch.Tensor":
+        """`logits` with the choices the rules disallow set to -inf.
+
+        `logits` is (n_choices,) for one mode or (N, n_choices) for a batch; `modes` is one mode (a
+        mapping or vector), an (N, n_mode_vars) array, a list of N modes, or a precomputed
+        `Decision` / `BatchDecision`. `action` names the discrete control (default: the only one).
+        """
+        import torch
+
+        if not isinstance(logits, torch.Tensor):
+            raise ValueError(f"mask_logits needs a torch.Tensor of logits; got {type(logits).__name__}")
+        if action is None:
+            names = [c.name for c in self.ir.controls if not isinstance(c, I.Interval) and c.role == "action"]
+            if len(names) != 1:
+                raise ValueError(f"name the discrete action to mask (one of {', '.join(self.discrete_actions())})")
+            action = names[0]
+        if action not in self._mask_tables:
+            raise ValueError(f"{action!r} is not a discrete control; known: {', '.join(self._mask_tables)}")
+        n_choices = self._mask_tables[action].shape[1]
+        if logits.ndim not in (1, 2) or logits.shape[-1] != n_choices:
+            raise ValueError(f"logits for {action!r} must be (n,) or (N, {n_choices}); got {tuple(logits.shape)}")
+        if logits.ndim == 1:
+            d = modes if isinstance(modes, Decision) else self.decide(modes)
+            mask = d.masks[action]
+        else:
+            if isinstance(modes, BatchDecision):
+                bd = modes
+            elif isinstance(modes, np.ndarray) or (isinstance(modes, torch.Tensor)):
+                arr = modes.detach().cpu().numpy() if isinstance(modes, torch.Tensor) else modes
+                bd = self.decide_batch(arr)
+            else:
+                ds = [m if isinstance(m, Decision) else self.decide(m) for m in modes]
+                mask = np.stack([d.masks[action] for d in ds]) if ds else np.zeros((0, n_choices), bool)
+                bd = None
+            if bd is not None:
+                mask = bd.masks[action]
+            if mask.shape[0] != logits.shape[0]:
+                raise ValueError(f"{logits.shape[0]} rows of logits but {mask.shape[0]} modes")
+        allowed = torch.tensor(np.asarray(mask, dtype=bool), device=logits.device)
+        return logits.masked_fill(~allowed, float("-inf"))
+
+
+def _side_value(s: _Side, xs: Sequence[float]) -> float:
+    # the same operation order as `_side_values`, so single and batch endpoints agree bit for bit
+    v = float(s.const)
+    for p, c in s.coeffs.items():
+        v = float(c) * xs[p] + v
+    return v
+
+
+def _side_values(s: _Side, X: np.ndarray) -> np.ndarray:
+    v = np.full(X.shape[0], float(s.const))
+    for p, c in s.coeffs.items():
+        v = float(c) * X[:, p] + v
+    return v
+
+
+def _node_text(node: Any) -> str | None:
+    return getattr(node, "text", None)
