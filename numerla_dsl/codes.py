@@ -20,6 +20,7 @@ class Code:
 
 
 _ENTRIES = [
+    Code("SSC000", "error", "file cannot be read"),
     Code("SSC001", "error", "syntax error"),
     Code("SSC002", "error", "undefined name"),
     Code("SSC003", "error", "type error"),

@@ -1,0 +1,303 @@
+"""The concrete syntax tree: what the parser builds, with a source span on every node.
+
+The CST stays close to the text (lets unresolved, comparisons unnormalised, sums as written) so
+that the formatter can print it back and the front end can point diagnostics at exact places.
+`numerla_dsl.lower` checks it and turns it into the IR.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from fractions import Fraction
+from typing import Union
+
+from numerla_dsl import ir
+
+
+@dataclass(frozen=True, slots=True)
+class Span:
+    """1-based line/column, end_column past the last char; `start`/`end` are character offsets."""
+
+    line: int
+    column: int
+    end_line: int
+    end_column: int
+    start: int
+    end: int
+
+    def to_ir(self) -> ir.Span:
+        return ir.Span(
+            line=self.line, column=self.column, end_line=self.end_line, end_column=self.end_column
+        )
+
+    def cover(self, other: "Span") -> "Span":
+        first, last = (self, other) if self.start <= other.start else (other, self)
+        return Span(first.line, first.column, last.end_line, last.end_column, first.start, last.end)
+
+
+# ---------------------------------------------------------------------------------------------
+# Leaves
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class Name:
+    text: str
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class SignedNumber:
+    """A number literal with its optional sign, as written (the value is exact)."""
+
+    text: str
+    span: Span
+
+    @property
+    def value(self) -> Fraction:
+        return Fraction(self.text.replace(" ", ""))
+
+
+SetItem = Union[Name, SignedNumber]
+
+
+@dataclass(frozen=True, slots=True)
+class SetLit:
+    items: list[SetItem]
+    span: Span
+
+
+# ---------------------------------------------------------------------------------------------
+# Linear expressions
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class Number:
+    text: str
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class Ref:
+    name: str
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class Signed:
+    """Unary `-x` or `+x`."""
+
+    sign: str
+    arg: "Expr"
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class Sum:
+    """`first (+|-) t1 (+|-) t2 ...`, flattened so that long sums do not nest."""
+
+    first: "Expr"
+    rest: list[tuple[str, "Expr"]]
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class Product:
+    """`first (*|/) f1 ...`, flattened like `Sum`."""
+
+    first: "Expr"
+    rest: list[tuple[str, "Expr"]]
+    span: Span
+
+
+Expr = Union[Number, Ref, Signed, Sum, Product]
+
+
+# ---------------------------------------------------------------------------------------------
+# Predicates
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class BoolLit:
+    value: bool
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class Compare:
+    """`e0 op0 e1 op1 e2 ...` (a chain when there are several operators)."""
+
+    operands: list[Expr]
+    ops: list[Name]  # the operator tokens, with their spans
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class Membership:
+    subject: Expr
+    negated: bool
+    items: SetLit
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class NotP:
+    arg: "Pred"
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class AndP:
+    args: list["Pred"]
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class OrP:
+    args: list["Pred"]
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class Implies:
+    left: "Pred"
+    right: "Pred"
+    span: Span
+
+
+Pred = Union[BoolLit, Compare, Membership, NotP, AndP, OrP, Implies]
+
+
+# ---------------------------------------------------------------------------------------------
+# Items
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class RealDomain:
+    lo: SignedNumber
+    hi: SignedNumber
+    span: Span
+
+
+Domain = Union[RealDomain, SetLit]
+
+
+@dataclass(frozen=True, slots=True)
+class RulesetDecl:
+    name: Name
+    description: str | None
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class ModeVarDecl:
+    name: Name
+    domain: Domain
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class ModeDecl:
+    vars: list[ModeVarDecl]
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class ControlDecl:
+    role: str  # "action" | "param"
+    name: Name
+    domain: Domain
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class LetDecl:
+    name: Name
+    expr: Expr
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class AssumeDecl:
+    pred: Pred
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class AllowAll:
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class AllowList:
+    constraints: list[Pred]  # each a Compare or a Membership
+    span: Span
+
+
+Allowed = Union[AllowAll, AllowList]
+
+
+@dataclass(frozen=True, slots=True)
+class RuleDecl:
+    name: Name
+    description: str | None
+    when: Pred
+    allow: Allowed
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class OtherwiseDecl:
+    allow: Allowed
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class FallbackItem:
+    name: Name
+    value: SetItem
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class FallbackDecl:
+    items: list[FallbackItem]
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class RequireDecl:
+    name: Name
+    pred: Pred
+    span: Span
+
+
+Item = Union[
+    RulesetDecl,
+    ModeDecl,
+    ControlDecl,
+    LetDecl,
+    AssumeDecl,
+    RuleDecl,
+    OtherwiseDecl,
+    FallbackDecl,
+    RequireDecl,
+]
+
+
+@dataclass(frozen=True, slots=True)
+class Comment:
+    text: str  # including the leading '#'
+    span: Span
+    own_line: bool  # nothing but whitespace before it on its line
+
+
+@dataclass(slots=True)
+class Module:
+    """A whole file: the items that parsed (broken items are left out) and every comment."""
+
+    items: list[Item] = field(default_factory=list)
+    comments: list[Comment] = field(default_factory=list)

@@ -1,0 +1,137 @@
+"""The front end as one call: text or file -> IR and diagnostics, or a compiled `Ruleset`.
+
+`check` never raises: whatever the input, it returns diagnostics. `parse` and `load` raise
+`RulesetError` carrying every diagnostic when there is any error.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from numerla_dsl import ir
+from numerla_dsl.diagnostics import Diagnostic, RulesetError
+
+if TYPE_CHECKING:  # the compiled function is imported lazily: `check` does not need numpy
+    from numerla_dsl.compiled import Ruleset
+
+MAX_FILE_BYTES = 1 << 20  # 1 MiB: a rule file is a few KB; anything this big is a mistake
+READ_ERROR = "SSC000"
+
+
+def _read_error(path: str, message: str, line: int = 1, column: int = 1, notes: list[str] | None = None) -> Diagnostic:
+    return Diagnostic(
+        code=READ_ERROR,
+        severity="error",
+        message=message,
+        path=path,
+        line=line,
+        column=column,
+        end_line=line,
+        end_column=column + 1,
+        notes=notes or [],
+    )
+
+
+def read_source(path: str | os.PathLike[str]) -> tuple[str | None, list[Diagnostic]]:
+    """The text of a rule file, or an SSC000 diagnostic saying why it cannot be read as one."""
+    shown = str(path)
+    p = Path(path)
+    try:
+        if p.is_dir():
+            return None, [_read_error(shown, "is a directory, not a rule file")]
+        size = p.stat().st_size
+        if size > MAX_FILE_BYTES:
+            return None, [
+                _read_error(shown, f"file too large ({size / 1e6:.1f} MB; rule files are limited to {MAX_FILE_BYTES // 1024} KiB)")
+            ]
+        data = p.read_bytes()
+    except FileNotFoundError:
+        return None, [_read_error(shown, "no such file")]
+    except OSError as e:
+        return None, [_read_error(shown, f"cannot read the file: {e.strerror or e}")]
+    return decode_source(data, shown)
+
+
+def decode_source(data: bytes, path: str) -> tuple[str | None, list[Diagnostic]]:
+    nul = data.find(b"\x00")
+    if nul != -1:
+        line, col = _position(data, nul)
+        return None, [_read_error(path, "binary file: it contains a NUL byte", line, col, ["rule files are UTF-8 text"])]
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        line, col = _position(data, e.start)
+        return None, [
+            _read_error(path, f"not valid UTF-8: byte 0x{data[e.start]:02x} cannot be decoded", line, col,
+                        ["rule files are UTF-8 text; re-save the file as UTF-8"])
+        ]
+    if text.startswith("\ufeff"):
+        text = text[1:]  # a UTF-8 byte-order mark carries no meaning
+    return text, []
+
+
+def _position(data: bytes, offset: int) -> tuple[int, int]:
+    line = data.count(b"\n", 0, offset) + 1
+    start = data.rfind(b"\n", 0, offset) + 1
+    column = len(data[start:offset].decode("utf-8", errors="replace")) + 1
+    return line, column
+
+
+def check(text: str, path: str | None = None) -> tuple[ir.RulesetIR | None, list[Diagnostic]]:
+    """Parse and check `text`; the IR when there are no errors (warnings allowed). Never raises."""
+    from numerla_dsl.lower import lower_module
+    from numerla_dsl.parser import parse_module
+
+    try:
+        if len(text) > MAX_FILE_BYTES:
+            return None, [_read_error(path or "<text>", f"text too large ({len(text)} characters; the limit is {MAX_FILE_BYTES})")]
+        if "\x00" in text:
+            offset = text.index("\x00")
+            line = text.count("\n", 0, offset) + 1
+            col = offset - (text.rfind("\n", 0, offset) + 1) + 1
+            return None, [_read_error(path or "<text>", "binary input: it contains a NUL character", line, col)]
+        parsed = parse_module(text, path)
+        result, diags = lower_module(parsed.module, text, path)
+        diags = parsed.diagnostics + diags
+        if any(d.severity == "error" for d in diags):
+            result = None
+        return result, sorted(diags, key=Diagnostic.sort_key)
+    except RecursionError:
+        return None, [_internal(path, "the input is nested too deeply to check")]
+    except Exception as e:  # a bug must still not surface as a traceback to a user
+        return None, [_internal(path, f"internal error in the front end: {type(e).__name__}: {e}")]
+
+
+def _internal(path: str | None, message: str) -> Diagnostic:
+    return Diagnostic(code=READ_ERROR, severity="error", message=message, path=path,
+                      notes=["please report this with the rule file attached"])
+
+
+def parse_ir(text: str, path: str | None = None) -> ir.RulesetIR:
+    result, diags = check(text, path)
+    if result is None:
+        raise RulesetError(diags)
+    return result
+
+
+def load_ir(path: str | os.PathLike[str]) -> ir.RulesetIR:
+    text, diags = read_source(path)
+    if text is None:
+        raise RulesetError(diags)
+    return parse_ir(text, str(path))
+
+
+def parse(text: str, path: str | None = None) -> "Ruleset":
+    """The compiled SSC function of `text`; raises `RulesetError` with every diagnostic."""
+    from numerla_dsl.compiled import Ruleset
+
+    return Ruleset.from_ir(parse_ir(text, path))
+
+
+def load(path: str | os.PathLike[str]) -> "Ruleset":
+    """The compiled SSC function of the rule file at `path`; raises `RulesetError`."""
+    from numerla_dsl.compiled import Ruleset
+
+    return Ruleset.from_ir(load_ir(path))

@@ -1,0 +1,151 @@
+"""The lint pipeline: read, front end, then every registered analysis; one `FileResult` per file.
+
+Analyses plug in by appending to `ANALYSES` (the Z3 package `numerla_dsl.analysis` registers its
+`run_all` when imported). They run only on files without front-end errors. `lint_paths` fans the
+files out to a process pool when analyses are registered and there are several files, since the
+solver work is per file and independent.
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+from numerla_dsl.diagnostics import Diagnostic
+from numerla_dsl.ir import RulesetIR
+
+
+@dataclass
+class LintOptions:
+    timeout: float = 10.0  # seconds per file, for the solver
+    strict: bool = False  # warnings count as errors
+    jobs: int = 0  # worker processes; 0 = one per core when analyses run on several files
+
+
+Analysis = Callable[[RulesetIR, LintOptions], list[Diagnostic]]
+ANALYSES: list[Analysis] = []
+
+SKIPPED_NOTE = "the analyses (SSC101-SSC108) were skipped because of the front-end errors above"
+
+
+@dataclass
+class FileResult:
+    path: str
+    text: str | None  # None when the file could not be read
+    diagnostics: list[Diagnostic] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)  # file-level remarks, e.g. analyses skipped
+
+    @property
+    def errors(self) -> int:
+        return sum(d.severity == "error" for d in self.diagnostics)
+
+    @property
+    def warnings(self) -> int:
+        return sum(d.severity == "warning" for d in self.diagnostics)
+
+
+_loaded = False
+
+
+def load_analyses() -> None:
+    """Import the analysis package once, so that it registers itself in `ANALYSES`."""
+    global _loaded
+    if _loaded:
+        return
+    _loaded = True
+    try:
+        import numerla_dsl.analysis  # noqa: F401
+    except ModuleNotFoundError as e:
+        if not (e.name or "").startswith("numerla_dsl.analysis"):
+            raise
+
+
+def _internal(path: str | None, message: str) -> Diagnostic:
+    return Diagnostic(code="SSC000", severity="error", message=message, path=path,
+                      notes=["please report this with the rule file attached"])
+
+
+def lint_ir(ir: RulesetIR, path: str | None, options: LintOptions) -> list[Diagnostic]:
+    load_analyses()
+    out: list[Diagnostic] = []
+    for analysis in ANALYSES:
+        try:
+            found = analysis(ir, options)
+        except Exception as e:  # an analysis bug is an internal failure (exit 2), not a traceback
+            name = getattr(analysis, "__qualname__", repr(analysis))
+            found = [_internal(path, f"internal error in the analysis {name}: {type(e).__name__}: {e}")]
+        for d in found:
+            out.append(d if d.path is not None else d.model_copy(update={"path": path}))
+    return out
+
+
+def lint_text_result(text: str, path: str | None, options: LintOptions | None = None) -> FileResult:
+    from numerla_dsl.frontend import check
+
+    options = options or LintOptions()
+    shown = path or "<text>"
+    ir, diags = check(text, path)
+    notes: list[str] = []
+    if ir is None:
+        if any(d.code != "SSC000" for d in diags):
+            notes.append(SKIPPED_NOTE)
+    else:
+        diags = diags + lint_ir(ir, path, options)
+    return FileResult(shown, text, sorted(diags, key=Diagnostic.sort_key), notes)
+
+
+def lint_text(text: str, path: str | None, options: LintOptions | None = None) -> list[Diagnostic]:
+    """Every diagnostic for the rule text: front end, then the analyses. Never raises."""
+    return lint_text_result(text, path, options).diagnostics
+
+
+def lint_file(path: str, options: LintOptions | None = None) -> FileResult:
+    from numerla_dsl.frontend import read_source
+
+    text, diags = read_source(path)
+    if text is None:
+        return FileResult(path, None, diags)
+    return lint_text_result(text, path, options)
+
+
+def expand_paths(paths: list[str]) -> tuple[list[str], list[str]]:
+    """Files to lint (a folder means every .ssc under it) and usage errors."""
+    files: list[str] = []
+    problems: list[str] = []
+    for raw in paths:
+        p = Path(raw)
+        if p.is_dir():
+            found = sorted(str(f) for f in p.rglob("*.ssc") if f.is_file())
+            if not found:
+                problems.append(f"{raw}: no .ssc files in this folder")
+            files.extend(found)
+        else:
+            files.append(raw)  # a missing or unreadable file becomes an SSC000 diagnostic
+    seen: set[str] = set()
+    unique = [f for f in files if not (f in seen or seen.add(f))]
+    return unique, problems
+
+
+def lint_paths(paths: list[str], options: LintOptions | None = None) -> list[FileResult]:
+    """Lint already-expanded files, in their order; in parallel when the analyses are heavy."""
+    options = options or LintOptions()
+    load_analyses()
+    jobs = options.jobs or (os.cpu_count() or 1)
+    if len(paths) < 2 or jobs < 2 or not ANALYSES:
+        return [lint_file(p, options) for p in paths]
+    with ProcessPoolExecutor(max_workers=min(jobs, len(paths))) as pool:
+        return list(pool.map(lint_file, paths, [options] * len(paths)))
+
+
+def exit_code(results: list[FileResult], strict: bool = False, usage_errors: int = 0) -> int:
+    """0 clean (warnings allowed), 1 errors (or warnings with strict), 2 unreadable/internal."""
+    if usage_errors or any(d.code == "SSC000" for r in results for d in r.diagnostics):
+        return 2
+    if any(r.errors for r in results):
+        return 1
+    if strict and any(r.warnings for r in results):
+        return 1
+    return 0

@@ -1,0 +1,945 @@
+"""Front-end checks SSC002..SSC008 and lowering of the CST to the IR (`numerla_dsl.ir`).
+
+Every check reports and carries on, so one file gives all its front-end errors: a broken
+expression lowers to `None`, which silently poisons only the item it belongs to. The IR is
+built only when there are no errors. Numbers are exact: `Fraction` of the decimal text, never a
+float. The conventions of the IR (lets inlined, `expr OP 0`, complements for `!=` / `not in` on
+enumerations, `=>` as `Or(Not a, b)`, chains as `And`) are applied here; see `ir.py`.
+"""
+
+from __future__ import annotations
+
+import difflib
+import re
+from dataclasses import dataclass, field
+from fractions import Fraction
+from typing import Literal
+
+from numerla_dsl import cst, ir
+from numerla_dsl.diagnostics import Diagnostic
+
+Context = Literal["when", "let", "assume", "require", "constraint", "bound"]
+_CONTEXT_WORDS = {
+    "when": "a `when`",
+    "let": "a `let`",
+    "assume": "an `assume`",
+    "require": "the condition of a `require`",
+    "bound": "the bound of an allowed-set constraint",
+    "constraint": "a `require` constraint",
+}
+_FLIP = {"<": ">", "<=": ">=", ">": "<", ">=": "<=", "==": "==", "!=": "!="}
+_NUMBER = re.compile(r"^[+-]?(?P<mant>\d*\.?\d*)(?:[eE](?P<exp>[+-]?\d+))?$")
+MAX_DIGITS = 50
+MAX_EXPONENT = 50
+
+
+@dataclass
+class _Lin:
+    """A linear combination over real mode variables, built exactly."""
+
+    coeffs: dict[str, Fraction] = field(default_factory=dict)
+    const: Fraction = Fraction(0)
+
+    @property
+    def is_const(self) -> bool:
+        return not self.coeffs
+
+    def scaled(self, k: Fraction) -> "_Lin":
+        if k == 0:
+            return _Lin()
+        return _Lin({v: c * k for v, c in self.coeffs.items()}, self.const * k)
+
+    def plus(self, other: "_Lin", sign: int = 1) -> "_Lin":
+        coeffs = dict(self.coeffs)
+        for v, c in other.coeffs.items():
+            total = coeffs.get(v, Fraction(0)) + sign * c
+            if total == 0:
+                coeffs.pop(v, None)
+            else:
+                coeffs[v] = total
+        return _Lin(coeffs, self.const + sign * other.const)
+
+    def to_ir(self) -> ir.Linear:
+        return ir.Linear(coeffs=dict(sorted(self.coeffs.items())), const=self.const)
+
+
+@dataclass
+class _Decl:
+    kind: str  # "real", "enum", "control", "let"
+    name: str
+    span: cst.Span
+    node: object = None  # the IR node (RealVar, EnumVar, Control) or the let's _Lin (None if broken)
+    order: int = 0  # item index, for "let used before it is defined"
+
+
+class Lowerer:
+    def __init__(self, text: str, path: str | None):
+        self.text = text
+        self.path = path
+        self.diags: list[Diagnostic] = []
+        self.names: dict[str, _Decl] = {}
+        self.member_of: dict[str, list[str]] = {}  # enum member -> the enum variables having it
+        self.item_index = 0
+        self.rule_name: str | None = None
+
+    # -- reporting --------------------------------------------------------------------------
+    def error(self, code: str, span: cst.Span, message: str, notes: list[str] | None = None) -> None:
+        end_line, end_col = span.end_line, span.end_column
+        if (end_line, end_col) <= (span.line, span.column):
+            end_line, end_col = span.line, span.column + 1
+        self.diags.append(
+            Diagnostic(
+                code=code,
+                severity="error",
+                message=message,
+                path=self.path,
+                line=span.line,
+                column=span.column,
+                end_line=end_line,
+                end_column=end_col,
+                rule=self.rule_name,
+                notes=notes or [],
+            )
+        )
+
+    def _src(self, span: cst.Span) -> str:
+        return self.text[span.start : span.end]
+
+    def _suggest(self, name: str, candidates: list[str]) -> list[str]:
+        close = difflib.get_close_matches(name, candidates, n=1, cutoff=0.6)
+        return [f"did you mean `{close[0]}`?"] if close else []
+
+    # -- numbers ----------------------------------------------------------------------------
+    def number(self, text: str, span: cst.Span) -> Fraction | None:
+        m = _NUMBER.match(text)
+        mant = m.group("mant") if m else text
+        exp = int(m.group("exp")) if m and m.group("exp") else 0
+        if len(mant.replace(".", "").lstrip("0")) > MAX_DIGITS or abs(exp) > MAX_EXPONENT:
+            self.error(
+                "SSC006",
+                span,
+                f"number `{text}` is outside the supported range",
+                [f"numbers have at most {MAX_DIGITS} digits and an exponent within ±{MAX_EXPONENT}"],
+            )
+            return None
+        return Fraction(text)
+
+    # -- entry point ------------------------------------------------------------------------
+    def lower(self, module: cst.Module) -> ir.RulesetIR | None:
+        items = module.items
+        header: cst.RulesetDecl | None = None
+        mode: list[ir.RealVar | ir.EnumVar] = []
+        controls: list[ir.NumericChoice | ir.SymbolicChoice | ir.Interval] = []
+
+        # Pass 1: the header and every declared name, so that later items may use any of them.
+        for index, item in enumerate(items):
+            if isinstance(item, cst.RulesetDecl):
+                if header is None:
+                    header = item
+                else:
+                    self.error(
+                        "SSC005",
+                        item.span,
+                        "a second `ruleset` header",
+                        [f"the file is already named `{header.name.text}` at line {header.span.line}"],
+                    )
+            elif isinstance(item, cst.ModeDecl):
+                for var in item.vars:
+                    node = self.mode_var(var)
+                    if self.declare(var.name, "enum" if isinstance(node, ir.EnumVar) else "real", node, index):
+                        if node is not None:
+                            mode.append(node)
+            elif isinstance(item, cst.ControlDecl):
+                node = self.control(item)
+                if self.declare(item.name, "control", node, index) and node is not None:
+                    controls.append(node)
+        for index, item in enumerate(items):
+            if isinstance(item, cst.LetDecl):
+                self.declare(item.name, "let", None, index)
+
+        # Pass 2: lets in order (each may use the earlier ones), then everything else.
+        lets: list[ir.Let] = []
+        assumes: list[ir.Assume] = []
+        rules: list[ir.Rule] = []
+        requires: list[ir.Require] = []
+        otherwise: ir.Otherwise | None = None
+        otherwise_decl: cst.OtherwiseDecl | None = None
+        fallback_decl: cst.FallbackDecl | None = None
+        fallback: ir.Fallback | None = None
+        rule_names: dict[str, cst.Span] = {}
+        require_names: dict[str, cst.Span] = {}
+        for index, item in enumerate(items):
+            self.item_index = index
+            self.rule_name = None
+            if isinstance(item, cst.LetDecl):
+                lin = self.linear(item.expr, "let")
+                decl = self.names.get(item.name.text)
+                if decl is not None and decl.kind == "let" and decl.span == item.name.span:
+                    decl.node = lin
+                    if lin is not None:
+                        lets.append(
+                            ir.Let(name=item.name.text, expr=lin.to_ir(), span=item.span.to_ir(), text=self._src(item.expr.span))
+                        )
+            elif isinstance(item, cst.AssumeDecl):
+                pred = self.pred(item.pred, "assume")
+                if pred is not None:
+                    assumes.append(ir.Assume(pred=pred, span=item.span.to_ir()))
+            elif isinstance(item, cst.RuleDecl):
+                self.rule_name = item.name.text
+                if item.name.text in rule_names:
+                    self.error(
+                        "SSC005",
+                        item.name.span,
+                        f"duplicate rule name `{item.name.text}`",
+                        [f"first defined at line {rule_names[item.name.text].line}"],
+                    )
+                else:
+                    rule_names[item.name.text] = item.name.span
+                if otherwise_decl is not None:
+                    self.error(
+                        "SSC001",
+                        item.name.span,
+                        f"rule `{item.name.text}` comes after `otherwise`",
+                        [f"`otherwise` (line {otherwise_decl.span.line}) must follow the last rule"],
+                    )
+                when = self.pred(item.when, "when")
+                allow = self.allowed(item.allow)
+                if when is not None and allow is not None:
+                    rules.append(
+                        ir.Rule(name=item.name.text, description=item.description, when=when, allow=allow, span=item.span.to_ir())
+                    )
+            elif isinstance(item, cst.OtherwiseDecl):
+                if otherwise_decl is not None:
+                    self.error(
+                        "SSC005", item.span, "a second `otherwise`", [f"the first is at line {otherwise_decl.span.line}"]
+                    )
+                    continue
+                otherwise_decl = item
+                allow = self.allowed(item.allow)
+                if allow is not None:
+                    otherwise = ir.Otherwise(allow=allow, span=item.span.to_ir())
+            elif isinstance(item, cst.FallbackDecl):
+                if fallback_decl is not None:
+                    self.error(
+                        "SSC005", item.span, "a second `fallback`", [f"the first is at line {fallback_decl.span.line}"]
+                    )
+                    continue
+                fallback_decl = item
+                fallback = self.fallback(item, controls)
+            elif isinstance(item, cst.RequireDecl):
+                name = item.name.text
+                if name in require_names:
+                    self.error(
+                        "SSC005",
+                        item.name.span,
+                        f"duplicate requirement name `{name}`",
+                        [f"first defined at line {require_names[name].line}"],
+                    )
+                else:
+                    require_names[name] = item.name.span
+                req = self.require(item)
+                if req is not None:
+                    requires.append(req)
+
+        if fallback_decl is None:
+            where = header.span if header is not None else cst.Span(1, 1, 1, 2, 0, 1)
+            listed = ", ".join(f"{c.name} = ..." for c in controls)
+            self.error(
+                "SSC007",
+                where,
+                "no `fallback`: the rule file must say what applies outside the mode space",
+                [f"add `fallback {listed}`" if controls else "add a `fallback` line with one value per action and param"],
+            )
+
+        if any(d.severity == "error" for d in self.diags):
+            return None
+        assert fallback is not None
+        return ir.RulesetIR(
+            name=header.name.text if header is not None else "unnamed",
+            description=header.description if header is not None else None,
+            source_path=self.path,
+            mode=mode,
+            controls=controls,
+            lets=lets,
+            assumes=assumes,
+            rules=rules,
+            otherwise=otherwise,
+            fallback=fallback,
+            requires=requires,
+        )
+
+    # -- declarations -----------------------------------------------------------------------
+    def declare(self, name: cst.Name, kind: str, node: object, index: int) -> bool:
+        prior = self.names.get(name.text)
+        if prior is not None:
+            what = {"real": "mode variable", "enum": "mode variable", "control": "action or param", "let": "let"}[prior.kind]
+            self.error(
+                "SSC005",
+                name.span,
+                f"`{name.text}` is already defined",
+                [f"first defined as a {what} at line {prior.span.line}"],
+            )
+            return False
+        self.names[name.text] = _Decl(kind, name.text, name.span, node, index)
+        if kind == "enum" and isinstance(node, ir.EnumVar):
+            for m in node.members:
+                self.member_of.setdefault(m, []).append(name.text)
+        return True
+
+    def real_bounds(self, domain: cst.RealDomain) -> tuple[Fraction, Fraction] | None:
+        lo = self.number(domain.lo.text, domain.lo.span)
+        hi = self.number(domain.hi.text, domain.hi.span)
+        if lo is None or hi is None:
+            return None
+        if lo > hi:
+            self.error(
+                "SSC008",
+                domain.span,
+                f"inverted range `[{domain.lo.text}, {domain.hi.text}]`: the lower end is above the upper end",
+                [f"write `real [{domain.hi.text}, {domain.lo.text}]`"],
+            )
+            return None
+        return lo, hi
+
+    def _set_values(self, lit: cst.SetLit, what: str) -> list[tuple[Fraction | str, cst.SetItem]] | None:
+        """The items of a declared set, checked for emptiness and duplicates."""
+        if not lit.items:
+            self.error("SSC008", lit.span, f"empty set `{{}}`: {what} needs at least one value")
+            return None
+        seen: dict[Fraction | str, cst.SetItem] = {}
+        out: list[tuple[Fraction | str, cst.SetItem]] = []
+        ok = True
+        for item in lit.items:
+            if isinstance(item, cst.Name):
+                value: Fraction | str | None = item.text
+            else:
+                value = self.number(item.text, item.span)
+                if value is None:
+                    ok = False
+                    continue
+            if value in seen:
+                self.error(
+                    "SSC005",
+                    item.span,
+                    f"duplicate member `{_show(item)}`",
+                    [f"`{_show(seen[value])}` is already in the set"],
+                )
+                ok = False
+                continue
+            seen[value] = item
+            out.append((value, item))
+        return out if ok else None
+
+    def mode_var(self, var: cst.ModeVarDecl) -> ir.RealVar | ir.EnumVar | None:
+        span = var.span.to_ir()
+        if isinstance(var.domain, cst.RealDomain):
+            bounds = self.real_bounds(var.domain)
+            if bounds is None:
+                return None
+            return ir.RealVar(name=var.name.text, lo=bounds[0], hi=bounds[1], span=span)
+        values = self._set_values(var.domain, f"the enumeration `{var.name.text}`")
+        if values is None:
+            return None
+        numbers = [item for v, item in values if not isinstance(v, str)]
+        if numbers:
+            self.error(
+                "SSC003",
+                numbers[0].span,
+                f"enumeration members are names, not numbers (`{numbers[0].text}` in `{var.name.text}`)",
+                [f"for a numeric mode variable write `{var.name.text} : real [LO, HI]`"],
+            )
+            return None
+        return ir.EnumVar(name=var.name.text, members=[str(v) for v, _ in values], span=span)
+
+    def control(self, decl: cst.ControlDecl) -> ir.NumericChoice | ir.SymbolicChoice | ir.Interval | None:
+        span = decl.span.to_ir()
+        role = decl.role
+        if isinstance(decl.domain, cst.RealDomain):
+            bounds = self.real_bounds(decl.domain)
+            if bounds is None:
+                return None
+            return ir.Interval(role=role, name=decl.name.text, lo=bounds[0], hi=bounds[1], span=span)
+        values = self._set_values(decl.domain, f"the {role} `{decl.name.text}`")
+        if values is None:
+            return None
+        names = [item for v, item in values if isinstance(v, str)]
+        if names and len(names) != len(values):
+            number = next(item for v, item in values if not isinstance(v, str))
+            self.error(
+                "SSC003",
+                decl.domain.span,
+                f"the choices of `{decl.name.text}` mix names and numbers",
+                [f"`{_show(names[0])}` is a name, `{_show(number)}` a number; use one kind"],
+            )
+            return None
+        if names:
+            return ir.SymbolicChoice(role=role, name=decl.name.text, choices=[str(v) for v, _ in values], span=span)
+        return ir.NumericChoice(role=role, name=decl.name.text, choices=[v for v, _ in values], span=span)
+
+    # -- linear expressions -----------------------------------------------------------------
+    def linear(self, expr: cst.Expr, ctx: Context) -> _Lin | None:
+        if isinstance(expr, cst.Number):
+            value = self.number(expr.text, expr.span)
+            return None if value is None else _Lin(const=value)
+        if isinstance(expr, cst.Ref):
+            return self.ref(expr, ctx)
+        if isinstance(expr, cst.Signed):
+            inner = self.linear(expr.arg, ctx)
+            if inner is None:
+                return None
+            return inner.scaled(Fraction(-1)) if expr.sign == "-" else inner
+        if isinstance(expr, cst.Sum):
+            total = self.linear(expr.first, ctx)
+            for op, term in expr.rest:
+                lin = self.linear(term, ctx)
+                if total is not None and lin is not None:
+                    total = total.plus(lin, -1 if op == "-" else 1)
+                else:
+                    total = None
+            return total
+        if isinstance(expr, cst.Product):
+            acc = self.linear(expr.first, ctx)
+            acc_span = _expr_span(expr.first)
+            for op, factor in expr.rest:
+                lin = self.linear(factor, ctx)
+                fspan = _expr_span(factor)
+                whole = acc_span.cover(fspan)
+                if acc is None or lin is None:
+                    acc = None
+                elif op == "*":
+                    if acc.is_const:
+                        acc = lin.scaled(acc.const)
+                    elif lin.is_const:
+                        acc = acc.scaled(lin.const)
+                    else:
+                        self.error(
+                            "SSC004",
+                            whole,
+                            f"`{self._src(whole)}` is not linear: both factors depend on the mode",
+                            [
+                                f"`{self._src(acc_span)}` and `{self._src(fspan)}` each contain a mode variable; "
+                                "a product may have at most one non-constant factor"
+                            ],
+                        )
+                        acc = None
+                else:
+                    if not lin.is_const:
+                        self.error(
+                            "SSC004",
+                            whole,
+                            f"`{self._src(whole)}` is not linear: the divisor `{self._src(fspan)}` depends on the mode",
+                            ["divide only by a non-zero number"],
+                        )
+                        acc = None
+                    elif lin.const == 0:
+                        self.error("SSC004", fspan, f"division by zero in `{self._src(whole)}`")
+                        acc = None
+                    else:
+                        acc = acc.scaled(1 / lin.const)
+                acc_span = whole
+            return acc
+        raise TypeError(f"not an expression: {expr!r}")  # pragma: no cover - grammar guarantees
+
+    def ref(self, expr: cst.Ref, ctx: Context) -> _Lin | None:
+        decl = self.names.get(expr.name)
+        where = _CONTEXT_WORDS[ctx]
+        if decl is None:
+            if expr.name in self.member_of:
+                owners = ", ".join(f"`{v}`" for v in self.member_of[expr.name])
+                self.error(
+                    "SSC003",
+                    expr.span,
+                    f"`{expr.name}` is a member of the enumeration {owners}, not a number",
+                    [f"compare the variable with it instead, e.g. `{self.member_of[expr.name][0]} == {expr.name}`"],
+                )
+                return None
+            self.error(
+                "SSC002",
+                expr.span,
+                f"undefined name `{expr.name}`",
+                self._suggest(expr.name, [n for n, d in self.names.items() if d.kind in ("real", "let")])
+                or self._suggest(expr.name, list(self.names)),
+            )
+            return None
+        if decl.kind == "real":
+            return _Lin({expr.name: Fraction(1)})
+        if decl.kind == "let":
+            if decl.order >= self.item_index:
+                self.error(
+                    "SSC002",
+                    expr.span,
+                    f"`{expr.name}` is used before its `let`",
+                    [f"`let {expr.name}` is at line {decl.span.line}; move it above"],
+                )
+                return None
+            return decl.node  # type: ignore[return-value]  # None if the let itself was broken
+        if decl.kind == "enum":
+            self.error(
+                "SSC003",
+                expr.span,
+                f"`{expr.name}` is an enumeration; it cannot be used as a number",
+                [f"compare it with a member: `{expr.name} == A`, `{expr.name} in {{A, B}}`"],
+            )
+            return None
+        node = decl.node
+        role = getattr(node, "role", "action")
+        self.error(
+            "SSC003",
+            expr.span,
+            f"the {role} `{expr.name}` cannot appear in {where}",
+            ["actions and params belong in `allow` sets and `require` constraints; conditions are about the mode"],
+        )
+        return None
+
+    # -- predicates -------------------------------------------------------------------------
+    def pred(self, p: cst.Pred, ctx: Context) -> ir.Pred | None:
+        span = p.span.to_ir()
+        text = self._src(p.span)
+        if isinstance(p, cst.BoolLit):
+            return ir.Const(value=p.value, span=span, text=text)
+        if isinstance(p, cst.NotP):
+            arg = self.pred(p.arg, ctx)
+            return None if arg is None else ir.Not(arg=arg, span=span, text=text)
+        if isinstance(p, (cst.AndP, cst.OrP)):
+            args = [self.pred(a, ctx) for a in p.args]
+            if any(a is None for a in args):
+                return None
+            cls = ir.And if isinstance(p, cst.AndP) else ir.Or
+            return cls(args=args, span=span, text=text)
+        if isinstance(p, cst.Implies):
+            left = self.pred(p.left, ctx)
+            right = self.pred(p.right, ctx)
+            if left is None or right is None:
+                return None
+            neg = ir.Not(arg=left, span=p.left.span.to_ir(), text=self._src(p.left.span))
+            return ir.Or(args=[neg, right], span=span, text=text)
+        if isinstance(p, cst.Compare):
+            parts: list[ir.Pred | None] = []
+            for i, op in enumerate(p.ops):
+                left, right = p.operands[i], p.operands[i + 1]
+                pspan = _expr_span(left).cover(_expr_span(right))
+                parts.append(self.compare(left, op, right, ctx, pspan))
+            if any(x is None for x in parts):
+                return None
+            if len(parts) == 1:
+                return parts[0].model_copy(update={"span": span, "text": text})  # type: ignore[union-attr]
+            return ir.And(args=parts, span=span, text=text)
+        if isinstance(p, cst.Membership):
+            return self.membership(p, ctx)
+        raise TypeError(f"not a predicate: {p!r}")  # pragma: no cover
+
+    def _kind_of(self, expr: cst.Expr) -> str | None:
+        if isinstance(expr, cst.Ref):
+            decl = self.names.get(expr.name)
+            if decl is not None:
+                return decl.kind
+        return None
+
+    def compare(self, left: cst.Expr, op: cst.Name, right: cst.Expr, ctx: Context, span: cst.Span) -> ir.Pred | None:
+        ispan, text = span.to_ir(), self._src(span)
+        kl, kr = self._kind_of(left), self._kind_of(right)
+        if "enum" in (kl, kr):
+            var, other, opname = (left, right, op.text) if kl == "enum" else (right, left, _FLIP[op.text])
+            return self.enum_compare(var, opname, other, op, ctx, span)  # type: ignore[arg-type]
+        if ctx == "constraint" and "control" in (kl, kr):
+            ctl, other, opname = (left, right, op.text) if kl == "control" else (right, left, _FLIP[op.text])
+            return self.control_compare(ctl, opname, other, op, span)  # type: ignore[arg-type]
+        a = self.linear(left, ctx)
+        b = self.linear(right, ctx)
+        if a is None or b is None:
+            return None
+        self._check_point(left, op.text, right, a, b)
+        return ir.Cmp(expr=a.plus(b, -1).to_ir(), op=op.text, span=ispan, text=text)  # type: ignore[arg-type]
+
+    def _check_point(self, left: cst.Expr, op: str, right: cst.Expr, a: _Lin, b: _Lin) -> None:
+        """`x == 30` where x is a real mode variable in [0, 20]: SSC006."""
+        if op != "==":
+            return
+        for var_side, const, const_expr in ((left, b, right), (right, a, left)):
+            if isinstance(var_side, cst.Ref) and const.is_const and self._kind_of(var_side) == "real":
+                v = self.names[var_side.name].node
+                if isinstance(v, ir.RealVar) and not (v.lo <= const.const <= v.hi):
+                    self.error(
+                        "SSC006",
+                        _expr_span(const_expr),
+                        f"`{self._src(_expr_span(const_expr))}` is outside the range of `{v.name}`",
+                        [f"`{v.name}` is declared `real [{_q(v.lo)}, {_q(v.hi)}]`"],
+                    )
+
+    def enum_compare(self, var: cst.Ref, op: str, other: cst.Expr, op_tok: cst.Name, ctx: Context, span: cst.Span) -> ir.Pred | None:
+        node = self.names[var.name].node
+        if not isinstance(node, ir.EnumVar):
+            return None  # its declaration is broken and already reported
+        if op not in ("==", "!="):
+            self.error(
+                "SSC003",
+                op_tok.span,
+                f"`{op_tok.text}` is not defined on the enumeration `{var.name}`",
+                ["enumerations support `==`, `!=`, `in {...}` and `not in {...}`"],
+            )
+            return None
+        if not isinstance(other, cst.Ref):
+            self.error(
+                "SSC003",
+                _expr_span(other),
+                f"the enumeration `{var.name}` is compared with a number",
+                [f"its members are {_members(node.members)}"],
+            )
+            return None
+        member = self.member(node, other.name, other.span)
+        if member is None:
+            return None
+        members = [member] if op == "==" else [m for m in node.members if m != member]
+        return ir.EnumIn(var=var.name, members=members, span=span.to_ir(), text=self._src(span))
+
+    def member(self, var: ir.EnumVar, name: str, span: cst.Span) -> str | None:
+        if name in var.members:
+            return name
+        decl = self.names.get(name)
+        if decl is not None and decl.kind != "let":
+            self.error(
+                "SSC003",
+                span,
+                f"the enumeration `{var.name}` can only be compared with its members, not with `{name}`",
+                [f"its members are {_members(var.members)}"],
+            )
+            return None
+        self.error(
+            "SSC006",
+            span,
+            f"`{name}` is not a member of `{var.name}`",
+            self._suggest(name, var.members) + [f"its members are {_members(var.members)}"],
+        )
+        return None
+
+    def membership(self, p: cst.Membership, ctx: Context) -> ir.Pred | None:
+        span, text = p.span.to_ir(), self._src(p.span)
+        kind = self._kind_of(p.subject)
+        if not p.items.items:
+            self.error("SSC008", p.items.span, "empty set `{}`: nothing can be a member")
+            return None
+        if kind == "enum":
+            node = self.names[p.subject.name].node  # type: ignore[union-attr]
+            if not isinstance(node, ir.EnumVar):
+                return None
+            chosen: set[str] = set()
+            ok = True
+            for item in p.items.items:
+                if not isinstance(item, cst.Name):
+                    self.error("SSC003", item.span, f"the enumeration `{node.name}` is compared with a number",
+                               [f"its members are {_members(node.members)}"])
+                    ok = False
+                    continue
+                m = self.member(node, item.text, item.span)
+                if m is None:
+                    ok = False
+                else:
+                    chosen.add(m)
+            if not ok:
+                return None
+            members = [m for m in node.members if (m in chosen) != p.negated]
+            return ir.EnumIn(var=node.name, members=members, span=span, text=text)
+        if kind == "control" and ctx == "constraint":
+            ctl = self.names[p.subject.name].node  # type: ignore[union-attr]
+            if ctl is None:
+                return None
+            values = self.control_values(ctl, p.items)
+            if values is None:
+                return None
+            if p.negated:
+                values = [c for c in ctl.choices if c not in values]
+            return ir.CtlIn(control=ctl.name, values=values, span=span, text=text)
+        # A real expression in a set of numbers: a disjunction of equalities.
+        lin = self.linear(p.subject, ctx)
+        if lin is None:
+            return None
+        parts: list[ir.Pred] = []
+        for item in p.items.items:
+            if isinstance(item, cst.Name):
+                self.error("SSC003", item.span, f"`{self._src(_expr_span(p.subject))}` is a number; `{item.text}` is a name",
+                           ["`in {A, B}` with names is for enumerated variables"])
+                return None
+            value = self.number(item.text, item.span)
+            if value is None:
+                return None
+            parts.append(ir.Cmp(expr=lin.plus(_Lin(const=value), -1).to_ir(), op="!=" if p.negated else "==",
+                                span=item.span.to_ir(), text=f"{self._src(_expr_span(p.subject))} {'!=' if p.negated else '=='} {item.text}"))
+        cls = ir.And if p.negated else ir.Or
+        return cls(args=parts, span=span, text=text)
+
+    # -- controls ---------------------------------------------------------------------------
+    def control_values(self, ctl, lit: cst.SetLit) -> list[Fraction | str] | None:
+        """The written members of a set about a discrete control, in declaration order."""
+        if isinstance(ctl, ir.Interval):
+            self.error(
+                "SSC003",
+                lit.span,
+                f"`in {{...}}` needs a discrete control; `{ctl.name}` is an interval `real [{_q(ctl.lo)}, {_q(ctl.hi)}]`",
+                [f"use comparisons, e.g. `{ctl.name} <= {_q(ctl.hi)}`"],
+            )
+            return None
+        if not lit.items:
+            self.error("SSC008", lit.span, "empty set `{}`: nothing can be a member")
+            return None
+        chosen: list[Fraction | str] = []
+        ok = True
+        for item in lit.items:
+            value = self.control_value(ctl, item)
+            if value is None:
+                ok = False
+            elif value not in chosen:
+                chosen.append(value)
+        if not ok:
+            return None
+        return [c for c in ctl.choices if c in chosen]
+
+    def control_value(self, ctl, item: cst.SetItem, code: str = "SSC006") -> Fraction | str | None:
+        if isinstance(item, cst.Name):
+            return self.check_value(ctl, item.text, item.text, item.span, code)
+        value = self.number(item.text, item.span)
+        return None if value is None else self.check_value(ctl, value, item.text, item.span, code)
+
+    def check_value(self, ctl, value: Fraction | str, shown: str, span: cst.Span, code: str = "SSC006") -> Fraction | str | None:
+        """`value` for the control `ctl`: of the right kind (SSC003) and inside its domain (`code`)."""
+        symbolic = isinstance(ctl, ir.SymbolicChoice)
+        if isinstance(value, str) != symbolic:
+            kind = "names" if symbolic else "numbers"
+            self.error("SSC003", span, f"`{ctl.name}` takes {kind}; `{shown}` is not one",
+                       [f"its choices are {_choices(ctl)}"] if not isinstance(ctl, ir.Interval) else [])
+            return None
+        if isinstance(ctl, ir.Interval):
+            if not (ctl.lo <= value <= ctl.hi):  # type: ignore[operator]
+                self.error(code, span, f"`{shown}` is outside the range of `{ctl.name}`",
+                           [f"`{ctl.name}` is declared `real [{_q(ctl.lo)}, {_q(ctl.hi)}]`"])
+                return None
+            return value
+        if value not in ctl.choices:
+            notes = self._suggest(str(value), [str(c) for c in ctl.choices]) if symbolic else []
+            self.error(code, span, f"`{shown}` is not a choice of `{ctl.name}`", notes + [f"its choices are {_choices(ctl)}"])
+            return None
+        return value
+
+    def control_compare(self, ctl_ref: cst.Ref, op: str, other: cst.Expr, op_tok: cst.Name, span: cst.Span) -> ir.Pred | None:
+        """A comparison about a control inside a `require` constraint -> CtlCmp / CtlIn."""
+        ctl = self.names[ctl_ref.name].node
+        if ctl is None:
+            return None
+        ispan, text = span.to_ir(), self._src(span)
+        if isinstance(ctl, ir.SymbolicChoice):
+            if op not in ("==", "!=") or not isinstance(other, cst.Ref):
+                self.error("SSC003", op_tok.span if op not in ("==", "!=") else _expr_span(other),
+                           f"`{ctl.name}` takes names; compare it with `==`, `!=` or `in {{...}}`",
+                           [f"its choices are {_choices(ctl)}"])
+                return None
+            value = self.check_value(ctl, other.name, other.name, other.span)
+            if value is None:
+                return None
+            values = [value] if op == "==" else [c for c in ctl.choices if c != value]
+            return ir.CtlIn(control=ctl.name, values=values, span=ispan, text=text)
+        bound = self.linear(other, "bound")
+        if bound is None:
+            return None
+        return ir.CtlCmp(control=ctl.name, op=op, bound=bound.to_ir(), span=ispan, text=text)  # type: ignore[arg-type]
+
+    def allowed(self, allow: cst.Allowed) -> ir.AllowSet | None:
+        span, text = allow.span.to_ir(), self._src(allow.span)
+        if isinstance(allow, cst.AllowAll):
+            return ir.AllowSet(constraints=[], span=span, text=text)
+        out: list[ir.Member | ir.Bound] = []
+        ok = True
+        for c in allow.constraints:
+            got = self.allow_constraint(c)
+            if got is None:
+                ok = False
+            else:
+                out.extend(got)
+        return ir.AllowSet(constraints=out, span=span, text=text) if ok else None
+
+    def _not_a_control(self, expr: cst.Expr, span: cst.Span) -> None:
+        kind = self._kind_of(expr)
+        shown = self._src(_expr_span(expr))
+        if kind in ("real", "enum"):
+            self.error("SSC003", _expr_span(expr),
+                       f"the mode variable `{shown}` cannot be constrained in an allowed set",
+                       ["an allowed set constrains actions and params; put conditions on the mode in `when`"])
+        elif kind == "let":
+            self.error("SSC003", _expr_span(expr), f"the let `{shown}` cannot be constrained in an allowed set",
+                       ["an allowed set constrains actions and params"])
+        elif isinstance(expr, cst.Ref):
+            controls = [n for n, d in self.names.items() if d.kind == "control"]
+            self.error("SSC002", expr.span, f"undefined name `{shown}`", self._suggest(shown, controls) or self._suggest(shown, list(self.names)))
+        else:
+            self.error("SSC003", span, f"`{self._src(span)}` does not constrain an action or param",
+                       ["each constraint is `NAME in {...}`, `NAME not in {...}`, `NAME == V`, `NAME != V` or `NAME CMP LINEAR`"])
+
+    def allow_constraint(self, c: cst.Pred) -> list[ir.Member | ir.Bound] | None:
+        span, text = c.span.to_ir(), self._src(c.span)
+        if isinstance(c, cst.Membership):
+            if self._kind_of(c.subject) != "control":
+                self._not_a_control(c.subject, c.span)
+                return None
+            ctl = self.names[c.subject.name].node  # type: ignore[union-attr]
+            if ctl is None:
+                return None
+            values = self.control_values(ctl, c.items)
+            if values is None:
+                return None
+            if c.negated:
+                values = [v for v in ctl.choices if v not in values]
+            return [ir.Member(control=ctl.name, values=values, span=span, text=text)]
+        assert isinstance(c, cst.Compare)
+        out: list[ir.Member | ir.Bound] = []
+        for i, op_tok in enumerate(c.ops):
+            left, right = c.operands[i], c.operands[i + 1]
+            pspan = _expr_span(left).cover(_expr_span(right))
+            if self._kind_of(left) == "control":
+                ctl_ref, other, op = left, right, op_tok.text
+            elif self._kind_of(right) == "control":
+                ctl_ref, other, op = right, left, _FLIP[op_tok.text]
+            else:
+                self._not_a_control(left, pspan)
+                return None
+            got = self.control_bound(ctl_ref, op, other, op_tok, pspan if len(c.ops) > 1 else c.span)  # type: ignore[arg-type]
+            if got is None:
+                return None
+            out.append(got)
+        return out
+
+    def control_bound(self, ctl_ref: cst.Ref, op: str, other: cst.Expr, op_tok: cst.Name, span: cst.Span) -> ir.Member | ir.Bound | None:
+        ctl = self.names[ctl_ref.name].node
+        if ctl is None:
+            return None
+        ispan, text = span.to_ir(), self._src(span)
+        if self._kind_of(other) == "control":
+            self.error("SSC003", _expr_span(other), f"`{ctl.name}` is compared with another control `{self._src(_expr_span(other))}`",
+                       ["a bound may use mode variables and numbers only"])
+            return None
+        if isinstance(ctl, ir.SymbolicChoice):
+            if op not in ("==", "!="):
+                self.error("SSC003", op_tok.span, f"`{op_tok.text}` is not defined on the symbolic {ctl.role} `{ctl.name}`",
+                           [f"use `==`, `!=`, `in {{...}}` or `not in {{...}}`; its choices are {_choices(ctl)}"])
+                return None
+            if not isinstance(other, cst.Ref):
+                self.error("SSC003", _expr_span(other), f"`{ctl.name}` takes names, not numbers", [f"its choices are {_choices(ctl)}"])
+                return None
+            value = self.check_value(ctl, other.name, other.name, other.span)
+            if value is None:
+                return None
+            values = [value] if op == "==" else [v for v in ctl.choices if v != value]
+            return ir.Member(control=ctl.name, values=values, span=ispan, text=text)
+        bound = self.linear(other, "bound")
+        if bound is None:
+            return None
+        if op == "!=":
+            if isinstance(ctl, ir.NumericChoice) and bound.is_const:
+                value = self.check_value(ctl, bound.const, self._src(_expr_span(other)), _expr_span(other))
+                if value is None:
+                    return None
+                return ir.Member(control=ctl.name, values=[v for v in ctl.choices if v != value], span=ispan, text=text)
+            self.error("SSC003", op_tok.span,
+                       f"`!=` on `{ctl.name}` is not allowed here" + (" (an interval minus a point is not an interval)" if isinstance(ctl, ir.Interval) else " (the value depends on the mode)"),
+                       ["use `<` / `>` bounds" if isinstance(ctl, ir.Interval) else "use `not in {...}` with numbers"])
+            return None
+        if op == "==" and bound.is_const:
+            value = self.check_value(ctl, bound.const, self._src(_expr_span(other)), _expr_span(other))
+            if value is None:
+                return None
+            if isinstance(ctl, ir.NumericChoice):
+                return ir.Member(control=ctl.name, values=[value], span=ispan, text=text)
+        return ir.Bound(control=ctl.name, op=op, bound=bound.to_ir(), span=ispan, text=text)  # type: ignore[arg-type]
+
+    # -- fallback and requirements ----------------------------------------------------------
+    def fallback(self, decl: cst.FallbackDecl, controls: list) -> ir.Fallback | None:
+        values: dict[str, Fraction | str] = {}
+        seen: dict[str, cst.Span] = {}
+        ok = True
+        for item in decl.items:
+            name = item.name.text
+            if name in seen:
+                self.error("SSC005", item.name.span, f"`{name}` is given twice in the fallback", [f"first given at column {seen[name].column}"])
+                ok = False
+                continue
+            seen[name] = item.name.span
+            kind = self.names[name].kind if name in self.names else None
+            if kind is None:
+                self.error("SSC002", item.name.span, f"undefined name `{name}`",
+                           self._suggest(name, [c.name for c in controls]))
+                ok = False
+                continue
+            if kind != "control":
+                self.error("SSC003", item.name.span, f"`{name}` is not an action or param; the fallback sets controls only")
+                ok = False
+                continue
+            ctl = self.names[name].node
+            if ctl is None:
+                ok = False
+                continue
+            value = self.control_value(ctl, item.value, code="SSC007")
+            if value is None:
+                ok = False
+                continue
+            values[name] = value
+        missing = [c.name for c in controls if c.name not in seen]
+        if missing:
+            self.error(
+                "SSC007",
+                decl.span,
+                "the fallback gives no value for " + ", ".join(f"`{m}`" for m in missing),
+                ["the fallback needs one value for every action and param"],
+            )
+            ok = False
+        return ir.Fallback(values=values, span=decl.span.to_ir()) if ok else None
+
+    def require(self, decl: cst.RequireDecl) -> ir.Require | None:
+        self.rule_name = None
+        p = decl.pred
+        if isinstance(p, cst.Implies):
+            cond = self.pred(p.left, "require")
+            constraint = self.pred(p.right, "constraint")
+        else:
+            # `require NAME: CONSTRAINT` holds in every mode.
+            cond = ir.Const(value=True, span=p.span.to_ir(), text="true")
+            constraint = self.pred(p, "constraint")
+        if cond is None or constraint is None:
+            return None
+        return ir.Require(name=decl.name.text, pred=cond, constraint=constraint, span=decl.span.to_ir())
+
+
+# ---------------------------------------------------------------------------------------------
+
+
+def _expr_span(expr: cst.Expr) -> cst.Span:
+    return expr.span
+
+
+def _show(item: cst.SetItem) -> str:
+    return item.text
+
+
+def _q(value: Fraction) -> str:
+    """A rational as the user would write it (exact; decimal when it terminates)."""
+    if value.denominator == 1:
+        return str(value.numerator)
+    d = value.denominator
+    for p in (2, 5):
+        while d % p == 0:
+            d //= p
+    if d == 1:
+        from decimal import Decimal
+
+        return format(Decimal(value.numerator) / Decimal(value.denominator), "f")
+    return f"{value.numerator}/{value.denominator}"
+
+
+def _members(members: list[str]) -> str:
+    return "{" + ", ".join(members) + "}"
+
+
+def _choices(ctl) -> str:
+    return "{" + ", ".join(c if isinstance(c, str) else _q(c) for c in ctl.choices) + "}"
+
+
+def lower_module(module: cst.Module, text: str, path: str | None = None) -> tuple[ir.RulesetIR | None, list[Diagnostic]]:
+    lowerer = Lowerer(text, path)
+    result = lowerer.lower(module)
+    return result, lowerer.diags

@@ -1,0 +1,550 @@
+"""Text -> CST (`numerla_dsl.cst`), with SSC001 syntax errors and recovery.
+
+How recovery works: the whole file is lexed once (an unknown character is reported and skipped,
+then lexing resumes), the token stream is cut at every top-level keyword (`ruleset`, `mode`,
+`action`, `param`, `let`, `assume`, `rule`, `otherwise`, `fallback`, `require`; no expression can
+contain one), and each piece is parsed on its own by Lark's LALR parser with `start: item`. So a
+file reports one syntax error per broken item, and the items that parse are still checked by the
+front end. Nesting deeper than `MAX_DEPTH` is an SSC001 as well, which bounds every recursion
+downstream (lowering, the compiled function, the Z3 translation).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import lru_cache
+from importlib import resources
+
+from lark import Lark, Token, Tree
+from lark.exceptions import UnexpectedCharacters, UnexpectedInput, UnexpectedToken, VisitError
+from lark.lexer import PatternStr
+from lark.visitors import Transformer_NonRecursive, v_args
+
+from numerla_dsl import cst
+from numerla_dsl.diagnostics import Diagnostic
+
+GRAMMAR_VERSION = "1"
+MAX_DEPTH = 100  # nesting levels of parentheses / `not` / unary signs in one expression
+MAX_SYNTAX_ERRORS = 50
+
+TOP_LEVEL_KEYWORDS = {
+    "RULESET": "ruleset",
+    "MODE": "mode",
+    "ACTION": "action",
+    "PARAM": "param",
+    "LET": "let",
+    "ASSUME": "assume",
+    "RULE": "rule",
+    "OTHERWISE": "otherwise",
+    "FALLBACK": "fallback",
+    "REQUIRE": "require",
+}
+KEYWORDS = frozenset(
+    "ruleset mode action param let assume rule when allow otherwise fallback require real and or "
+    "not in true false".split()
+)
+
+_HUMAN = {
+    "NAME": "a name",
+    "NUMBER": "a number",
+    "STRING": "a string",
+    "CMP_OP": "a comparison (`<`, `<=`, `>`, `>=`, `==`, `!=`)",
+    "ADD_OP": "`+`, `-`",
+    "$END": "end of file",
+}
+# The order in which expected things are listed: nouns first, then keywords and punctuation.
+_FIRST = ["NAME", "NUMBER", "STRING", "CMP_OP"]
+
+
+@lru_cache(maxsize=1)
+def _lark() -> Lark:
+    text = resources.files("numerla_dsl").joinpath("grammar.lark").read_text(encoding="utf-8")
+    return Lark(text, parser="lalr", lexer="basic", propagate_positions=True, start="start")
+
+
+@dataclass
+class ParseResult:
+    module: cst.Module
+    diagnostics: list[Diagnostic] = field(default_factory=list)
+
+
+# ---------------------------------------------------------------------------------------------
+# Positions
+# ---------------------------------------------------------------------------------------------
+
+
+class _Lines:
+    """Offset -> (line, column) for one text."""
+
+    def __init__(self, text: str):
+        self.text = text
+        self.starts = [0]
+        pos = text.find("\n")
+        while pos != -1:
+            self.starts.append(pos + 1)
+            pos = text.find("\n", pos + 1)
+
+    def at(self, offset: int) -> tuple[int, int]:
+        import bisect
+
+        i = bisect.bisect_right(self.starts, offset) - 1
+        return i + 1, offset - self.starts[i] + 1
+
+    def span(self, start: int, end: int) -> cst.Span:
+        line, col = self.at(start)
+        end_line, end_col = self.at(end)
+        return cst.Span(line, col, end_line, end_col, start, end)
+
+
+def _diag(path: str | None, span: cst.Span, message: str, notes: list[str] | None = None) -> Diagnostic:
+    end_line, end_col = span.end_line, span.end_column
+    if (end_line, end_col) <= (span.line, span.column):
+        end_line, end_col = span.line, span.column + 1
+    return Diagnostic(
+        code="SSC001",
+        severity="error",
+        message=message,
+        path=path,
+        line=span.line,
+        column=span.column,
+        end_line=end_line,
+        end_column=end_col,
+        notes=notes or [],
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# Lexing with recovery
+# ---------------------------------------------------------------------------------------------
+
+
+def _lex(text: str, lines: _Lines, path: str | None) -> tuple[list[Token], list[cst.Comment], list[Diagnostic]]:
+    lark = _lark()
+    tokens: list[Token] = []
+    comments: list[cst.Comment] = []
+    diags: list[Diagnostic] = []
+    offset = 0
+    while offset <= len(text):
+        try:
+            for tok in lark.lex(text[offset:], dont_ignore=True):
+                start = tok.start_pos + offset
+                end = start + len(tok.value)
+                if tok.type == "COMMENT":
+                    line_start = lines.starts[lines.at(start)[0] - 1]
+                    own = text[line_start:start].strip() == ""
+                    comments.append(cst.Comment(tok.value.rstrip(), lines.span(start, end), own))
+                    continue
+                if tok.type.startswith("__IGNORE"):
+                    continue
+                line, col = lines.at(start)
+                end_line, end_col = lines.at(end)
+                tokens.append(
+                    Token(tok.type, tok.value, start, line, col, end_line, end_col, end)
+                )
+            break
+        except UnexpectedCharacters as e:
+            bad = offset + e.pos_in_stream
+            stop = bad + 1
+            char = text[bad]
+            if char == '"':
+                nl = text.find("\n", bad)
+                stop = len(text) if nl == -1 else nl
+                message = "unterminated string: a string ends with `\"` on the same line"
+            else:
+                # One diagnostic for a run of unknown characters, not one per character.
+                while stop < len(text) and not text[stop].isspace() and _unknown_at(text, stop):
+                    stop += 1
+                message = f"unexpected character {_show_chars(text[bad:stop])}"
+            if len(diags) < MAX_SYNTAX_ERRORS:
+                diags.append(_diag(path, lines.span(bad, stop), message, _char_notes(text[bad:stop])))
+            offset = stop
+    return tokens, comments, diags
+
+
+def _unknown_at(text: str, pos: int) -> bool:
+    try:
+        next(iter(_lark().lex(text[pos : pos + 64], dont_ignore=True)))
+    except UnexpectedCharacters as e:
+        return e.pos_in_stream == 0
+    except StopIteration:
+        return False
+    return False
+
+
+def _show_chars(s: str) -> str:
+    if len(s) > 20:
+        s = s[:20] + "..."
+    if all(c.isprintable() for c in s):
+        return f"`{s}`"
+    return repr(s)
+
+
+def _char_notes(s: str) -> list[str]:
+    hints = {
+        "&": "use `and` for conjunction",
+        "|": "use `or` for disjunction",
+        "!": "use `not` for negation, `!=` for inequality",
+        "'": "strings use double quotes",
+        "\x00": "the file looks binary (it contains NUL bytes)",
+    }
+    for c, hint in hints.items():
+        if s.startswith(c):
+            return [hint]
+    return []
+
+
+# ---------------------------------------------------------------------------------------------
+# Parsing items
+# ---------------------------------------------------------------------------------------------
+
+
+class _TooDeep(Exception):
+    def __init__(self, span: cst.Span):
+        self.span = span
+
+
+def _describe(tok: Token) -> str:
+    if tok.type == "$END":
+        return "end of file"
+    if tok.value in KEYWORDS and tok.type != "STRING":
+        return f"keyword `{tok.value}`"
+    if tok.type == "NAME":
+        return f"name `{tok.value}`"
+    if tok.type == "NUMBER":
+        return f"number `{tok.value}`"
+    if tok.type == "STRING":
+        return f"string {tok.value}"
+    return f"`{tok.value}`"
+
+
+def human_expected(names: set[str] | frozenset[str]) -> list[str]:
+    """Terminal names -> what a user would call them, in a stable order."""
+    lark = _lark()
+    names = set(names)
+    out: list[str] = []
+    if {"NAME", "NUMBER", "LPAR"} <= names:
+        out.append("a condition" if "NOT" in names else "an expression")
+        names -= {"NAME", "NUMBER", "LPAR", "ADD_OP", "NOT", "TRUE", "FALSE"}
+    for name in _FIRST:
+        if name in names:
+            out.append(_HUMAN[name])
+    rest: list[str] = []
+    for name in sorted(names):
+        if name in _FIRST:
+            continue
+        if name in _HUMAN:
+            rest.append(_HUMAN[name])
+            continue
+        try:
+            pattern = lark.get_terminal(name).pattern
+        except KeyError:
+            rest.append(name)
+            continue
+        rest.append(f"`{pattern.value}`" if isinstance(pattern, PatternStr) else name)
+    return out + sorted(set(rest), key=lambda s: (s.startswith("`"), s))
+
+
+def _exact_expected(lark: Lark, prefix: list[Token]) -> set[str]:
+    """The terminals that can really follow `prefix` (LALR's own error set merges states)."""
+    ip = lark.parse_interactive()
+    try:
+        for tok in prefix:
+            ip.feed_token(tok)
+        return set(ip.accepts())
+    except UnexpectedInput:
+        return set()
+
+
+def _join_or(items: list[str]) -> str:
+    if len(items) <= 1:
+        return "".join(items)
+    return ", ".join(items[:-1]) + " or " + items[-1]
+
+
+def _chunks(tokens: list[Token]) -> list[list[Token]]:
+    chunks: list[list[Token]] = []
+    for tok in tokens:
+        if tok.type in TOP_LEVEL_KEYWORDS or not chunks:
+            chunks.append([tok])
+        else:
+            chunks[-1].append(tok)
+    return chunks
+
+
+def parse_module(text: str, path: str | None = None) -> ParseResult:
+    """Parse a whole rule file. Never raises on bad input: problems become SSC001 diagnostics."""
+    lines = _Lines(text)
+    tokens, comments, diags = _lex(text, lines, path)
+    module = cst.Module(comments=comments)
+    end_span = lines.span(len(text), len(text))
+    if not tokens:
+        if not diags:
+            diags.append(
+                _diag(path, cst.Span(1, 1, 1, 1, 0, 0), "empty rule file: expected `ruleset NAME`",
+                      ["a rule file starts with `ruleset NAME [\"description\"]`"])
+            )
+        return ParseResult(module, diags)
+    chunks = _chunks(tokens)
+    if tokens[0].type != "RULESET":
+        first = tokens[0]
+        diags.append(
+            _diag(path, _tok_span(first), f"unexpected {_describe(first)}; expected `ruleset`",
+                  ["a rule file starts with `ruleset NAME [\"description\"]` (after any comments)"])
+        )
+        if first.type not in TOP_LEVEL_KEYWORDS:
+            chunks = chunks[1:]  # the junk before the first item is already reported
+    builder = _CstBuilder(text, lines)
+    lark = _lark()
+    for i, chunk in enumerate(chunks):
+        if len(diags) >= MAX_SYNTAX_ERRORS:
+            diags.append(_diag(path, _tok_span(chunk[0]), f"too many syntax errors; stopped after {MAX_SYNTAX_ERRORS}"))
+            break
+        following = chunks[i + 1][0] if i + 1 < len(chunks) else None
+        item = _parse_chunk(lark, builder, chunk, following, end_span, path, diags)
+        if item is not None:
+            module.items.append(item)
+    return ParseResult(module, diags)
+
+
+def _tok_span(tok: Token) -> cst.Span:
+    return cst.Span(tok.line, tok.column, tok.end_line, tok.end_column, tok.start_pos, tok.end_pos)
+
+
+def _parse_chunk(
+    lark: Lark,
+    builder: "_CstBuilder",
+    chunk: list[Token],
+    following: Token | None,
+    end_span: cst.Span,
+    path: str | None,
+    diags: list[Diagnostic],
+) -> cst.Item | None:
+    ip = lark.parse_interactive()
+    head = chunk[0]
+    fed = 0
+    try:
+        for tok in chunk:
+            ip.feed_token(tok)
+            fed += 1
+        tree = ip.feed_eof(chunk[-1])
+    except UnexpectedToken as e:
+        tok = e.token
+        at_end = tok.type == "$END"
+        expected = human_expected(_exact_expected(lark, chunk[:fed]) or set(e.expected))
+        if at_end:
+            shown = following
+            span = _tok_span(following) if following is not None else end_span
+            what = _describe(following) if following is not None else "end of file"
+        else:
+            shown = tok
+            span = _tok_span(tok)
+            what = _describe(tok)
+        message = f"unexpected {what}"
+        if expected:
+            message += f"; expected {_join_or(expected)}"
+        notes: list[str] = []
+        previous = chunk[fed - 1] if fed else None
+        if (
+            shown is not None
+            and shown.value in KEYWORDS
+            and "NAME" in e.expected
+            and "NUMBER" not in e.expected
+            and previous is not None
+            and previous.end_line == shown.line
+        ):
+            notes.append(f"`{shown.value}` is a reserved keyword and cannot be used as a name")
+        if at_end and head.type in TOP_LEVEL_KEYWORDS:
+            notes.append(f"the `{head.value}` item that starts at line {head.line} is incomplete")
+        if shown is not None and shown.type == "NAME" and "CMP_OP" in e.expected and shown.value in {"is", "equals"}:
+            notes.append("write `==` for equality")
+        if shown is not None and shown.value == "=" and "CMP_OP" in e.expected:
+            notes.append("write `==` to compare; `=` only appears in `let` and `fallback`")
+        diags.append(_diag(path, span, message, notes))
+        return None
+    except UnexpectedInput as e:  # pragma: no cover - the basic lexer already ran
+        diags.append(_diag(path, _tok_span(head), f"syntax error: {e}"))
+        return None
+    try:
+        return builder.transform(tree).children[0]
+    except VisitError as e:
+        if isinstance(e.orig_exc, _TooDeep):
+            diags.append(
+                _diag(path, e.orig_exc.span,
+                      f"expression nested too deeply (more than {MAX_DEPTH} levels)",
+                      ["split it with `let` or remove redundant parentheses"])
+            )
+            return None
+        raise
+
+
+# ---------------------------------------------------------------------------------------------
+# Lark tree -> CST (non-recursive, so deep input cannot overflow the Python stack)
+# ---------------------------------------------------------------------------------------------
+
+
+@v_args(meta=True)
+class _CstBuilder(Transformer_NonRecursive):
+    def __init__(self, text: str, lines: _Lines):
+        super().__init__(visit_tokens=False)
+        self.text = text
+        self.lines = lines
+        self.depth: dict[int, int] = {}
+
+    def _span(self, meta) -> cst.Span:
+        return self.lines.span(meta.start_pos, meta.end_pos)
+
+    def _nest(self, node, *children, absorbed=None):
+        """Record the node's nesting depth; a flattened chain (`absorbed`) does not deepen it."""
+        d = 1 + max((self.depth.get(id(c), 0) for c in children), default=0)
+        if absorbed is not None:
+            d = max(d, self.depth.get(id(absorbed), 0))
+        if d > MAX_DEPTH:
+            raise _TooDeep(node.span)
+        self.depth[id(node)] = d
+        return node
+
+    @staticmethod
+    def _tok(tok: Token) -> cst.Span:
+        return _tok_span(tok)
+
+    def _name(self, tok: Token) -> cst.Name:
+        return cst.Name(str(tok), self._tok(tok))
+
+    # -- leaves
+    def signed_number(self, meta, ch):
+        return cst.SignedNumber("".join(str(t) for t in ch), self._span(meta))
+
+    def name(self, meta, ch):
+        return self._name(ch[0])
+
+    def set_lit(self, meta, ch):
+        return cst.SetLit([c for c in ch if c is not None], self._span(meta))
+
+    # -- expressions
+    def number(self, meta, ch):
+        return cst.Number(str(ch[0]), self._span(meta))
+
+    def ref(self, meta, ch):
+        return cst.Ref(str(ch[0]), self._span(meta))
+
+    def signed(self, meta, ch):
+        return self._nest(cst.Signed(str(ch[0]), ch[1], self._span(meta)), ch[1])
+
+    def sum(self, meta, ch):
+        left, op, right = ch
+        if isinstance(left, cst.Sum):
+            node = cst.Sum(left.first, left.rest + [(str(op), right)], self._span(meta))
+            return self._nest(node, right, absorbed=left)
+        return self._nest(cst.Sum(left, [(str(op), right)], self._span(meta)), left, right)
+
+    def product(self, meta, ch):
+        left, op, right = ch
+        if isinstance(left, cst.Product):
+            node = cst.Product(left.first, left.rest + [(str(op), right)], self._span(meta))
+            return self._nest(node, right, absorbed=left)
+        return self._nest(cst.Product(left, [(str(op), right)], self._span(meta)), left, right)
+
+    # -- predicates
+    def true(self, meta, ch):
+        return cst.BoolLit(True, self._span(meta))
+
+    def false(self, meta, ch):
+        return cst.BoolLit(False, self._span(meta))
+
+    def comparison(self, meta, ch):
+        operands = ch[0::2]
+        ops = [self._name(t) for t in ch[1::2]]
+        return self._nest(cst.Compare(operands, ops, self._span(meta)), *operands)
+
+    def member(self, meta, ch):
+        return self._nest(cst.Membership(ch[0], False, ch[1], self._span(meta)), ch[0])
+
+    def not_member(self, meta, ch):
+        return self._nest(cst.Membership(ch[0], True, ch[1], self._span(meta)), ch[0])
+
+    def not_(self, meta, ch):
+        return self._nest(cst.NotP(ch[0], self._span(meta)), ch[0])
+
+    def and_(self, meta, ch):
+        left, right = ch
+        if isinstance(left, cst.AndP):
+            return self._nest(cst.AndP(left.args + [right], self._span(meta)), right, absorbed=left)
+        return self._nest(cst.AndP([left, right], self._span(meta)), left, right)
+
+    def or_(self, meta, ch):
+        left, right = ch
+        if isinstance(left, cst.OrP):
+            return self._nest(cst.OrP(left.args + [right], self._span(meta)), right, absorbed=left)
+        return self._nest(cst.OrP([left, right], self._span(meta)), left, right)
+
+    def implies(self, meta, ch):
+        return self._nest(cst.Implies(ch[0], ch[1], self._span(meta)), ch[0], ch[1])
+
+    # -- items
+    def ruleset_decl(self, meta, ch):
+        desc = _string(ch[1]) if len(ch) > 1 else None
+        return cst.RulesetDecl(self._name(ch[0]), desc, self._span(meta))
+
+    def mode_decl(self, meta, ch):
+        return cst.ModeDecl(list(ch), self._span(meta))
+
+    def mode_var(self, meta, ch):
+        return cst.ModeVarDecl(self._name(ch[0]), ch[1], self._span(meta))
+
+    def real_domain(self, meta, ch):
+        return cst.RealDomain(ch[0], ch[1], self._span(meta))
+
+    def action_decl(self, meta, ch):
+        return cst.ControlDecl("action", self._name(ch[0]), ch[1], self._span(meta))
+
+    def param_decl(self, meta, ch):
+        return cst.ControlDecl("param", self._name(ch[0]), ch[1], self._span(meta))
+
+    def let_decl(self, meta, ch):
+        return cst.LetDecl(self._name(ch[0]), ch[1], self._span(meta))
+
+    def assume_decl(self, meta, ch):
+        return cst.AssumeDecl(ch[0], self._span(meta))
+
+    def rule_decl(self, meta, ch):
+        if len(ch) == 4:
+            name, desc, when, allow = ch
+            description = _string(desc)
+        else:
+            name, when, allow = ch
+            description = None
+        return cst.RuleDecl(self._name(name), description, when, allow, self._span(meta))
+
+    def allow_all(self, meta, ch):
+        return cst.AllowAll(self._span(meta))
+
+    def allow_list(self, meta, ch):
+        return cst.AllowList(list(ch), self._span(meta))
+
+    def otherwise_decl(self, meta, ch):
+        return cst.OtherwiseDecl(ch[0], self._span(meta))
+
+    def fallback_decl(self, meta, ch):
+        return cst.FallbackDecl(list(ch), self._span(meta))
+
+    def fallback_item(self, meta, ch):
+        return cst.FallbackItem(self._name(ch[0]), ch[1], self._span(meta))
+
+    def require_decl(self, meta, ch):
+        return cst.RequireDecl(self._name(ch[0]), ch[1], self._span(meta))
+
+
+def _string(tok: Token) -> str:
+    body = str(tok)[1:-1]
+    out: list[str] = []
+    i = 0
+    while i < len(body):
+        c = body[i]
+        if c == "\\" and i + 1 < len(body):
+            nxt = body[i + 1]
+            out.append({"n": "\n", "t": "\t"}.get(nxt, nxt))
+            i += 2
+            continue
+        out.append(c)
+        i += 1
+    return "".join(out)
