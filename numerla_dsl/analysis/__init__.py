@@ -1,0 +1,51 @@
+"""The Z3 analyses of a ruleset: SSC101..SSC108.
+
+`run_all(ir, options)` runs them all in one incremental solver pass (`ordered_pass`); each check
+lives in its own module with its contract ("unsat iff the property holds") in the docstring:
+
+| code   | module                  |
+|--------|-------------------------|
+| SSC101 | `coverage_gap`          |
+| SSC102 | `shadowed`              |
+| SSC103 | `vacuous`               |
+| SSC104 | `empty_set`             |
+| SSC105 | `requirements`          |
+| SSC106 | `unreachable_otherwise` |
+| SSC107 | `inconclusive`          |
+| SSC108 | `no_mode`               |
+
+The symbolic compiler is `smt`, the interval prefilters `bounds`, the solver session with deadline
+and witness search `session`, and the counterexamples and their replay `witness`. Importing this
+package does not import z3; `run_all` does.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from numerla_dsl.diagnostics import Diagnostic
+    from numerla_dsl.ir import RulesetIR
+
+
+def run_all(ir: "RulesetIR", options: object = None) -> list["Diagnostic"]:
+    """Every analysis of one ruleset; `options.timeout` (seconds, per file) bounds the solver time."""
+    from numerla_dsl.analysis import ordered_pass
+
+    timeout = float(getattr(options, "timeout", 10.0) or 10.0)
+    return ordered_pass.run(ir, timeout)
+
+
+def register(analyses: list) -> None:
+    """Add `run_all` to a lint pipeline's list of analyses (once)."""
+    if run_all not in analyses:
+        analyses.append(run_all)
+
+
+def _register_with_lint() -> None:
+    from numerla_dsl import lint  # light: lint imports neither z3 nor this package's modules
+
+    register(lint.ANALYSES)
+
+
+_register_with_lint()

@@ -1,0 +1,235 @@
+"""Interval prefilters: exact bound propagation over the mode ranges, to skip solver calls.
+
+A `Box` over-approximates a set of modes: an interval (with strictness) per real variable and a set of
+members per enumeration. `pred_box` gives a box containing every mode of a box that satisfies a
+predicate (one round of bound propagation for multi-variable comparisons); `truth` tells whether a
+predicate holds on *all* modes of a box, on *none*, or either (None). All arithmetic is on Fractions,
+so a verdict here is as exact as the solver's; an undecided case goes to the solver.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from fractions import Fraction
+from typing import Optional
+
+from numerla_dsl.ir import And, Cmp, Const, EnumIn, Linear, Not, Or, Pred, RealVar, RulesetIR
+
+from numerla_dsl.analysis.smt import negate_op
+
+# (lo, lo_strict, hi, hi_strict)
+Span1 = tuple[Fraction, bool, Fraction, bool]
+
+
+@dataclass(frozen=True)
+class Box:
+    reals: dict[str, Span1]
+    enums: dict[str, frozenset[str]]
+    void: bool = False  # known empty (a false constant), whatever the intervals say
+
+    def is_empty(self) -> bool:
+        if self.void:
+            return True
+        for lo, ls, hi, hs in self.reals.values():
+            if lo > hi or (lo == hi and (ls or hs)):
+                return True
+        return any(not s for s in self.enums.values())
+
+    def with_real(self, name: str, span: Span1) -> "Box":
+        reals = dict(self.reals)
+        reals[name] = span
+        return Box(reals, self.enums, self.void)
+
+    def intersect(self, other: "Box") -> "Box":
+        reals = {}
+        for n, (lo, ls, hi, hs) in self.reals.items():
+            lo2, ls2, hi2, hs2 = other.reals[n]
+            if lo2 > lo or (lo2 == lo and ls2):
+                lo, ls = lo2, ls2
+            if hi2 < hi or (hi2 == hi and hs2):
+                hi, hs = hi2, hs2
+            reals[n] = (lo, ls, hi, hs)
+        enums = {n: s & other.enums[n] for n, s in self.enums.items()}
+        return Box(reals, enums, self.void or other.void)
+
+    def hull(self, other: "Box") -> "Box":
+        if self.is_empty():
+            return other
+        if other.is_empty():
+            return self
+        reals = {}
+        for n, (lo, ls, hi, hs) in self.reals.items():
+            lo2, ls2, hi2, hs2 = other.reals[n]
+            new_lo, new_ls = (lo, ls) if lo < lo2 else (lo2, ls2) if lo2 < lo else (lo, ls and ls2)
+            new_hi, new_hs = (hi, hs) if hi > hi2 else (hi2, hs2) if hi2 > hi else (hi, hs and hs2)
+            reals[n] = (new_lo, new_ls, new_hi, new_hs)
+        enums = {n: s | other.enums[n] for n, s in self.enums.items()}
+        return Box(reals, enums)
+
+    def center(self, members: dict[str, list[str]]) -> dict[str, Fraction | str]:
+        """A mode inside a non-empty box: the midpoint of each interval, the first member of each set."""
+        point: dict[str, Fraction | str] = {n: (lo + hi) / 2 for n, (lo, _, hi, _) in self.reals.items()}
+        for n, s in self.enums.items():
+            point[n] = next(m for m in members[n] if m in s)
+        return point
+
+
+def space_box(ir: RulesetIR) -> Box:
+    reals: dict[str, Span1] = {}
+    enums: dict[str, frozenset[str]] = {}
+    for v in ir.mode:
+        if isinstance(v, RealVar):
+            reals[v.name] = (v.lo, False, v.hi, False)
+        else:
+            enums[v.name] = frozenset(v.members)
+    return Box(reals, enums)
+
+
+def linear_range(lin: Linear, box: Box) -> tuple[Fraction, Fraction]:
+    """The closed hull of the values `lin` takes on the box."""
+    lo = hi = lin.const
+    for n, c in lin.coeffs.items():
+        a, _, b, _ = box.reals[n]
+        if c >= 0:
+            lo += c * a
+            hi += c * b
+        else:
+            lo += c * b
+            hi += c * a
+    return lo, hi
+
+
+_FLIP = {"<": ">", "<=": ">=", ">": "<", ">=": "<=", "==": "==", "!=": "!="}
+
+
+def _restrict(box: Box, name: str, op: str, value: Fraction) -> Box:
+    """Intersect the box with `name OP value`."""
+    lo, ls, hi, hs = box.reals[name]
+    if op in ("<", "<=", "=="):
+        strict = op == "<"
+        if value < hi or (value == hi and strict):
+            hi, hs = value, strict
+    if op in (">", ">=", "=="):
+        strict = op == ">"
+        if value > lo or (value == lo and strict):
+            lo, ls = value, strict
+    return box.with_real(name, (lo, ls, hi, hs))
+
+
+def _cmp_box(lin: Linear, op: str, box: Box) -> Box:
+    coeffs = {n: c for n, c in lin.coeffs.items() if c != 0}
+    if not coeffs:
+        holds = _const_cmp(lin.const, op)
+        return box if holds else _empty_like(box)
+    if op == "!=":
+        return box
+    if len(coeffs) == 1:
+        (n, c), = coeffs.items()
+        return _restrict(box, n, op if c > 0 else _FLIP[op], -lin.const / c)
+    # One round of propagation: c_j x_j OP -(rest), rest ranging over the box.
+    out = box
+    for n, c in coeffs.items():
+        rest = Linear(coeffs={m: d for m, d in coeffs.items() if m != n}, const=lin.const)
+        rlo, rhi = linear_range(rest, box)
+        # c x + rest OP 0 has a solution only if c x OP' some value of -rest
+        if op in ("<", "<="):
+            out = _restrict(out, n, "<=" if c > 0 else ">=", -rlo / c)
+        elif op in (">", ">="):
+            out = _restrict(out, n, ">=" if c > 0 else "<=", -rhi / c)
+        else:  # ==
+            a, b = sorted((-rlo / c, -rhi / c))
+            out = _restrict(_restrict(out, n, ">=", a), n, "<=", b)
+    return out
+
+
+def _empty_like(box: Box) -> Box:
+    return Box(box.reals, box.enums, void=True)
+
+
+def _const_cmp(value: Fraction, op: str) -> bool:
+    return {
+        "<": value < 0,
+        "<=": value <= 0,
+        ">": value > 0,
+        ">=": value >= 0,
+        "==": value == 0,
+        "!=": value != 0,
+    }[op]
+
+
+def pred_box(p: Pred, box: Box, positive: bool = True) -> Box:
+    """A box containing every mode of `box` where `p` holds (where it fails, if not `positive`)."""
+    if isinstance(p, Const):
+        return box if p.value == positive else _empty_like(box)
+    if isinstance(p, Cmp):
+        return _cmp_box(p.expr, p.op if positive else negate_op(p.op), box)
+    if isinstance(p, EnumIn):
+        members = frozenset(p.members)
+        cur = box.enums[p.var]
+        return Box(box.reals, {**box.enums, p.var: cur & members if positive else cur - members}, box.void)
+    if isinstance(p, Not):
+        return pred_box(p.arg, box, not positive)
+    if isinstance(p, (And, Or)):
+        conj = isinstance(p, And) == positive
+        if conj:
+            out = box
+            for _ in range(2):  # a second sweep lets later bounds tighten earlier propagation
+                for a in p.args:
+                    out = pred_box(a, out, positive)
+                    if out.is_empty():
+                        return out
+            return out
+        hull: Optional[Box] = None
+        for a in p.args:
+            b = pred_box(a, box, positive)
+            if b.is_empty():
+                continue
+            hull = b if hull is None else hull.hull(b)
+        return hull if hull is not None else _empty_like(box)
+    return box  # control atoms do not restrict the mode
+
+
+def truth(p: Pred, box: Box, positive: bool = True) -> Optional[bool]:
+    """True if `p` holds on every mode of the box, False if on none, None if it depends."""
+    if isinstance(p, Const):
+        return p.value == positive
+    if isinstance(p, Cmp):
+        op = p.op if positive else negate_op(p.op)
+        lo, hi = linear_range(p.expr, box)
+        if _interval_all(lo, hi, op):
+            return True
+        if _interval_all(lo, hi, negate_op(op)):
+            return False
+        return None
+    if isinstance(p, EnumIn):
+        inside = box.enums[p.var] & frozenset(p.members)
+        if inside == box.enums[p.var]:
+            return positive
+        if not inside:
+            return not positive
+        return None
+    if isinstance(p, Not):
+        return truth(p.arg, box, not positive)
+    if isinstance(p, (And, Or)):
+        conj = isinstance(p, And) == positive
+        unknown = False
+        for a in p.args:
+            t = truth(a, box, positive)
+            if t is None:
+                unknown = True
+            elif t != conj:
+                return t
+        return None if unknown else conj
+    return None
+
+
+def _interval_all(lo: Fraction, hi: Fraction, op: str) -> bool:
+    """Every value v in [lo, hi] has `v OP 0` (on the closed hull, so conservative)."""
+    return {
+        "<": hi < 0,
+        "<=": hi <= 0,
+        ">": lo > 0,
+        ">=": lo >= 0,
+        "==": lo == 0 and hi == 0,
+        "!=": lo > 0 or hi < 0,
+    }[op]

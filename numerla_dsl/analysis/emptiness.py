@@ -1,0 +1,136 @@
+"""The emptiness of an allowed set, as a predicate over the mode (IR, quantifier-free, exact).
+
+An allowed set is a product of per-control sets, so it is empty iff some control's set is:
+* a discrete control: every choice fails one of its constraints at the mode (a `Member` fails or
+  passes outright; a `Bound` `c OP bound(mode)` becomes the comparison `c - bound(mode) OP 0`);
+* an interval control cut by bounds: some lower bound (its range's `lo`, `>`, `>=`, `==`) lies above
+  some upper bound (`hi`, `<`, `<=`, `==`), or meets it while one of the two is strict.
+
+Being IR, the one predicate serves the solver (`smt`), the interval prefilter (`bounds.truth`) and
+the exact point evaluation (`exact_eval`).
+"""
+
+from __future__ import annotations
+
+from fractions import Fraction
+from typing import Sequence
+
+from numerla_dsl.ir import (
+    AllowSet,
+    And,
+    Bound,
+    Cmp,
+    Const,
+    Linear,
+    Member,
+    NumericChoice,
+    Or,
+    Pred,
+    RulesetIR,
+    SymbolicChoice,
+)
+
+_NEGATED = {"<": ">=", "<=": ">", ">": "<=", ">=": "<", "==": "!=", "!=": "=="}
+
+
+def _sub(a: Linear, b: Linear) -> Linear:
+    names = list(dict.fromkeys([*a.coeffs, *b.coeffs]))
+    coeffs = {n: a.coeffs.get(n, Fraction(0)) - b.coeffs.get(n, Fraction(0)) for n in names}
+    return Linear(coeffs={n: c for n, c in coeffs.items() if c != 0}, const=a.const - b.const)
+
+
+def _any(parts: list[Pred]) -> Pred:
+    parts = [p for p in parts if not (isinstance(p, Const) and not p.value)]
+    if any(isinstance(p, Const) and p.value for p in parts):
+        return Const(value=True)
+    if not parts:
+        return Const(value=False)
+    return parts[0] if len(parts) == 1 else Or(args=parts)
+
+
+def _all(parts: list[Pred]) -> Pred:
+    parts = [p for p in parts if not (isinstance(p, Const) and p.value)]
+    if any(isinstance(p, Const) and not p.value for p in parts):
+        return Const(value=False)
+    if not parts:
+        return Const(value=True)
+    return parts[0] if len(parts) == 1 else And(args=parts)
+
+
+def _cmp(lin: Linear, op: str) -> Pred:
+    if not lin.coeffs:
+        v = lin.const
+        return Const(value={"<": v < 0, "<=": v <= 0, ">": v > 0, ">=": v >= 0, "==": v == 0, "!=": v != 0}[op])
+    return Cmp(expr=lin, op=op)
+
+
+def choice_fails(value: Fraction, constraints: Sequence[Member | Bound]) -> Pred:
+    """At the mode, the numeric choice `value` fails one of `constraints`."""
+    parts: list[Pred] = []
+    for k in constraints:
+        if isinstance(k, Member):
+            if not any(not isinstance(v, str) and Fraction(v) == value for v in k.values):
+                return Const(value=True)
+            continue
+        parts.append(_cmp(_sub(Linear(const=value), k.bound), _NEGATED[k.op]))
+    return _any(parts)
+
+
+def choice_passes(value: Fraction, constraints: Sequence[Member | Bound]) -> Pred:
+    """At the mode, the numeric choice `value` passes every one of `constraints`."""
+    parts: list[Pred] = []
+    for k in constraints:
+        if isinstance(k, Member):
+            if not any(not isinstance(v, str) and Fraction(v) == value for v in k.values):
+                return Const(value=False)
+            continue
+        parts.append(_cmp(_sub(Linear(const=value), k.bound), k.op))
+    return _all(parts)
+
+
+def control_empty(ir: RulesetIR, control: str, constraints: Sequence[Member | Bound]) -> Pred:
+    c = ir.control(control)
+    if isinstance(c, SymbolicChoice):
+        allowed = set(c.choices)
+        for k in constraints:
+            if isinstance(k, Member):
+                allowed &= set(k.values)
+        return Const(value=not allowed)
+    members = [k for k in constraints if isinstance(k, Member)]
+    if isinstance(c, NumericChoice) or members:
+        if isinstance(c, NumericChoice):
+            candidates = list(c.choices)
+        else:  # an interval restricted to listed values: those values inside its range
+            candidates = [Fraction(v) for v in members[0].values if not isinstance(v, str)]
+            candidates = [v for v in candidates if c.lo <= v <= c.hi]
+        return _all([choice_fails(v, constraints) for v in candidates])
+    lowers: list[tuple[Linear, bool]] = [(Linear(const=c.lo), False)]
+    uppers: list[tuple[Linear, bool]] = [(Linear(const=c.hi), False)]
+    for k in constraints:
+        assert isinstance(k, Bound)
+        if k.op in (">", ">=", "=="):
+            lowers.append((k.bound, k.op == ">"))
+        if k.op in ("<", "<=", "=="):
+            uppers.append((k.bound, k.op == "<"))
+    parts: list[Pred] = []
+    for lo, lo_strict in lowers:
+        for hi, hi_strict in uppers:
+            parts.append(_cmp(_sub(lo, hi), ">=" if (lo_strict or hi_strict) else ">"))
+    return _any(parts)
+
+
+def by_control(allow: AllowSet) -> dict[str, list[Member | Bound]]:
+    out: dict[str, list[Member | Bound]] = {}
+    for k in allow.constraints:
+        out.setdefault(k.control, []).append(k)
+    return out
+
+
+def empty_pred(ir: RulesetIR, allow: AllowSet) -> Pred:
+    """At the mode, some control's allowed set is empty."""
+    return _any([control_empty(ir, name, ks) for name, ks in by_control(allow).items()])
+
+
+def empty_controls(ir: RulesetIR, allow: AllowSet) -> dict[str, Pred]:
+    """Each constrained control with the predicate "its set is empty at the mode"."""
+    return {name: control_empty(ir, name, ks) for name, ks in by_control(allow).items()}

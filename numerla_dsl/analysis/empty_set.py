@@ -1,0 +1,90 @@
+"""SSC104: an empty allowed set, including bounds that move with the mode.
+
+Contract: `space and assumes and (rule i decides) and (some control's set is empty at the mode)` is
+unsat iff rule i never allows nothing; for `otherwise` "rule i decides" is "no rule holds".
+"Some control's set is empty" is the exact quantifier-free predicate of `emptiness.empty_pred`.
+Prefilter: if that predicate is false on the whole box of the rule's guard (`bounds.truth`), no solver
+call is made. A witness is replayed: the compiled function must decide by that rule (or `otherwise`)
+and show an empty set at the witness mode.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from numerla_dsl.analysis import bounds
+from numerla_dsl.analysis.emptiness import empty_controls, empty_pred
+from numerla_dsl.analysis.exact_eval import holds
+from numerla_dsl.analysis.reporting import diagnostic, mode_text, replay_note
+from numerla_dsl.analysis.witness import (
+    assumptions_hold,
+    counterexample,
+    float_point,
+    shows_empty_set,
+)
+from numerla_dsl.diagnostics import Diagnostic
+from numerla_dsl.ir import AllowSet, Const, Span
+
+if TYPE_CHECKING:
+    from numerla_dsl.analysis.ordered_pass import Pass
+
+
+def _report(p: "Pass", index: int | None, allow: AllowSet, span: Span | None, name: str | None,
+            decides, region, box: bounds.Box) -> list[Diagnostic]:
+    emp = empty_pred(p.ir, allow)
+    if isinstance(emp, Const) and not emp.value:
+        return []
+    if bounds.truth(emp, box) is False:
+        p.session.stats.decided_by_bounds += 1
+        return []
+    who = f"rule `{name}`" if name is not None else "`otherwise`"
+    what = f"whether {who} can allow nothing"
+    c = p.compiler
+    lit = p.session.literal(c.pred(emp), "empty")
+    out = p.session.check([*decides, lit], check="SSC104", what=what, rule=name, span=span)
+    if out.status != "sat":
+        return []
+
+    def shows(cex) -> bool:
+        if not assumptions_hold(p.ir, cex) or not holds(emp, float_point(cex)):
+            return False
+        return shows_empty_set(p.ruleset, p.ir, cex, index)
+
+    w = p.session.witness(
+        out.model,
+        lambda m: [*region(m), c.pred(emp, True, m)],
+        lambda model: counterexample(c.mode_of(model)),
+        shows,
+        check="SSC104",
+        what=what,
+        rule=name,
+        span=span,
+    )
+    point = float_point(w.counterexample) if w.replayed else c.mode_of(out.model)
+    empties = [ctl for ctl, q in empty_controls(p.ir, allow).items() if holds(q, point)]
+    sets = ", ".join(f"`{e}`" for e in empties) or "a control"
+    return [
+        diagnostic(
+            "SSC104",
+            f"{who} allows nothing at mode {mode_text(w.counterexample)}: the allowed set of {sets} is empty",
+            span,
+            path=p.path,
+            rule=name,
+            counterexample=w.counterexample,
+            notes=replay_note(w.replayed, w.margin),
+        )
+    ]
+
+
+def check_rule(p: "Pass", i: int) -> list[Diagnostic]:
+    rule = p.ir.rules[i]
+    return _report(p, i, rule.allow, rule.span, rule.name, p.decides(i),
+                   lambda m: p.decides_region(i, m), p.boxes[i])
+
+
+def check_otherwise(p: "Pass") -> list[Diagnostic]:
+    """Called only when some mode reaches `otherwise` (the no-rule region is not empty)."""
+    if p.ir.otherwise is None:
+        return []
+    o = p.ir.otherwise
+    return _report(p, None, o.allow, o.span, None, p.none_holds(), p.none_holds_region, p.space)

@@ -1,0 +1,51 @@
+"""SSC107: analysis inconclusive (the solver gave up, or the file's time-out ran out).
+
+Contract: reported for every check whose query came back `unknown` or was not run before the
+deadline; such a check is never counted as a pass. Checks cut off by the time-out are grouped in one
+diagnostic so that a huge file gives one clear warning, not thousands.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from numerla_dsl.analysis.reporting import diagnostic
+from numerla_dsl.diagnostics import Diagnostic
+
+if TYPE_CHECKING:
+    from numerla_dsl.analysis.ordered_pass import Pass
+
+MAX_LISTED = 5
+
+
+def report(p: "Pass") -> list[Diagnostic]:
+    out: list[Diagnostic] = []
+    timed_out = [x for x in p.session.inconclusive if x.reason == "timeout"]
+    for x in p.session.inconclusive:
+        if x.reason != "timeout":
+            out.append(
+                diagnostic(
+                    "SSC107",
+                    f"analysis inconclusive: the solver could not decide {x.what} ({x.check}; {x.reason})",
+                    x.span,
+                    path=p.path,
+                    rule=x.rule,
+                )
+            )
+    if timed_out:
+        first = timed_out[0]
+        listed = [f"{x.what} ({x.check})" for x in timed_out[:MAX_LISTED]]
+        more = len(timed_out) - len(listed)
+        out.append(
+            diagnostic(
+                "SSC107",
+                f"analysis inconclusive: the time-out of {p.session.timeout:g} s ran out; "
+                f"{len(timed_out)} check{'s' if len(timed_out) != 1 else ''} undecided, first: {first.what}",
+                first.span,
+                path=p.path,
+                rule=first.rule,
+                notes=listed + ([f"... and {more} more"] if more > 0 else [])
+                + ["raise `--timeout SECONDS`, or split the file"],
+            )
+        )
+    return out

@@ -1,0 +1,56 @@
+"""SSC108: the assumptions leave no mode at all.
+
+Contract: `ranges and enumeration bounds and every assume` is unsat iff the assumptions leave no mode
+(the diagnostic is reported exactly then). Each assume goes in as an assumption literal, so the unsat
+core, shrunk to a minimal one, names the assumes that contradict each other (with the ranges).
+On sat the assumes are added to the solver for good: every later query is about assumed modes only.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from numerla_dsl.analysis import bounds
+from numerla_dsl.analysis.reporting import diagnostic
+from numerla_dsl.diagnostics import Diagnostic
+
+if TYPE_CHECKING:
+    from numerla_dsl.analysis.ordered_pass import Pass
+
+
+def check(p: "Pass") -> tuple[list[Diagnostic], bool]:
+    """(diagnostics, whether some mode satisfies the assumptions; True when undecided)."""
+    ir = p.ir
+    if not ir.assumes:
+        return [], True
+    c = p.compiler
+    preds = [a.pred for a in ir.assumes]
+    # Prefilter: an assume that is false on the whole space box is contradiction enough; an assume
+    # true on the whole box adds nothing.
+    if all(bounds.truth(q, p.space) is True for q in preds):
+        p.session.stats.decided_by_bounds += 1
+        return [], True
+    lits = [p.session.literal(c.pred(q), "assume") for q in preds]
+    out = p.session.check(lits, check="SSC108", what="whether the assumptions leave any mode", want_core=True)
+    if out.status == "unsat":
+        core = p.session.minimal_core(
+            [], out.core, check="SSC108", what="which assumptions conflict", rule=None, span=None
+        )
+        ids = {b.get_id() for b in core}
+        culprits = [a for a, b in zip(ir.assumes, lits) if b.get_id() in ids] or list(ir.assumes)
+        first = culprits[0]
+        notes = [f"assume at line {a.span.line}" + (f": {a.pred.text}" if a.pred.text else "")
+                 for a in culprits if a.span is not None]
+        msg = (
+            "the assumptions leave no mode at all: every rule is vacuous and nothing is checked"
+            if len(culprits) == len(ir.assumes) and len(culprits) > 1
+            else "the assumptions leave no mode at all"
+        )
+        if len(culprits) > 1:
+            msg += f" ({len(culprits)} assumptions contradict each other within the declared ranges)"
+        else:
+            msg += " (this assumption contradicts the declared ranges)"
+        return [diagnostic("SSC108", msg, first.span, path=p.path, notes=notes)], False
+    for q in preds:
+        p.session.add(c.pred(q))
+    return [], True

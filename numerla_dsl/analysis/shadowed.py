@@ -1,0 +1,60 @@
+"""SSC102: a shadowed rule.
+
+Contract: `space and assumes and when_i and not when_j (every earlier rule j that can decide)` is
+unsat iff rule i is shadowed (it never decides: earlier rules catch every mode it matches).
+Each `not when_j` is an assumption literal, so the unsat core, shrunk by deletion, names a *minimal*
+set of earlier rules that together catch rule i. Only earlier rules whose boxes meet rule i's box are
+in the query (the others cannot hold where rule i does). Called only for a rule that is not vacuous.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from numerla_dsl.analysis.reporting import diagnostic
+from numerla_dsl.diagnostics import Diagnostic
+
+if TYPE_CHECKING:
+    from numerla_dsl.analysis.ordered_pass import Pass
+
+
+def check(p: "Pass", i: int) -> list[Diagnostic] | None:
+    rule = p.ir.rules[i]
+    prefix = p.prefix(i)
+    if not prefix:
+        p.session.stats.decided_by_bounds += 1
+        return None  # nothing earlier overlaps: it decides wherever it holds
+    what = f"whether rule `{rule.name}` ever decides"
+    lits = [p.fails[j] for j in prefix]
+    out = p.session.check([p.holds[i], *lits], check="SSC102", what=what, rule=rule.name, span=rule.span, want_core=True)
+    if out.status != "unsat":
+        return None
+    core = p.session.minimal_core(
+        [p.holds[i]],
+        [b for b in out.core if b.get_id() != p.holds[i].get_id()],
+        check="SSC102",
+        what=what,
+        rule=rule.name,
+        span=rule.span,
+    )
+    ids = {b.get_id() for b in core}
+    catchers = [j for j in prefix if p.fails[j].get_id() in ids]
+    p.status[i] = "shadowed"
+    names = ", ".join(f"`{p.ir.rules[j].name}`" for j in catchers)
+    notes = [
+        f"rule `{p.ir.rules[j].name}` at line {p.ir.rules[j].span.line}"
+        for j in catchers
+        if p.ir.rules[j].span is not None
+    ]
+    verb = "catches" if len(catchers) == 1 else "together catch"
+    return [
+        diagnostic(
+            "SSC102",
+            f"rule `{rule.name}` is shadowed: earlier rule{'s' if len(catchers) > 1 else ''} {names} {verb} "
+            "every mode it matches, so it never decides",
+            rule.span,
+            path=p.path,
+            rule=rule.name,
+            notes=notes,
+        )
+    ]

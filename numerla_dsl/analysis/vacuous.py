@@ -1,0 +1,43 @@
+"""SSC103: a vacuous rule.
+
+Contract: `space and assumes and when_i` is unsat iff rule i is vacuous (its `when` holds for no
+mode). Prefilter: an empty bound-propagation box of the guard proves vacuity without the solver.
+Returns None when the rule is not vacuous (or the solver could not tell: never a pass, SSC107).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from numerla_dsl.analysis.reporting import diagnostic
+from numerla_dsl.diagnostics import Diagnostic
+
+if TYPE_CHECKING:
+    from numerla_dsl.analysis.ordered_pass import Pass
+
+
+def check(p: "Pass", i: int) -> list[Diagnostic] | None:
+    rule = p.ir.rules[i]
+    if p.boxes[i].is_empty():
+        p.session.stats.decided_by_bounds += 1
+        vacuous = True
+    else:
+        out = p.session.check(
+            [p.holds[i]], check="SSC103", what=f"whether rule `{rule.name}` can hold", rule=rule.name, span=rule.span
+        )
+        if out.status != "unsat":
+            return None
+        vacuous = True
+    p.status[i] = "vacuous"
+    assert vacuous
+    text = f" `{rule.when.text}`" if rule.when.text else ""
+    return [
+        diagnostic(
+            "SSC103",
+            f"rule `{rule.name}` is vacuous: its `when`{text} holds for no mode"
+            + (" satisfying the assumptions" if p.ir.assumes else " in the mode space"),
+            rule.span,
+            path=p.path,
+            rule=rule.name,
+        )
+    ]

@@ -1,0 +1,98 @@
+"""Counterexamples and their replay through the compiled SSC function.
+
+A counterexample's `mode` holds floats (what a user feeds back to `numerla explain`), `exact` the
+solver's rationals. Replay feeds the *float* mode to `Ruleset.decide` and checks that the decision
+shows the problem; the point checked is the exact rational value of those floats, so the assumptions
+and the requirement are evaluated exactly at the very point the compiled function saw.
+"""
+
+from __future__ import annotations
+
+from fractions import Fraction
+from typing import Mapping
+
+from numerla_dsl.analysis.exact_eval import holds
+from numerla_dsl.diagnostics import Counterexample
+from numerla_dsl.ir import Pred, RulesetIR
+
+
+def _exact_text(q: Fraction) -> str:
+    return f"{q.numerator}/{q.denominator}"
+
+
+def counterexample(
+    mode: Mapping[str, Fraction | str], action: Mapping[str, Fraction | str] | None = None
+) -> Counterexample:
+    exact = {n: _exact_text(v) for n, v in mode.items() if not isinstance(v, str)}
+    act = None
+    if action is not None:
+        act = {n: (v if isinstance(v, str) else float(v)) for n, v in action.items()}
+        exact.update({n: _exact_text(v) for n, v in action.items() if not isinstance(v, str)})
+    return Counterexample(
+        mode={n: (v if isinstance(v, str) else float(v)) for n, v in mode.items()},
+        action=act,
+        exact=exact or None,
+    )
+
+
+def float_point(cex: Counterexample) -> dict[str, Fraction | str]:
+    """The exact rational value of the floats the compiled function is fed."""
+    return {n: (v if isinstance(v, str) else Fraction(v)) for n, v in cex.mode.items()}
+
+
+def float_action(cex: Counterexample) -> dict[str, Fraction | str]:
+    return {n: (v if isinstance(v, str) else Fraction(v)) for n, v in (cex.action or {}).items()}
+
+
+def assumptions_hold(ir: RulesetIR, cex: Counterexample) -> bool:
+    point = float_point(cex)
+    return all(holds(a.pred, point) for a in ir.assumes)
+
+
+def decide(ruleset, cex: Counterexample):
+    return ruleset.decide(dict(cex.mode))
+
+
+def decided_by(decision, index: int | None) -> bool:
+    """The decision came from rule `index` (None: from `otherwise`)."""
+    if index is None:
+        return decision.source == "otherwise"
+    return decision.source == "rule" and decision.index == index
+
+
+def first_match(ir: RulesetIR, cex: Counterexample) -> int | None:
+    """The first rule whose `when` holds exactly at the float point (None: no rule)."""
+    point = float_point(cex)
+    for i, rule in enumerate(ir.rules):
+        if holds(rule.when, point):
+            return i
+    return None
+
+
+def shows_empty_set(ruleset, ir: RulesetIR, cex: Counterexample, index: int | None) -> bool:
+    """The compiled function finds the set of rule `index` (None: `otherwise`) empty at the mode.
+
+    It answers an empty set with the fallback, reason_code "empty_set"; the rule it was trying is the
+    first whose `when` holds (None when `otherwise` was reached).
+    """
+    d = decide(ruleset, cex)
+    if d.source != "fallback" or d.reason_code != "empty_set":
+        return False
+    match = first_match(ir, cex)
+    if index is None:
+        return match is None and ir.otherwise is not None
+    return match == index
+
+
+def action_allowed(ruleset, decision, action: Mapping[str, Fraction | str]) -> bool:
+    """Every control value given lies in the decision's allowed set (masks, intervals with open ends)."""
+    for name, v in action.items():
+        if not ruleset.allows(decision, name, v if isinstance(v, str) else float(v)):
+            return False
+    return True
+
+
+def requirement_broken(pred: Pred, constraint: Pred, cex: Counterexample) -> bool:
+    """At the float point, the requirement's premise holds and the offending action breaks it."""
+    point = float_point(cex)
+    return holds(pred, point) and not holds(constraint, point, float_action(cex))
