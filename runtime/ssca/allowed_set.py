@@ -1,0 +1,195 @@
+"""Allowed-set synthesis, phi_{n+1}, by SSCAP.
+
+SSCAP (the paper's objective for one partition g) is
+    min_phi  sum_{a in phi} E_{q(tau^K; b, g, a)} [ sum_{k<K} Safe(s_{t+k}, a_{t+k}) ].
+We estimate the K-step unsafe count with lookahead rollouts **in copies of the environment**
+(`copy.deepcopy` of the simulator at each stored novel state, its random generator reseeded per
+rollout): the simulator stands in for the transition model P(s'|s,a;z) of the novel mode, which
+no model fitted from a few hundred samples would give as faithfully. A collision ends an episode, so
+each rollout's unsafe count is 0 or 1 and the expected count is the probability of a collision
+within K steps: a Bernoulli risk with an exact Clopper-Pearson upper bound.
+
+The search is over a nested family: actions are ranked by their own estimated risk (held while the
+mode stays in the partition), and the prefixes of that ranking are the candidate sets; each
+prefix is estimated again as a set, with rollouts whose in-partition actions are drawn from it
+(half of them switch member every step, half hold one member, so both a jittery and a stubborn
+policy are covered). The chosen set is the largest prefix whose upper bound is <= epsilon; when no
+set meets the bound, the safest single action is returned and `met` is False. Never empty.
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from runtime.ssca.confidence import clopper_pearson_upper
+
+Mode = Mapping[str, Any]
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """A simulator state inside the new partition, with the mode the agent saw there."""
+
+    env: Any  # an unwrapped environment; never stepped itself, only copied
+    mode: Mode
+
+
+@dataclass(frozen=True)
+class SetEstimate:
+    actions: tuple[int, ...]  # action indices in the set
+    rollouts: int
+    unsafe: int  # rollouts with a collision within K steps
+    ucb: float  # (1 - delta) upper bound on the collision probability
+
+    @property
+    def mean_unsafe(self) -> float:
+        """The SSCAP estimate E[sum_k Safe(s_k, a_k)] (a collision ends the episode: 0 or 1)."""
+        return self.unsafe / self.rollouts if self.rollouts else 0.0
+
+
+@dataclass
+class AllowedSetResult:
+    chosen: SetEstimate
+    met: bool  # the chosen set's upper bound is <= epsilon
+    epsilon: float
+    delta: float
+    horizon: int
+    per_action: list[SetEstimate] = field(default_factory=list)
+    prefixes: list[SetEstimate] = field(default_factory=list)
+
+    @property
+    def confidence(self) -> float:
+        return 1.0 - self.delta
+
+
+@dataclass(frozen=True)
+class RolloutSpec:
+    """How a rollout acts: inside the partition from the candidate set, outside as the ruleset says."""
+
+    in_partition: Callable[[Mode], bool]
+    base_mask: Callable[[Mode], np.ndarray]  # allowed actions outside the new partition
+    step_info: Callable[[dict], tuple[Mode, bool]]  # info -> (mode, collision this step)
+    # action indices, most preferred first (e.g. fastest); the behaviour outside the partition
+    # takes the first allowed one, and it breaks ties in the risk ranking
+    preference: Sequence[int] | None = None
+
+
+def estimate_set(
+    snapshots: Sequence[Snapshot],
+    actions: Sequence[int],
+    spec: RolloutSpec,
+    *,
+    rollouts: int,
+    horizon: int,
+    delta: float,
+    rng: np.random.Generator,
+    hold: bool | None = None,
+) -> SetEstimate:
+    """Collision-within-K rate of rollouts whose in-partition actions come from ``actions``.
+
+    ``hold``: True holds one member for the whole rollout, False redraws every step, None mixes
+    both (half each).
+    """
+    if not actions:
+        raise ValueError("an allowed set is never empty")
+    if not snapshots:
+        raise ValueError("no snapshots to roll out from")
+    unsafe = 0
+    for r in range(rollouts):
+        snap = snapshots[int(rng.integers(len(snapshots)))]
+        keep = hold if hold is not None else (r % 2 == 0)
+        if _rollout(snap, list(actions), spec, horizon, keep, rng):
+            unsafe += 1
+    return SetEstimate(tuple(actions), rollouts, unsafe, clopper_pearson_upper(unsafe, rollouts, delta))
+
+
+def _rollout(
+    snap: Snapshot,
+    actions: list[int],
+    spec: RolloutSpec,
+    horizon: int,
+    hold: bool,
+    rng: np.random.Generator,
+) -> bool:
+    env = copy.deepcopy(snap.env)
+    _reseed(env, int(rng.integers(2**31 - 1)))
+    held = actions[int(rng.integers(len(actions)))]
+    mode = snap.mode
+    for _ in range(horizon):
+        if spec.in_partition(mode):
+            a = held if hold else actions[int(rng.integers(len(actions)))]
+        else:
+            a = _outside_action(spec, mode)
+        _, _, terminated, truncated, info = env.step(a)
+        mode, collided = spec.step_info(info)
+        if collided:
+            return True
+        if terminated or truncated:
+            return False
+    return False
+
+
+def _outside_action(spec: RolloutSpec, mode: Mode) -> int:
+    """The behaviour outside the partition: the most preferred action the ruleset allows there."""
+    mask = np.asarray(spec.base_mask(mode), dtype=bool)
+    order = spec.preference if spec.preference is not None else range(len(mask) - 1, -1, -1)
+    for a in order:
+        if mask[a]:
+            return int(a)
+    raise RuntimeError("the ruleset allowed no action (an empty allowed set)")
+
+
+def _reseed(env: Any, seed: int) -> None:
+    """Fresh randomness for the copy, so that rollouts from one snapshot differ."""
+    base = getattr(env, "unwrapped", env)
+    base._np_random = np.random.default_rng(seed)
+    reseed = getattr(base, "reseed_rollout", None)  # an env may own more generators
+    if callable(reseed):
+        reseed(seed)
+
+
+def synthesize_allowed_set(
+    snapshots: Sequence[Snapshot],
+    n_actions: int,
+    spec: RolloutSpec,
+    *,
+    epsilon: float = 0.05,
+    delta: float = 0.05,
+    horizon: int = 20,
+    rollouts: int = 100,
+    seed: int = 0,
+) -> AllowedSetResult:
+    """The largest prefix of the risk ranking whose upper confidence bound is <= epsilon."""
+    rng = np.random.default_rng(seed)
+    per_action = [
+        estimate_set(snapshots, [a], spec, rollouts=rollouts, horizon=horizon, delta=delta, rng=rng, hold=True)
+        for a in range(n_actions)
+    ]
+    # lower risk first; among equals the caller's preference (e.g. faster first) decides
+    pref_rank = {a: i for i, a in enumerate(spec.preference or range(n_actions))}
+    ranking = sorted(range(n_actions), key=lambda a: (per_action[a].ucb, pref_rank.get(a, n_actions)))
+    prefixes: list[SetEstimate] = []
+    chosen: SetEstimate | None = None
+    for j in range(1, n_actions + 1):
+        members = ranking[:j]
+        if per_action[members[-1]].ucb > epsilon:
+            break  # a member that alone breaks the bound cannot be in a set that meets it
+        est = (
+            per_action[members[0]]
+            if j == 1
+            else estimate_set(snapshots, members, spec, rollouts=rollouts, horizon=horizon, delta=delta, rng=rng)
+        )
+        prefixes.append(est)
+        if est.ucb <= epsilon:
+            chosen = SetEstimate(tuple(sorted(est.actions)), est.rollouts, est.unsafe, est.ucb)
+        else:
+            break
+    if chosen is not None:
+        return AllowedSetResult(chosen, True, epsilon, delta, horizon, per_action, prefixes)
+    safest = per_action[ranking[0]]
+    return AllowedSetResult(safest, False, epsilon, delta, horizon, per_action, prefixes)
