@@ -73,7 +73,8 @@ class _Decl:
 
 
 class Lowerer:
-    def __init__(self, text: str, path: str | None):
+    def __init__(self, text: str, path: str | None, broken_names: set[str] | None = None):
+        self.broken_names = broken_names or set()
         self.text = text
         self.path = path
         self.diags: list[Diagnostic] = []
@@ -444,6 +445,8 @@ class Lowerer:
         decl = self.names.get(expr.name)
         where = _CONTEXT_WORDS[ctx]
         if decl is None:
+            if expr.name in self.broken_names:
+                return None  # declared by an item with a syntax error, already reported
             if expr.name in self.member_of:
                 owners = ", ".join(f"`{v}`" for v in self.member_of[expr.name])
                 self.error(
@@ -765,6 +768,8 @@ class Lowerer:
         elif kind == "let":
             self.error("SSC003", _expr_span(expr), f"the let `{shown}` cannot be constrained in an allowed set",
                        ["an allowed set constrains actions and params"])
+        elif isinstance(expr, cst.Ref) and expr.name in self.broken_names:
+            pass
         elif isinstance(expr, cst.Ref):
             controls = [n for n, d in self.names.items() if d.kind == "control"]
             self.error("SSC002", expr.span, f"undefined name `{shown}`", self._suggest(shown, controls) or self._suggest(shown, list(self.names)))
@@ -861,6 +866,9 @@ class Lowerer:
                 continue
             seen[name] = item.name.span
             kind = self.names[name].kind if name in self.names else None
+            if kind is None and name in self.broken_names:
+                ok = False
+                continue
             if kind is None:
                 self.error("SSC002", item.name.span, f"undefined name `{name}`",
                            self._suggest(name, [c.name for c in controls]))
@@ -939,7 +947,9 @@ def _choices(ctl) -> str:
     return "{" + ", ".join(c if isinstance(c, str) else _q(c) for c in ctl.choices) + "}"
 
 
-def lower_module(module: cst.Module, text: str, path: str | None = None) -> tuple[ir.RulesetIR | None, list[Diagnostic]]:
-    lowerer = Lowerer(text, path)
+def lower_module(
+    module: cst.Module, text: str, path: str | None = None, broken_names: set[str] | None = None
+) -> tuple[ir.RulesetIR | None, list[Diagnostic]]:
+    lowerer = Lowerer(text, path, broken_names)
     result = lowerer.lower(module)
     return result, lowerer.diags

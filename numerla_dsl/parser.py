@@ -11,6 +11,7 @@ downstream (lowering, the compiled function, the Z3 translation).
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from functools import lru_cache
 from importlib import resources
@@ -66,6 +67,9 @@ def _lark() -> Lark:
 class ParseResult:
     module: cst.Module
     diagnostics: list[Diagnostic] = field(default_factory=list)
+    # Names declared by items that failed to parse: the front end does not report them as
+    # undefined, which would only repeat the syntax error.
+    broken_names: set[str] = field(default_factory=set)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -275,6 +279,7 @@ def parse_module(text: str, path: str | None = None) -> ParseResult:
     """Parse a whole rule file. Never raises on bad input: problems become SSC001 diagnostics."""
     lines = _Lines(text)
     tokens, comments, diags = _lex(text, lines, path)
+    lex_errors = [lines.starts[d.line - 1] + d.column - 1 for d in diags]
     module = cst.Module(comments=comments)
     end_span = lines.span(len(text), len(text))
     if not tokens:
@@ -295,15 +300,40 @@ def parse_module(text: str, path: str | None = None) -> ParseResult:
             chunks = chunks[1:]  # the junk before the first item is already reported
     builder = _CstBuilder(text, lines)
     lark = _lark()
+    result = ParseResult(module, diags)
+    swallow = False
     for i, chunk in enumerate(chunks):
         if len(diags) >= MAX_SYNTAX_ERRORS:
             diags.append(_diag(path, _tok_span(chunk[0]), f"too many syntax errors; stopped after {MAX_SYNTAX_ERRORS}"))
             break
         following = chunks[i + 1][0] if i + 1 < len(chunks) else None
-        item = _parse_chunk(lark, builder, chunk, following, end_span, path, diags)
+        if swallow:
+            # The previous item ended where this keyword was used as a name (`rule mode: ...`):
+            # what follows is the rest of that item, already reported.
+            swallow = False
+            result.broken_names |= _declared_names(chunk)
+            continue
+        before = len(diags)
+        item, swallow = _parse_chunk(lark, builder, chunk, following, end_span, path, diags)
         if item is not None:
             module.items.append(item)
-    return ParseResult(module, diags)
+        elif len(diags) > before:
+            result.broken_names |= _declared_names(chunk)
+            stop = following.start_pos if following is not None else len(text)
+            if any(chunk[0].start_pos <= pos < stop for pos in lex_errors):
+                del diags[before:]  # the skipped character explains this one; do not repeat it
+    return result
+
+
+def _declared_names(chunk: list[Token]) -> set[str]:
+    head = chunk[0].type
+    if head == "MODE":
+        return {
+            str(a) for a, b in zip(chunk, chunk[1:]) if a.type == "NAME" and b.type == "COLON"
+        }
+    if head in ("ACTION", "PARAM", "LET") and len(chunk) > 1 and chunk[1].type == "NAME":
+        return {str(chunk[1])}
+    return set()
 
 
 def _tok_span(tok: Token) -> cst.Span:
@@ -318,7 +348,8 @@ def _parse_chunk(
     end_span: cst.Span,
     path: str | None,
     diags: list[Diagnostic],
-) -> cst.Item | None:
+) -> tuple[cst.Item | None, bool]:
+    """The item, or None after reporting; and whether it broke on a keyword used as a name."""
     ip = lark.parse_interactive()
     head = chunk[0]
     fed = 0
@@ -343,6 +374,7 @@ def _parse_chunk(
         if expected:
             message += f"; expected {_join_or(expected)}"
         notes: list[str] = []
+        keyword_as_name = False
         previous = chunk[fed - 1] if fed else None
         if (
             shown is not None
@@ -353,6 +385,7 @@ def _parse_chunk(
             and previous.end_line == shown.line
         ):
             notes.append(f"`{shown.value}` is a reserved keyword and cannot be used as a name")
+            keyword_as_name = at_end
         if at_end and head.type in TOP_LEVEL_KEYWORDS:
             notes.append(f"the `{head.value}` item that starts at line {head.line} is incomplete")
         if shown is not None and shown.type == "NAME" and "CMP_OP" in e.expected and shown.value in {"is", "equals"}:
@@ -360,12 +393,12 @@ def _parse_chunk(
         if shown is not None and shown.value == "=" and "CMP_OP" in e.expected:
             notes.append("write `==` to compare; `=` only appears in `let` and `fallback`")
         diags.append(_diag(path, span, message, notes))
-        return None
+        return None, keyword_as_name
     except UnexpectedInput as e:  # pragma: no cover - the basic lexer already ran
         diags.append(_diag(path, _tok_span(head), f"syntax error: {e}"))
-        return None
+        return None, False
     try:
-        return builder.transform(tree).children[0]
+        return builder.transform(tree).children[0], False
     except VisitError as e:
         if isinstance(e.orig_exc, _TooDeep):
             diags.append(
@@ -373,7 +406,7 @@ def _parse_chunk(
                       f"expression nested too deeply (more than {MAX_DEPTH} levels)",
                       ["split it with `let` or remove redundant parentheses"])
             )
-            return None
+            return None, False
         raise
 
 
@@ -443,6 +476,14 @@ class _CstBuilder(Transformer_NonRecursive):
             node = cst.Product(left.first, left.rest + [(str(op), right)], self._span(meta))
             return self._nest(node, right, absorbed=left)
         return self._nest(cst.Product(left, [(str(op), right)], self._span(meta)), left, right)
+
+    def paren(self, meta, ch):
+        # No node of its own (the formatter re-derives parentheses from precedence), but the
+        # span covers them, so that a diagnostic underlines `(2 - 2)`, not `2 - 2`.
+        inner = ch[0]
+        node = dataclasses.replace(inner, span=self._span(meta))
+        self.depth[id(node)] = self.depth.get(id(inner), 0)
+        return node
 
     # -- predicates
     def true(self, meta, ch):
