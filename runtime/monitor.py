@@ -1,0 +1,731 @@
+"""The runtime monitor: the compiled SSC function embedded in a control loop.
+
+`Monitor` turns a mode into an allowed set (`decide`, `mask`), restricts a proposed action to it
+(`filter`), forecasts the sets of the next K steps (`prepare`) and swaps rule versions between two
+steps (`swap`). It never raises into the control loop: a bad input, a failing feature function, an
+empty allowed set or any internal error applies the rule file's `fallback` and records why.
+
+Replacement of a disallowed action (documented choice, see `filter`):
+
+* discrete, with `probs` (probabilities or logits; only their order matters): the allowed action
+  the policy prefers most; ties and NaNs resolve to declaration order;
+* discrete numeric, no `probs`: the allowed choice nearest in value to the proposal (ties: the
+  first in declaration order);
+* discrete symbolic, no `probs`: the first allowed choice in declaration order;
+* interval (continuous action or param): the proposal clipped into the interval.
+
+Concurrency: everything that depends on the rule version lives in one immutable `_Compiled`
+object. Each public call reads `self._state` exactly once, so `swap` (a single reference
+assignment) takes effect between two calls and never half-way through one.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from collections import Counter, deque
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from numerla_dsl.ir import Interval, NumericChoice, RulesetIR, SymbolicChoice
+
+if TYPE_CHECKING:
+    from numerla_dsl.compiled import Decision, Ruleset
+    from runtime.audit import AuditLog
+
+ModeInput = Mapping[str, Any] | Sequence[float] | np.ndarray
+# Maps whatever the caller passes (an observation, an (obs, info) pair, ...) to a mode.
+Features = Callable[[Any], ModeInput]
+# A forecast step: one mode, or a distribution [(weight, mode), ...] over known modes.
+ForecastStep = ModeInput | Sequence[tuple[float, ModeInput]]
+
+#: source labels used as keys of `MonitorStats.interventions_per_rule` when no rule decided
+OTHERWISE = "otherwise"
+FALLBACK = "fallback"
+
+
+@dataclass(frozen=True)
+class FilterRecord:
+    """What `filter` did at one step. `proposed` / `applied` are in the caller's convention (an index
+    for a discrete action, a number for an interval, a dict for several controls); the `*_value`
+    fields are the rule file's values (a choice such as `FASTER` or `-0.5`)."""
+
+    step: int
+    rule: str | None  # deciding rule; None for otherwise / fallback
+    source: str  # "rule" | "otherwise" | "fallback"
+    reason: str | None  # why the fallback applied
+    reason_code: str | None
+    intervened: bool  # applied != proposed
+    allowed: bool  # the proposal was inside the allowed set
+    proposed: Any
+    applied: Any
+    proposed_value: Any
+    applied_value: Any
+
+    def to_dict(self) -> dict[str, Any]:
+        return {f.name: _jsonable(getattr(self, f.name)) for f in dataclasses.fields(self)}
+
+
+@dataclass(frozen=True)
+class NovelCandidate:
+    """An out-of-mode-space input: the trigger for SSCA (synthesis of a new rule)."""
+
+    step: int
+    mode: dict[str, Any]
+    reason: str | None
+    reason_code: str | None
+
+
+@dataclass(frozen=True)
+class Assessment:
+    """One step's decision together with the mode it was made for (None if features failed)."""
+
+    decision: "Decision"
+    mode: dict[str, Any] | None
+    step: int
+
+
+@dataclass
+class MonitorStats:
+    """Running counts. Intervention keys are rule names, `"otherwise"` or `"fallback"`; fallback
+    keys are `Decision.reason_code` values ("nan", "missing", "features", "empty_set", "error", ...)."""
+
+    decisions: int = 0
+    filtered: int = 0
+    interventions: int = 0
+    interventions_per_rule: Counter[str] = field(default_factory=Counter)
+    fallbacks: int = 0
+    fallback_reasons: Counter[str] = field(default_factory=Counter)
+    audit_errors: int = 0  # audit events that could not be written
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "decisions": self.decisions,
+            "filtered": self.filtered,
+            "interventions": self.interventions,
+            "interventions_per_rule": dict(self.interventions_per_rule),
+            "fallbacks": self.fallbacks,
+            "fallback_reasons": dict(self.fallback_reasons),
+            "audit_errors": self.audit_errors,
+        }
+
+
+@dataclass(frozen=True)
+class _Compiled:
+    """Everything that depends on the rule version; immutable, swapped as one reference."""
+
+    ruleset: "Ruleset"
+    ir: RulesetIR
+    mode_names: tuple[str, ...]
+    action: str  # the control that a scalar `filter(mode, action)` is about
+    choices: Mapping[str, tuple[Any, ...]]  # discrete control -> values (float or str)
+    numeric: Mapping[str, np.ndarray | None]  # discrete control -> float values (None if symbolic)
+    fallback_values: Mapping[str, Any]  # control -> fallback value (float or str)
+    fallback_index: Mapping[str, int]  # discrete control -> index of its fallback value
+    fallback_decision: "Decision"
+
+
+class Monitor:
+    """The SSC function as a runtime monitor. See the module docstring for the replacement policy."""
+
+    def __init__(
+        self,
+        ruleset: "Ruleset",
+        features: Features | None = None,
+        audit: "AuditLog | str | os.PathLike[str] | None" = None,
+        action: str | None = None,
+        max_novel: int = 10_000,
+    ) -> None:
+        """`features` maps the argument of `decide`/`mask`/`filter` to a mode (when None, the
+        argument is the mode). `action` names the control a scalar action is about (default: the
+        first `action` control). `audit` is an `AuditLog` or a path to append JSONL events to."""
+        self._state = _compile(ruleset, action)
+        self.features = features
+        if audit is not None and not hasattr(audit, "write"):
+            from runtime.audit import AuditLog
+
+            audit = AuditLog(audit)
+        self.audit: AuditLog | None = audit  # type: ignore[assignment]
+        self.stats = MonitorStats()
+        self._novel: deque[NovelCandidate] = deque(maxlen=max_novel)
+        self._step = 0
+
+    @classmethod
+    def from_file(
+        cls,
+        path: str | os.PathLike[str],
+        features: Features | None = None,
+        audit: "AuditLog | str | os.PathLike[str] | None" = None,
+        action: str | None = None,
+    ) -> "Monitor":
+        """Load and compile a rule file; raises `RulesetError` if it has errors (at start-up, not
+        in the control loop)."""
+        import numerla_dsl
+
+        return cls(numerla_dsl.load(path), features=features, audit=audit, action=action)
+
+    # ------------------------------------------------------------------ properties
+
+    @property
+    def ruleset(self) -> "Ruleset":
+        return self._state.ruleset
+
+    @property
+    def action(self) -> str:
+        return self._state.action
+
+    @property
+    def mode_names(self) -> tuple[str, ...]:
+        return self._state.mode_names
+
+    def choices(self, action: str | None = None) -> tuple[Any, ...]:
+        """The values of a discrete control, in declaration (= index) order."""
+        state = self._state
+        return state.choices[action or state.action]
+
+    @property
+    def novel_candidates(self) -> list[NovelCandidate]:
+        """Out-of-space inputs seen so far (the newest `max_novel`), for SSCA."""
+        return list(self._novel)
+
+    @property
+    def step_count(self) -> int:
+        return self._step
+
+    # ------------------------------------------------------------------ the SSC function
+
+    def decide(self, mode: Any) -> "Decision":
+        """The decision for this mode (or for `features(mode)`). Never raises."""
+        a = self.assess(mode)
+        self._log_decision(a)
+        return a.decision
+
+    def mask(self, mode: Any, action: str | None = None) -> np.ndarray:
+        """Boolean mask over the choices of a discrete control (the fallback's one-hot on failure)."""
+        state = self._state
+        a = self._assess(state, mode, self.features)
+        self._log_decision(a)
+        name = action or state.action
+        try:
+            return np.asarray(a.decision.masks[name], dtype=bool)
+        except Exception:  # an interval control has no mask; be explicit rather than crash
+            if name not in state.choices:
+                raise ValueError(f"{name!r} is not a discrete control of ruleset {state.ir.name!r}")
+            return _one_hot(len(state.choices[name]), state.fallback_index[name])
+
+    def filter(self, mode: Any, action: Any, probs: Any = None) -> tuple[Any, FilterRecord]:
+        """Restrict `action` to the allowed set of `mode`; returns (applied action, record).
+
+        `action`: an index for a discrete control (the env convention), a number for an interval
+        control, or a mapping {control: value} with rule-file values (choice value or symbol).
+        `probs`: optional per-choice probabilities or logits of the main discrete action."""
+        state = self._state
+        a = self._assess(state, mode, self.features)
+        return self._enforce(state, a, action, probs)
+
+    def assess(self, raw: Any, features: Features | None = None) -> Assessment:
+        """Decide without logging, keeping the mode for a later `enforce` (for wrappers that decide
+        once per step and filter later). `features` overrides the monitor's own."""
+        return self._assess(self._state, raw, features or self.features)
+
+    def enforce(
+        self, assessment: Assessment, action: Any, probs: Any = None, dry_run: bool = False
+    ) -> tuple[Any, FilterRecord]:
+        """`filter` with a decision made earlier by `assess`. With `dry_run` (an inactive shield) the
+        record says what would have happened, without counting it as an intervention."""
+        return self._enforce(self._state, assessment, action, probs, dry_run)
+
+    def fallback_action(self, action: str | None = None) -> Any:
+        """The fallback of a control: its index for a discrete control, its value for an interval."""
+        state = self._state
+        name = action or state.action
+        if name in state.choices:
+            return state.fallback_index[name]
+        return state.fallback_values[name]
+
+    def prepare(self, forecast: Sequence[ForecastStep], eps: float = 1e-3) -> list["Decision"]:
+        """The allowed sets the rules would impose at each of the next K steps.
+
+        A step is a mode or a distribution `[(weight, mode), ...]`. For a distribution (weights
+        normalised) the allowed set is conservative: the intersection of the allowed sets of every
+        mode with weight >= `eps`; for a control where that intersection is empty, the most probable
+        mode's set. The decision's rule / source are the most probable mode's. Never raises: a step
+        that cannot be read gets the fallback."""
+        state = self._state
+        steps: list[list[tuple[float, Any]]] = []
+        for item in forecast:
+            try:
+                steps.append(_support(item, eps))
+            except Exception as exc:
+                steps.append([(1.0, _BadStep(f"unreadable forecast step: {exc}"))])
+        flat = [m for support in steps for _, m in support]
+        decisions = _decide_many(state, flat)
+        out: list[Decision] = []
+        i = 0
+        for support in steps:
+            ds = decisions[i : i + len(support)]
+            i += len(support)
+            out.append(ds[0] if len(ds) == 1 else _intersect(state, ds))
+        return out
+
+    def swap(self, ruleset: "Ruleset") -> None:
+        """Adopt a new rule version; takes effect at the next call. Raises `ValueError` (at swap
+        time, not in the loop) if the new version's controls differ from the current ones."""
+        new = _compile(ruleset, self._state.action)
+        old = self._state
+        if dict(new.choices) != dict(old.choices) or set(new.fallback_values) != set(old.fallback_values):
+            raise ValueError(
+                f"ruleset {new.ir.name!r} declares different controls than {old.ir.name!r}; "
+                "a swap must keep the action space"
+            )
+        self._state = new  # the one atomic step
+
+    # ------------------------------------------------------------------ internals
+
+    def _assess(self, state: _Compiled, raw: Any, features: Features | None) -> Assessment:
+        self._step += 1
+        step = self._step
+        mode: Any = raw
+        decision: Decision
+        try:
+            if features is not None:
+                try:
+                    mode = features(raw)
+                except Exception as exc:
+                    decision = _fallback(state, f"feature function failed: {type(exc).__name__}: {exc}", "features")
+                    return self._count(Assessment(decision, None, step))
+            if mode is None or isinstance(mode, (str, bytes)) or not isinstance(mode, (Mapping, Sequence, np.ndarray)):
+                decision = _fallback(state, f"mode is a {type(mode).__name__}, not a mapping or vector", "error")
+                return self._count(Assessment(decision, None, step))
+            decision = _checked(state, state.ruleset.decide(mode))
+        except Exception as exc:  # any internal error: fall back, never raise into the loop
+            decision = _fallback(state, f"internal error: {type(exc).__name__}: {exc}", "error")
+        a = Assessment(decision, _mode_dict(state, mode) if (decision.out_of_space or self.audit) else None, step)
+        return self._count(a)
+
+    def _count(self, a: Assessment) -> Assessment:
+        d = a.decision
+        self.stats.decisions += 1
+        if d.source == "fallback":
+            self.stats.fallbacks += 1
+            self.stats.fallback_reasons[d.reason_code or "unknown"] += 1
+        if d.out_of_space:
+            self._novel.append(NovelCandidate(a.step, a.mode or {}, d.reason, d.reason_code))
+        return a
+
+    def _enforce(
+        self, state: _Compiled, a: Assessment, action: Any, probs: Any, dry_run: bool = False
+    ) -> tuple[Any, FilterRecord]:
+        d = a.decision
+        try:
+            if isinstance(action, Mapping):
+                applied, allowed, pv, av = _filter_mapping(state, d, action)
+            else:
+                applied, allowed, pv, av = _filter_one(state, d, state.action, action, probs)
+            intervened = not allowed
+        except Exception as exc:
+            d = _fallback(state, f"internal error in filter: {type(exc).__name__}: {exc}", "error")
+            self.stats.fallbacks += 1
+            self.stats.fallback_reasons["error"] += 1
+            if isinstance(action, Mapping):
+                applied = dict(state.fallback_values)
+                av = dict(state.fallback_values)
+            else:
+                applied = state.fallback_index.get(state.action, state.fallback_values[state.action])
+                av = state.fallback_values[state.action]
+            pv, intervened, allowed = None, True, False
+        rec = FilterRecord(
+            step=a.step,
+            rule=d.rule,
+            source=d.source,
+            reason=d.reason,
+            reason_code=d.reason_code,
+            intervened=intervened,
+            allowed=allowed,
+            proposed=action,
+            applied=applied,
+            proposed_value=pv,
+            applied_value=av,
+        )
+        if dry_run:
+            if self.audit is not None:
+                self._write(state, "observe", a, rec)
+            return applied, rec
+        self.stats.filtered += 1
+        if intervened:
+            self.stats.interventions += 1
+            key = d.rule if d.rule is not None else (OTHERWISE if d.source == "otherwise" else FALLBACK)
+            self.stats.interventions_per_rule[key] += 1
+        if self.audit is not None:
+            self._write(state, "filter", a, rec)
+        return applied, rec
+
+    def _log_decision(self, a: Assessment) -> None:
+        if self.audit is not None:
+            self._write(self._state, "decide", a, None)
+
+    def _write(self, state: _Compiled, kind: str, a: Assessment, rec: FilterRecord | None) -> None:
+        try:
+            assert self.audit is not None
+            self.audit.write(kind, state.ir.name, a, rec, _allowed_sets(state, a.decision), state.action)
+        except Exception:  # a full disk must not stop the car
+            self.stats.audit_errors += 1
+
+
+# ---------------------------------------------------------------------- compile-time helpers
+
+
+def _compile(ruleset: "Ruleset", action: str | None) -> _Compiled:
+    ir: RulesetIR = ruleset.ir
+    choices: dict[str, tuple[Any, ...]] = {}
+    numeric: dict[str, np.ndarray | None] = {}
+    fb_values: dict[str, Any] = {}
+    fb_index: dict[str, int] = {}
+    for c in ir.controls:
+        raw = ir.fallback.values[c.name]
+        if isinstance(c, NumericChoice):
+            vals = tuple(float(v) for v in c.choices)
+            choices[c.name] = vals
+            numeric[c.name] = np.array(vals, dtype=float)
+            fb_values[c.name] = float(raw)
+            fb_index[c.name] = vals.index(float(raw))
+        elif isinstance(c, SymbolicChoice):
+            choices[c.name] = tuple(c.choices)
+            numeric[c.name] = None
+            fb_values[c.name] = str(raw)
+            fb_index[c.name] = c.choices.index(str(raw))
+        else:
+            fb_values[c.name] = float(raw)
+    if action is None:
+        actions = [c.name for c in ir.controls if c.role == "action"]
+        action = actions[0] if actions else ir.controls[0].name
+    elif action not in fb_values:
+        raise ValueError(f"ruleset {ir.name!r} has no control {action!r}")
+    state = _Compiled(
+        ruleset=ruleset,
+        ir=ir,
+        mode_names=tuple(ruleset.mode_names),
+        action=action,
+        choices=choices,
+        numeric=numeric,
+        fallback_values=fb_values,
+        fallback_index=fb_index,
+        fallback_decision=None,  # type: ignore[arg-type]  (filled below)
+    )
+    return dataclasses.replace(state, fallback_decision=_fallback_template(state))
+
+
+def _fallback_template(state: _Compiled) -> "Decision":
+    """The fallback decision: the allowed set is exactly the fallback value."""
+    from numerla_dsl.compiled import Decision
+
+    masks = {name: _one_hot(len(vals), state.fallback_index[name]) for name, vals in state.choices.items()}
+    intervals = {
+        c.name: (state.fallback_values[c.name], state.fallback_values[c.name])
+        for c in state.ir.controls
+        if isinstance(c, Interval)
+    }
+    fields = dict(
+        rule=None, index=None, source="fallback", reason=None, reason_code=None,
+        out_of_space=False, masks=masks, intervals=intervals,
+    )
+    try:
+        return Decision(**fields)
+    except TypeError:  # Decision grew required fields: start from a real fallback decision
+        probe = state.ruleset.decide({n: float("nan") for n in state.mode_names})
+        return dataclasses.replace(probe, **fields)
+
+
+def _one_hot(n: int, i: int) -> np.ndarray:
+    m = np.zeros(n, dtype=bool)
+    m[i] = True
+    return m
+
+
+def _fallback(state: _Compiled, reason: str, code: str) -> "Decision":
+    return dataclasses.replace(state.fallback_decision, reason=reason, reason_code=code)
+
+
+def _checked(state: _Compiled, d: "Decision") -> "Decision":
+    """An empty (or unreadable) allowed set becomes the fallback."""
+    if d.source == "fallback":
+        return d
+    for name in state.choices:
+        if not np.any(d.masks[name]):
+            who = d.rule or d.source
+            return _fallback(state, f"{who} allows no value of {name} in this mode", "empty_set")
+    for name, (lo, hi) in d.intervals.items():
+        lo_open, hi_open = _opens(d, name)
+        if not (lo <= hi) or (lo == hi and (lo_open or hi_open)):  # also catches NaN bounds
+            who = d.rule or d.source
+            return _fallback(state, f"{who} allows an empty interval [{lo}, {hi}] for {name}", "empty_set")
+    return d
+
+
+def _opens(d: "Decision", name: str) -> tuple[bool, bool]:
+    opens = getattr(d, "interval_open", None) or {}
+    return opens.get(name, (False, False))
+
+
+def _mode_dict(state: _Compiled, mode: Any) -> dict[str, Any]:
+    """The mode as {name: value} for logs and novel-mode reports (best effort, never raises)."""
+    try:
+        if isinstance(mode, Mapping):
+            return {str(k): _jsonable(v) for k, v in mode.items()}
+        vals = list(np.asarray(mode, dtype=object).reshape(-1))
+        names = list(state.mode_names) + [f"_{i}" for i in range(len(state.mode_names), len(vals))]
+        return {n: _jsonable(v) for n, v in zip(names, vals)}
+    except Exception:
+        return {"_unreadable": repr(mode)[:200]}
+
+
+def _jsonable(v: Any) -> Any:
+    if isinstance(v, (np.floating, np.integer)):
+        return v.item()
+    if isinstance(v, np.bool_):
+        return bool(v)
+    if isinstance(v, np.ndarray):
+        return [_jsonable(x) for x in v.tolist()]
+    if isinstance(v, Mapping):
+        return {str(k): _jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    if v is None or isinstance(v, (bool, int, float, str)):
+        return v
+    return repr(v)
+
+
+def _allowed_sets(state: _Compiled, d: "Decision") -> dict[str, Any]:
+    """The allowed set in rule-file values: a list of choices, or {"lo": LO, "hi": HI}."""
+    out: dict[str, Any] = {}
+    for name, vals in state.choices.items():
+        m = d.masks[name]
+        out[name] = [vals[i] for i in range(len(vals)) if m[i]]
+    for name, (lo, hi) in d.intervals.items():
+        out[name] = {"lo": float(lo), "hi": float(hi)}
+    return out
+
+
+# ---------------------------------------------------------------------- filtering
+
+
+def _filter_one(state: _Compiled, d: "Decision", name: str, action: Any, probs: Any) -> tuple[Any, bool, Any, Any]:
+    """(applied, proposal allowed?, proposed value, applied value) for one control."""
+    if name not in state.choices:  # interval: clip
+        lo, hi = d.intervals[name]
+        lo_open, hi_open = _opens(d, name)
+        if lo_open:  # a strict end: the nearest float inside
+            lo = math.nextafter(lo, math.inf)
+        if hi_open:
+            hi = math.nextafter(hi, -math.inf)
+        x = float(np.asarray(action, dtype=float).reshape(-1)[0])
+        if math.isnan(x):
+            y = min(max(state.fallback_values[name], lo), hi)
+            return y, False, x, y
+        y = min(max(x, lo), hi)
+        return y, y == x, x, y
+    vals = state.choices[name]
+    mask = np.asarray(d.masks[name], dtype=bool)
+    idx = _as_index(action, len(vals))
+    if idx is not None and mask[idx]:
+        return idx, True, vals[idx], vals[idx]
+    choice = _preferred(mask, probs) if probs is not None else None
+    if choice is None:
+        if idx is None:  # an invalid proposal has no value to be near; take the fallback if allowed
+            fb = state.fallback_index[name]
+            choice = fb if mask[fb] else int(np.flatnonzero(mask)[0])
+        else:
+            numeric = state.numeric[name]
+            if numeric is None:
+                choice = int(np.flatnonzero(mask)[0])
+            else:
+                dist = np.where(mask, np.abs(numeric - numeric[idx]), np.inf)
+                choice = int(np.argmin(dist))  # argmin: first of equals, declaration order
+    return choice, False, (vals[idx] if idx is not None else action), vals[choice]
+
+
+def _as_index(action: Any, n: int) -> int | None:
+    """The choice index of a proposal (an int, a numpy integer, an integral float, a 1-element
+    array), or None if it is not a valid index."""
+    try:
+        arr = np.asarray(action)
+        if arr.size != 1 or arr.dtype.kind not in "iuf":
+            return None
+        x = arr.reshape(-1)[0].item()
+        if isinstance(x, float) and not (math.isfinite(x) and x == int(x)):
+            return None
+        i = int(x)
+    except Exception:
+        return None
+    return i if 0 <= i < n else None
+
+
+def _preferred(mask: np.ndarray, probs: Any) -> int | None:
+    try:
+        p = np.asarray(probs, dtype=float).reshape(-1)
+    except Exception:
+        return None
+    if p.shape[0] != mask.shape[0]:
+        return None
+    score = np.where(mask & ~np.isnan(p), p, -np.inf)
+    if not np.any(score > -np.inf):
+        return None
+    return int(np.argmax(score))
+
+
+def _filter_mapping(state: _Compiled, d: "Decision", action: Mapping[str, Any]) -> tuple[dict, bool, dict, dict]:
+    applied: dict[str, Any] = {}
+    allowed = True
+    for name, value in action.items():
+        if name not in state.fallback_values:
+            raise ValueError(f"ruleset {state.ir.name!r} has no control {name!r}")
+        # discrete controls are given by value here (a choice or symbol); an unknown value is
+        # an invalid proposal and is replaced like one
+        proposal = _index_of(state.choices[name], value) if name in state.choices else value
+        _, ok, _, av = _filter_one(state, d, name, proposal, None)
+        applied[name] = av
+        allowed = allowed and ok
+    return applied, allowed, dict(action), dict(applied)
+
+
+def _index_of(values: tuple[Any, ...], value: Any) -> int:
+    for i, v in enumerate(values):
+        if isinstance(v, str) and v == value:
+            return i
+        if not isinstance(v, str) and not isinstance(value, str):
+            try:
+                if float(value) == v:
+                    return i
+            except (TypeError, ValueError):
+                return -1
+    return -1
+
+
+# ---------------------------------------------------------------------- lookahead
+
+
+class _BadStep:
+    """A forecast step that could not be read; decides as the fallback."""
+
+    def __init__(self, why: str) -> None:
+        self.why = why
+
+
+def _is_distribution(item: Any) -> bool:
+    if isinstance(item, (Mapping, str, bytes, np.ndarray)) or not isinstance(item, Sequence) or not item:
+        return False
+    return all(
+        isinstance(p, (tuple, list))
+        and len(p) == 2
+        and isinstance(p[1], (Mapping, Sequence, np.ndarray))
+        and not isinstance(p[1], (str, bytes))
+        for p in item
+    )
+
+
+def _support(item: Any, eps: float) -> list[tuple[float, Any]]:
+    """[(normalised weight, mode)] with weight >= eps, most probable first."""
+    if not _is_distribution(item):
+        return [(1.0, item)]
+    pairs = [(float(w), m) for w, m in item]
+    if any(not math.isfinite(w) or w < 0 for w, _ in pairs):
+        raise ValueError("weights must be finite and non-negative")
+    total = sum(w for w, _ in pairs)
+    if total <= 0:
+        raise ValueError("weights sum to zero")
+    pairs = sorted(((w / total, m) for w, m in pairs), key=lambda p: -p[0])  # stable: ties keep order
+    kept = [p for p in pairs if p[0] >= eps]
+    return kept or pairs[:1]
+
+
+_BATCH_MIN = 16  # below this many modes the generated single-mode path is faster than a batch
+
+
+def _decide_many(state: _Compiled, modes: list[Any]) -> list["Decision"]:
+    """Decide every mode; through `decide_batch` when there are many, else one by one."""
+    if len(modes) >= _BATCH_MIN:
+        try:
+            return _decide_batch(state, modes)
+        except Exception:
+            pass  # an encoding the batch path does not take: the scalar path decides (and explains)
+    return [_decide_one(state, m) for m in modes]
+
+
+def _decide_one(state: _Compiled, m: Any) -> "Decision":
+    if isinstance(m, _BadStep):
+        return _fallback(state, m.why, "error")
+    try:
+        return _checked(state, state.ruleset.decide(m))
+    except Exception as exc:
+        return _fallback(state, f"internal error: {type(exc).__name__}: {exc}", "error")
+
+
+def _decide_batch(state: _Compiled, modes: list[Any]) -> list["Decision"]:
+    ir = state.ir
+    X = np.array([_encode(state, m) for m in modes], dtype=float).reshape(len(modes), len(state.mode_names))
+    batch = state.ruleset.decide_batch(X)
+    names = [r.name for r in ir.rules]
+    template = state.fallback_decision
+    out: list[Decision] = []
+    for i, m in enumerate(modes):
+        k = int(batch.rule_index[i])
+        if k == -2:  # a fallback: the scalar path gives the exact reason text
+            out.append(_decide_one(state, m))
+            continue
+        masks = {name: batch.masks[name][i] for name in batch.masks}
+        intervals = {name: (float(v[i, 0]), float(v[i, 1])) for name, v in batch.intervals.items()}
+        opens = {name: (bool(v[i, 0]), bool(v[i, 1])) for name, v in batch.interval_open.items()}
+        d = dataclasses.replace(
+            template,
+            rule=names[k] if k >= 0 else None,
+            index=k if k >= 0 else None,
+            source="rule" if k >= 0 else "otherwise",
+            masks=masks,
+            intervals=intervals,
+            **({"interval_open": opens} if hasattr(template, "interval_open") else {}),
+        )
+        out.append(_checked(state, d))
+    return out
+
+
+def _encode(state: _Compiled, m: Any) -> list[float]:
+    """A mode as a batch row (enumeration members as their index); anything odd raises."""
+    if isinstance(m, _BadStep):
+        raise ValueError(m.why)
+    if not isinstance(m, Mapping):
+        row = [float(x) for x in m]
+        if len(row) != len(state.mode_names):
+            raise ValueError("wrong length")
+        return row
+    if set(m) - set(state.mode_names):
+        raise ValueError("unknown mode variable")
+    row = []
+    for var in state.ir.mode:
+        value = m.get(var.name, math.nan)
+        if isinstance(value, str):
+            if var.kind != "enum" or value not in var.members:
+                raise ValueError("not a member")
+            value = var.members.index(value)
+        row.append(float(value))
+    return row
+
+
+def _intersect(state: _Compiled, ds: list["Decision"]) -> "Decision":
+    """Conservative allowed set of a distribution (ds[0] is the most probable mode's decision)."""
+    top = ds[0]
+    masks = {}
+    for name in state.choices:
+        m = np.logical_and.reduce([np.asarray(d.masks[name], dtype=bool) for d in ds])
+        masks[name] = m if m.any() else np.asarray(top.masks[name], dtype=bool).copy()
+    intervals = {}
+    for name in top.intervals:
+        lo = max(float(d.intervals[name][0]) for d in ds)
+        hi = min(float(d.intervals[name][1]) for d in ds)
+        intervals[name] = (lo, hi) if lo <= hi else tuple(top.intervals[name])
+    return dataclasses.replace(
+        top, masks=masks, intervals=intervals, out_of_space=any(d.out_of_space for d in ds)
+    )

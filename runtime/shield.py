@@ -1,0 +1,197 @@
+"""`SafetyShield`: a gymnasium wrapper that restricts every action to the rule file's allowed set.
+
+The shield decides once per step, right after `reset` / `step` returned the observation the agent
+acts on, so `action_masks()` (for sb3-contrib's MaskablePPO) and the next `step` use the same
+decision. The mode comes from `features(obs, info)`; by default it is `info["mode"]` (the crosswalk
+env provides it, in `reset`'s info too). A feature function that fails applies the fallback.
+
+Per step, `info` gets:
+
+* `info["shield"]`: `{"rule", "source", "reason", "intervened", "proposed", "applied", "allowed",
+  "active"}` (`proposed` / `applied` are env action indices);
+* flat keys for SB3's `Monitor(info_keywords=("shield_intervened", "cost"))`:
+  `shield_intervened` (1.0 if the executed action differs from the proposal, else 0.0) and
+  `cost`: the env's own `info["cost"]` when it reports one (the crosswalk: a collision), else
+  highway-env's `info["crashed"]` as 0/1, else 0.0; plus `shield_violation` (1.0 when the
+  proposal was outside the allowed set, whether or not the shield was active).
+
+`active` chooses when the shield enforces: "train", "eval", "both" (default) or "none"; `train()`
+and `eval()` switch the phase. An inactive shield still reports what it would have done
+(`shield_violation`) but executes the proposal unchanged and masks nothing.
+
+`action_values` maps env action indices to rule-file choices when their orders differ (for the
+crosswalk: `runtime.crosswalk.env.ACTIONS`); by default env index i is the rule file's choice i.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any, Literal
+
+import gymnasium as gym
+import numpy as np
+
+from runtime.monitor import Assessment, FilterRecord, Monitor
+
+ShieldPhase = Literal["train", "eval", "both", "none"]
+ShieldFeatures = Callable[[Any, dict[str, Any]], Any]
+
+
+class InfoMode:
+    """The default feature binding: the env reports its mode in `info["mode"]`. Only the rule
+    file's mode variables are passed on, so an env may report more than one rule file reads."""
+
+    def __init__(self, monitor: Monitor) -> None:
+        self.monitor = monitor
+
+    def __call__(self, obs: Any, info: dict[str, Any]) -> dict[str, Any]:
+        mode = info["mode"]
+        return {k: mode[k] for k in self.monitor.mode_names if k in mode}
+
+
+class SafetyShield(gym.Wrapper, gym.utils.RecordConstructorArgs):
+    """Enforce a `Monitor` on a Discrete (or 1-D Box) action space. See the module docstring."""
+
+    def __init__(
+        self,
+        env: gym.Env,
+        monitor: Monitor,
+        features: ShieldFeatures | None = None,
+        active: ShieldPhase = "both",
+        action_values: Sequence[Any] | None = None,
+        training: bool = True,
+    ) -> None:
+        gym.utils.RecordConstructorArgs.__init__(
+            self, monitor=monitor, features=features, active=active, action_values=action_values, training=training
+        )
+        gym.Wrapper.__init__(self, env)
+        if active not in ("train", "eval", "both", "none"):
+            raise ValueError(f"active must be train, eval, both or none, not {active!r}")
+        self.monitor = monitor
+        self.features: ShieldFeatures = features or InfoMode(monitor)
+        self.active: ShieldPhase = active
+        self.training = training
+        self._discrete = isinstance(env.action_space, gym.spaces.Discrete)
+        self._to_rule, self._to_env = self._index_maps(action_values)
+        self._pending: Assessment | None = None
+        self._adapter = lambda pair: self.features(pair[0], pair[1])
+        self.last_record: FilterRecord | None = None
+
+    # ------------------------------------------------------------------ phase switch
+
+    def train(self, training: bool = True) -> "SafetyShield":
+        self.training = training
+        return self
+
+    def eval(self) -> "SafetyShield":
+        return self.train(False)
+
+    @property
+    def enforcing(self) -> bool:
+        return self.active == "both" or self.active == ("train" if self.training else "eval")
+
+    # ------------------------------------------------------------------ gymnasium API
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        obs, info = self.env.reset(seed=seed, options=options)
+        self._pending = self.monitor.assess((obs, info), features=self._adapter)
+        return obs, info
+
+    def step(self, action: Any):
+        pending = self._pending
+        if pending is None:  # step before reset: let the env raise its own error
+            return self.env.step(action)
+        rule_action = self._rule_action(action)
+        enforcing = self.enforcing
+        applied_rule, rec = self.monitor.enforce(pending, rule_action, dry_run=not enforcing)
+        self.last_record = rec
+        executed = self._env_action(applied_rule, action) if enforcing else action
+        obs, reward, terminated, truncated, info = self.env.step(executed)
+        d = pending.decision
+        intervened = enforcing and rec.intervened
+        info["shield"] = {
+            "rule": d.rule,
+            "source": d.source,
+            "reason": d.reason,
+            "intervened": intervened,
+            "proposed": _plain(action),
+            "applied": _plain(executed),
+            "allowed": rec.allowed,
+            "active": enforcing,
+        }
+        info["shield_intervened"] = 1.0 if intervened else 0.0
+        info["shield_violation"] = 0.0 if rec.allowed else 1.0
+        info["cost"] = _cost(info)
+        self._pending = self.monitor.assess((obs, info), features=self._adapter)
+        return obs, reward, terminated, truncated, info
+
+    def action_masks(self) -> np.ndarray:
+        """Allowed env actions for the current observation (all True when not enforcing)."""
+        if not self._discrete:
+            raise TypeError("action_masks() needs a Discrete action space")
+        n = int(self.env.action_space.n)
+        if not self.enforcing or self._pending is None:
+            return np.ones(n, dtype=bool)
+        try:
+            mask = np.asarray(self._pending.decision.masks[self.monitor.action], dtype=bool)
+            return mask[self._to_rule] if self._to_rule is not None else mask.copy()
+        except Exception:  # never raise into the loop: mask to the fallback action
+            out = np.zeros(n, dtype=bool)
+            out[self._env_action(self.monitor.fallback_action(), 0)] = True
+            return out
+
+    # ------------------------------------------------------------------ index maps
+
+    def _index_maps(self, action_values: Sequence[Any] | None) -> tuple[np.ndarray | None, np.ndarray | None]:
+        if not self._discrete:
+            return None, None
+        n = int(self.env.action_space.n)
+        choices = self.monitor.choices()
+        if len(choices) != n:
+            raise ValueError(
+                f"the env has {n} actions but control {self.monitor.action!r} has {len(choices)} choices"
+            )
+        if action_values is None:
+            return None, None
+        to_rule = []
+        for v in action_values:
+            matches = [i for i, c in enumerate(choices) if c == v or (not isinstance(c, str) and not isinstance(v, str) and float(c) == float(v))]
+            if not matches:
+                raise ValueError(f"action value {v!r} is not a choice of {self.monitor.action!r}: {choices}")
+            to_rule.append(matches[0])
+        if sorted(to_rule) != list(range(n)):
+            raise ValueError("action_values must map the env's actions one-to-one onto the choices")
+        to_rule_arr = np.array(to_rule, dtype=int)
+        return to_rule_arr, np.argsort(to_rule_arr)
+
+    def _rule_action(self, action: Any) -> Any:
+        if not self._discrete:
+            return action
+        try:
+            i = int(np.asarray(action).reshape(-1)[0])
+        except Exception:
+            return action  # the monitor replaces an unreadable proposal
+        if self._to_rule is None or not 0 <= i < len(self._to_rule):
+            return i
+        return int(self._to_rule[i])
+
+    def _env_action(self, rule_action: Any, like: Any) -> Any:
+        if not self._discrete:
+            return np.asarray([rule_action], dtype=self.env.action_space.dtype).reshape(self.env.action_space.shape)
+        i = int(rule_action)
+        return int(self._to_env[i]) if self._to_env is not None else i
+
+
+def _cost(info: dict[str, Any]) -> float:
+    if "cost" in info:
+        try:
+            return float(info["cost"])
+        except (TypeError, ValueError):
+            return 0.0
+    return 1.0 if info.get("crashed") else 0.0
+
+
+def _plain(a: Any) -> Any:
+    arr = np.asarray(a)
+    return arr.item() if arr.size == 1 else arr.tolist()
+
