@@ -829,11 +829,11 @@ class Ruleset:
 
     def _static_decision(self, plan: _AllowPlan, index: int | None) -> Decision:
         """The decision of an allowed set that does not move with the mode (or its empty-set fallback)."""
-        for name, d in plan.discrete.items():
-            if not d.static.any():
-                return self._fallback("empty_set", reason_text("empty_set", None, rule=plan.label, control=name))
-        for name, iv in plan.intervals.items():
-            if iv.static_empty:
+        for ctl in self.ir.controls:  # declaration order: the first empty control is the reason
+            name = ctl.name
+            if (name in plan.discrete and not plan.discrete[name].static.any()) or (
+                name in plan.intervals and plan.intervals[name].static_empty
+            ):
                 return self._fallback("empty_set", reason_text("empty_set", None, rule=plan.label, control=name))
         masks = {}
         for name, d in plan.discrete.items():
@@ -852,38 +852,94 @@ class Ruleset:
             interval_open={n: (iv.lo_open, iv.hi_open) for n, iv in plan.intervals.items()},
         )
 
-    def _dynamic_decision(self, plan: _AllowPlan, index: int | None, xs: tuple[float, ...]) -> Decision:
-        """Evaluate an allowed set with moving bounds at one (in-space) mode."""
+    def _side_code(self, side: _Side) -> str:
+        """A float expression for a moving bound, in the same operation order as `_side_values`."""
+        expr = repr(float(side.const))
+        for p, c in side.coeffs.items():
+            expr = f"{float(c)!r}*x{p} + ({expr})"
+        return expr
+
+    def _plan_code(self, plan: _AllowPlan, k: int | None, env: dict[str, Any], args: str) -> str:
+        """Generate `_dynK(args)`: the allowed set of a plan whose bounds move with the mode.
+
+        Masks depend on the mode only through a few booleans (which moving choices survive), so the
+        decisions (discrete only) or their mask dicts (with intervals) are cached by those booleans.
+        """
+        tag = "O" if k is None else str(k)
+        lines = [f"def _dyn{tag}({args}):"]
+        key_parts: list[str] = []
+        for j, ctl in enumerate(self.ir.controls):
+            name = ctl.name
+            empty_name = f"_EMPTY{tag}_{len(env)}"
+            env[empty_name] = self._fallback("empty_set", reason_text("empty_set", None, rule=plan.label, control=name))
+            if name in plan.discrete:
+                d = plan.discrete[name]
+                if not d.static.any():
+                    lines.append(f"    return {empty_name}")
+                    break
+                bits = []
+                for _, atoms in d.dynamic:
+                    var = f"b{len(key_parts) + len(bits)}"
+                    lines.append(f"    {var} = {self._tree_code(_and(list(atoms)), env)}")
+                    bits.append(var)
+                key_parts += bits
+                dyn_choices = {c for c, _ in d.dynamic}
+                if bits and all(c in dyn_choices for c in np.nonzero(d.static)[0].tolist()):
+                    lines.append(f"    if not ({' or '.join(bits)}): return {empty_name}")
+                continue
+            iv = plan.intervals[name]
+            if iv.static_empty:
+                lines.append(f"    return {empty_name}")
+                break
+            if iv.nonempty:
+                lines.append(f"    if not {self._tree_code(_and(list(iv.nonempty)), env)}: return {empty_name}")
+            for end, sides, better in (("lo", iv.lowers, ">"), ("hi", iv.uppers, "<")):
+                lines.append(f"    {end}_{j} = {float(getattr(iv, end))!r}; {end}o_{j} = {getattr(iv, end + '_open')}")
+                for sd in sides:
+                    lines.append(f"    v = {self._side_code(sd)}")
+                    lines.append(f"    if v {better} {end}_{j}: {end}_{j} = v; {end}o_{j} = {sd.strict}")
+                    if sd.strict:
+                        lines.append(f"    elif v == {end}_{j}: {end}o_{j} = True")
+            lines.append(f"    if lo_{j} > hi_{j}: lo_{j} = hi_{j} = (lo_{j} + hi_{j}) / 2")
+        else:
+            key = "(" + "".join(f"{b}, " for b in key_parts) + ")"
+            env[f"_P{tag}"] = plan
+            env[f"_C{tag}"] = cache = {}
+            del cache
+            rule = None if k is None else self.ir.rules[k].name
+            source = "otherwise" if k is None else "rule"
+            if not plan.intervals:
+                lines.append(f"    key = {key}")
+                lines.append(f"    d = _C{tag}.get(key)")
+                lines.append(f"    if d is None: d = _C{tag}[key] = _mk(_P{tag}, {k}, key, True)")
+                lines.append("    return d")
+            else:
+                lines.append(f"    key = {key}")
+                lines.append(f"    ms = _C{tag}.get(key)")
+                lines.append(f"    if ms is None: ms = _C{tag}[key] = _mk(_P{tag}, {k}, key, False)")
+                ivj = [(j, c.name) for j, c in enumerate(self.ir.controls) if c.name in plan.intervals]
+                ivs = ", ".join(f"{n!r}: (lo_{j}, hi_{j})" for j, n in ivj)
+                ops = ", ".join(f"{n!r}: (loo_{j}, hio_{j})" for j, n in ivj)
+                lines.append(
+                    f"    return _Decision({rule!r}, {k}, {source!r}, None, None, False, ms, {{{ivs}}}, {{{ops}}})"
+                )
+        env["_mk"] = self._from_key
+        env["_Decision"] = Decision
+        return "\n".join(lines)
+
+    def _from_key(self, plan: _AllowPlan, index: int | None, key: tuple[bool, ...], whole: bool) -> Any:
+        """The masks (or, without intervals, the whole decision) for one combination of moving choices."""
         masks: dict[str, np.ndarray] = {}
+        it = iter(key)
         for name, d in plan.discrete.items():
             m = d.static.copy()
-            for k, atoms in d.dynamic:
-                if not all(self._eval_tree(a, xs, None) for a in atoms):
-                    m[k] = False
-            if not m.any():
-                return self._fallback("empty_set", reason_text("empty_set", None, rule=plan.label, control=name))
+            for choice, _ in d.dynamic:
+                if not next(it):
+                    m[choice] = False
+            m.flags.writeable = False
             masks[name] = m
-        intervals: dict[str, tuple[float, float]] = {}
-        opens: dict[str, tuple[bool, bool]] = {}
-        for name, iv in plan.intervals.items():
-            if iv.static_empty or not all(self._eval_tree(a, xs, None) for a in iv.nonempty):
-                return self._fallback("empty_set", reason_text("empty_set", None, rule=plan.label, control=name))
-            lo, lo_open = float(iv.lo), iv.lo_open
-            for s in iv.lowers:
-                v = _side_value(s, xs)
-                if v > lo or (v == lo and s.strict):
-                    lo_open = s.strict if v > lo else True
-                    lo = v
-            hi, hi_open = float(iv.hi), iv.hi_open
-            for s in iv.uppers:
-                v = _side_value(s, xs)
-                if v < hi or (v == hi and s.strict):
-                    hi_open = s.strict if v < hi else True
-                    hi = v
-            if lo > hi:  # exactly non-empty, but the float endpoints crossed by an ulp
-                lo = hi = (lo + hi) / 2
-            intervals[name] = (lo, hi)
-            opens[name] = (lo_open, hi_open)
+        if not whole:
+            return masks
         return Decision(
             rule=None if index is None else self.ir.rules[index].name,
             index=index,
@@ -892,38 +948,25 @@ class Ruleset:
             reason_code=None,
             out_of_space=False,
             masks=masks,
-            intervals=intervals,
-            interval_open=opens,
+            intervals={},
+            interval_open={},
         )
-
-    def _eval_tree(self, tree: _Tree, xs: Sequence[float], idx: Sequence[int] | None) -> bool:
-        """Generic (slow) exact evaluation of an NNF tree at one mode; used for moving bounds."""
-        kind = tree[0]
-        if kind == "const":
-            return tree[1]
-        if kind == "row":
-            return self._comp.rows[tree[1]].exact(xs)
-        if kind == "enum":
-            return idx[tree[1]] in tree[2]  # type: ignore[index]
-        if kind == "and":
-            return all(self._eval_tree(k, xs, idx) for k in tree[1])
-        return any(self._eval_tree(k, xs, idx) for k in tree[1])
 
     def _build_single(self) -> None:
         """Generate the single-mode Python functions for this rule file (numbers only, via repr)."""
         ir = self.ir
         env: dict[str, Any] = {"_slow": self._slow}
         args = ", ".join(f"x{i}" if isinstance(v, I.RealVar) else f"i{i}" for i, v in enumerate(ir.mode))
-        xs_tuple = "(" + ", ".join(f"x{i}" if isinstance(v, I.RealVar) else "0" for i, v in enumerate(ir.mode)) + ",)"
         body = [f"def _core({args}):"]
+        dyn: list[str] = []
         for k, (tree, plan) in enumerate(zip(self._guards, self._plans)):
             cond = self._tree_code(tree, env)
             if plan.is_static:
                 env[f"_D{k}"] = self._static_decision(plan, k)
                 body.append(f"    if {cond}: return _D{k}")
             else:
-                env[f"_P{k}"] = plan
-                body.append(f"    if {cond}: return _dyn(_P{k}, {k}, {xs_tuple})")
+                dyn.append(self._plan_code(plan, k, env, args))
+                body.append(f"    if {cond}: return _dyn{k}({args})")
         if self._other_plan is None:
             env["_DO"] = self._fallback("no_rule", reason_text("no_rule", None))
             body.append("    return _DO")
@@ -931,9 +974,9 @@ class Ruleset:
             env["_DO"] = self._static_decision(self._other_plan, None)
             body.append("    return _DO")
         else:
-            env["_PO"] = self._other_plan
-            body.append(f"    return _dyn(_PO, None, {xs_tuple})")
-        env["_dyn"] = self._dynamic_decision
+            dyn.append(self._plan_code(self._other_plan, None, env, args))
+            body.append(f"    return _dynO({args})")
+        body = dyn + body
         n = len(ir.mode)
         # Entry points: anything unusual (missing key, non-float, out of range, unknown member)
         # goes to `_slow`, which classifies it exactly (fallback) or raises ValueError.
@@ -1006,9 +1049,10 @@ class Ruleset:
         # Literal order: rows first (one matrix product), then enum lookups.
         order = {key: i for i, key in enumerate(row_lits + enum_lits)}
         self._lit_order = order
-        A = np.zeros((len(row_lits), n))
-        b = np.zeros(len(row_lits))
-        flip = np.zeros(len(row_lits), dtype=bool)
+        # Every row is tested as `Aa @ [x, 1] > 0`. A one-variable row becomes `x - f' > 0` or
+        # `f' - x > 0` with f' a float (x >= f is x > prev(f)): its float sign is exact. A row over
+        # several variables is `> 0` outside the band |value| <= eps, which is re-evaluated exactly.
+        Aa = np.zeros((len(row_lits), n + 1))
         eps = np.zeros(len(row_lits))
         near_rows: list[int] = []
         for j, key in enumerate(row_lits):
@@ -1018,51 +1062,46 @@ class Ruleset:
                 t = -row.const / c
                 op = (">" if row.strict else ">=") if c > 0 else ("<" if row.strict else "<=")
                 fop, f = float_threshold(t, op)  # type: ignore[misc]
-                # x >= f  <=>  not (f - x > 0);  x > f  <=>  x - f > 0;  float sign of x - f is exact
-                sign, strict = {">": (1.0, True), ">=": (1.0, False), "<": (-1.0, True), "<=": (-1.0, False)}[fop]
-                coef, const = sign, -sign * f
+                if fop == ">=":
+                    Aa[j, p], Aa[j, n] = 1.0, -math.nextafter(f, -math.inf)
+                elif fop == ">":
+                    Aa[j, p], Aa[j, n] = 1.0, -f
+                elif fop == "<=":
+                    Aa[j, p], Aa[j, n] = -1.0, math.nextafter(f, math.inf)
+                else:
+                    Aa[j, p], Aa[j, n] = -1.0, f
             else:
-                strict = row.strict
-                coef = None
                 near_rows.append(j)
                 eps[j] = self._eps(row)
-            if coef is not None:
-                if strict:
-                    A[j, p], b[j] = coef, const
-                else:  # g >= 0 <=> not (-g > 0)
-                    A[j, p], b[j], flip[j] = -coef, -const, True
-            else:
                 for p, c in row.coeffs:
-                    A[j, p] = float(c) if strict else -float(c)
-                b[j] = float(row.const) if strict else -float(row.const)
-                flip[j] = not strict
-        self._A, self._b, self._flip, self._eps_rows = A, b, flip, eps
+                    Aa[j, p] = float(c)
+                Aa[j, n] = float(row.const)
+        # Range rows (x >= lo is x - prev(lo) > 0, x <= hi is next(hi) - x > 0), after the literals.
+        space_rows = []
+        for p, v in enumerate(ir.mode):
+            if isinstance(v, I.RealVar):
+                (lop, lof), (hop, hif) = float_threshold(Fraction(v.lo), ">="), float_threshold(Fraction(v.hi), "<=")  # type: ignore[misc]
+            else:
+                (lop, lof), (hop, hif) = (">=", 0.0), ("<", float(len(v.members)))
+            r1 = np.zeros(n + 1)
+            r1[p], r1[n] = 1.0, -(math.nextafter(lof, -math.inf) if lop == ">=" else lof)
+            r2 = np.zeros(n + 1)
+            r2[p], r2[n] = -1.0, (math.nextafter(hif, math.inf) if hop == "<=" else hif)
+            space_rows += [r1, r2]
+        Aa = np.vstack([Aa] + space_rows) if space_rows else Aa
+        eps = np.concatenate([eps, np.zeros(len(space_rows))])
+        self._Aa, self._eps_rows = Aa, eps
         self._near_rows = np.asarray(near_rows, dtype=np.intp)
         self._row_lits = row_lits
         self._enum_lits = [(key[1], np.array([i in key[2] for i in range(len(ir.mode[key[1]].members))])) for key in enum_lits]
-        # Guards: DNF -> conjunct matrix P (n_conj, n_lit) and rule matrix Rm (n_rules, n_conj).
-        conj: list[frozenset[int]] = []
-        owner: list[int] = []
+        # Guards: each a DNF (conjunctions of literal ids) unless that would blow up (then the tree).
+        self._dnfs: list[list[list[int]] | None] = []
         self._tree_rules: list[tuple[int, _Tree]] = []
         for k, tree in enumerate(self._guards):
             d = _dnf(tree, order)
             if d is None:
                 self._tree_rules.append((k, tree))
-                continue
-            for c in d:
-                conj.append(c)
-                owner.append(k)
-        n_lit = len(order)
-        P = np.zeros((len(conj), n_lit), dtype=np.float32)
-        for i, c in enumerate(conj):
-            for l in c:
-                P[i, l] = 1.0
-        self._P = P
-        self._npos = P.sum(axis=1)
-        Rm = np.zeros((len(ir.rules), len(conj)), dtype=np.float32)
-        for i, k in enumerate(owner):
-            Rm[k, i] = 1.0
-        self._Rm = Rm
+            self._dnfs.append(None if d is None else [sorted(c) for c in d])
         # Allowed sets: static mask tables indexed by plan (rules, then otherwise/no-rule, then fallback).
         n_plans = len(ir.rules) + 2
         self._mask_tables: dict[str, np.ndarray] = {}
@@ -1076,11 +1115,54 @@ class Ruleset:
                 tab[len(ir.rules)] = self._other_plan.discrete[ctl.name].static
             tab[-1] = self._fallback_masks[ctl.name]
             self._mask_tables[ctl.name] = tab
+        self._interval_tables: dict[str, np.ndarray] = {}
+        self._open_tables: dict[str, np.ndarray] = {}
+        self._all_plans = self._plans + [self._other_plan]
+        for ctl in ir.controls:
+            if not isinstance(ctl, I.Interval):
+                continue
+            tab = np.zeros((n_plans, 2))
+            otab = np.zeros((n_plans, 2), dtype=bool)
+            for k, plan in enumerate(self._all_plans):
+                if plan is not None:
+                    iv = plan.intervals[ctl.name]
+                    tab[k] = (float(iv.lo), float(iv.hi))
+                    otab[k] = (iv.lo_open, iv.hi_open)
+            tab[-1] = self._fallback_intervals[ctl.name]
+            self._interval_tables[ctl.name] = tab
+            self._open_tables[ctl.name] = otab
         self._static_empty = np.zeros(n_plans, dtype=bool)
-        for k, plan in enumerate(self._plans + [self._other_plan]):
-            if plan is not None and isinstance(self._static_decision(plan, None), Decision):
+        for k, plan in enumerate(self._all_plans):
+            if plan is not None:
                 self._static_empty[k] = self._static_decision(plan, None).reason_code == "empty_set"
-        self._real_cols = [i for i, v in enumerate(ir.mode) if isinstance(v, I.RealVar)]
+        self._dynamic_plans = [
+            k for k, plan in enumerate(self._all_plans) if plan is not None and not plan.is_static and not self._static_empty[k]
+        ]
+        self._plan_rule_index = np.array(list(range(len(ir.rules))) + [-1, -2], dtype=np.int64)
+        # The mode space as column thresholds (exact, see float_threshold) for one vectorised check.
+        self._enum_cols = [i for i, v in enumerate(ir.mode) if isinstance(v, I.EnumVar)]
+        lo_t, hi_t = [], []
+        for v in ir.mode:
+            if isinstance(v, I.RealVar):
+                lo_t.append(float_threshold(Fraction(v.lo), ">="))
+                hi_t.append(float_threshold(Fraction(v.hi), "<="))
+            else:
+                lo_t.append((">=", 0.0))
+                hi_t.append(("<", float(len(v.members))))
+        self._lo_f = np.array([t[1] for t in lo_t])
+        self._lo_strict = np.array([t[0] == ">" for t in lo_t])
+        self._hi_f = np.array([t[1] for t in hi_t])
+        self._hi_strict = np.array([t[0] == "<" for t in hi_t])
+        self._ref_mode = np.array([float(v.lo) if isinstance(v, I.RealVar) else 0.0 for v in ir.mode])
+
+    def _space_ok(self, X: np.ndarray) -> np.ndarray:
+        """(N, n_mode_vars) bool: each value inside its range / a member index (NaN is never inside)."""
+        ok = np.where(self._lo_strict, X > self._lo_f, X >= self._lo_f)
+        ok &= np.where(self._hi_strict, X < self._hi_f, X <= self._hi_f)
+        for p in self._enum_cols:
+            col = X[:, p]
+            ok[:, p] &= col == np.floor(col)
+        return ok
 
     _CHUNK = 16384
 
@@ -1122,89 +1204,76 @@ class Ruleset:
     def _batch_chunk(self, X, rule_index, reason, bad_col, masks, intervals, opens) -> None:  # noqa: ANN001
         ir = self.ir
         N = X.shape[0]
-        # 1. The mode space (rule 1 of the contract): the first bad column decides the reason.
-        valid = np.ones(N, dtype=bool)
-        idx_cols: dict[int, np.ndarray] = {}
-        for p in reversed(range(len(ir.mode))):
-            var = ir.mode[p]
+        n_rules = len(ir.rules)
+        # 1. Every literal, and the range checks, at once (rows of out-of-space modes are garbage,
+        # NaN compares false, and those modes get the fallback below).
+        idx_cols = {}
+        for p in self._enum_cols:
             col = X[:, p]
             with np.errstate(invalid="ignore"):
-                if isinstance(var, I.RealVar):
-                    lo = float_threshold(Fraction(var.lo), ">=")
-                    hi = float_threshold(Fraction(var.hi), "<=")
-                    ok = (col >= lo[1] if lo[0] == ">=" else col > lo[1]) & (col <= hi[1] if hi[0] == "<=" else col < hi[1])
-                    bad_code = 4
-                else:
-                    ok = (col >= 0) & (col < len(var.members)) & (col == np.floor(col))
-                    bad_code = 5
-            if ok.all():
-                if isinstance(var, I.EnumVar):
-                    idx_cols[p] = col.astype(np.intp)
-                continue
-            bad = ~ok
-            code = np.where(np.isnan(col), 2, np.where(np.isinf(col), 3, bad_code)).astype(np.int8)
-            reason[bad] = code[bad]
-            bad_col[bad] = p
-            valid &= ok
-            if isinstance(var, I.EnumVar):
-                idx_cols[p] = np.where(ok, col, 0).astype(np.intp)
-        if not valid.all():
-            # Out-of-space rows are decided by the fallback; give them a harmless in-space value.
-            ref = np.array([float(v.lo) if isinstance(v, I.RealVar) else 0.0 for v in ir.mode])
-            X = np.where(valid[:, None], X, ref)
-        # 2. Every literal at once.
-        T = self._literals(X, idx_cols)
-        # 3. Guards: conjunct counts, then the first rule that holds.
-        n_rules = len(ir.rules)
-        if self._P.shape[0]:
-            Tf = T.astype(np.float32)
-            conj_ok = (self._P @ Tf) == self._npos[:, None]
-            sat = (self._Rm @ conj_ok.astype(np.float32)) > 0
-        else:
-            sat = np.zeros((n_rules, N), dtype=bool)
-        for k, tree in self._tree_rules:
-            sat[k] = self._tree_batch(tree, T)
-        decided = np.full(N, -1, dtype=np.int64)
+                ok = (col >= 0) & (col < len(ir.mode[p].members)) & (col == np.floor(col))
+            idx_cols[p] = col.astype(np.intp) if ok.all() else np.where(ok, col, 0).astype(np.intp)
+        with np.errstate(invalid="ignore"):
+            T, valid = self._literals(X, idx_cols)
+        all_valid = bool(valid.all())
+        if not all_valid:
+            # 2. The mode space (rule 1 of the contract): the first bad column decides the reason.
+            with np.errstate(invalid="ignore"):
+                ok_all = self._space_ok(X)
+            for p in reversed(range(len(ir.mode))):  # reversed: the first bad column wins
+                bad = ~ok_all[:, p]
+                if not bad.any():
+                    continue
+                col = X[:, p]
+                default = 4 if isinstance(ir.mode[p], I.RealVar) else 5
+                code = np.where(np.isnan(col), 2, np.where(np.isinf(col), 3, default)).astype(np.int8)
+                reason[bad] = code[bad]
+                bad_col[bad] = p
+        # 3. Guards: OR of ANDs of literal rows, then the first rule that holds.
+        plan = np.full(N, n_rules, dtype=np.intp)
         for k in range(n_rules - 1, -1, -1):
-            np.copyto(decided, k, where=sat[k])
+            dnf = self._dnfs[k]
+            sat = self._dnf_batch(dnf, T) if dnf is not None else self._tree_batch(self._guards[k], T)
+            if sat is not None:
+                np.copyto(plan, k, where=sat)
         # plan index: rule k, n_rules for otherwise / no rule, n_rules + 1 for fallback
-        plan = np.where(decided >= 0, decided, n_rules)
         if self._other_plan is None:
-            none = (decided < 0) & valid
+            none = plan == n_rules
+            if not all_valid:
+                none &= valid
             reason[none] = 6
-            plan[decided < 0] = n_rules + 1
-        plan[~valid] = n_rules + 1
-        # 4. Allowed sets: static tables, then the moving bounds of the plans that decide some row.
+            plan[none] = n_rules + 1
+        if not all_valid:
+            plan[~valid] = n_rules + 1
+        # 4. Allowed sets: static tables by plan, then the moving bounds of the plans that decide.
         for name, tab in self._mask_tables.items():
             np.take(tab, plan, axis=0, out=masks[name])
-        fb_iv = self._fallback_intervals
-        for name, out in intervals.items():
-            out[:, 0] = fb_iv[name][0]
-            out[:, 1] = fb_iv[name][1]
-        all_plans = self._plans + [self._other_plan]
-        empty = self._static_empty[np.minimum(plan, n_rules)] & (plan <= n_rules)
-        present = np.unique(plan)
-        for k in present.tolist():
-            if k > n_rules or (k == n_rules and self._other_plan is None):
+        for name, tab in self._interval_tables.items():
+            np.take(tab, plan, axis=0, out=intervals[name])
+            np.take(self._open_tables[name], plan, axis=0, out=opens[name])
+        empty = self._static_empty[plan]
+        counts = np.bincount(plan, minlength=n_rules + 2)
+        for k in self._dynamic_plans:
+            if not counts[k]:
                 continue
-            p = all_plans[k]
+            p = self._all_plans[k]
             rows = np.nonzero(plan == k)[0]
             Tk = T[:, rows]
             for name, d in p.discrete.items():
-                m = masks[name]
+                if not d.dynamic:
+                    continue
+                m = masks[name][rows]
                 for choice, atoms in d.dynamic:
-                    ok = np.ones(rows.size, dtype=bool)
                     for a in atoms:
-                        ok &= self._tree_batch(a, Tk)
-                    m[rows, choice] &= ok
-                if d.dynamic:
-                    empty[rows] |= ~m[rows].any(axis=1)
+                        m[:, choice] &= self._tree_batch(a, Tk)
+                masks[name][rows] = m
+                empty[rows] |= ~m.any(axis=1)
             for name, iv in p.intervals.items():
+                if not (iv.lowers or iv.uppers):
+                    continue
                 ok = np.ones(rows.size, dtype=bool)
                 for a in iv.nonempty:
                     ok &= self._tree_batch(a, Tk)
-                if iv.static_empty:
-                    ok[:] = False
                 empty[rows] |= ~ok
                 Xk = X[rows]
                 lo = np.full(rows.size, float(iv.lo))
@@ -1219,43 +1288,65 @@ class Ruleset:
                     v = _side_values(sd, Xk)
                     hi_open = np.where(v < hi, sd.strict, hi_open | ((v == hi) & sd.strict))
                     hi = np.minimum(hi, v)
-                crossed = lo > hi
+                crossed = lo > hi  # exactly non-empty, but the float endpoints crossed by an ulp
                 mid = (lo + hi) / 2
-                intervals[name][rows, 0] = np.where(crossed, mid, lo)
-                intervals[name][rows, 1] = np.where(crossed, mid, hi)
-                opens[name][rows, 0] = lo_open
-                opens[name][rows, 1] = hi_open
+                intervals[name][rows] = np.stack([np.where(crossed, mid, lo), np.where(crossed, mid, hi)], axis=1)
+                opens[name][rows] = np.stack([lo_open, hi_open], axis=1)
         if empty.any():
             reason[empty] = 7
             plan[empty] = n_rules + 1
             for name, tab in self._mask_tables.items():
                 masks[name][empty] = tab[-1]
-            for name, out in intervals.items():
-                out[empty] = fb_iv[name]
+            for name, tab in self._interval_tables.items():
+                intervals[name][empty] = tab[-1]
                 opens[name][empty] = False
-        rule_index[:] = np.where(plan < n_rules, plan, np.where(plan == n_rules, -1, -2))
+        np.take(self._plan_rule_index, plan, out=rule_index)
 
-    def _literals(self, X: np.ndarray, idx_cols: dict[int, np.ndarray]) -> np.ndarray:
-        """(n_literals, N) bool: rows by one matrix product (exact, see the module doc), then enums."""
-        n_rows = self._A.shape[0]
-        N = X.shape[0]
-        T = np.empty((n_rows + len(self._enum_lits), N), dtype=bool)
-        if n_rows:
-            R = self._A @ X.T
-            R += self._b[:, None]
-            np.greater(R, 0.0, out=T[:n_rows])
-            T[:n_rows] ^= self._flip[:, None]
-            if self._near_rows.size:
-                sub = R[self._near_rows]
-                near = np.abs(sub) <= self._eps_rows[self._near_rows][:, None]
-                if near.any():
-                    for jj, i in zip(*np.nonzero(near)):
-                        j = int(self._near_rows[jj])
-                        row = self._comp.rows[self._row_lits[j][1]]
-                        T[j, i] = row.exact(X[i].tolist())
+    def _literals(self, X: np.ndarray, idx_cols: dict[int, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        """(n_literals, N) bool and the (N,) in-space flags: one matrix product gives every row
+        (exact, see _build_batch) and the range checks; enumeration atoms are table lookups."""
+        n_rows = len(self._row_lits)
+        N, n = X.shape
+        n_lit = n_rows + len(self._enum_lits)
+        Xa = np.empty((N, n + 1))
+        Xa[:, :n] = X
+        Xa[:, n] = 1.0
+        R = self._Aa @ Xa.T
+        T = np.empty((R.shape[0] + len(self._enum_lits), N), dtype=bool)
+        np.greater(R, 0.0, out=T[: R.shape[0]])
+        if self._near_rows.size:
+            sub = R[self._near_rows]
+            near = np.abs(sub) <= self._eps_rows[self._near_rows][:, None]
+            if near.any():
+                for jj, i in zip(*np.nonzero(near)):
+                    j = int(self._near_rows[jj])
+                    row = self._comp.rows[self._row_lits[j][1]]
+                    T[j, i] = row.exact(X[i].tolist())
+        # the range rows sit after the literal rows; move the enum lookups to follow the literals
+        space = T[n_rows : R.shape[0]]
+        valid = np.logical_and.reduce(space, axis=0) if space.shape[0] else np.ones(N, dtype=bool)
+        for p in self._enum_cols:
+            col = X[:, p]
+            valid &= col == np.floor(col)
         for e, (p, table) in enumerate(self._enum_lits):
             T[n_rows + e] = table[idx_cols[p]]
-        return T
+        return T[:n_lit], valid
+
+    @staticmethod
+    def _dnf_batch(dnf: list[list[int]], T: np.ndarray) -> np.ndarray | bool | None:
+        """OR over conjunctions of literal rows (None: never holds)."""
+        out: np.ndarray | None = None
+        for conj in dnf:
+            if not conj:
+                return np.ones(T.shape[1], dtype=bool)
+            acc = T[conj[0]].copy() if len(conj) > 1 else T[conj[0]]
+            for l in conj[1:]:
+                acc &= T[l]
+            if out is None:
+                out = acc.copy() if len(conj) == 1 else acc
+            else:
+                out |= acc
+        return out
 
     def _tree_batch(self, tree: _Tree, T: np.ndarray) -> np.ndarray:
         kind = tree[0]
