@@ -64,3 +64,96 @@ def register(app: typer.Typer) -> None:
         else:
             sys.stdout.write(out)
         raise typer.Exit(exit_code(results, strict, len(problems)))
+
+    @app.command("fmt")
+    def fmt_command(
+        paths: Optional[list[str]] = typer.Argument(None, help="Rule files or folders (every .ssc under a folder)."),
+        check: bool = typer.Option(False, "--check", help="Only report files that would change (exit 1 if any)."),
+    ) -> None:
+        """Rewrite rule files in canonical form (atomically)."""
+        from numerla_dsl.atomic_write import atomic_write_text
+        from numerla_dsl.formatter import FormatError, format_text
+        from numerla_dsl.frontend import read_source
+        from numerla_dsl.lint import FileResult, expand_paths
+        from numerla_dsl.render import render_text
+
+        if not paths:
+            typer.echo("error: give at least one rule file or folder", err=True)
+            raise typer.Exit(2)
+        files, problems = expand_paths(paths)
+        for p in problems:
+            typer.echo(f"error: {p}", err=True)
+        failed = bool(problems)
+        changed: list[str] = []
+        for path in files:
+            text, diags = read_source(path)
+            if text is None:
+                sys.stderr.write(render_text([FileResult(path, None, diags)], summary=False))
+                failed = True
+                continue
+            try:
+                out = format_text(text, path)
+            except FormatError as e:
+                if e.diagnostics:
+                    sys.stderr.write(render_text([FileResult(path, text, e.diagnostics)], summary=False))
+                typer.echo(f"error: {path}: {e}", err=True)
+                failed = True
+                continue
+            if out == text:
+                continue
+            changed.append(path)
+            if check:
+                typer.echo(f"would reformat {path}")
+            else:
+                atomic_write_text(path, out)
+                typer.echo(f"reformatted {path}")
+        unchanged = len(files) - len(changed)
+        verb = "would be reformatted" if check else "reformatted"
+        typer.echo(f"{len(changed)} file{'s' if len(changed) != 1 else ''} {verb}, {unchanged} left unchanged", err=True)
+        if failed:
+            raise typer.Exit(2)
+        raise typer.Exit(1 if check and changed else 0)
+
+    @app.command("explain")
+    def explain_command(
+        file: str = typer.Argument(..., help="The rule file."),
+        mode: Optional[list[str]] = typer.Option(None, "--mode", help="NAME=VALUE for a mode variable (repeat)."),
+        fmt: str = typer.Option("text", "--format", help="Output format: text or json."),
+    ) -> None:
+        """Which rule decides this mode, why the earlier ones did not, and the allowed set."""
+        from numerla_dsl import explain as explaining
+
+        if fmt not in ("text", "json"):
+            typer.echo(f"error: unknown format {fmt!r}; choose text or json", err=True)
+            raise typer.Exit(2)
+        code, out, err = explaining.run(file, mode or [], fmt)
+        if err:
+            sys.stderr.write(err)
+        if out:
+            sys.stdout.write(out)
+        raise typer.Exit(code)
+
+    @app.command("compile")
+    def compile_command(
+        file: str = typer.Argument(..., help="The rule file."),
+        output: Optional[str] = typer.Option(None, "-o", "--output", help="Write the JSON here (atomically) instead of stdout."),
+    ) -> None:
+        """The compiled function as JSON (schema: numerla_dsl/schema/ruleset.schema.json)."""
+        from numerla_dsl.atomic_write import atomic_write_text
+        from numerla_dsl.frontend import check, read_source
+        from numerla_dsl.lint import FileResult
+        from numerla_dsl.render import render_text
+
+        text, diags = read_source(file)
+        if text is None:
+            sys.stderr.write(render_text([FileResult(file, None, diags)], summary=False))
+            raise typer.Exit(2)
+        ir, diags = check(text, file)
+        if ir is None:
+            sys.stderr.write(render_text([FileResult(file, text, diags)]))
+            raise typer.Exit(2 if any(d.code == "SSC000" for d in diags) else 1)
+        doc = ir.model_dump_json(indent=2) + "\n"
+        if output:
+            atomic_write_text(output, doc)
+        else:
+            sys.stdout.write(doc)

@@ -1,0 +1,147 @@
+"""`numerla explain FILE --mode NAME=VALUE ...`: the deciding rule, why earlier rules failed, the allowed set.
+
+The evaluation itself is `Ruleset.explain` (numerla_dsl.compiled); this module reads the command
+line's `NAME=VALUE` pairs against the file's mode space and renders the answer as text or JSON.
+"""
+
+from __future__ import annotations
+
+import difflib
+import json
+import math
+from fractions import Fraction
+from typing import Any
+
+from numerla_dsl import ir as I
+
+
+def _q(value: Fraction | str) -> str:
+    if isinstance(value, str):
+        return value
+    if value.denominator == 1:
+        return str(value.numerator)
+    f = float(value)
+    return repr(f) if Fraction(f) == value else f"{value.numerator}/{value.denominator}"
+
+
+def parse_mode_args(ruleset_ir: I.RulesetIR, pairs: list[str]) -> tuple[dict[str, Any], list[str]]:
+    """`NAME=VALUE` pairs -> a mode mapping, and usage errors (unknown names, non-numbers)."""
+    names = {v.name: v for v in ruleset_ir.mode}
+    mode: dict[str, Any] = {}
+    errors: list[str] = []
+    for pair in pairs:
+        name, sep, raw = pair.partition("=")
+        name, raw = name.strip(), raw.strip()
+        if not sep or not name:
+            errors.append(f"--mode {pair!r}: expected NAME=VALUE")
+            continue
+        var = names.get(name)
+        if var is None:
+            close = difflib.get_close_matches(name, list(names), n=1)
+            hint = f"; did you mean `{close[0]}`?" if close else f"; the mode variables are {', '.join(names)}"
+            errors.append(f"--mode {pair!r}: `{name}` is not a mode variable{hint}")
+            continue
+        if name in mode:
+            errors.append(f"--mode {pair!r}: `{name}` is given twice")
+            continue
+        if isinstance(var, I.EnumVar):
+            mode[name] = raw  # an unknown member is out of the mode space: the fallback says so
+        else:
+            try:
+                mode[name] = float(raw)
+            except ValueError:
+                errors.append(f"--mode {pair!r}: `{raw}` is not a number (`{name}` is real)")
+    return mode, errors
+
+
+def _allowed(ruleset_ir: I.RulesetIR, decision: Any) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for ctl in ruleset_ir.controls:
+        if isinstance(ctl, I.Interval):
+            lo, hi = decision.intervals[ctl.name]
+            lo_open, hi_open = decision.interval_open.get(ctl.name, (False, False))
+            out[ctl.name] = {"lo": lo, "hi": hi, "lo_open": lo_open, "hi_open": hi_open}
+        else:
+            mask = decision.masks[ctl.name]
+            out[ctl.name] = [c if isinstance(c, str) else float(c) for c, ok in zip(ctl.choices, mask) if ok]
+    return out
+
+
+def _allowed_lines(ruleset_ir: I.RulesetIR, decision: Any) -> list[str]:
+    lines: list[str] = []
+    for ctl in ruleset_ir.controls:
+        if isinstance(ctl, I.Interval):
+            lo, hi = decision.intervals[ctl.name]
+            lo_open, hi_open = decision.interval_open.get(ctl.name, (False, False))
+            if lo > hi or (lo == hi and (lo_open or hi_open)):
+                lines.append(f"  {ctl.name}: nothing")
+            else:
+                lines.append(f"  {ctl.name} in {'(' if lo_open else '['}{_num(lo)}, {_num(hi)}{')' if hi_open else ']'}")
+        else:
+            mask = decision.masks[ctl.name]
+            chosen = [_q(c) for c, ok in zip(ctl.choices, mask) if ok]
+            lines.append(f"  {ctl.name} in {{{', '.join(chosen)}}}" if chosen else f"  {ctl.name}: nothing")
+    return lines
+
+
+def _num(x: float) -> str:
+    if math.isfinite(x) and float(x).is_integer():
+        return str(int(x))
+    return repr(float(x))
+
+
+def run(path: str, pairs: list[str], fmt: str = "text") -> tuple[int, str, str]:
+    """(exit code, stdout, stderr): 0 explained, 1 the rule file has errors, 2 usage error."""
+    from numerla_dsl.compiled import Ruleset
+    from numerla_dsl.frontend import check, read_source
+    from numerla_dsl.lint import FileResult
+    from numerla_dsl.render import render_text
+
+    text, diags = read_source(path)
+    if text is None:
+        return 2, "", render_text([FileResult(path, None, diags)], summary=False)
+    ruleset_ir, diags = check(text, path)
+    if ruleset_ir is None:
+        code = 2 if any(d.code == "SSC000" for d in diags) else 1
+        return code, "", render_text([FileResult(path, text, diags)])
+    mode, errors = parse_mode_args(ruleset_ir, pairs)
+    if errors:
+        return 2, "", "".join(f"error: {e}\n" for e in errors)
+    ruleset = Ruleset.from_ir(ruleset_ir)
+    explanation = ruleset.explain(mode)
+    decision = explanation.decision
+    rules = {r.name: r for r in ruleset_ir.rules}
+    if fmt == "json":
+        doc = {
+            "file": path,
+            "mode": mode,
+            "rule": decision.rule,
+            "source": decision.source,
+            "reason": decision.reason,
+            "reason_code": decision.reason_code,
+            "out_of_space": decision.out_of_space,
+            "failed": [f.to_dict() for f in explanation.failed],
+            "allowed": _allowed(ruleset_ir, decision),
+        }
+        return 0, json.dumps(doc, indent=2) + "\n", ""
+    out: list[str] = []
+    shown = ", ".join(f"{k}={v if isinstance(v, str) else _num(v)}" for k, v in mode.items())
+    out.append(f"mode: {shown or '(none given)'}")
+    for f in explanation.failed:
+        where = f" (line {rules[f.rule].span.line})" if rules[f.rule].span else ""
+        why = f"`{f.text}` is false" if f.text else "its condition is false"
+        out.append(f"  rule {f.rule}{where} does not apply: {why}")
+    if decision.source == "rule":
+        r = rules[decision.rule]
+        desc = f' "{r.description}"' if r.description else ""
+        out.append(f"decided by rule {decision.rule}{desc} (line {r.span.line if r.span else '?'})")
+    elif decision.source == "otherwise":
+        line = ruleset_ir.otherwise.span.line if ruleset_ir.otherwise and ruleset_ir.otherwise.span else "?"
+        out.append(f"decided by otherwise (line {line}): no rule applies")
+    else:
+        out.append(f"the fallback applies: {decision.reason}")
+        if decision.out_of_space:
+            out.append("  (the mode is outside the declared mode space: a candidate for a new rule)")
+    out.append("allowed:")
+    out.extend(_allowed_lines(ruleset_ir, decision))
+    return 0, "\n".join(out) + "\n", ""

@@ -1,0 +1,285 @@
+"""`numerla fmt`: the canonical text of a rule file.
+
+The canonical form: one item per line group, two-space indentation, `when` and `allow` on their
+own lines, single spaces around operators, the fewest parentheses that keep the meaning, numbers
+and names as written, at most one blank line. Comments are kept: a comment on its own line stays
+before the line it preceded; a comment at the end of a line stays at the end of that line
+(trailing comments in a `mode` block are aligned).
+
+Safety: `format_text` re-parses its output and checks that the lowered IR (spans aside) and the
+comments are unchanged; if not, it raises `FormatError` instead of returning a different meaning.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from numerla_dsl import cst
+from numerla_dsl.diagnostics import Diagnostic
+from numerla_dsl.parser import parse_module
+
+
+class FormatError(Exception):
+    """The text cannot be formatted: syntax errors (in `diagnostics`) or an internal check failed."""
+
+    def __init__(self, message: str, diagnostics: list[Diagnostic] | None = None):
+        super().__init__(message)
+        self.diagnostics = diagnostics or []
+
+
+# ---------------------------------------------------------------------------------------------
+# Expressions and predicates
+# ---------------------------------------------------------------------------------------------
+
+_EXPR_PREC = {cst.Sum: 1, cst.Product: 2, cst.Signed: 3}
+_PRED_PREC = {cst.Implies: 0, cst.OrP: 1, cst.AndP: 2, cst.NotP: 3}
+
+
+def expr_text(e: cst.Expr, need: int = 0) -> str:
+    prec = _EXPR_PREC.get(type(e), 4)
+    if isinstance(e, cst.Number):
+        s = e.text
+    elif isinstance(e, cst.Ref):
+        s = e.name
+    elif isinstance(e, cst.Signed):
+        s = e.sign + expr_text(e.arg, 4)
+    elif isinstance(e, cst.Sum):
+        s = expr_text(e.first, 1) + "".join(f" {op} {expr_text(t, 2)}" for op, t in e.rest)
+    elif isinstance(e, cst.Product):
+        s = expr_text(e.first, 2) + "".join(f" {op} {expr_text(f, 3)}" for op, f in e.rest)
+    else:  # pragma: no cover - the CST has no other expressions
+        raise TypeError(e)
+    return f"({s})" if prec < need else s
+
+
+def _number(n: cst.SignedNumber) -> str:
+    return n.text.replace(" ", "")
+
+
+def _item(i: cst.SetItem) -> str:
+    return i.text if isinstance(i, cst.Name) else _number(i)
+
+
+def set_text(s: cst.SetLit) -> str:
+    return "{" + ", ".join(_item(i) for i in s.items) + "}"
+
+
+def pred_text(p: cst.Pred, need: int = 0) -> str:
+    prec = _PRED_PREC.get(type(p), 4)
+    if isinstance(p, cst.BoolLit):
+        s = "true" if p.value else "false"
+    elif isinstance(p, cst.Compare):
+        s = expr_text(p.operands[0])
+        for op, operand in zip(p.ops, p.operands[1:]):
+            s += f" {op.text} {expr_text(operand)}"
+    elif isinstance(p, cst.Membership):
+        s = f"{expr_text(p.subject)} {'not in' if p.negated else 'in'} {set_text(p.items)}"
+    elif isinstance(p, cst.NotP):
+        s = "not " + pred_text(p.arg, 3)
+    elif isinstance(p, cst.AndP):
+        s = " and ".join(pred_text(a, 2) for a in p.args)
+    elif isinstance(p, cst.OrP):
+        s = " or ".join(pred_text(a, 1) for a in p.args)
+    elif isinstance(p, cst.Implies):
+        s = f"{pred_text(p.left, 1)} => {pred_text(p.right, 0)}"
+    else:  # pragma: no cover
+        raise TypeError(p)
+    return f"({s})" if prec < need else s
+
+
+def allowed_text(a: cst.Allowed) -> str:
+    if isinstance(a, cst.AllowAll):
+        return "*"
+    return ", ".join(pred_text(c, 4) if isinstance(c, (cst.Compare, cst.Membership)) else pred_text(c) for c in a.constraints)
+
+
+def _string(s: str) -> str:
+    return '"' + s.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n").replace("\t", "\\t") + '"'
+
+
+def domain_text(d: cst.Domain) -> str:
+    if isinstance(d, cst.RealDomain):
+        return f"real [{_number(d.lo)}, {_number(d.hi)}]"
+    return set_text(d)
+
+
+# ---------------------------------------------------------------------------------------------
+# Items as line units, with comments attached
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass
+class _Unit:
+    text: str
+    first: int  # source lines this unit stands for (comments on them attach to it)
+    last: int
+    indent: str = ""
+    span: cst.Span | None = None  # the construct itself, when it may span several lines
+    align_group: int | None = None  # units of one group align their trailing comments
+    leading: list[cst.Comment] = field(default_factory=list)
+    trailing: list[cst.Comment] = field(default_factory=list)
+
+
+def _units(item: cst.Item) -> list[_Unit]:
+    sp = item.span
+    if isinstance(item, cst.RulesetDecl):
+        desc = f" {_string(item.description)}" if item.description is not None else ""
+        return [_Unit(f"ruleset {item.name.text}{desc}", sp.line, sp.end_line)]
+    if isinstance(item, cst.ModeDecl):
+        if not item.vars:
+            return [_Unit("mode {}", sp.line, sp.end_line)]
+        first_var = item.vars[0].span.line
+        units = [_Unit("mode {", sp.line, max(sp.line, first_var - 1) if first_var > sp.line else sp.line)]
+        for v in item.vars:
+            text = f"{v.name.text} : {domain_text(v.domain)}"
+            units.append(_Unit(text, v.span.line, v.span.end_line, indent="  ", align_group=id(item)))
+        units.append(_Unit("}", sp.end_line, sp.end_line))
+        if units[-1].first == item.vars[-1].span.end_line:
+            units[-1].first = units[-1].last = sp.end_line  # `}` on the last var's line
+        return units
+    if isinstance(item, cst.ControlDecl):
+        return [_Unit(f"{item.role} {item.name.text} : {domain_text(item.domain)}", sp.line, sp.end_line, span=sp)]
+    if isinstance(item, cst.LetDecl):
+        return [_Unit(f"let {item.name.text} = {expr_text(item.expr)}", sp.line, sp.end_line, span=sp)]
+    if isinstance(item, cst.AssumeDecl):
+        return [_Unit(f"assume {pred_text(item.pred)}", sp.line, sp.end_line, span=sp)]
+    if isinstance(item, cst.RuleDecl):
+        desc = f" {_string(item.description)}" if item.description is not None else ""
+        when_line, allow_line = item.when.span.line, item.allow.span.line
+        return [
+            _Unit(f"rule {item.name.text}{desc}:", sp.line, max(sp.line, when_line - 1)),
+            _Unit(f"when {pred_text(item.when)}", when_line, max(when_line, min(item.when.span.end_line, allow_line - 1)),
+                  indent="  ", span=item.when.span),
+            _Unit(f"allow {allowed_text(item.allow)}", allow_line, sp.end_line, indent="  ", span=item.allow.span),
+        ]
+    if isinstance(item, cst.OtherwiseDecl):
+        return [_Unit(f"otherwise allow {allowed_text(item.allow)}", sp.line, sp.end_line, span=sp)]
+    if isinstance(item, cst.FallbackDecl):
+        values = ", ".join(f"{i.name.text} = {_item(i.value)}" for i in item.items)
+        return [_Unit(f"fallback {values}", sp.line, sp.end_line, span=sp)]
+    if isinstance(item, cst.RequireDecl):
+        return [_Unit(f"require {item.name.text}: {pred_text(item.pred)}", sp.line, sp.end_line, span=sp)]
+    raise TypeError(item)  # pragma: no cover
+
+
+_GROUPED = (cst.ControlDecl, cst.LetDecl, cst.AssumeDecl, cst.RequireDecl, cst.FallbackDecl)
+
+
+def _kind(item: cst.Item) -> type:
+    return type(item)
+
+
+def format_module(module: cst.Module, text: str) -> str:
+    """The canonical text of a parsed module (`text` is its source, for blank-line detection)."""
+    src_lines = text.split("\n")
+
+    def blank_between(a: int, b: int) -> bool:  # any blank source line strictly between lines a and b
+        return any(not src_lines[i - 1].strip() for i in range(a + 1, b) if 0 < i <= len(src_lines))
+
+    groups = [(item, _units(item)) for item in module.items]
+    flat = [u for _, units in groups for u in units]
+    tail: list[cst.Comment] = []
+    # Attach each comment: own-line -> leading of the next unit; end-of-line -> trailing of the
+    # unit covering that line.
+    for c in module.comments:
+        line = c.span.line
+        if not c.own_line:
+            owner = None
+            for u in flat:
+                if u.first <= line <= u.last:
+                    owner = u
+            if owner is None:  # e.g. after a construct whose unit ends earlier: nearest before
+                before = [u for u in flat if u.last <= line]
+                owner = before[-1] if before else None
+            if owner is not None:
+                owner.trailing.append(c)
+                continue
+        inside = [u for u in flat if u.span is not None and u.span.line < line <= u.span.end_line]
+        nxt = inside[-1] if inside else next((u for u in flat if u.first > line), None)
+        if nxt is None:
+            tail.append(c)
+        else:
+            nxt.leading.append(c)
+
+    widths: dict[int, int] = {}
+    for u in flat:
+        if u.align_group is not None and u.trailing:
+            widths[u.align_group] = max(widths.get(u.align_group, 0), len(u.text))
+
+    out: list[str] = []
+    prev_item: cst.Item | None = None
+    prev_last = 0
+    for item, units in groups:
+        first_line = units[0].leading[0].span.line if units[0].leading else units[0].first
+        if prev_item is not None:
+            same_group = isinstance(item, _GROUPED) and _kind(item) is _kind(prev_item)
+            if not same_group or blank_between(prev_last, first_line):
+                out.append("")
+        for u in units:
+            prev_c_line = None
+            for i, c in enumerate(u.leading):
+                if prev_c_line is not None and blank_between(prev_c_line, c.span.line) and u is units[0]:
+                    out.append("")
+                out.append(u.indent + c.text)
+                prev_c_line = c.span.line
+            if u.leading and u is units[0] and blank_between(u.leading[-1].span.line, u.first):
+                out.append("")
+            line = u.indent + u.text
+            if u.trailing:
+                extra = u.trailing[:-1]
+                for c in extra:  # several end-of-line comments for one unit: keep them above it
+                    out.append(u.indent + c.text)
+                pad = " " * max(0, widths.get(u.align_group, 0) - len(u.text)) if u.align_group is not None else ""
+                line = f"{line}{pad}  {u.trailing[-1].text}"
+            out.append(line)
+        prev_item = item
+        prev_last = units[-1].last
+    if tail:
+        if out:
+            out.append("")
+        prev = None
+        for c in tail:
+            if prev is not None and blank_between(prev, c.span.line):
+                out.append("")
+            out.append(c.text)
+            prev = c.span.line
+    return "\n".join(out) + "\n" if out else ""
+
+
+# ---------------------------------------------------------------------------------------------
+# Entry point with the meaning check
+# ---------------------------------------------------------------------------------------------
+
+
+def _strip(value: Any) -> Any:
+    """An IR dump without the parts that formatting may change (spans, source texts)."""
+    if isinstance(value, dict):
+        return {k: _strip(v) for k, v in value.items() if k not in ("span", "text", "source_path")}
+    if isinstance(value, list):
+        return [_strip(v) for v in value]
+    return value
+
+
+def meaning(text: str) -> Any:
+    """What formatting must keep: the IR without spans when the text lowers, else the diagnostics' codes."""
+    from numerla_dsl.frontend import check
+
+    result, diags = check(text)
+    if result is None:
+        return ("errors", sorted(d.code for d in diags))
+    return _strip(result.model_dump(mode="json"))
+
+
+def format_text(text: str, path: str | None = None) -> str:
+    """The canonical form of `text`; FormatError on syntax errors (nothing is guessed)."""
+    parsed = parse_module(text, path)
+    if parsed.diagnostics:
+        raise FormatError("the file has syntax errors; fix them first", parsed.diagnostics)
+    out = format_module(parsed.module, text)
+    again = parse_module(out, path)
+    if again.diagnostics or sorted(c.text for c in again.module.comments) != sorted(c.text for c in parsed.module.comments):
+        raise FormatError("internal error: the formatted text does not parse back the same")
+    if meaning(out) != meaning(text):
+        raise FormatError("internal error: formatting would change the meaning; the file is left as it is")
+    return out
