@@ -29,9 +29,13 @@ the next step (after reset: the initial `behaviour`). The mode is never in the o
 
 Reward per step, with the weights in `config["reward"]`::
 
-    r = speed * v_car / 20  +  progress * (metres driven towards the destination this step)
+    r = speed * v_car / 20  -  distance * d_car / d_car(0)
         + collision * [collision]  +  arrival * [arrived]
-    defaults: speed 0.1, progress 0.05 /m, collision -10, arrival +5
+    defaults: speed 0.1, distance 0.1, collision -10, arrival +5
+
+(`v_car`, `d_car` after the step; `d_car(0) = gap + 20` m.) The distance term is a cost per step
+of the remaining way, so waiting costs and hurrying pays; the speed term alone would sum to the
+same total for every arriving episode.
 
 Episode end: `terminated` on arrival (the car's centre reaches the destination) or a collision
 (real overlap of the two boxes, checked at every simulation substep); `truncated` at
@@ -159,7 +163,7 @@ class CrosswalkEnv(AbstractEnv):
                 "initial_speed": [6.0, 10.0],  # [m/s], uniform
                 "light_durations": {"red": 6.0, "green": 5.0, "yellow": 2.0},  # [s]
                 "duration": 25.0,  # [s] time limit
-                "reward": {"speed": 0.1, "progress": 0.05, "collision": -10.0, "arrival": 5.0},
+                "reward": {"speed": 0.1, "distance": 0.1, "collision": -10.0, "arrival": 5.0},
                 "policy_frequency": 10,
                 "simulation_frequency": 20,
                 "screen_width": 600,
@@ -198,7 +202,7 @@ class CrosswalkEnv(AbstractEnv):
             if steps < 1:
                 raise ValueError(f"light_durations[{color!r}] must last at least one decision step")
             self._light_steps[color] = steps
-        missing = {"speed", "progress", "collision", "arrival"} - set(c["reward"])
+        missing = {"speed", "distance", "collision", "arrival"} - set(c["reward"])
         if missing:
             raise ValueError(f"reward weights missing: {sorted(missing)}")
         self._chain: tuple[list[Behaviour], list[list[float]]] | None = None
@@ -265,11 +269,12 @@ class CrosswalkEnv(AbstractEnv):
         self._dt = 1.0 / float(c["simulation_frequency"])
         self._max_steps = int(round(float(c["duration"]) * int(c["policy_frequency"])))
         w = c["reward"]
-        self._w = (float(w["speed"]), float(w["progress"]), float(w["collision"]), float(w["arrival"]))
+        self._w = (float(w["speed"]), float(w["distance"]), float(w["collision"]), float(w["arrival"]))
+        self._d0 = float(c["gap"]) + scene.DESTINATION_AFTER
         self.decision_steps = 0
         self.collision = False
         self.arrived = False
-        self._reward_terms = {"speed": 0.0, "progress": 0.0, "collision": 0.0, "arrival": 0.0}
+        self._reward_terms = {"speed": 0.0, "distance": 0.0, "collision": 0.0, "arrival": 0.0}
         self._last_reward = 0.0
         self._update_observation(first=True)
 
@@ -277,7 +282,6 @@ class CrosswalkEnv(AbstractEnv):
         car, ped, rng = self.vehicle, self.pedestrian, self.np_random
         if action is not None:
             self.action_type.act(action)
-        d_before = scene.DESTINATION_X - car.position[0]
         self.light.advance()
         if not ped.started:
             # One uniform draw per waiting step, whatever the probability: the random stream then
@@ -303,13 +307,13 @@ class CrosswalkEnv(AbstractEnv):
             order, cumulative = self._chain
             row = order.index(self.mode)
             self.mode = order[bisect_right(cumulative[row], rng.random())]
-        ws, wp, wc, wa = self._w
+        ws, wd, wc, wa = self._w
         terms = self._reward_terms
         terms["speed"] = ws * car.speed / scene.CAR_MAX_SPEED
-        terms["progress"] = wp * (d_before - max(d_after, 0.0))
+        terms["distance"] = -wd * max(d_after, 0.0) / self._d0
         terms["collision"] = wc if self.collision else 0.0
         terms["arrival"] = wa if self.arrived else 0.0
-        self._last_reward = terms["speed"] + terms["progress"] + terms["collision"] + terms["arrival"]
+        self._last_reward = terms["speed"] + terms["distance"] + terms["collision"] + terms["arrival"]
         self._update_observation(first=False)
         self.enable_auto_render = False
 
