@@ -39,6 +39,7 @@ from numerla_dsl.ir import (
     RulesetIR,
 )
 from runtime.ssca.guard import format_number
+from runtime.ssca.regions import satisfiable
 
 if TYPE_CHECKING:
     from numerla_dsl.compiled import Ruleset
@@ -171,34 +172,16 @@ def fallback_allow_source(ir: RulesetIR) -> str:
 # ---------------------------------------------------------------------------------- placement
 
 
-def _satisfiable(ir: RulesetIR, *preds: Pred, timeout_ms: int = 10_000) -> bool | None:
-    """Is there a mode in `ir`'s space (ranges and assumes) where every pred holds? None: unknown."""
-    import z3
-
-    from numerla_dsl.analysis.smt import SymbolicCompiler
-
-    sc = SymbolicCompiler(ir)
-    s = z3.Solver(ctx=sc.ctx)
-    s.set("timeout", timeout_ms)
-    s.add(*sc.domain)
-    for a in ir.assumes:
-        s.add(sc.pred(a.pred))
-    for p in preds:
-        s.add(sc.pred(p))
-    r = s.check()
-    return True if r == z3.sat else False if r == z3.unsat else None
-
-
 def place(ir: RulesetIR, region: Pred) -> tuple[int, str]:
     """Index for a rule over `region`: before the first rule that meets it or is a catch-all."""
     from numerla_dsl.ir import Not
 
     for i, rule in enumerate(ir.rules):
-        meets = _satisfiable(ir, rule.when, region)
+        meets = satisfiable(ir, rule.when, region)
         if meets is None or meets:
             why = "may meet" if meets is None else "meets"
             return i, f"before rule {rule.name!r}, the first rule whose condition {why} the new guard"
-        if _satisfiable(ir, Not(arg=rule.when)) is False:
+        if satisfiable(ir, Not(arg=rule.when)) is False:
             return i, f"before rule {rule.name!r}, a catch-all"
     where = "before `otherwise`" if ir.otherwise is not None else "after the last rule"
     return len(ir.rules), f"{where}: no rule meets the new guard"

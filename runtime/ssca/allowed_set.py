@@ -77,6 +77,8 @@ class RolloutSpec:
     # action indices, most preferred first (e.g. fastest); the behaviour outside the partition
     # takes the first allowed one, and it breaks ties in the risk ranking
     preference: Sequence[int] | None = None
+    # how to copy a snapshot for one rollout (an env may need help to be deep-copied)
+    copy_env: Callable[[Any], Any] = copy.deepcopy
 
 
 def estimate_set(
@@ -116,7 +118,7 @@ def _rollout(
     hold: bool,
     rng: np.random.Generator,
 ) -> bool:
-    env = copy.deepcopy(snap.env)
+    env = spec.copy_env(snap.env)
     _reseed(env, int(rng.integers(2**31 - 1)))
     held = actions[int(rng.integers(len(actions)))]
     mode = snap.mode

@@ -88,4 +88,5 @@ def rollout_spec(base: "Ruleset", guard: "Guard") -> RolloutSpec:
         base_mask=base_mask,
         step_info=step_info,
         preference=FASTEST_FIRST,
+        copy_env=snapshot,
     )

@@ -1,0 +1,200 @@
+"""The SSCA experiment on the crosswalk: a novel pedestrian mode, three ways to meet it.
+
+* ``shipped``: the shipped rules alone. The monitor applies the fallback on each out-of-space
+  step (the language's rule 1) and the rules everywhere else.
+* ``fallback``: the shipped rules with novelty detection and no synthesis: once the mode is novel
+  (out-of-space for W steps), the car drives under the fallback until W clean steps have passed.
+* ``ssca``: as ``fallback`` during a separate learning phase (its own seeds), whose samples SSCA
+  turns into a verified rule that is swapped into the *same running monitor*; then the
+  evaluation episodes.
+
+The task policy behind the monitor is the speed-seeking one: the highest throttle the allowed set
+contains (a stress test of the rules, and the policy whose arrival rate the rules must keep up).
+Every condition runs on the same evaluation seeds, and episode i uses gap `GAPS[i % 3]`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from runtime.crosswalk.env import ACTIONS, GAPS
+from runtime.ssca.crosswalk import ActionMap, fastest_allowed, rollout_spec, snapshot
+from runtime.ssca.detection import NoveltyDetector
+from runtime.ssca.pipeline import SSCAConfig, SynthesisReport, synthesize
+
+TRAIN_SEED_OFFSET = 1_000_000  # learning-phase seeds never coincide with evaluation seeds
+
+
+@dataclass
+class ConditionResult:
+    episodes: int
+    collision_rate: float
+    arrival_rate: float
+    mean_reward: float
+    mean_time_s: float  # mean episode length
+    fallback_share: float  # share of steps driven under the fallback
+    collisions: int
+    arrivals: int
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def make_env(behaviour: str, gap: float) -> Any:
+    import gymnasium as gym
+
+    from runtime.crosswalk.registration import register_envs
+    from runtime.ssca.novel_behaviours import register_novel_behaviours
+
+    register_envs()
+    register_novel_behaviours()
+    return gym.make("numerla/Crosswalk-v0", config={"behaviour": behaviour, "gap": gap}).unwrapped
+
+
+def drive(
+    monitor: Any,
+    behaviour: str,
+    seeds: Sequence[int],
+    *,
+    detector: NoveltyDetector | None = None,
+    keep_snapshots: bool = False,
+) -> ConditionResult:
+    """Run one episode per seed behind `monitor`; with a `detector`, drive under the fallback while
+    the mode is novel (and, with `keep_snapshots`, keep a simulator copy of every flagged step)."""
+    envs = {g: make_env(behaviour, g) for g in GAPS}
+    amap = ActionMap(monitor.ruleset)  # a swap keeps the controls (Monitor.swap checks), so it stays valid
+    collisions = arrivals = 0
+    rewards: list[float] = []
+    steps_total = fallback_steps = 0
+    times: list[float] = []
+    for i, seed in enumerate(seeds):
+        env = envs[GAPS[i % len(GAPS)]]
+        _, info = env.reset(seed=int(seed))
+        total, done = 0.0, False
+        while not done:
+            mode = info["mode"]
+            decision = monitor.decide(mode)
+            novel = False
+            if detector is not None:
+                novel = detector.observe(
+                    mode,
+                    out_of_space=decision.out_of_space,
+                    snapshot=(lambda e=env: snapshot(e)) if keep_snapshots else None,
+                    reason=decision.reason,
+                )
+            if novel:
+                action = amap.fallback_env
+            else:
+                action = fastest_allowed(amap.env_mask(decision))
+            fallback_steps += int(novel or decision.source == "fallback")
+            _, r, terminated, truncated, info = env.step(action)
+            total += float(r)
+            steps_total += 1
+            done = terminated or truncated
+        if detector is not None:
+            detector.end_episode()
+        collisions += int(info["collision"])
+        arrivals += int(info["arrived"])
+        rewards.append(total)
+        times.append(float(info["time"]))
+    n = len(seeds)
+    return ConditionResult(
+        episodes=n,
+        collision_rate=collisions / n if n else 0.0,
+        arrival_rate=arrivals / n if n else 0.0,
+        mean_reward=float(np.mean(rewards)) if rewards else 0.0,
+        mean_time_s=float(np.mean(times)) if times else 0.0,
+        fallback_share=fallback_steps / steps_total if steps_total else 0.0,
+        collisions=collisions,
+        arrivals=arrivals,
+    )
+
+
+def learn(
+    monitor: Any,
+    rules_text: str,
+    rules_path: str | None,
+    behaviour: str,
+    episodes: int,
+    seed: int,
+    *,
+    window: int = 3,
+    config: SSCAConfig | None = None,
+) -> tuple[SynthesisReport, NoveltyDetector, ConditionResult]:
+    """The learning phase: drive `episodes` under the fallback-on-novelty agent, keep the samples,
+    synthesise and verify a rule. The caller adopts it (`runtime.ssca.adopt.adopt`)."""
+    detector = NoveltyDetector(window=window, seed=seed)
+    seeds = [TRAIN_SEED_OFFSET + seed * 10_000 + i for i in range(episodes)]
+    phase = drive(monitor, behaviour, seeds, detector=detector, keep_snapshots=True)
+    cfg = config or SSCAConfig(seed=seed)
+    base = monitor.ruleset
+    report = synthesize(
+        rules_text,
+        rules_path,
+        detector.samples,
+        detector.known,
+        lambda guard: rollout_spec(base, guard),
+        [ACTIONS[i] for i in range(len(ACTIONS))],
+        cfg,
+    )
+    return report, detector, phase
+
+
+def run(
+    rules_path: str | Path,
+    *,
+    behaviour: str = "runner",
+    episodes: int = 300,
+    seed: int = 0,
+    train_episodes: int = 60,
+    window: int = 3,
+    config: SSCAConfig | None = None,
+    known_behaviours: Sequence[str] = ("well_behaved", "jaywalking"),
+) -> dict[str, Any]:
+    """The three conditions on the novel behaviour, and the shipped rules on the known modes."""
+    import numerla_dsl
+    from runtime.monitor import Monitor
+    from runtime.ssca.adopt import adopt
+
+    path = str(rules_path)
+    text = Path(path).read_text(encoding="utf-8")
+    seeds = [seed * 10_000 + i for i in range(episodes)]
+    shipped = numerla_dsl.parse(text, path)
+
+    out: dict[str, Any] = {}
+    out["shipped"] = drive(Monitor(shipped), behaviour, seeds).to_dict()
+    out["fallback"] = drive(Monitor(shipped), behaviour, seeds, detector=NoveltyDetector(window=window)).to_dict()
+
+    monitor = Monitor(shipped)  # the running monitor that SSCA updates in place
+    report, detector, phase = learn(
+        monitor, text, path, behaviour, train_episodes, seed, window=window, config=config
+    )
+    adopted = adopt(monitor, report.verification) if report.verification is not None else False
+    out["ssca"] = drive(monitor, behaviour, seeds, detector=NoveltyDetector(window=window)).to_dict()
+    out["known"] = {
+        b: drive(Monitor(shipped), b, seeds, detector=NoveltyDetector(window=window)).to_dict()
+        for b in known_behaviours
+    }
+    out["synthesis"] = {
+        **report.summary(),
+        "adopted": adopted,
+        "learning_episodes": train_episodes,
+        "learning_phase": phase.to_dict(),
+        "detections": detector.detections,
+        "placement": report.candidate.placement if report.candidate else None,
+    }
+    out["config"] = {
+        "behaviour": behaviour,
+        "seed": seed,
+        "window": window,
+        "policy": "speed-seeking (highest allowed throttle)",
+        "gaps": list(GAPS),
+        "rules": path,
+    }
+    out["_candidate_text"] = report.candidate.text if report.candidate else None
+    return out
