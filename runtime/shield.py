@@ -61,8 +61,10 @@ class SafetyShield(gym.Wrapper, gym.utils.RecordConstructorArgs):
         action_values: Sequence[Any] | None = None,
         training: bool = True,
     ) -> None:
-        gym.utils.RecordConstructorArgs.__init__(
-            self, monitor=monitor, features=features, active=active, action_values=action_values, training=training
+        # RecordConstructorArgs would deep-copy the monitor (and its open audit log); the spec
+        # should re-create the shield around the same monitor, so record the arguments as they are.
+        self._saved_kwargs = dict(
+            monitor=monitor, features=features, active=active, action_values=action_values, training=training
         )
         gym.Wrapper.__init__(self, env)
         if active not in ("train", "eval", "both", "none"):
