@@ -1,0 +1,208 @@
+"""One driving agent, three methods: `rl` (the meta-policy), `cola` (+ online CLO), `numerla` (+ rules).
+
+* `rl`: sample from the meta-policy pi(.|s; theta).
+* `cola`: the paper's Algorithm 1. Each step updates the belief b_t over the known modes; every
+  `adapt_every` steps it draws M K-step fragments from D_z (modes by the forecast belief, starts
+  near s_t) and takes one CLO trust-region step (`runtime.cola.clo`) of the policy head; it acts
+  with the adapted policy.
+* `numerla`: COLA kept inside the symbolic safety constraints. The executed policy is masked by the
+  allowed set of the current mode (the monitor's `mask`), and CLO's objective and KL use, at each
+  fragment step, the policy masked by the allowed set the rules impose in that D_z state
+  (precomputed for all of D_z with one `decide_batch`). So the adaptation optimises the policy
+  that will actually run, and no disallowed action is ever executed.
+
+Knobs (`AgentConfig`) and why these defaults:
+
+* `horizon` K=10 (1 s of lookahead at 10 Hz: about the time from first seeing the pedestrian to
+  reaching the crossing), `samples` M=64: the paper's setting, and the benchmark's.
+* `delta` 0.01, `cg_iters` 10, `damping` 0.1: TRPO's defaults (see `CLOConfig`).
+* `adapt_every` 5: the belief and the nearest D_z states change little within 0.5 s, and it keeps
+  the average cost of `act` at a fifth of a CLO step (the 18,000-episode experiment budget).
+* `anchor` "meta": every CLO step starts from the meta-policy theta, as in the paper's (CLO), whose
+  ratio and KL are taken against pi_theta, the policy that collected D_z. The adapted policy thus
+  stays within delta of theta and the importance weights stay well conditioned. "current" chains
+  the steps (trust region around theta_t); `reset_each_episode` then restores theta at `reset`.
+* `neighbours` 32: fragment starts are drawn among the 32 nearest D_z states of the drawn mode.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any, Literal, Mapping
+
+import numpy as np
+
+from runtime.cola.belief import Belief
+from runtime.cola.clo import CLOConfig, CLOResult, LinearHeadModel, clo_step
+from runtime.cola.constraints import dz_masks, env_order, to_env_mask
+from runtime.cola.offline_data import DEFAULT_DATA_PATH, OfflineData
+from runtime.cola.policy import DEFAULT_POLICY_PATH, NumpyPolicy, log_softmax, policy_fingerprint
+from runtime.cola.sampler import FragmentSampler
+
+Method = Literal["rl", "cola", "numerla"]
+METHODS: tuple[str, ...] = ("rl", "cola", "numerla")
+
+
+@dataclass(frozen=True)
+class AgentConfig:
+    horizon: int = 10
+    samples: int = 64
+    delta: float = 0.01
+    cg_iters: int = 10
+    damping: float = 0.1
+    adapt_every: int = 5
+    anchor: Literal["meta", "current"] = "meta"
+    reset_each_episode: bool = True
+    neighbours: int = 32
+    belief_floor: float = 1e-3
+    greedy: bool = False  # act by argmax instead of sampling
+
+    def __post_init__(self) -> None:
+        for name in ("horizon", "samples", "adapt_every", "neighbours"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.anchor not in ("meta", "current"):
+            raise ValueError(f"anchor must be 'meta' or 'current', got {self.anchor!r}")
+
+    def clo(self) -> CLOConfig:
+        return CLOConfig(delta=self.delta, cg_iters=self.cg_iters, damping=self.damping)
+
+
+_ASSETS: dict[tuple[str, str], tuple[NumpyPolicy, OfflineData]] = {}
+
+
+def _assets(policy_path: Path, data_path: Path) -> tuple[NumpyPolicy, OfflineData]:
+    """Policy and D_z, loaded once per process (the experiment builds many agents)."""
+    key = (str(policy_path), str(data_path))
+    if key not in _ASSETS:
+        policy = NumpyPolicy.load(policy_path)
+        data = OfflineData.load(data_path)
+        recorded = data.meta.get("policy")
+        if recorded is not None and recorded != policy_fingerprint(policy):
+            raise ValueError(
+                f"D_z at {data_path} was collected by policy {recorded}, not by {policy_path} "
+                f"({policy_fingerprint(policy)}); run `numerla collect` for this policy"
+            )
+        _ASSETS[key] = (policy, data)
+    return _ASSETS[key]
+
+
+class Agent:
+    """`reset(seed)` at each episode, then `act(obs, info) -> action index` at each step.
+
+    For `numerla` pass a `monitor` (a `runtime.monitor.Monitor`) or a `rules` path. The monitor's
+    mode input is `info["mode"]`.
+    """
+
+    def __init__(
+        self,
+        method: Method = "rl",
+        rules: str | os.PathLike[str] | None = None,
+        monitor: Any = None,
+        config: AgentConfig | None = None,
+        policy_path: str | os.PathLike[str] | None = None,
+        data_path: str | os.PathLike[str] | None = None,
+        transition: np.ndarray | None = None,
+        **overrides: Any,
+    ) -> None:
+        if method not in METHODS:
+            raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+        self.method = method
+        self.config = replace(config or AgentConfig(), **overrides)
+        self.policy, self.data = _assets(
+            Path(policy_path) if policy_path else DEFAULT_POLICY_PATH,
+            Path(data_path) if data_path else DEFAULT_DATA_PATH,
+        )
+        self.theta = self.policy.head.ravel().copy()  # the meta-policy's head
+        self.params = self.theta.copy()  # the head in use, theta_t
+        self.monitor = None
+        self._order: np.ndarray | None = None
+        masks = None
+        if method == "numerla":
+            if monitor is None:
+                if rules is None:
+                    raise ValueError("method 'numerla' needs a monitor or a rules path")
+                from runtime.monitor import Monitor
+
+                monitor = Monitor.from_file(rules)
+            self.monitor = monitor
+            self._order = env_order(monitor.choices())
+            masks = dz_masks(monitor.ruleset, self.data, monitor.action)
+        self.belief = Belief.from_registry(self.data.modes, transition=transition, floor=self.config.belief_floor)
+        self.sampler = (
+            FragmentSampler(self.data, self.policy, self.config.horizon, self.config.neighbours, masks)
+            if method != "rl"
+            else None
+        )
+        self._clo = self.config.clo()
+        self.last_result: CLOResult | None = None
+        self.last_intervened = False
+        self.interventions = 0
+        self.adaptations = 0
+        self.accepted = 0
+        self.reset(0)
+
+    def reset(self, seed: int | None = None) -> None:
+        self.rng = np.random.default_rng(seed)
+        self.belief.reset()
+        if self.config.reset_each_episode or self.config.anchor == "meta":
+            self.params = self.theta.copy()
+        self._t = 0
+        self.last_intervened = False
+
+    # ------------------------------------------------------------------ one control step
+    def adapt(self, obs: np.ndarray, allowed: np.ndarray | None = None) -> CLOResult:
+        """One CLO step at state `obs` with the current belief (exposed for the benchmark)."""
+        assert self.sampler is not None
+        forecast = self.belief.forecast(self.config.horizon)
+        frag = self.sampler.sample(obs, forecast.mean(axis=0), self.config.samples, self.rng)
+        model = LinearHeadModel(frag.features.reshape(-1, frag.features.shape[-1]), self.policy.head.shape[0])
+        start = self.theta if self.config.anchor == "meta" else self.params
+        result = clo_step(model, start, frag, self._clo)
+        self.params = result.params
+        self.adaptations += 1
+        self.accepted += int(result.accepted)
+        self.last_result = result
+        return result
+
+    def allowed(self, info: Mapping[str, Any]) -> np.ndarray | None:
+        """The current mode's allowed env actions (NUMERLA), else None."""
+        if self.monitor is None:
+            return None
+        assert self._order is not None
+        return to_env_mask(self.monitor.mask(info["mode"]), self._order)
+
+    def action_probs(self, obs: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:
+        feats = self.policy.features(obs)
+        return np.exp(log_softmax(feats @ self.params.reshape(self.policy.head.shape).T, mask))
+
+    def act(self, obs: np.ndarray, info: Mapping[str, Any] | None = None) -> int:
+        obs = np.asarray(obs, dtype=np.float64)
+        if self._t > 0:  # after reset the "previous" half repeats the current values: no transition
+            self.belief.update(obs)
+        if self.sampler is not None and self._t % self.config.adapt_every == 0:
+            self.adapt(obs)
+        self._t += 1
+        mask = self.allowed(info or {}) if self.monitor is not None else None
+        probs = self.action_probs(obs)
+        action = self._pick(probs)
+        self.last_intervened = False
+        if mask is not None and not mask[action]:
+            if not mask.any():  # cannot happen with a monitor (its fallback is never empty)
+                return int(self.monitor.fallback_action())
+            # Resample inside the allowed set: overall this is exactly the masked policy.
+            masked = np.where(mask, probs, 0.0)
+            total = masked.sum()
+            masked = masked / total if total > 0 else mask / mask.sum()
+            action = self._pick(masked)
+            self.last_intervened = True
+            self.interventions += 1
+        return int(action)
+
+    def _pick(self, probs: np.ndarray) -> int:
+        if self.config.greedy:
+            return int(np.argmax(probs))
+        u = self.rng.random()
+        return int(min(np.searchsorted(np.cumsum(probs), u * probs.sum(), side="right"), len(probs) - 1))

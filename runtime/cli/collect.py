@@ -1,0 +1,46 @@
+"""`numerla collect`: rebuild D_z, the meta-policy's offline transitions per known mode."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("collect")
+    def collect_command(
+        seed: int = typer.Option(0, "--seed", help="Seed of the collection."),
+        episodes: int = typer.Option(100, "--episodes", help="Episodes per task (mode x gap)."),
+        policy: Optional[Path] = typer.Option(None, "--policy", help="Meta-policy weights [default: the shipped one]."),
+        out: Optional[Path] = typer.Option(None, "--out", help="Output .npz [default: the shipped runtime/data/offline_data.npz]."),
+    ) -> None:
+        """Run the meta-policy on every known mode and gap and store D_z with behaviour log-probabilities."""
+        from rich.console import Console
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+        from runtime.cola.offline_data import DEFAULT_DATA_PATH, collect
+        from runtime.cola.policy import NumpyPolicy
+        from runtime.crosswalk.behaviours import BEHAVIOURS
+
+        console = Console()
+        if episodes < 1:
+            console.print("[red]--episodes must be positive")
+            raise typer.Exit(2)
+        try:
+            pol = NumpyPolicy.load(policy)
+        except FileNotFoundError as exc:
+            console.print(f"[red]{exc}")
+            raise typer.Exit(2)
+        gaps = (15, 25, 35)
+        total = episodes * len(gaps) * len(BEHAVIOURS)
+        with Progress(TextColumn("[bold]D_z"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), console=console) as progress:
+            task = progress.add_task("collect", total=total)
+            data = collect(pol, episodes, gaps=gaps, seed=seed, progress=lambda n: progress.update(task, completed=n))
+        target = out or DEFAULT_DATA_PATH
+        data.save(target)
+        size = target.stat().st_size / 1e6
+        console.print(
+            f"D_z -> {target}: {len(data)} transitions over modes {', '.join(data.modes)} ({size:.1f} MB)"
+        )

@@ -1,0 +1,276 @@
+"""Conjectural lookahead optimisation (CLO): the paper's equation (CLO), solved as a trust-region step.
+
+    max_theta'  E_{q(.; b_t, theta)} [ prod_k pi(a_k|s_k; theta') / mu(a_k|s_k)  *  sum_k r_k ]
+    s.t.        E_s KL(pi(.|s; theta) || pi(.|s; theta')) <= delta
+
+over M fragments of K steps drawn from D_z (mu is the behaviour policy stored with the data: the
+meta-policy that collected it, so at theta' = theta the ratios are 1).
+
+The step is TRPO's: the gradient g of the importance-sampled surrogate, the natural direction
+x = F^-1 g by conjugate gradient with Fisher-vector products F v (F is the Hessian of the mean KL at
+theta' = theta), the largest step beta = sqrt(2 delta / x'Fx), then a backtracking line search that
+accepts the first step whose exact mean KL is <= delta and whose surrogate beats the start.
+
+What is adapted: the policy's last (linear) layer, on the frozen body features. Why: the body is the
+representation meta-learned across modes, the head is where a mode changes the action preferences,
+and with a fixed body the features of every D_z state are precomputed once, so a CLO step at
+M=64, K=10 is a few small matrix products (well under the 5 ms budget) and the KL, its gradient and
+the Fisher-vector product are exact closed forms (`F v = J' (diag p - p p') J v / N` with J the
+features). The solver itself only sees `logits/jvp/vjp`, so a full-network model can plug in.
+
+NUMERLA: each fragment step may carry a bool mask of the allowed actions (what the monitor imposes
+in that state). The policies in the ratio and in the KL are then the masked ones: a fragment whose
+recorded action the rules forbid has ratio 0, so the objective is the value of the constrained
+policy. Because mu gives every action positive probability, E_mu[ratio] = 1 still holds and the
+mean-return baseline stays an unbiased control variate.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable, Protocol
+
+import numpy as np
+
+from runtime.cola.policy import log_softmax
+
+
+@dataclass(frozen=True)
+class CLOConfig:
+    """The knobs of one CLO step (defaults are what the agent uses; see `runtime.agent`).
+
+    damping 0.1 and 10 CG iterations are TRPO's defaults and solve the 455-dim head system to
+    ~1e-3 relative residual; delta 0.01 is TRPO's KL radius, small enough that the K=10 product of
+    ratios stays within a factor ~e of 1, so the IS estimate on 64 fragments is not dominated by one.
+    """
+
+    delta: float = 0.01
+    cg_iters: int = 10
+    damping: float = 0.1
+    backtracks: int = 10
+    backtrack_ratio: float = 0.5
+    baseline: bool = True  # subtract the mean fragment return (control variate; E_mu[ratio] = 1)
+
+    def __post_init__(self) -> None:
+        if not self.delta > 0:
+            raise ValueError(f"delta must be > 0, got {self.delta}")
+        if self.cg_iters < 1:
+            raise ValueError(f"cg_iters must be >= 1, got {self.cg_iters}")
+        if self.damping < 0:
+            raise ValueError(f"damping must be >= 0, got {self.damping}")
+        if not 0 < self.backtrack_ratio < 1:
+            raise ValueError(f"backtrack_ratio must be in (0, 1), got {self.backtrack_ratio}")
+
+
+@dataclass
+class Fragments:
+    """M fragments of K steps, flattened to N = M*K rows for the model.
+
+    `valid[i, k]` is False past the end of an episode (no reward, ratio 1, no KL term).
+    `masks` is None (COLA) or (M, K, A) bool allowed actions (NUMERLA).
+    """
+
+    features: np.ndarray  # (M, K, F): the model input of each step (for the head model, body features)
+    actions: np.ndarray  # (M, K) int
+    behaviour_logp: np.ndarray  # (M, K): log mu(a|s) stored in D_z
+    rewards: np.ndarray  # (M, K)
+    valid: np.ndarray  # (M, K) bool
+    masks: np.ndarray | None = None  # (M, K, A) bool
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.actions.shape  # type: ignore[return-value]
+
+    @property
+    def returns(self) -> np.ndarray:
+        return np.sum(np.where(self.valid, self.rewards, 0.0), axis=1)
+
+
+class PolicyModel(Protocol):
+    """Logits as a function of flat params, with its Jacobian products (what the solver needs)."""
+
+    def logits(self, params: np.ndarray) -> np.ndarray: ...  # (N, A)
+    def jvp(self, params: np.ndarray, v: np.ndarray) -> np.ndarray: ...  # (N, A) = J v
+    def vjp(self, params: np.ndarray, u: np.ndarray) -> np.ndarray: ...  # (P,) = J' u
+
+
+@dataclass
+class LinearHeadModel:
+    """logits = H @ W.T with W = params.reshape(A, F): linear, so J v and J' u are exact products."""
+
+    features: np.ndarray  # (N, F)
+    n_actions: int
+
+    def _w(self, params: np.ndarray) -> np.ndarray:
+        return params.reshape(self.n_actions, self.features.shape[1])
+
+    def logits(self, params: np.ndarray) -> np.ndarray:
+        return self.features @ self._w(params).T
+
+    def jvp(self, params: np.ndarray, v: np.ndarray) -> np.ndarray:
+        return self.features @ self._w(v).T
+
+    def vjp(self, params: np.ndarray, u: np.ndarray) -> np.ndarray:
+        return (u.T @ self.features).ravel()
+
+
+@dataclass
+class CLOResult:
+    params: np.ndarray
+    accepted: bool
+    surrogate_before: float
+    surrogate_after: float
+    kl: float
+    step_fraction: float  # the accepted fraction of the full step (0 when rejected)
+    grad_norm: float
+    info: dict[str, float] = field(default_factory=dict)
+
+
+def _flat_masks(frag: Fragments) -> np.ndarray | None:
+    if frag.masks is None:
+        return None
+    m = frag.masks.reshape(-1, frag.masks.shape[-1])
+    # A row with nothing allowed cannot come from a monitor (its fallback is never empty); treat it
+    # as unconstrained rather than divide by zero.
+    empty = ~m.any(axis=1)
+    if empty.any():
+        m = m.copy()
+        m[empty] = True
+    return m
+
+
+def _step_logp(model: PolicyModel, params: np.ndarray, frag: Fragments) -> np.ndarray:
+    """(N, A) log-probabilities of the (masked) policy at every fragment step."""
+    return log_softmax(model.logits(params), _flat_masks(frag))
+
+
+def _taken_log_ratios(logp: np.ndarray, frag: Fragments) -> np.ndarray:
+    m, k = frag.shape
+    taken = logp[np.arange(m * k), frag.actions.ravel()].reshape(m, k)
+    with np.errstate(invalid="ignore"):
+        terms = np.where(frag.valid, taken - frag.behaviour_logp, 0.0)
+    return terms.sum(axis=1)
+
+
+def log_ratios(model: PolicyModel, params: np.ndarray, frag: Fragments) -> np.ndarray:
+    """(M,) log prod_k pi'(a_k|s_k)/mu(a_k|s_k) over the valid steps (-inf if a step is forbidden)."""
+    return _taken_log_ratios(_step_logp(model, params, frag), frag)
+
+
+def _surrogate_from(logp: np.ndarray, frag: Fragments, baseline: float) -> float:
+    w = np.exp(_taken_log_ratios(logp, frag))
+    return float(np.mean(w * (frag.returns - baseline)))
+
+
+def surrogate(model: PolicyModel, params: np.ndarray, frag: Fragments, baseline: float = 0.0) -> float:
+    """The IS estimate (1/M) sum_i w_i (R_i - baseline); with baseline 0 it is the CLO objective."""
+    return _surrogate_from(_step_logp(model, params, frag), frag, baseline)
+
+
+def _grad_from(model: PolicyModel, params: np.ndarray, logp: np.ndarray, frag: Fragments, baseline: float) -> np.ndarray:
+    m, k = frag.shape
+    p = np.exp(logp)
+    w = np.exp(_taken_log_ratios(logp, frag))
+    coef = w * (frag.returns - baseline) / m  # (M,)
+    # d log softmax(a) / d logits = onehot(a) - p; masked entries have p = 0 and no gradient.
+    u = -p
+    u[np.arange(m * k), frag.actions.ravel()] += 1.0
+    u *= (coef[:, None] * frag.valid).reshape(-1, 1)
+    return model.vjp(params, u)
+
+
+def surrogate_grad(model: PolicyModel, params: np.ndarray, frag: Fragments, baseline: float = 0.0) -> np.ndarray:
+    """d/dparams of `surrogate`: (1/M) sum_i w_i (R_i - b) sum_k grad log pi'(a_ik|s_ik)."""
+    return _grad_from(model, params, _step_logp(model, params, frag), frag, baseline)
+
+
+def _kl_from(lp_ref: np.ndarray, lp: np.ndarray, frag: Fragments) -> float:
+    p_ref = np.exp(lp_ref)
+    with np.errstate(invalid="ignore"):
+        per = np.where(p_ref > 0, p_ref * (lp_ref - lp), 0.0).sum(axis=1)
+    valid = frag.valid.ravel()
+    return float(per[valid].mean()) if valid.any() else 0.0
+
+
+def mean_kl(model: PolicyModel, ref_params: np.ndarray, params: np.ndarray, frag: Fragments) -> float:
+    """E_s KL(pi_ref(.|s) || pi(.|s)) over the valid fragment states (masked policies for NUMERLA)."""
+    return _kl_from(_step_logp(model, ref_params, frag), _step_logp(model, params, frag), frag)
+
+
+def _fisher_operator(
+    model: PolicyModel, params: np.ndarray, logp: np.ndarray, frag: Fragments, damping: float
+) -> Callable[[np.ndarray], np.ndarray]:
+    p = np.exp(logp)
+    valid = frag.valid.ravel()
+    pw = p * (valid[:, None] / max(int(valid.sum()), 1))  # p with the 1/N over valid states folded in
+
+    def fvp(v: np.ndarray) -> np.ndarray:
+        jv = model.jvp(params, v)
+        hv = pw * jv - pw * np.sum(p * jv, axis=1, keepdims=True)
+        return model.vjp(params, hv) + damping * v
+
+    return fvp
+
+
+def fisher_vector_product(
+    model: PolicyModel, params: np.ndarray, frag: Fragments, v: np.ndarray, damping: float = 0.0
+) -> np.ndarray:
+    """F v + damping v, F the Hessian of `mean_kl(params, .)` at `params` (the Fisher matrix).
+
+    For a categorical policy the KL Hessian in logit space is diag(p) - p p', so
+    F v = J' [(diag p - p p') J v] / N over the N valid states.
+    """
+    return _fisher_operator(model, params, _step_logp(model, params, frag), frag, damping)(v)
+
+
+def conjugate_gradient(
+    matvec: Callable[[np.ndarray], np.ndarray], b: np.ndarray, iters: int, tol: float = 1e-10
+) -> np.ndarray:
+    """Solve A x = b for symmetric positive-definite A given only x -> A x."""
+    x = np.zeros_like(b)
+    r = b.copy()
+    d = r.copy()
+    rr = float(r @ r)
+    for _ in range(iters):
+        if rr < tol:
+            break
+        ad = matvec(d)
+        alpha = rr / float(d @ ad)
+        x += alpha * d
+        r -= alpha * ad
+        rr_new = float(r @ r)
+        d = r + (rr_new / rr) * d
+        rr = rr_new
+    return x
+
+
+def clo_step(
+    model: PolicyModel,
+    params: np.ndarray,
+    frag: Fragments,
+    config: CLOConfig = CLOConfig(),
+) -> CLOResult:
+    """One trust-region step of CLO from `params` (the policy that the KL bound is measured from)."""
+    b = float(frag.returns.mean()) if config.baseline else 0.0
+    logp0 = _step_logp(model, params, frag)
+    before = _surrogate_from(logp0, frag, b)
+    g = _grad_from(model, params, logp0, frag, b)
+    gnorm = float(np.linalg.norm(g))
+    if not np.isfinite(gnorm) or gnorm < 1e-12:
+        return CLOResult(params, False, before, before, 0.0, 0.0, gnorm)
+    fvp = _fisher_operator(model, params, logp0, frag, config.damping)
+    x = conjugate_gradient(fvp, g, config.cg_iters)
+    shs = float(x @ fvp(x))
+    if not np.isfinite(shs) or shs <= 0:
+        return CLOResult(params, False, before, before, 0.0, 0.0, gnorm)
+    full = np.sqrt(2.0 * config.delta / shs) * x
+    frac = 1.0
+    for _ in range(config.backtracks + 1):
+        cand = params + frac * full
+        logp = _step_logp(model, cand, frag)
+        kl = _kl_from(logp0, logp, frag)
+        after = _surrogate_from(logp, frag, b)
+        if kl <= config.delta and after > before and np.isfinite(after):
+            return CLOResult(cand, True, before, after, kl, frac, gnorm)
+        frac *= config.backtrack_ratio
+    return CLOResult(params, False, before, before, 0.0, 0.0, gnorm)
