@@ -93,7 +93,7 @@ def check(text: str, path: str | None = None) -> tuple[ir.RulesetIR | None, list
             col = offset - (text.rfind("\n", 0, offset) + 1) + 1
             return None, [_read_error(path or "<text>", "binary input: it contains a NUL character", line, col)]
         parsed = parse_module(text, path)
-        result, diags = lower_module(parsed.module, text, path, parsed.broken_names)
+        result, diags = lower_module(parsed.module, text, path, parsed.broken_names, parsed.broken_items)
         diags = parsed.diagnostics + diags
         if any(d.severity == "error" for d in diags):
             result = None

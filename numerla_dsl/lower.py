@@ -73,8 +73,10 @@ class _Decl:
 
 
 class Lowerer:
-    def __init__(self, text: str, path: str | None, broken_names: set[str] | None = None):
+    def __init__(self, text: str, path: str | None, broken_names: set[str] | None = None,
+                 broken_items: set[str] | None = None):
         self.broken_names = broken_names or set()
+        self.broken_items = broken_items or set()
         self.text = text
         self.path = path
         self.diags: list[Diagnostic] = []
@@ -242,7 +244,7 @@ class Lowerer:
                 if req is not None:
                     requires.append(req)
 
-        if fallback_decl is None:
+        if fallback_decl is None and header is not None and "fallback" not in self.broken_items:
             where = header.span if header is not None else cst.Span(1, 1, 1, 2, 0, 1)
             listed = ", ".join(f"{c.name} = ..." for c in controls)
             self.error(
@@ -252,9 +254,8 @@ class Lowerer:
                 [f"add `fallback {listed}`" if controls else "add a `fallback` line with one value per action and param"],
             )
 
-        if any(d.severity == "error" for d in self.diags):
-            return None
-        assert fallback is not None
+        if fallback is None or any(d.severity == "error" for d in self.diags):
+            return None  # (a broken fallback item is a syntax error, reported by the parser)
         return ir.RulesetIR(
             name=header.name.text if header is not None else "unnamed",
             description=header.description if header is not None else None,
@@ -948,8 +949,12 @@ def _choices(ctl) -> str:
 
 
 def lower_module(
-    module: cst.Module, text: str, path: str | None = None, broken_names: set[str] | None = None
+    module: cst.Module,
+    text: str,
+    path: str | None = None,
+    broken_names: set[str] | None = None,
+    broken_items: set[str] | None = None,
 ) -> tuple[ir.RulesetIR | None, list[Diagnostic]]:
-    lowerer = Lowerer(text, path, broken_names)
+    lowerer = Lowerer(text, path, broken_names, broken_items)
     result = lowerer.lower(module)
     return result, lowerer.diags

@@ -25,7 +25,7 @@ from numerla_dsl import cst
 from numerla_dsl.diagnostics import Diagnostic
 
 GRAMMAR_VERSION = "1"
-MAX_DEPTH = 100  # nesting levels of parentheses / `not` / unary signs in one expression
+MAX_DEPTH = 100  # nesting levels (parentheses, `not`, signs, operators) in one expression
 MAX_SYNTAX_ERRORS = 50
 
 TOP_LEVEL_KEYWORDS = {
@@ -60,7 +60,8 @@ _FIRST = ["NAME", "NUMBER", "STRING", "CMP_OP"]
 @lru_cache(maxsize=1)
 def _lark() -> Lark:
     text = resources.files("numerla_dsl").joinpath("grammar.lark").read_text(encoding="utf-8")
-    return Lark(text, parser="lalr", lexer="basic", propagate_positions=True, start="start")
+    # cache=True keeps the built LALR tables in the temp folder: `numerla lint` starts faster.
+    return Lark(text, parser="lalr", lexer="basic", propagate_positions=True, start="start", cache=True)
 
 
 @dataclass
@@ -70,6 +71,7 @@ class ParseResult:
     # Names declared by items that failed to parse: the front end does not report them as
     # undefined, which would only repeat the syntax error.
     broken_names: set[str] = field(default_factory=set)
+    broken_items: set[str] = field(default_factory=set)  # keywords of the items that failed
 
 
 # ---------------------------------------------------------------------------------------------
@@ -248,6 +250,19 @@ def human_expected(names: set[str] | frozenset[str]) -> list[str]:
     return out + sorted(set(rest), key=lambda s: (s.startswith("`"), s))
 
 
+def _too_deep(chunk: list[Token]) -> Token | None:
+    """The first bracket past MAX_DEPTH, found before parsing (cheap, and a clear position)."""
+    depth = 0
+    for tok in chunk:
+        if tok.type in ("LPAR", "LBRACE", "LSQB"):
+            depth += 1
+            if depth > MAX_DEPTH:
+                return tok
+        elif tok.type in ("RPAR", "RBRACE", "RSQB"):
+            depth -= 1
+    return None
+
+
 def _exact_expected(lark: Lark, prefix: list[Token]) -> set[str]:
     """The terminals that can really follow `prefix` (LALR's own error set merges states)."""
     ip = lark.parse_interactive()
@@ -319,6 +334,7 @@ def parse_module(text: str, path: str | None = None) -> ParseResult:
             module.items.append(item)
         elif len(diags) > before:
             result.broken_names |= _declared_names(chunk)
+            result.broken_items.add(str(chunk[0].value))
             stop = following.start_pos if following is not None else len(text)
             if any(chunk[0].start_pos <= pos < stop for pos in lex_errors):
                 del diags[before:]  # the skipped character explains this one; do not repeat it
@@ -350,8 +366,15 @@ def _parse_chunk(
     diags: list[Diagnostic],
 ) -> tuple[cst.Item | None, bool]:
     """The item, or None after reporting; and whether it broke on a keyword used as a name."""
-    ip = lark.parse_interactive()
     head = chunk[0]
+    too_deep = _too_deep(chunk)
+    if too_deep is not None:
+        diags.append(
+            _diag(path, _tok_span(too_deep), f"expression nested too deeply (more than {MAX_DEPTH} levels)",
+                  ["split it with `let` or remove redundant parentheses"])
+        )
+        return None, False
+    ip = lark.parse_interactive()
     fed = 0
     try:
         for tok in chunk:
@@ -398,6 +421,7 @@ def _parse_chunk(
         diags.append(_diag(path, _tok_span(head), f"syntax error: {e}"))
         return None, False
     try:
+        builder.depth.clear()
         return builder.transform(tree).children[0], False
     except VisitError as e:
         if isinstance(e.orig_exc, _TooDeep):
@@ -421,19 +445,23 @@ class _CstBuilder(Transformer_NonRecursive):
         super().__init__(visit_tokens=False)
         self.text = text
         self.lines = lines
-        self.depth: dict[int, int] = {}
+        self.depth: dict[int, tuple[object, int]] = {}
 
     def _span(self, meta) -> cst.Span:
         return self.lines.span(meta.start_pos, meta.end_pos)
 
+    def _depth(self, node) -> int:
+        entry = self.depth.get(id(node))
+        return entry[1] if entry is not None and entry[0] is node else 0
+
     def _nest(self, node, *children, absorbed=None):
         """Record the node's nesting depth; a flattened chain (`absorbed`) does not deepen it."""
-        d = 1 + max((self.depth.get(id(c), 0) for c in children), default=0)
+        d = 1 + max((self._depth(c) for c in children), default=0)
         if absorbed is not None:
-            d = max(d, self.depth.get(id(absorbed), 0))
+            d = max(d, self._depth(absorbed))
         if d > MAX_DEPTH:
             raise _TooDeep(node.span)
-        self.depth[id(node)] = d
+        self.depth[id(node)] = (node, d)  # holding the node keeps its id from being reused
         return node
 
     @staticmethod
@@ -481,9 +509,7 @@ class _CstBuilder(Transformer_NonRecursive):
         # No node of its own (the formatter re-derives parentheses from precedence), but the
         # span covers them, so that a diagnostic underlines `(2 - 2)`, not `2 - 2`.
         inner = ch[0]
-        node = dataclasses.replace(inner, span=self._span(meta))
-        self.depth[id(node)] = self.depth.get(id(inner), 0)
-        return node
+        return self._nest(dataclasses.replace(inner, span=self._span(meta)), inner)
 
     # -- predicates
     def true(self, meta, ch):

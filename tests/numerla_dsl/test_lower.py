@@ -1,0 +1,195 @@
+"""Lowering to the IR: the conventions of ir.py, exact numbers, and the front-end checks."""
+
+from __future__ import annotations
+
+from fractions import Fraction
+from pathlib import Path
+
+import pytest
+
+from numerla_dsl import ir
+from numerla_dsl.frontend import check, parse_ir
+from numerla_dsl.diagnostics import RulesetError
+
+ROOT = Path(__file__).resolve().parents[2]
+HEAD = """ruleset t
+mode {
+  d : real [0, 100]
+  v : real [0, 20]
+  light : {red, yellow, green}
+}
+action throttle : {1.0, 0.5, 0.0, -0.5, -1.0}
+action lane : {LEFT, IDLE, RIGHT}
+param speed : real [0, 15]
+let gap = d - 40
+let gap2 = 2 * gap + v / 4
+"""
+TAIL = "fallback throttle = -1.0, lane = IDLE, speed = 0\n"
+
+
+def lower(body: str) -> ir.RulesetIR:
+    return parse_ir(HEAD + body + TAIL)
+
+
+def codes(body: str) -> list[str]:
+    result, diags = check(HEAD + body + TAIL)
+    assert result is None or not any(d.severity == "error" for d in diags)
+    return [d.code for d in diags]
+
+
+def test_example_file_lowers_to_the_expected_ir() -> None:
+    r = parse_ir((ROOT / "rules" / "example.ssc").read_text())
+    assert r.name == "crosswalk" and [v.name for v in r.mode] == ["d_car", "v_car", "d_ped", "v_ped", "light"]
+    assert r.mode[4].members == ["unseen", "red", "yellow", "green"]
+    throttle = r.control("throttle")
+    assert throttle.choices[2] == Fraction(1, 4) and throttle.role == "action"
+    assert r.control("target_speed").role == "param"
+    far, walk, slow = r.rules
+    # lets inlined, comparisons normalised to `expr OP 0`
+    assert far.when == ir.Cmp(expr=ir.Linear(coeffs={"d_car": Fraction(1)}, const=Fraction(-70)), op=">",
+                              span=far.when.span, text="to_crossing > 30")
+    assert isinstance(slow.when, ir.And) and len(slow.when.args) == 2
+    chain = slow.when.args[0]
+    assert isinstance(chain, ir.And) and [a.op for a in chain.args] == ["<=", "<"]
+    assert chain.args[0].expr == ir.Linear(coeffs={"d_car": Fraction(-1)}, const=Fraction(40))
+    assert walk.allow.constraints[0] == ir.Bound(control="throttle", op="<=", bound=ir.Linear(const=Fraction(-1, 4)),
+                                                 span=walk.allow.constraints[0].span, text="throttle <= -0.25")
+    assert r.otherwise.allow.constraints[0].values == [Fraction(x) for x in ("0.5", "0.25", "0", "-0.25", "-0.5", "-1")]
+    assert r.fallback.values == {"throttle": Fraction(-1), "target_speed": Fraction(0)}
+    (assume,) = r.assumes
+    assert isinstance(assume.pred, ir.Or) and isinstance(assume.pred.args[0], ir.Not)
+    (req,) = r.requires
+    assert req.name == "no_push_on_green" and isinstance(req.constraint, ir.CtlCmp)
+    assert req.constraint.control == "throttle" and req.constraint.op == "<="
+
+
+def test_numbers_are_exact_rationals_from_the_decimal_text() -> None:
+    r = lower("rule a: when d > 0.1 + 0.2 and v < 1e-3 * 3 allow *\n")
+    a, b = r.rules[0].when.args
+    assert a.expr.const == -Fraction(3, 10)  # not 0.30000000000000004
+    assert b.expr.const == -Fraction(3, 1000)
+
+
+def test_enum_inequality_and_not_in_lower_to_the_complement() -> None:
+    r = lower("rule a: when light != red allow *\nrule b: when light not in {red, green} allow *\n")
+    assert r.rules[0].when == ir.EnumIn(var="light", members=["yellow", "green"], span=r.rules[0].when.span,
+                                        text="light != red")
+    assert r.rules[1].when.members == ["yellow"]
+
+
+def test_implies_lowers_to_or_not() -> None:
+    r = lower("assume light == red => v == 0\n")
+    p = r.assumes[0].pred
+    assert isinstance(p, ir.Or) and isinstance(p.args[0], ir.Not) and p.args[0].arg.kind == "enum_in"
+
+
+def test_lets_chain_and_linear_arithmetic() -> None:
+    r = lower("rule a: when gap2 - (d - v) / 2 >= 3 allow *\n")
+    lin = r.rules[0].when.expr
+    # 2(d - 40) + v/4 - d/2 + v/2 - 3
+    assert lin.coeffs == {"d": Fraction(3, 2), "v": Fraction(3, 4)} and lin.const == Fraction(-83)
+
+
+def test_allowed_set_forms() -> None:
+    r = lower(
+        "rule a: when true allow throttle != 0.5, lane != LEFT, 1 >= speed, -0.5 <= throttle <= 0.5\n"
+        "rule b: when true allow throttle == 0.0, speed == 5, lane in {LEFT, RIGHT}, speed <= v - 1\n"
+    )
+    a, b = (rule.allow.constraints for rule in r.rules)
+    assert a[0] == ir.Member(control="throttle", values=[Fraction(1), Fraction(0), Fraction(-1, 2), Fraction(-1)],
+                             span=a[0].span, text=a[0].text)
+    assert a[1].values == ["IDLE", "RIGHT"]
+    assert (a[2].control, a[2].op, a[2].bound.const) == ("speed", "<=", 1)  # flipped
+    assert [(c.op, c.bound.const) for c in a[3:]] == [(">=", Fraction(-1, 2)), ("<=", Fraction(1, 2))]
+    assert b[0].kind == "member" and b[0].values == [Fraction(0)]
+    assert b[1] == ir.Bound(control="speed", op="==", bound=ir.Linear(const=Fraction(5)), span=b[1].span, text="speed == 5")
+    assert b[2].values == ["LEFT", "RIGHT"]
+    assert b[3].bound == ir.Linear(coeffs={"v": Fraction(1)}, const=Fraction(-1))
+
+
+def test_require_forms() -> None:
+    r = lower(
+        "require a: light == red => throttle <= 0 and lane != LEFT\n"
+        "require b: throttle in {0.0, -1.0} or speed < v\n"
+        "require c: (light == red => v < 1) => throttle == 0.0\n"
+    )
+    a, b, c = r.requires
+    assert a.pred.kind == "enum_in" and a.constraint.kind == "and"
+    assert a.constraint.args[1] == ir.CtlIn(control="lane", values=["IDLE", "RIGHT"], span=a.constraint.args[1].span,
+                                            text="lane != LEFT")
+    assert b.pred == ir.Const(value=True, span=b.pred.span, text="true")
+    assert b.constraint.args[0].values == [Fraction(0), Fraction(-1)]
+    assert b.constraint.args[1].bound.coeffs == {"v": Fraction(1)}
+    assert c.pred.kind == "or" and c.constraint.kind == "ctl_cmp"
+
+
+def test_spans_and_texts_point_into_the_source() -> None:
+    text = HEAD + "rule a:\n  when d > 1 and light == red\n  allow *\n" + TAIL
+    r = parse_ir(text)
+    lines = text.split("\n")
+    when = r.rules[0].when
+    for node in [when, *when.args]:
+        s = node.span
+        assert lines[s.line - 1][s.column - 1 : s.end_column - 1] == node.text
+
+
+@pytest.mark.parametrize(
+    "body, code",
+    [
+        ("rule a: when dd > 1 allow *\n", "SSC002"),
+        ("rule a: when d > 1 allow throtle <= 0\n", "SSC002"),
+        ("rule a: when throttle > 0 allow *\n", "SSC003"),
+        ("rule a: when d > 1 allow v <= 0\n", "SSC003"),
+        ("rule a: when light == 2 allow *\n", "SSC003"),
+        ("rule a: when light > red allow *\n", "SSC003"),
+        ("rule a: when d > 1 allow speed != 3\n", "SSC003"),
+        ("rule a: when d > 1 allow lane <= 3\n", "SSC003"),
+        ("rule a: when d > 1 allow throttle in {LEFT}\n", "SSC003"),
+        ("rule a: when d > 1 allow speed in {1}\n", "SSC003"),
+        ("let bad = speed + 1\n", "SSC003"),
+        ("assume throttle == 0\n", "SSC003"),
+        ("rule a: when d * v > 1 allow *\n", "SSC004"),
+        ("rule a: when gap * gap2 > 1 allow *\n", "SSC004"),
+        ("rule a: when d / (v - 1) > 1 allow *\n", "SSC004"),
+        ("rule a: when d / (3 - 3) > 1 allow *\n", "SSC004"),
+        ("let gap = 3\n", "SSC005"),
+        ("rule a: when true allow *\nrule a: when true allow *\n", "SSC005"),
+        ("rule a: when light == blue allow *\n", "SSC006"),
+        ("rule a: when d > 1 allow throttle == 0.25\n", "SSC006"),
+        ("rule a: when d > 1 allow lane == UP\n", "SSC006"),
+        ("rule a: when d > 1 allow speed == 20\n", "SSC006"),
+        ("rule a: when d == 101 allow *\n", "SSC006"),
+        ("rule a: when d > 1e99999 allow *\n", "SSC006"),
+        ("rule a: when d > 1 allow throttle in {}\n", "SSC008"),
+    ],
+)
+def test_front_end_codes(body: str, code: str) -> None:
+    assert code in codes(body)
+
+
+def test_undefined_name_suggests_a_close_one() -> None:
+    _, diags = check(HEAD + "rule a: when gapp > 1 allow *\n" + TAIL)
+    (d,) = diags
+    assert d.code == "SSC002" and "did you mean `gap`?" in d.notes
+    assert (d.line, d.column, d.end_column) == (12, 14, 18)
+
+
+@pytest.mark.parametrize(
+    "fallback, fragment",
+    [
+        ("", "no `fallback`"),
+        ("fallback throttle = -1.0, lane = IDLE\n", "no value for `speed`"),
+        ("fallback throttle = 0.3, lane = IDLE, speed = 0\n", "not a choice"),
+        ("fallback throttle = 1.0, lane = IDLE, speed = 16\n", "outside the range"),
+    ],
+)
+def test_fallback_checks(fallback: str, fragment: str) -> None:
+    result, diags = check(HEAD + fallback)
+    assert result is None
+    assert any(d.code == "SSC007" and fragment in d.message for d in diags)
+
+
+def test_parse_raises_one_exception_with_all_diagnostics() -> None:
+    with pytest.raises(RulesetError) as info:
+        parse_ir(HEAD + "rule a: when dd > 1 allow *\nrule b: when d * v > 0 allow *\nrule c: when (d > allow *\n" + TAIL)
+    assert [d.code for d in info.value.diagnostics] == ["SSC002", "SSC004", "SSC001"]

@@ -1,0 +1,90 @@
+"""The parser: spans, SSC001 messages in human terms, recovery, and limits."""
+
+from __future__ import annotations
+
+from numerla_dsl import cst
+from numerla_dsl.frontend import check
+from numerla_dsl.parser import MAX_DEPTH, parse_module
+
+GOOD = """ruleset t
+mode { x : real [0, 10]  light : {red, green} }
+action a : {1, 0}
+fallback a = 0
+"""
+
+
+def test_every_node_has_a_span_matching_its_text() -> None:
+    text = GOOD + "rule r:\n  when x + 1 < 3 and light == red\n  allow a == 1\n"
+    module = parse_module(text).module
+    rule = module.items[-1]
+    assert isinstance(rule, cst.RuleDecl)
+    assert text[rule.when.span.start : rule.when.span.end] == "x + 1 < 3 and light == red"
+    compare = rule.when.args[0]
+    assert text[compare.operands[0].span.start : compare.operands[0].span.end] == "x + 1"
+    assert (rule.name.span.line, rule.name.span.column) == (5, 6)
+
+
+def test_syntax_error_names_token_expected_and_position() -> None:
+    _, diags = check(GOOD + "rule r: when x < allow *\n")
+    (d,) = diags
+    assert d.code == "SSC001"
+    assert d.message == "unexpected keyword `allow`; expected an expression"
+    assert (d.line, d.column, d.end_line, d.end_column) == (5, 18, 5, 23)
+    assert "NAME" not in d.message and "__ANON" not in d.message
+
+
+def test_recovery_reports_every_broken_item() -> None:
+    text = GOOD + (
+        "rule a: when x < allow *\n"
+        "rule b when x > 1 allow *\n"
+        "let k = (x + \n"
+        "rule c: when x $ 2 allow *\n"
+        "rule d: when x > 1 allow *\n"
+    )
+    _, diags = check(text)
+    assert [(d.code, d.line) for d in diags] == [("SSC001", 5), ("SSC001", 6), ("SSC001", 8), ("SSC001", 8)]
+    assert "unexpected character `$`" in diags[3].message or "unexpected character `$`" in diags[2].message
+
+
+def test_keyword_used_as_a_name_is_one_error() -> None:
+    _, diags = check(GOOD + "rule mode: when x > 1 allow *\n")
+    (d,) = diags
+    assert "`mode` is a reserved keyword and cannot be used as a name" in d.notes
+
+
+def test_missing_header_and_empty_file() -> None:
+    _, diags = check("")
+    assert [d.code for d in diags] == ["SSC001"] and "empty" in diags[0].message
+    _, diags = check("# only a comment\n")
+    assert [d.code for d in diags] == ["SSC001"]
+    _, diags = check("mode { x : real [0, 1] }\n")
+    assert diags[0].code == "SSC001" and "`ruleset`" in diags[0].message
+
+
+def test_deep_nesting_is_a_diagnostic_not_a_recursion_error() -> None:
+    for opener, closer in (("(", ")"), ("not (", ")"), ("-(", ")")):
+        n = 5000
+        body = opener * n + "x" + (" > 1" if opener == "-(" else " > 1") + closer * n
+        if opener == "-(":
+            body = "-(" * n + "x" + ")" * n + " > 1"
+        _, diags = check(GOOD + f"assume {body}\n")
+        assert any(d.code == "SSC001" and "nested too deeply" in d.message for d in diags), diags[:2]
+    # just under the limit is fine
+    _, diags = check(GOOD + "assume " + "(" * (MAX_DEPTH - 5) + "x > 1" + ")" * (MAX_DEPTH - 5) + "\n")
+    assert diags == []
+
+
+def test_long_flat_chains_do_not_nest() -> None:
+    _, diags = check(GOOD + "assume " + " and ".join(["x > 1"] * 3000) + "\n" + "let s = " + " + ".join(["x"] * 3000) + "\n")
+    assert diags == []
+
+
+def test_unknown_characters_are_skipped_once_per_run() -> None:
+    _, diags = check(GOOD + "rule r: when x > 1 && x < 2 allow *\n")
+    (d,) = diags
+    assert d.message == "unexpected character `&&`" and d.notes == ["use `and` for conjunction"]
+
+
+def test_unterminated_string() -> None:
+    _, diags = check('ruleset t "oops\n' + GOOD.split("\n", 1)[1])
+    assert diags[0].code == "SSC001" and "unterminated string" in diags[0].message
