@@ -166,10 +166,10 @@ class CrosswalkEnv(AbstractEnv):
                 "reward": {"speed": 0.1, "distance": 0.1, "collision": -10.0, "arrival": 5.0},
                 "policy_frequency": 10,
                 "simulation_frequency": 20,
-                "screen_width": 600,
-                "screen_height": 200,
-                "scaling": 6.0,
-                "centering_position": [0.3, 0.55],
+                "screen_width": 800,
+                "screen_height": 180,
+                "scaling": 8.0,
+                "centering_position": [0.3, 0.5],
             }
         )
         return config

@@ -11,6 +11,7 @@ import os
 import warnings
 from typing import TYPE_CHECKING
 
+import numpy as np
 import pygame
 from highway_env.envs.common.graphics import EnvViewer
 from highway_env.road.graphics import LaneGraphics, RoadGraphics, WorldSurface
@@ -75,7 +76,7 @@ def draw_pedestrian(env: CrosswalkEnv, surface: WorldSurface) -> None:
     ped = env.pedestrian
     center = surface.vec2pix(ped.position)
     color = PEDESTRIAN_HIT if env.collision else PEDESTRIAN
-    radius = max(surface.pix(scene.PED_SIZE / 2 + 0.15), 3)
+    radius = max(surface.pix(scene.PED_SIZE / 2 + 0.3), 3)  # drawn a little larger than its box, to be seen
     pygame.draw.circle(surface, color, center, radius)
     pygame.draw.circle(surface, (0, 0, 0), center, radius, 1)
 
@@ -104,6 +105,11 @@ class CrosswalkViewer(EnvViewer):
         elif env.render_mode == "rgb_array" and "SDL_VIDEODRIVER" not in os.environ and not os.environ.get("DISPLAY"):
             os.environ["SDL_VIDEODRIVER"] = "offscreen"  # headless: draw without a window
         super().__init__(env, config)
+
+    def window_position(self) -> np.ndarray:
+        # follow the car along the road, centred across it, never so far back that the crossing is cut off
+        x = max(float(self.env.vehicle.position[0]), scene.CROSSING_X - 40.0)
+        return np.array([x, (scene.NEAR_KERB_Y + scene.FAR_KERB_Y) / 2])
 
     def display(self) -> None:
         if not self.enabled:
