@@ -33,7 +33,8 @@ def default_out_dir(seed: int) -> Path:
 
 
 def reproduce(plan: Plan, backend: Backend, out: Path, rules: str | None, console: Console | None = None) -> RunResult:
-    console = console or Console()
+    # Wide enough for the result tables even when stdout is a pipe (rich then assumes 80 columns).
+    console = console or Console(width=None if Console().is_terminal else 120)
     chunks = plan.chunks(CHUNK_SIZE)
     total = sum(len(c) for c in chunks)
     console.print(
