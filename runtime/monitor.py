@@ -48,7 +48,7 @@ OTHERWISE = "otherwise"
 FALLBACK = "fallback"
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class FilterRecord:
     """What `filter` did at one step. `proposed` / `applied` are in the caller's convention (an index
     for a discrete action, a number for an interval, a dict for several controls); the `*_value`
@@ -80,7 +80,7 @@ class NovelCandidate:
     reason_code: str | None
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Assessment:
     """One step's decision together with the mode it was made for (None if features failed)."""
 
@@ -127,6 +127,9 @@ class _Compiled:
     fallback_values: Mapping[str, Any]  # control -> fallback value (float or str)
     fallback_index: Mapping[str, int]  # discrete control -> index of its fallback value
     fallback_decision: "Decision"
+    nearest: Mapping[str, tuple[tuple[int, ...], ...]] = field(default_factory=dict)
+    """discrete control -> for each proposal index, every index by replacement preference"""
+    checked: dict[int, "Decision"] = field(default_factory=dict)  # id -> decisions already checked
 
 
 class Monitor:
@@ -232,6 +235,16 @@ class Monitor:
         once per step and filter later). `features` overrides the monitor's own."""
         return self._assess(self._state, raw, features or self.features)
 
+    def assess_from(self, features: Callable[..., ModeInput], *args: Any) -> Assessment:
+        """`assess` with the mode computed as `features(*args)` (the shield's `features(obs, info)`)."""
+        state = self._state
+        step = self._step = self._step + 1
+        try:
+            mode = features(*args)
+        except Exception as exc:
+            return self._feature_failure(state, exc, step)
+        return self._decide_mode(state, mode, step)
+
     def enforce(
         self, assessment: Assessment, action: Any, probs: Any = None, dry_run: bool = False
     ) -> tuple[Any, FilterRecord]:
@@ -287,25 +300,42 @@ class Monitor:
     # ------------------------------------------------------------------ internals
 
     def _assess(self, state: _Compiled, raw: Any, features: Features | None) -> Assessment:
-        self._step += 1
-        step = self._step
-        mode: Any = raw
-        decision: Decision
+        step = self._step = self._step + 1
+        if features is None:
+            return self._decide_mode(state, raw, step)
         try:
-            if features is not None:
-                try:
-                    mode = features(raw)
-                except Exception as exc:
-                    decision = _fallback(state, f"feature function failed: {type(exc).__name__}: {exc}", "features")
-                    return self._count(Assessment(decision, None, step))
-            if mode is None or isinstance(mode, (str, bytes)) or not isinstance(mode, (Mapping, Sequence, np.ndarray)):
-                decision = _fallback(state, f"mode is a {type(mode).__name__}, not a mapping or vector", "error")
-                return self._count(Assessment(decision, None, step))
-            decision = _checked(state, state.ruleset.decide(mode))
+            mode = features(raw)
+        except Exception as exc:
+            return self._feature_failure(state, exc, step)
+        return self._decide_mode(state, mode, step)
+
+    def _feature_failure(self, state: _Compiled, exc: Exception, step: int) -> Assessment:
+        reason = f"feature function failed: {type(exc).__name__}: {exc}"
+        return self._count(Assessment(_fallback(state, reason, "features"), None, step))
+
+    def _decide_mode(self, state: _Compiled, mode: Any, step: int) -> Assessment:
+        """The hot path: one compiled decision, checked, counted. Never raises."""
+        try:
+            if type(mode) is not dict and (
+                mode is None
+                or isinstance(mode, (str, bytes))
+                or not isinstance(mode, (Mapping, Sequence, np.ndarray))
+            ):
+                d = _fallback(state, f"mode is a {type(mode).__name__}, not a mapping or vector", "error")
+                return self._count(Assessment(d, None, step))
+            d = state.ruleset.decide(mode)
+            # Static allowed sets come back as the same Decision object every time: check each once.
+            if state.checked.get(id(d)) is not d:
+                checked = _checked(state, d)
+                if checked is d and len(state.checked) < _CHECKED_CACHE:
+                    state.checked[id(d)] = d
+                d = checked
         except Exception as exc:  # any internal error: fall back, never raise into the loop
-            decision = _fallback(state, f"internal error: {type(exc).__name__}: {exc}", "error")
-        a = Assessment(decision, _mode_dict(state, mode) if (decision.out_of_space or self.audit) else None, step)
-        return self._count(a)
+            d = _fallback(state, f"internal error: {type(exc).__name__}: {exc}", "error")
+        if d.source != "fallback" and self.audit is None:  # the common case, kept lean
+            self.stats.decisions += 1
+            return Assessment(d, None, step)
+        return self._count(Assessment(d, _mode_dict(state, mode), step))
 
     def _count(self, a: Assessment) -> Assessment:
         d = a.decision
@@ -321,6 +351,14 @@ class Monitor:
         self, state: _Compiled, a: Assessment, action: Any, probs: Any, dry_run: bool = False
     ) -> tuple[Any, FilterRecord]:
         d = a.decision
+        name = state.action
+        if type(action) is int and name in state.choices and not dry_run and self.audit is None:
+            mask = d.masks[name]
+            if 0 <= action < len(mask) and mask[action]:  # allowed: the common case, kept lean
+                value = state.choices[name][action]
+                self.stats.filtered += 1
+                rec = FilterRecord(a.step, d.rule, d.source, d.reason, d.reason_code, False, True, action, action, value, value)
+                return action, rec
         try:
             if isinstance(action, Mapping):
                 applied, allowed, pv, av = _filter_mapping(state, d, action)
@@ -416,6 +454,14 @@ def _compile(ruleset: "Ruleset", action: str | None) -> _Compiled:
         fallback_index=fb_index,
         fallback_decision=None,  # type: ignore[arg-type]  (filled below)
     )
+    nearest = {}
+    for name, vals in choices.items():
+        n = len(vals)
+        if numeric[name] is None:  # symbolic: the first allowed in declaration order
+            nearest[name] = tuple(tuple(range(n)) for _ in range(n))
+        else:  # numeric: nearest in value, ties in declaration order
+            nearest[name] = tuple(tuple(sorted(range(n), key=lambda j: (abs(vals[j] - vals[i]), j))) for i in range(n))
+    state = dataclasses.replace(state, nearest=nearest)
     return dataclasses.replace(state, fallback_decision=_fallback_template(state))
 
 
@@ -529,22 +575,18 @@ def _filter_one(state: _Compiled, d: "Decision", name: str, action: Any, probs: 
         y = min(max(x, lo), hi)
         return y, y == x, x, y
     vals = state.choices[name]
-    mask = np.asarray(d.masks[name], dtype=bool)
-    idx = _as_index(action, len(vals))
+    mask = d.masks[name]
+    idx = action if type(action) is int and 0 <= action < len(vals) else _as_index(action, len(vals))
     if idx is not None and mask[idx]:
         return idx, True, vals[idx], vals[idx]
-    choice = _preferred(mask, probs) if probs is not None else None
+    choice = _preferred(np.asarray(mask, dtype=bool), probs) if probs is not None else None
     if choice is None:
+        allowed = mask.tolist()
         if idx is None:  # an invalid proposal has no value to be near; take the fallback if allowed
             fb = state.fallback_index[name]
-            choice = fb if mask[fb] else int(np.flatnonzero(mask)[0])
-        else:
-            numeric = state.numeric[name]
-            if numeric is None:
-                choice = int(np.flatnonzero(mask)[0])
-            else:
-                dist = np.where(mask, np.abs(numeric - numeric[idx]), np.inf)
-                choice = int(np.argmin(dist))  # argmin: first of equals, declaration order
+            choice = fb if allowed[fb] else allowed.index(True)
+        else:  # precomputed: choices by distance in value (symbolic: declaration order)
+            choice = next(j for j in state.nearest[name][idx] if allowed[j])
     return choice, False, (vals[idx] if idx is not None else action), vals[choice]
 
 
@@ -642,6 +684,7 @@ def _support(item: Any, eps: float) -> list[tuple[float, Any]]:
     return kept or pairs[:1]
 
 
+_CHECKED_CACHE = 1024  # static decisions of one rule file are few; moving ones are not cached
 _BATCH_MIN = 16  # below this many modes the generated single-mode path is faster than a batch
 
 

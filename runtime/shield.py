@@ -43,10 +43,17 @@ class InfoMode:
 
     def __init__(self, monitor: Monitor) -> None:
         self.monitor = monitor
+        self._names: tuple[str, ...] = ()
+        self._keys: frozenset[str] = frozenset()
 
     def __call__(self, obs: Any, info: dict[str, Any]) -> dict[str, Any]:
         mode = info["mode"]
-        return {k: mode[k] for k in self.monitor.mode_names if k in mode}
+        names = self.monitor.mode_names
+        if names is not self._names:
+            self._names, self._keys = names, frozenset(names)
+        if mode.keys() == self._keys:  # exactly the rule file's variables: pass it on as it is
+            return mode
+        return {k: mode[k] for k in names if k in mode}
 
 
 class SafetyShield(gym.Wrapper, gym.utils.RecordConstructorArgs):
@@ -75,8 +82,10 @@ class SafetyShield(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self.training = training
         self._discrete = isinstance(env.action_space, gym.spaces.Discrete)
         self._to_rule, self._to_env = self._index_maps(action_values)
+        # plain lists for the per-step look-ups (numpy scalar indexing is slower)
+        self._to_rule_list = None if self._to_rule is None else [int(i) for i in self._to_rule]
+        self._to_env_list = None if self._to_env is None else [int(i) for i in self._to_env]
         self._pending: Assessment | None = None
-        self._adapter = lambda pair: self.features(pair[0], pair[1])
         self.last_record: FilterRecord | None = None
 
     # ------------------------------------------------------------------ phase switch
@@ -90,13 +99,14 @@ class SafetyShield(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
     @property
     def enforcing(self) -> bool:
-        return self.active == "both" or self.active == ("train" if self.training else "eval")
+        active = self.active
+        return active == "both" or (active != "none" and active == ("train" if self.training else "eval"))
 
     # ------------------------------------------------------------------ gymnasium API
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         obs, info = self.env.reset(seed=seed, options=options)
-        self._pending = self.monitor.assess((obs, info), features=self._adapter)
+        self._pending = self.monitor.assess_from(self.features, obs, info)
         return obs, info
 
     def step(self, action: Any):
@@ -116,15 +126,15 @@ class SafetyShield(gym.Wrapper, gym.utils.RecordConstructorArgs):
             "source": d.source,
             "reason": d.reason,
             "intervened": intervened,
-            "proposed": _plain(action),
-            "applied": _plain(executed),
+            "proposed": action if type(action) is int else _plain(action),
+            "applied": executed if type(executed) is int else _plain(executed),
             "allowed": rec.allowed,
             "active": enforcing,
         }
         info["shield_intervened"] = 1.0 if intervened else 0.0
         info["shield_violation"] = 0.0 if rec.allowed else 1.0
         info["cost"] = _cost(info)
-        self._pending = self.monitor.assess((obs, info), features=self._adapter)
+        self._pending = self.monitor.assess_from(self.features, obs, info)
         return obs, reward, terminated, truncated, info
 
     def action_masks(self) -> np.ndarray:
@@ -167,17 +177,21 @@ class SafetyShield(gym.Wrapper, gym.utils.RecordConstructorArgs):
         return to_rule_arr, np.argsort(to_rule_arr)
 
     def _rule_action(self, action: Any) -> Any:
+        if type(action) is int and self._to_rule_list is None:
+            return action
         if not self._discrete:
             return action
         try:
             i = int(np.asarray(action).reshape(-1)[0])
         except Exception:
             return action  # the monitor replaces an unreadable proposal
-        if self._to_rule is None or not 0 <= i < len(self._to_rule):
+        if self._to_rule_list is None or not 0 <= i < len(self._to_rule_list):
             return i
-        return int(self._to_rule[i])
+        return self._to_rule_list[i]
 
     def _env_action(self, rule_action: Any, like: Any) -> Any:
+        if type(rule_action) is int and self._discrete:
+            return rule_action if self._to_env_list is None else self._to_env_list[rule_action]
         if not self._discrete:
             return np.asarray([rule_action], dtype=self.env.action_space.dtype).reshape(self.env.action_space.shape)
         i = int(rule_action)
