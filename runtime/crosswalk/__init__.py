@@ -1,0 +1,8 @@
+"""The crosswalk scenario on highway-env (`numerla/Crosswalk-v0`).
+
+* `env`: `CrosswalkEnv`, the gymnasium environment, and `ACTIONS` (index -> throttle);
+* `behaviours`: the pedestrian mode registry (`BEHAVIOURS`, `register_behaviour`);
+* `scene`: the road, car, pedestrian, signal light and zebra, and the geometry constants;
+* `render`: the drawing on highway-env's viewer;
+* `registration`: the gymnasium registration (done by `import runtime`).
+"""
