@@ -41,7 +41,7 @@ YELLOW_START_PROBABILITY = 0.1
 """Per-step (0.1 s) probability that a well-behaved pedestrian starts on yellow (the paper's 0.1)."""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # identity semantics: usable as a dict key, compared by object
 class Behaviour:
     """One pedestrian mode. Subclass and override `start_probability` for a light-independent or
     stateful model; the environment only ever calls `start_probability` and reads the fields."""

@@ -26,6 +26,8 @@ Mode chain (off by default): `config["mode_chain"]` is a row-stochastic matrix o
 mode follows a Markov chain: the mode in force governs the step, then the next mode is drawn
 from its row. `info["true_mode"]` is always the mode in force *now*, i.e. the one that will govern
 the next step (after reset: the initial `behaviour`). The mode is never in the observation.
+A switch changes the start probability of a waiting pedestrian and the pace of a walking one;
+the kerb it waits at (`start_side`) is that of the initial behaviour.
 
 Reward per step, with the weights in `config["reward"]`::
 
