@@ -253,8 +253,15 @@ def format_module(module: cst.Module, text: str) -> str:
 
 
 def _strip(value: Any) -> Any:
-    """An IR dump without the parts that formatting may change (spans, source texts)."""
+    """An IR dump without what formatting may change: spans, source texts, and the grouping of
+    `and` / `or` (the canonical form drops parentheses around nested conjunctions)."""
     if isinstance(value, dict):
+        if value.get("kind") in ("and", "or"):
+            args: list[Any] = []
+            for a in value["args"]:
+                a = _strip(a)
+                args.extend(a["args"] if isinstance(a, dict) and a.get("kind") == value["kind"] else [a])
+            return {"kind": value["kind"], "args": args}
         return {k: _strip(v) for k, v in value.items() if k not in ("span", "text", "source_path")}
     if isinstance(value, list):
         return [_strip(v) for v in value]

@@ -1,0 +1,192 @@
+"""The `numerla lint / fmt / explain / compile` commands: formats, exit codes, bad input."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from runtime.cli import app
+
+ROOT = Path(__file__).resolve().parents[2]
+EXAMPLE = ROOT / "rules" / "example.ssc"
+CASES = Path(__file__).parent / "cases"
+runner = CliRunner()
+
+
+def lint(*args: str):
+    return runner.invoke(app, ["lint", *args], catch_exceptions=False)
+
+
+def test_lint_clean_file_exit_0() -> None:
+    r = lint(str(EXAMPLE))
+    assert r.exit_code == 0, r.output
+    assert "All checks passed (1 file)." in r.output
+
+
+def test_lint_errors_exit_1_text_has_caret() -> None:
+    r = lint(str(CASES / "SSC002" / "typo_mode_var.ssc"))
+    assert r.exit_code == 1
+    lines = r.output.splitlines()
+    assert lines[0].endswith("typo_mode_var.ssc:11:17: SSC002 undefined name `dd`")
+    assert lines[1] == " 11 | rule near: when dd < 10 allow throttle <= 0"
+    assert lines[2] == "    |                 ^^"
+    assert "did you mean `d`?" in lines[3]
+
+
+def test_lint_json_shape() -> None:
+    r = lint("--format", "json", str(CASES / "SSC004" / "division.ssc"), str(EXAMPLE))
+    assert r.exit_code == 1
+    doc = json.loads(r.output)
+    assert set(doc) == {"files", "summary"}
+    assert doc["summary"] == {"files": 2, "errors": 3, "warnings": 0}
+    first = doc["files"][0]
+    assert set(first) == {"path", "diagnostics"}
+    d = first["diagnostics"][0]
+    assert set(d) == {"code", "severity", "message", "line", "column", "end_line", "end_column", "rule", "counterexample"}
+    assert (d["code"], d["line"], d["column"], d["rule"], d["counterexample"]) == ("SSC004", 11, 14, "r", None)
+    assert doc["files"][1]["diagnostics"] == []
+
+
+def test_lint_sarif() -> None:
+    r = lint("--format", "sarif", str(CASES / "SSC006" / "unknown_member.ssc"))
+    doc = json.loads(r.output)
+    assert doc["version"] == "2.1.0" and len(doc["runs"]) == 1
+    run = doc["runs"][0]
+    assert run["tool"]["driver"]["name"] == "numerla"
+    assert [rule["id"] for rule in run["tool"]["driver"]["rules"]] == ["SSC006"]
+    res = run["results"][0]
+    assert res["ruleId"] == "SSC006" and res["level"] == "error" and res["ruleIndex"] == 0
+    region = res["locations"][0]["physicalLocation"]["region"]
+    assert region == {"startLine": 11, "startColumn": 23, "endLine": 11, "endColumn": 27}
+
+
+def test_lint_github() -> None:
+    r = lint("--format", "github", str(CASES / "SSC006" / "unknown_member.ssc"))
+    first = r.output.splitlines()[0]
+    assert first.startswith("::error file=")
+    assert ",line=11,col=23,endLine=11,endColumn=27,title=SSC006::`gren` is not a member of `light`%0Adid you mean" in first
+
+
+def test_lint_folder_and_explain_code(tmp_path: Path) -> None:
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "sub" / "a.ssc").write_text(EXAMPLE.read_text())
+    (tmp_path / "b.ssc").write_text(EXAMPLE.read_text())
+    (tmp_path / "notes.txt").write_text("not a rule file")
+    r = lint("--format", "json", str(tmp_path))
+    assert r.exit_code == 0
+    assert sorted(Path(f["path"]).name for f in json.loads(r.output)["files"]) == ["a.ssc", "b.ssc"]
+    r = lint("--explain", "SSC004")
+    assert r.exit_code == 0 and "SSC004" in r.output and "linear" in r.output
+    assert lint("--explain", "SSC999").exit_code == 2
+
+
+def test_lint_usage_errors_exit_2(tmp_path: Path) -> None:
+    assert lint().exit_code == 2
+    assert lint("--format", "xml", str(EXAMPLE)).exit_code == 2
+    assert lint(str(tmp_path)).exit_code == 2  # a folder with no .ssc
+
+
+def _bad_inputs(tmp_path: Path) -> dict[str, tuple[Path, int]]:
+    binary = tmp_path / "binary.ssc"
+    binary.write_bytes(b"ruleset x\n\x00\x01\x02\xff")
+    latin = tmp_path / "latin1.ssc"
+    latin.write_bytes("ruleset x \"caf\xe9\"\n".encode("latin-1"))
+    empty = tmp_path / "empty.ssc"
+    empty.write_text("")
+    big = tmp_path / "big.ssc"
+    big.write_bytes(b"# padding\n" * 1_000_000)  # 10 MB
+    deep = tmp_path / "deep.ssc"
+    deep.write_text(EXAMPLE.read_text() + "assume " + "(" * 20000 + "d_car > 1" + ")" * 20000 + "\n")
+    return {
+        "missing": (tmp_path / "missing.ssc", 2),
+        "binary": (binary, 2),
+        "non-utf8": (latin, 2),
+        "empty": (empty, 1),
+        "10 MB": (big, 2),
+        "deep parentheses": (deep, 1),
+    }
+
+
+@pytest.mark.parametrize("fmt", ["text", "json", "sarif", "github"])
+def test_bad_input_gives_a_diagnostic_never_a_traceback(tmp_path: Path, fmt: str) -> None:
+    for name, (path, code) in _bad_inputs(tmp_path).items():
+        r = runner.invoke(app, ["lint", "--format", fmt, str(path)])
+        assert r.exception is None or isinstance(r.exception, SystemExit), (name, r.exception)
+        assert r.exit_code == code, (name, r.output)
+        assert "Traceback" not in r.output
+        if fmt == "json":
+            d = json.loads(r.output)["files"][0]["diagnostics"][0]
+            assert d["line"] >= 1 and d["column"] >= 1
+
+
+def test_bad_input_positions(tmp_path: Path) -> None:
+    inputs = _bad_inputs(tmp_path)
+    r = lint("--format", "json", str(inputs["non-utf8"][0]))
+    d = json.loads(r.output)["files"][0]["diagnostics"][0]
+    assert (d["code"], d["line"], d["column"]) == ("SSC000", 1, 15) and "0xe9" in d["message"]
+    r = lint("--format", "json", str(inputs["binary"][0]))
+    d = json.loads(r.output)["files"][0]["diagnostics"][0]
+    assert (d["code"], d["line"], d["column"]) == ("SSC000", 2, 1) and "NUL" in d["message"]
+    r = lint("--format", "json", str(inputs["deep parentheses"][0]))
+    d = json.loads(r.output)["files"][0]["diagnostics"][0]
+    assert d["code"] == "SSC001" and "nested too deeply" in d["message"]
+
+
+def test_fmt_check_and_write(tmp_path: Path) -> None:
+    f = tmp_path / "x.ssc"
+    f.write_text(EXAMPLE.read_text())
+    r = runner.invoke(app, ["fmt", "--check", str(f)])
+    assert r.exit_code == 1 and "would reformat" in r.output
+    assert f.read_text() == EXAMPLE.read_text()  # --check writes nothing
+    r = runner.invoke(app, ["fmt", str(f)])
+    assert r.exit_code == 0
+    assert runner.invoke(app, ["fmt", "--check", str(f)]).exit_code == 0
+    assert [p.name for p in tmp_path.iterdir()] == ["x.ssc"]  # no temp file left behind
+    broken = tmp_path / "broken.ssc"
+    broken.write_text("ruleset x\nrule r: when allow *\n")
+    r = runner.invoke(app, ["fmt", str(broken)])
+    assert r.exit_code == 2 and broken.read_text() == "ruleset x\nrule r: when allow *\n"
+
+
+def test_explain_text_and_json() -> None:
+    args = ["explain", str(EXAMPLE), "--mode", "d_car=45", "--mode", "v_car=6", "--mode", "d_ped=3",
+            "--mode", "v_ped=1", "--mode", "light=red"]
+    r = runner.invoke(app, args)
+    assert r.exit_code == 0, r.output
+    assert "rule far (line 19) does not apply: `to_crossing > 30` is false" in r.output
+    assert "rule walk (line 23) does not apply: `light == green` is false" in r.output
+    assert "decided by rule slow_near" in r.output
+    assert "throttle in {0, -0.25, -0.5, -1}" in r.output
+    doc = json.loads(runner.invoke(app, args + ["--format", "json"]).output)
+    assert doc["rule"] == "slow_near" and doc["source"] == "rule"
+    assert [f["rule"] for f in doc["failed"]] == ["far", "walk"]
+    assert doc["allowed"]["throttle"] == [0.0, -0.25, -0.5, -1.0]
+    assert doc["allowed"]["target_speed"]["hi"] == 15
+
+
+def test_explain_out_of_space_and_usage_errors() -> None:
+    r = runner.invoke(app, ["explain", str(EXAMPLE), "--mode", "d_car=500", "--mode", "v_car=6", "--mode", "d_ped=3",
+                            "--mode", "v_ped=1", "--mode", "light=red"])
+    assert r.exit_code == 0 and "the fallback applies" in r.output and "d_car" in r.output
+    r = runner.invoke(app, ["explain", str(EXAMPLE), "--mode", "dcar=3"])
+    assert r.exit_code == 2 and "did you mean `d_car`?" in r.output
+    r = runner.invoke(app, ["explain", str(EXAMPLE), "--mode", "d_car=fast"])
+    assert r.exit_code == 2
+
+
+def test_compile_round_trips_through_the_json(tmp_path: Path) -> None:
+    from numerla_dsl import load
+    from numerla_dsl.compiled import Ruleset
+
+    out = tmp_path / "out.json"
+    r = runner.invoke(app, ["compile", str(EXAMPLE), "-o", str(out)])
+    assert r.exit_code == 0
+    again = Ruleset.from_json(out.read_text())
+    original = load(EXAMPLE)
+    assert again.ir == original.ir
+    mode = {"d_car": 45.0, "v_car": 6.0, "d_ped": 3.0, "v_ped": 1.0, "light": "green"}
+    assert again.decide(mode).rule == original.decide(mode).rule == "walk"
+    assert runner.invoke(app, ["compile", str(CASES / "SSC004" / "division.ssc")]).exit_code == 1
