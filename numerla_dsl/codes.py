@@ -19,16 +19,146 @@ class Code:
     doc: str = ""
 
 
+# -- the front end (numerla_dsl.frontend / parser / lower) -------------------------------------
+
+_SSC000 = """
+What it finds: a file that cannot be read as a rule file: it does not exist, is a folder, is
+larger than 1 MiB, contains a NUL byte (binary), or is not valid UTF-8 (the diagnostic gives the
+line and column of the first bad byte). Also an internal failure of the checker.
+
+Why it matters: nothing in the file can be checked. `numerla lint` exits with 2 for it, like a
+usage error, not 1.
+
+Fix: pass the right path; save the file as UTF-8 text.
+"""
+
+_SSC001 = """
+What it finds: text that is not in the grammar of the language: an unexpected token (the message
+names it and lists what could come there), an unknown character, an unterminated string, a
+keyword used as a name, a file that does not start with `ruleset NAME`, a `rule` after
+`otherwise`, or an expression nested more than 100 levels deep.
+
+Why it matters: the item is left out of the ruleset, so nothing else about it is checked. The
+parser resumes at the next top-level keyword (`rule`, `let`, `fallback`, ...), so a file reports
+one syntax error per broken item.
+
+Example:
+    rule near: when d_car < and v_car > 3 allow *
+                            ^^^ unexpected keyword `and`; expected an expression
+
+Fix: complete the expression (`d_car < 10`); write `and` / `or` / `not` instead of `&&` / `||` /
+`!`, and `==` instead of `=` in a comparison.
+"""
+
+_SSC002 = """
+What it finds: a name that is not declared: not a mode variable, `let`, action or param. When a
+declared name is close, the diagnostic suggests it ("did you mean `d_car`?"). A `let` used above
+its definition is reported here too: lets are defined in order.
+
+Why it matters: the rule cannot be evaluated; a typo must never silently become a new variable.
+
+Example:
+    rule near: when dcar < 10 allow *      # did you mean `d_car`?
+
+Fix: correct the spelling, or declare the name in `mode { ... }`, with `action`/`param`, or with
+`let` above its first use.
+"""
+
+_SSC003 = """
+What it finds: a name or value used where its kind does not fit:
+- an enumerated variable compared with a number, ordered with `<`, or used in arithmetic;
+- an enumeration member used as a number (`red + 1`);
+- an action or param in a `when`, `let`, `assume` or the condition of a `require`;
+- a mode variable or let on the left of an allowed-set constraint (`allow v_car <= 5`);
+- `in {...}` on an interval control, names for a numeric action, numbers for a symbolic one;
+- `!=` on an interval control (the result would not be an interval), or `!=` against a
+  mode-dependent value on a discrete action;
+- enumeration members that are numbers, choices that mix names and numbers.
+
+Why it matters: the constraint has no meaning in the mode space or the action space.
+
+Example:
+    rule r: when throttle > 0 allow *      # an action in a `when`
+
+Fix: conditions talk about the mode; allowed sets constrain actions and params. Compare
+enumerations with `==`, `!=`, `in {...}` or `not in {...}`.
+"""
+
+_SSC004 = """
+What it finds: an expression that is not linear: the product of two expressions that both
+depend on the mode (`d_car * v_car`), a division by an expression that depends on the mode, or a
+division by zero.
+
+Why it matters: every guard is a set of linear inequalities; that is what the Z3 analyses decide
+exactly and what the compiled function evaluates in one vectorised step.
+
+Example:
+    rule r: when d_car / v_car < 2 allow *     # time to reach the crossing
+
+Fix: multiply out (`d_car < 2 * v_car` for positive `v_car`), or add a derived quantity to the
+mode space (the environment computes it) and compare that.
+"""
+
+_SSC005 = """
+What it finds: a name declared twice: two mode variables, actions, params or lets with one name
+(they share one namespace), two rules or two requirements with one name, a member listed twice in
+one enumeration or choice set (`{1, 1.0}` counts: the values are equal), a second `ruleset`
+header, `otherwise` or `fallback`, or one control given twice in the fallback.
+
+Why it matters: which one is meant would be a guess; rule names identify decisions in audits.
+
+Fix: rename or delete one of them; the note gives the line of the first.
+"""
+
+_SSC006 = """
+What it finds: a value outside the domain it is compared with or assigned to:
+- an enumeration member that is not declared (`light == purple`), with a suggestion;
+- a discrete action value that is not among its choices (`throttle == 0.3`, `throttle in {2}`);
+- a constant outside an interval control's range (`target_speed == 20` for `real [0, 15]`);
+- `x == C` with C outside the range of the real mode variable x;
+- a number with more than 50 digits or an exponent beyond +-50.
+
+Why it matters: such a constraint can never hold; it is almost always a typo. (Ordering bounds
+such as `target_speed <= 20` are fine: they are only looser than the domain.)
+
+Fix: use one of the declared values; the note lists them.
+"""
+
+_SSC007 = """
+What it finds: the `fallback` line is missing, does not give a value for every action and
+param, or gives a value outside a control's domain.
+
+Why it matters: the fallback is what the monitor applies when the mode is outside the declared
+mode space (a missing, NaN or out-of-range input, an unknown member) or when nothing decides. It
+must be one definite, allowed action.
+
+Example:
+    fallback throttle = -1.0                 # no value for `target_speed`
+
+Fix: `fallback throttle = -1.0, target_speed = 0` (one value per control, inside its domain).
+"""
+
+_SSC008 = """
+What it finds: an empty or inverted domain: `real [5, 1]`, an enumeration or choice set `{}`, or
+an empty set in a constraint (`throttle in {}`, `light in {}`).
+
+Why it matters: an empty domain leaves no mode or no action at all; every check on it would be
+vacuous.
+
+Fix: swap the ends (`real [1, 5]`, the note shows it) or list the values.
+"""
+
+
 _ENTRIES = [
-    Code("SSC000", "error", "file cannot be read"),
-    Code("SSC001", "error", "syntax error"),
-    Code("SSC002", "error", "undefined name"),
-    Code("SSC003", "error", "type error"),
-    Code("SSC004", "error", "non-linear expression"),
-    Code("SSC005", "error", "duplicate name"),
-    Code("SSC006", "error", "value outside its declared domain"),
-    Code("SSC007", "error", "fallback missing, incomplete, or outside the declared domain"),
-    Code("SSC008", "error", "empty or inverted domain"),
+    Code("SSC000", "error", "file cannot be read", _SSC000),
+    Code("SSC001", "error", "syntax error", _SSC001),
+    Code("SSC002", "error", "undefined name", _SSC002),
+    Code("SSC003", "error", "type error", _SSC003),
+    Code("SSC004", "error", "non-linear expression", _SSC004),
+    Code("SSC005", "error", "duplicate name", _SSC005),
+    Code("SSC006", "error", "value outside its declared domain", _SSC006),
+    Code("SSC007", "error", "fallback missing, incomplete, or outside the declared domain", _SSC007),
+    Code("SSC008", "error", "empty or inverted domain", _SSC008),
     Code("SSC101", "error", "coverage gap"),
     Code("SSC102", "warning", "shadowed rule"),
     Code("SSC103", "warning", "vacuous rule"),
