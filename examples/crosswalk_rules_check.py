@@ -165,13 +165,13 @@ def main(argv: list[str] | None = None) -> int:
                     sweep_collisions += r["collision"]
                     sweep_runs += 1
     ok &= sweep_collisions == 0
+    print(f"  {sweep_runs} runs (3 gaps x 2 policies x 10 seeds x {args.sweep_steps} start steps): "
+          f"{sweep_collisions} collisions")
     checked, failures = grid_invariants(ruleset)
     ok &= not failures
     print(f"\ngrid invariants (0.1 m x 0.1 m/s grid): {checked} states checked, {len(failures)} failures")
     for line in failures[:10]:
         print("  " + line)
-    print(f"  {sweep_runs} runs (3 gaps x 2 policies x 10 seeds x {args.sweep_steps} start steps): "
-          f"{sweep_collisions} collisions")
     print(f"\n{'PASS' if ok else 'FAIL'} in {time.perf_counter() - t0:.0f} s")
     return 0 if ok else 1
 

@@ -177,17 +177,21 @@ class CrosswalkEnv(AbstractEnv):
         return config
 
     def configure(self, config: dict | None) -> None:
+        merged = copy.deepcopy(self.config)
         if config:
-            unknown = sorted(set(config) - set(self.default_config()))
+            unknown = sorted(set(config) - set(merged))
+            for key in ("reward", "light_durations"):
+                if isinstance(config.get(key), Mapping):
+                    unknown += [f"{key}.{k}" for k in sorted(set(config[key]) - set(merged[key]))]
             if unknown:
                 raise ValueError(f"unknown crosswalk config key(s): {', '.join(unknown)}")
-            _deep_merge(self.config, config)
-        if self.config["offscreen_rendering"] is None:
-            self.config["offscreen_rendering"] = self.render_mode != "human"
-        self._validate_config()
+            _deep_merge(merged, config)
+        if merged["offscreen_rendering"] is None:
+            merged["offscreen_rendering"] = self.render_mode != "human"
+        self._validate_config(merged)  # before adopting it: a bad config leaves the env as it was
+        self.config = merged
 
-    def _validate_config(self) -> None:
-        c = self.config
+    def _validate_config(self, c: dict) -> None:
         gap = float(c["gap"])
         if not 3.0 <= gap <= scene.CROSSING_X - 3.0:
             raise ValueError(f"gap must be in [3, {scene.CROSSING_X - 3.0}] m (tasks use 15, 25, 35), got {gap}")

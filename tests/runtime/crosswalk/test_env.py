@@ -245,8 +245,13 @@ def test_bad_configs_are_rejected_with_a_clear_message():
         CrosswalkEnv(config={"mode_chain": [[1.0]], "behaviours": ["well_behaved", "jaywalking"]})
     with pytest.raises(ValueError, match="probability vectors"):
         CrosswalkEnv(config={"mode_chain": [[0.5, 0.6], [0.5, 0.5]], "behaviours": ["well_behaved", "jaywalking"]})
+    with pytest.raises(ValueError, match="reward.speeed"):
+        CrosswalkEnv(config={"reward": {"speeed": 1.0}})
     env = CrosswalkEnv()
     env.reset(seed=0)
+    with pytest.raises(ValueError, match="unknown behaviour"):
+        env.reset(seed=0, options={"config": {"gap": 35, "behaviour": "nobody"}})
+    assert env.config["gap"] == 25.0 and env.config["behaviour"] == "well_behaved"  # unchanged
     with pytest.raises(ValueError, match="action must be an integer"):
         env.step(7)
 
