@@ -233,19 +233,24 @@ def colorize(text: str) -> "Any":
 
     from rich.text import Text
 
+    header = re.compile(r"^(\S.*?:\d+:\d+: )(SSC\d{3})")
+    caret = re.compile(r"^ +\| +\^+$")
     styled = Text()
     for line in text.splitlines(keepends=True):
         t = Text(line)
-        m = re.match(r"^(\S.*?:\d+:\d+: )(SSC\d{3})", line)
+        m = header.match(line)
+        stripped = line.strip()
         if m:
-            t.stylize("bold", 0, m.end(1))
             entry = CODES.get(m.group(2))
+            t.stylize("bold", 0, m.end(1))
             t.stylize("bold yellow" if entry and entry.severity == "warning" else "bold red", m.start(2), m.end(2))
-        elif re.match(r"^ +\|? *\^+", line.replace(" | ", " |", 1)) or set(line.strip()) <= {"|", "^", " "} and "^" in line:
-            t.stylize("bold red")
-        elif line.lstrip().startswith("= note:"):
+        elif caret.match(line.rstrip("\n")):
+            t.stylize("bold red", line.index("^"))
+        elif stripped.startswith("= note:"):
             t.stylize("cyan")
-        elif line.lstrip().startswith("counterexample:") or line.lstrip().startswith("action "):
+        elif stripped.startswith(("counterexample:", "action ")):
             t.stylize("magenta")
+        elif stripped.startswith(("Found ", "All checks passed")):
+            t.stylize("bold")
         styled.append(t)
     return styled

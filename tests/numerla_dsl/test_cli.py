@@ -190,3 +190,24 @@ def test_compile_round_trips_through_the_json(tmp_path: Path) -> None:
     mode = {"d_car": 45.0, "v_car": 6.0, "d_ped": 3.0, "v_ped": 1.0, "light": "green"}
     assert again.decide(mode).rule == original.decide(mode).rule == "walk"
     assert runner.invoke(app, ["compile", str(CASES / "SSC004" / "division.ssc")]).exit_code == 1
+
+
+def test_parallel_lint_gives_the_serial_results() -> None:
+    from numerla_dsl.lint import LintOptions, lint_paths
+
+    files = [str(EXAMPLE), str(CASES / "SSC004" / "division.ssc"), str(CASES / "SSC006" / "unknown_member.ssc")]
+    serial = lint_paths(files, LintOptions(jobs=1))
+    parallel = lint_paths(files, LintOptions(jobs=2))
+    assert [(r.path, r.diagnostics, r.notes) for r in parallel] == [(r.path, r.diagnostics, r.notes) for r in serial]
+
+
+def test_analyses_skipped_note_and_strict(tmp_path: Path) -> None:
+    r = lint(str(CASES / "SSC004" / "division.ssc"))
+    assert "note: the analyses (SSC101-SSC108) were skipped because of the front-end errors above" in r.output
+    shadowed = tmp_path / "shadowed.ssc"
+    shadowed.write_text(EXAMPLE.read_text().replace(
+        "otherwise allow", "rule again:\n  when to_crossing > 40\n  allow *\n\notherwise allow"))
+    r = lint("--format", "json", str(shadowed))
+    codes = [d["code"] for d in json.loads(r.output)["files"][0]["diagnostics"]]
+    assert "SSC102" in codes and r.exit_code == 0  # a warning only
+    assert lint("--strict", str(shadowed)).exit_code == 1
