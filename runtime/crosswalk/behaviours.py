@@ -70,6 +70,12 @@ class Behaviour:
             raise ValueError(f"behaviour {self.name!r}: start_side must be 'near' or 'far'")
         object.__setattr__(self, "start_probabilities", MappingProxyType(dict(self.start_probabilities)))
 
+    def __deepcopy__(self, memo: dict) -> "Behaviour":
+        return self  # immutable: a copied env (lookahead snapshot) shares its behaviours
+
+    def __copy__(self) -> "Behaviour":
+        return self
+
     def start_probability(self, light: str) -> float:
         """Probability that a waiting pedestrian starts walking during one 0.1 s decision step."""
         return float(self.start_probabilities[light])

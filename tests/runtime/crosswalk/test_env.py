@@ -260,3 +260,22 @@ def test_reset_options_config_switches_the_task():
     env = CrosswalkEnv(config={"gap": 15})
     _, info = env.reset(seed=0, options={"config": {"gap": 35, "behaviour": "jaywalking"}})
     assert info["mode"]["d_car"] == pytest.approx(55.0) and info["true_mode"] == "jaywalking"
+
+
+def test_a_deep_copy_is_a_snapshot_that_evolves_identically():
+    import copy
+
+    env = CrosswalkEnv(config={"gap": 25, "behaviour": "jaywalking", "behaviours": ["well_behaved", "jaywalking"],
+                               "mode_chain": [[0.8, 0.2], [0.2, 0.8]]})
+    env.reset(seed=4)
+    for _ in range(5):
+        env.step(COAST)
+    twin = copy.deepcopy(env)
+    assert twin.mode is env.mode  # behaviours are shared, not copied
+    for t in range(60):
+        a = (FULL_THROTTLE, COAST, FULL_BRAKE)[t % 3]
+        o1, r1, te1, tr1, i1 = env.step(a)
+        o2, r2, te2, tr2, i2 = twin.step(a)
+        assert (o1 == o2).all() and r1 == r2 and i1["true_mode"] == i2["true_mode"]
+        if te1 or tr1:
+            break
