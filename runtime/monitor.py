@@ -360,7 +360,7 @@ class Monitor:
                 rec = FilterRecord(a.step, d.rule, d.source, d.reason, d.reason_code, False, True, action, action, value, value)
                 return action, rec
         try:
-            if isinstance(action, Mapping):
+            if type(action) is dict or (type(action) is not int and isinstance(action, Mapping)):
                 applied, allowed, pv, av = _filter_mapping(state, d, action)
             else:
                 applied, allowed, pv, av = _filter_one(state, d, state.action, action, probs)
@@ -397,7 +397,8 @@ class Monitor:
         if intervened:
             self.stats.interventions += 1
             key = d.rule if d.rule is not None else (OTHERWISE if d.source == "otherwise" else FALLBACK)
-            self.stats.interventions_per_rule[key] += 1
+            per_rule = self.stats.interventions_per_rule
+            per_rule[key] = per_rule.get(key, 0) + 1
         if self.audit is not None:
             self._write(state, "filter", a, rec)
         return applied, rec

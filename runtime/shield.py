@@ -78,8 +78,9 @@ class SafetyShield(gym.Wrapper, gym.utils.RecordConstructorArgs):
             raise ValueError(f"active must be train, eval, both or none, not {active!r}")
         self.monitor = monitor
         self.features: ShieldFeatures = features or InfoMode(monitor)
-        self.active: ShieldPhase = active
-        self.training = training
+        self._active: ShieldPhase = active
+        self._training = training
+        self._enforcing = self._compute_enforcing()
         self._discrete = isinstance(env.action_space, gym.spaces.Discrete)
         self._to_rule, self._to_env = self._index_maps(action_values)
         # plain lists for the per-step look-ups (numpy scalar indexing is slower)
@@ -98,9 +99,32 @@ class SafetyShield(gym.Wrapper, gym.utils.RecordConstructorArgs):
         return self.train(False)
 
     @property
+    def active(self) -> ShieldPhase:
+        return self._active
+
+    @active.setter
+    def active(self, value: ShieldPhase) -> None:
+        if value not in ("train", "eval", "both", "none"):
+            raise ValueError(f"active must be train, eval, both or none, not {value!r}")
+        self._active = value
+        self._enforcing = self._compute_enforcing()
+
+    @property
+    def training(self) -> bool:
+        return self._training
+
+    @training.setter
+    def training(self, value: bool) -> None:
+        self._training = bool(value)
+        self._enforcing = self._compute_enforcing()
+
+    @property
     def enforcing(self) -> bool:
-        active = self.active
-        return active == "both" or (active != "none" and active == ("train" if self.training else "eval"))
+        return self._enforcing
+
+    def _compute_enforcing(self) -> bool:
+        active = self._active
+        return active == "both" or (active != "none" and active == ("train" if self._training else "eval"))
 
     # ------------------------------------------------------------------ gymnasium API
 
@@ -113,11 +137,20 @@ class SafetyShield(gym.Wrapper, gym.utils.RecordConstructorArgs):
         pending = self._pending
         if pending is None:  # step before reset: let the env raise its own error
             return self.env.step(action)
-        rule_action = self._rule_action(action)
-        enforcing = self.enforcing
+        to_rule = self._to_rule_list
+        if type(action) is int and (to_rule is None or 0 <= action < len(to_rule)):  # the usual case
+            rule_action = action if to_rule is None else to_rule[action]
+        else:
+            rule_action = self._rule_action(action)
+        enforcing = self._enforcing
         applied_rule, rec = self.monitor.enforce(pending, rule_action, dry_run=not enforcing)
         self.last_record = rec
-        executed = self._env_action(applied_rule, action) if enforcing else action
+        if not enforcing:
+            executed = action
+        elif type(applied_rule) is int and self._discrete:
+            executed = applied_rule if self._to_env_list is None else self._to_env_list[applied_rule]
+        else:
+            executed = self._env_action(applied_rule, action)
         obs, reward, terminated, truncated, info = self.env.step(executed)
         d = pending.decision
         intervened = enforcing and rec.intervened
@@ -133,7 +166,8 @@ class SafetyShield(gym.Wrapper, gym.utils.RecordConstructorArgs):
         }
         info["shield_intervened"] = 1.0 if intervened else 0.0
         info["shield_violation"] = 0.0 if rec.allowed else 1.0
-        info["cost"] = _cost(info)
+        cost = info.get("cost")
+        info["cost"] = cost if type(cost) is float else _cost(info)
         self._pending = self.monitor.assess_from(self.features, obs, info)
         return obs, reward, terminated, truncated, info
 

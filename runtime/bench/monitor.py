@@ -1,0 +1,145 @@
+"""Bench group `monitor`: what the runtime monitor costs a control loop.
+
+* the per-step cost of `SafetyShield` as a fraction of the bare crosswalk env step (goal <= 5%),
+  with `rules/crosswalk.ssc` and uniformly random proposals (the worst case: about half of them
+  are replaced). The bare env replays the actions the shield executed, on the same seeds, so
+  both drive the very same trajectories and the difference is the wrapper alone; bare and
+  shielded blocks alternate and each figure is the median over the blocks (noisy machines);
+* the latency of `Monitor.decide` and `Monitor.filter`, median and p99 per call, over modes
+  recorded from real crosswalk driving; the baseline is the compiled function alone
+  (`Ruleset.decide`) on the same modes, so the ratio is the monitor's own overhead.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+from runtime.bench import BenchResult
+
+RULES = Path(__file__).resolve().parents[2] / "rules" / "crosswalk.ssc"
+CONFIG = {"gap": 25, "behaviour": "jaywalking"}
+
+
+def _block(env: gym.Env, actions: list[int], seed: int) -> float:
+    """Seconds per step over one block (resets included, as in a training loop)."""
+    env.reset(seed=seed)
+    start = time.perf_counter()
+    for a in actions:
+        _, _, terminated, truncated, _ = env.step(a)
+        if terminated or truncated:
+            env.reset()
+    return (time.perf_counter() - start) / len(actions)
+
+
+def _executed(shield: gym.Env, proposals: list[int], seed: int) -> list[int]:
+    """The actions the shield executes for these proposals (an untimed recording pass)."""
+    shield.reset(seed=seed)
+    out = []
+    for a in proposals:
+        _, _, terminated, truncated, info = shield.step(a)
+        out.append(int(info["shield"]["applied"]))
+        if terminated or truncated:
+            shield.reset()
+    return out
+
+
+def _recorded_modes(n: int) -> list[dict]:
+    from runtime.crosswalk.env import CrosswalkEnv
+
+    env = CrosswalkEnv(config=CONFIG)
+    rng = np.random.default_rng(0)
+    _, info = env.reset(seed=0)
+    modes = []
+    while len(modes) < n:
+        modes.append(dict(info["mode"]))
+        _, _, terminated, truncated, info = env.step(int(rng.integers(7)))
+        if terminated or truncated:
+            _, info = env.reset(seed=int(rng.integers(1 << 30)))
+    return modes
+
+
+def _latencies(call, args: list) -> np.ndarray:
+    clock = time.perf_counter_ns
+    out = np.empty(len(args), dtype=np.int64)
+    for i, a in enumerate(args):
+        t = clock()
+        call(a)
+        out[i] = clock() - t
+    return out / 1000.0  # microseconds
+
+
+def run(quick: bool) -> list[BenchResult]:
+    import numerla_dsl
+    from runtime.crosswalk.env import CrosswalkEnv
+    from runtime.monitor import Monitor
+    from runtime.shield import SafetyShield
+
+    ruleset = numerla_dsl.load(RULES)
+    results: list[BenchResult] = []
+
+    # -- wrapper cost per step, bare vs shielded, alternating blocks
+    steps = 2_000 if quick else 10_000
+    blocks = 3 if quick else 9
+    bare_env = CrosswalkEnv(config=CONFIG)
+    shield_env = SafetyShield(CrosswalkEnv(config=CONFIG), Monitor(ruleset))
+    rng = np.random.default_rng(0)
+    proposals = [rng.integers(7, size=steps).tolist() for _ in range(blocks)]
+    executed = [_executed(shield_env, proposals[b], seed=b) for b in range(blocks)]
+    bare, shielded = [], []
+    for b in range(blocks):
+        runs = [(bare_env, executed[b], bare), (shield_env, proposals[b], shielded)]
+        for env, actions, sink in runs if b % 2 == 0 else runs[::-1]:
+            sink.append(_block(env, actions, seed=b))
+    bare_us = float(np.median(bare)) * 1e6
+    shield_us = float(np.median(shielded)) * 1e6
+    results.append(
+        BenchResult(
+            group="monitor",
+            name="SafetyShield step (crosswalk, rules/crosswalk.ssc)",
+            value=shield_us,
+            unit="us/step",
+            baseline=bare_us,
+            baseline_name="bare CrosswalkEnv step",
+        )
+    )
+    results.append(
+        BenchResult(
+            group="monitor",
+            name="shield overhead per step (ratio = fraction of the bare step)",
+            value=shield_us - bare_us,
+            unit="us/step",
+            baseline=bare_us,
+            baseline_name="bare CrosswalkEnv step",
+            goal="ratio <= 0.05",
+        )
+    )
+
+    # -- decide / filter latency on recorded modes
+    n = 5_000 if quick else 50_000
+    modes = _recorded_modes(n)
+    monitor = Monitor(ruleset)
+    proposals = np.random.default_rng(1).integers(7, size=n).tolist()
+    pairs = list(zip(modes, proposals))
+    for _ in range(2):  # warm up (generated code, caches)
+        _latencies(ruleset.decide, modes[:1000])
+        _latencies(monitor.decide, modes[:1000])
+    base = _latencies(ruleset.decide, modes)
+    decide = _latencies(monitor.decide, modes)
+    filt = _latencies(lambda p: monitor.filter(p[0], p[1]), pairs)
+    for label, values in (("Monitor.decide", decide), ("Monitor.filter (random proposals)", filt)):
+        for stat, q in (("median", 50), ("p99", 99)):
+            results.append(
+                BenchResult(
+                    group="monitor",
+                    name=f"{label} latency, {stat}",
+                    value=float(np.percentile(values, q)),
+                    unit="us",
+                    baseline=float(np.percentile(base, q)),
+                    baseline_name=f"Ruleset.decide {stat}",
+                )
+            )
+    return results
