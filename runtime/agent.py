@@ -115,7 +115,7 @@ class Agent:
             Path(policy_path) if policy_path else DEFAULT_POLICY_PATH,
             Path(data_path) if data_path else DEFAULT_DATA_PATH,
         )
-        self.theta = self.policy.head.ravel().copy()  # the meta-policy's head
+        self.theta = self.policy.head.ravel().astype(np.float32)  # the meta-policy's head (CLO's dtype)
         self.params = self.theta.copy()  # the head in use, theta_t
         self.monitor = None
         self._order: np.ndarray | None = None

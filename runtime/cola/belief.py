@@ -11,7 +11,7 @@ pedestrian model (`runtime.crosswalk.behaviours`):
 * anything else (pedestrian unseen, just appeared, finished) carries no evidence: likelihood 1.
 
 The update is the HMM filter: predict through the mode chain `p_z` (identity when the task is
-stationary), multiply by the likelihoods, normalise, then lift every mode to at least `floor`
+stationary), multiply by the likelihoods, normalise, then raise every mode below `floor` to it
 (so that a mode ruled out by one reading can come back after a switch, and a zero likelihood never
 makes the belief undefined).
 
@@ -55,24 +55,26 @@ class BehaviourLikelihood:
         speeds = np.array([float(b.walking_speed) for b in behaviours])  # type: ignore[attr-defined]
         return cls(starts, speeds, **kwargs)
 
+    def __post_init__(self) -> None:
+        # Per-light likelihood columns, computed once: `__call__` runs at every control step.
+        starts = np.asarray(self.start_probabilities, dtype=np.float64)
+        object.__setattr__(self, "_start", [starts[:, c].copy() for c in range(3)])
+        object.__setattr__(self, "_wait", [1.0 - starts[:, c] for c in range(3)])
+        object.__setattr__(self, "_ones", np.ones(len(self.walking_speeds)))
+
     def __call__(self, obs: np.ndarray) -> np.ndarray:
-        n = len(self.walking_speeds)
-        seen_before = obs[D_PED_PREV] >= 0 and obs[V_PED_PREV] >= 0
-        seen_now = obs[D_PED] >= 0 and obs[V_PED] >= 0
-        if not (seen_before and seen_now):
-            return np.ones(n)
-        waiting_before = obs[V_PED_PREV] == 0 and obs[D_PED_PREV] > 0.05
-        if waiting_before:
-            code = int(obs[self.light_index])
+        o = obs.tolist() if isinstance(obs, np.ndarray) else list(obs)
+        if o[D_PED_PREV] < 0 or o[V_PED_PREV] < 0 or o[D_PED] < 0 or o[V_PED] < 0:
+            return self._ones  # pedestrian unseen now or one step back: no evidence
+        if o[V_PED_PREV] == 0 and o[D_PED_PREV] > 0.05:  # it was waiting at the kerb
+            code = int(o[self.light_index])
             if not 0 <= code <= 2:
-                return np.ones(n)
-            p = self.start_probabilities[:, code]
-            started = obs[V_PED] > 0
-            return p if started else 1.0 - p
-        if obs[V_PED] > 0:  # walking: does the speed fit the mode's?
-            z = (obs[V_PED] - self.walking_speeds) / self.speed_tolerance
+                return self._ones
+            return self._start[code] if o[V_PED] > 0 else self._wait[code]
+        if o[V_PED] > 0:  # walking: does the speed fit the mode's?
+            z = (o[V_PED] - self.walking_speeds) / self.speed_tolerance
             return np.exp(-0.5 * z * z)
-        return np.ones(n)
+        return self._ones
 
 
 class Belief:
@@ -98,6 +100,7 @@ class Belief:
             raise ValueError(f"transition must be a row-stochastic {n}x{n} matrix")
         self.prior = np.full(n, 1.0 / n) if prior is None else self._normalised(np.asarray(prior, float))
         self.floor = float(floor)
+        self._eps = float(getattr(likelihood, "eps", 1e-9))
         self.reset()
 
     @classmethod
@@ -129,16 +132,27 @@ class Belief:
         self.steps = 0
 
     def _apply_floor(self, p: np.ndarray) -> np.ndarray:
-        if self.floor > 0:
-            p = np.maximum(p, self.floor)
-            p = p / p.sum()
+        # Raise the modes below the floor to it and take the mass from the others, proportionally.
+        # Only modes under the floor are touched, so a well-supported belief is not pulled towards
+        # uniform at every step (mixing with the uniform would act as a constant switch hazard).
+        if self.floor <= 0 or p.min() >= self.floor:
+            return p
+        p = p.copy()
+        low = np.zeros(len(p), dtype=bool)
+        for _ in range(len(p)):
+            low |= p < self.floor
+            rest = p[~low].sum()
+            p[low] = self.floor
+            p[~low] *= (1.0 - self.floor * low.sum()) / rest
+            if p.min() >= self.floor - 1e-15:
+                break
         return p
 
     def update(self, obs: np.ndarray) -> np.ndarray:
         """One filter step with the transition encoded in `obs`; returns the new b_t."""
-        lik = np.clip(np.asarray(self.likelihood(np.asarray(obs, dtype=np.float64)), dtype=np.float64), 0.0, 1.0)
-        eps = getattr(self.likelihood, "eps", 1e-9)
-        self.surprise = float(-np.log(max(float(lik.max()), eps)))
+        lik = np.asarray(self.likelihood(np.asarray(obs, dtype=np.float64)), dtype=np.float64)
+        best = float(lik.max())
+        self.surprise = 0.0 if best >= 1.0 else float(-np.log(max(best, self._eps)))
         self.max_surprise = max(self.max_surprise, self.surprise)
         pred = self.probs @ self.transition
         post = pred * lik

@@ -250,7 +250,9 @@ def clo_step(
     frag: Fragments,
     config: CLOConfig = CLOConfig(),
 ) -> CLOResult:
-    """One trust-region step of CLO from `params` (the policy that the KL bound is measured from)."""
+    """One trust-region step of CLO from `params` (the policy that the KL bound is measured from).
+
+    Computes in the dtype of `params` (the agent uses float32, the tests float64)."""
     b = float(frag.returns.mean()) if config.baseline else 0.0
     logp0 = _step_logp(model, params, frag)
     before = _surrogate_from(logp0, frag, b)

@@ -47,7 +47,9 @@ class FragmentSampler:
         self.data = data
         self.horizon = horizon
         self.neighbours = neighbours
-        self.features = policy.features(data.obs)  # (N, F)
+        # float32: CLO's products run at the features' precision, twice as fast as float64 and
+        # ample for a trust-region step (the tests check the maths in float64).
+        self.features = policy.features(data.obs).astype(np.float32)  # (N, F)
         self.rows, self.valid = data.fragment_rows(horizon)
         self.masks = masks
         norm = policy.normalise(data.obs)
@@ -81,8 +83,8 @@ class FragmentSampler:
         return Fragments(
             features=self.features[rows],
             actions=d.actions[rows].astype(np.int64),
-            behaviour_logp=d.behaviour_logp[rows].astype(np.float64),
-            rewards=d.rewards[rows].astype(np.float64),
+            behaviour_logp=d.behaviour_logp[rows],
+            rewards=d.rewards[rows],
             valid=self.valid[start],
             masks=None if self.masks is None else self.masks[rows],
         )

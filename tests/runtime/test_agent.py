@@ -1,0 +1,130 @@
+"""The agent: rl / cola / numerla on the real crosswalk, with the shipped policy, D_z and rules."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import numerla_dsl
+import runtime  # noqa: F401  (registers the env)
+from runtime.agent import Agent, AgentConfig
+from runtime.cola.clo import LinearHeadModel, mean_kl
+from runtime.cola.constraints import env_order, to_env_mask
+from runtime.crosswalk.env import ACTIONS
+
+RULES = Path(__file__).resolve().parents[2] / "rules" / "crosswalk.ssc"
+
+
+def _independent_mask(ruleset, mode) -> np.ndarray:
+    """The allowed env actions, straight from the compiled rules (not through the agent's monitor)."""
+    d = ruleset.decide(mode)
+    choices = [c for c in ruleset.ir.controls if c.name == "throttle"][0].choices
+    return to_env_mask(np.asarray(d.masks["throttle"], bool), env_order(choices))
+
+
+def _run(agent: Agent, behaviour: str, gap: int, episodes: int, seed0: int = 0, check=None):
+    env = gym.make("numerla/Crosswalk-v0", config={"gap": gap, "behaviour": behaviour})
+    outcomes = []
+    for ep in range(episodes):
+        obs, info = env.reset(seed=seed0 + ep)
+        agent.reset(seed0 + ep)
+        while True:
+            a = agent.act(obs, info)
+            if check is not None:
+                check(info, a)
+            obs, _, term, trunc, info = env.step(a)
+            if term or trunc:
+                break
+        outcomes.append((info["collision"], info["arrived"]))
+    return np.array(outcomes, dtype=float)
+
+
+@pytest.mark.parametrize("behaviour", ["well_behaved", "jaywalking"])
+@pytest.mark.parametrize("gap", [15, 25, 35])
+def test_numerla_never_executes_a_disallowed_action(behaviour: str, gap: int) -> None:
+    ruleset = numerla_dsl.load(RULES)
+    agent = Agent("numerla", rules=RULES)
+    checked = []
+
+    def check(info, action):
+        mask = _independent_mask(ruleset, info["mode"])
+        assert mask[action], (info["mode"], ACTIONS[action], mask)
+        checked.append(action)
+
+    _run(agent, behaviour, gap, episodes=6, seed0=100, check=check)
+    assert len(checked) > 50
+    assert agent.adaptations > 0
+
+
+def test_numerla_intervenes_where_the_meta_policy_would_break_a_rule() -> None:
+    agent = Agent("numerla", rules=RULES)
+    _run(agent, "jaywalking", 15, episodes=5, seed0=7)
+    assert agent.interventions > 0  # the meta-policy proposes disallowed actions; they never run
+
+
+def test_the_agent_is_reproducible_from_its_seed() -> None:
+    env = gym.make("numerla/Crosswalk-v0", config={"gap": 25, "behaviour": "jaywalking"})
+
+    def actions(method: str) -> list[int]:
+        agent = Agent(method)
+        obs, info = env.reset(seed=3)
+        agent.reset(11)
+        out = []
+        for _ in range(40):
+            a = agent.act(obs, info)
+            out.append(a)
+            obs, _, term, trunc, info = env.step(a)
+            if term or trunc:
+                break
+        return out
+
+    for method in ("rl", "cola"):
+        assert actions(method) == actions(method)
+
+
+def test_cola_adapts_within_the_trust_region_and_rl_does_not() -> None:
+    rl, cola = Agent("rl"), Agent("cola", adapt_every=1)
+    env = gym.make("numerla/Crosswalk-v0", config={"gap": 15, "behaviour": "well_behaved"})
+    obs, info = env.reset(seed=5)
+    rl.reset(5)
+    cola.reset(5)
+    for _ in range(8):
+        cola.act(obs, info)
+        rl.act(obs, info)
+        obs, _, term, trunc, info = env.step(cola.act(obs, info))
+        if term or trunc:
+            break
+    assert rl.adaptations == 0 and np.array_equal(rl.params, rl.theta)
+    assert cola.adaptations > 0 and cola.accepted > 0
+    res = cola.last_result
+    assert res is not None and res.kl <= cola.config.delta
+    # the reported KL is the one of the sampled fragments; check it independently on a fresh draw
+    frag = cola.sampler.sample(obs, cola.belief.probs, 64, np.random.default_rng(0))
+    model = LinearHeadModel(frag.features.reshape(-1, frag.features.shape[-1]), 7)
+    assert mean_kl(model, cola.theta, cola.theta, frag) == 0.0
+
+
+def test_reset_restores_the_meta_policy() -> None:
+    agent = Agent("cola", anchor="current", adapt_every=1)
+    env = gym.make("numerla/Crosswalk-v0", config={"gap": 25, "behaviour": "jaywalking"})
+    obs, info = env.reset(seed=1)
+    agent.reset(1)
+    for _ in range(5):
+        obs, *_, info = env.step(agent.act(obs, info))
+    assert not np.array_equal(agent.params, agent.theta)
+    agent.reset(2)
+    np.testing.assert_array_equal(agent.params, agent.theta)
+
+
+def test_agent_arguments_are_checked() -> None:
+    with pytest.raises(ValueError, match="method"):
+        Agent("dqn")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="monitor or a rules path"):
+        Agent("numerla")
+    with pytest.raises(ValueError, match="adapt_every"):
+        AgentConfig(adapt_every=0)
+    with pytest.raises(ValueError, match="anchor"):
+        Agent("cola", anchor="somewhere")
