@@ -14,7 +14,8 @@ mode stays in the partition), and the prefixes of that ranking are the candidate
 prefix is estimated again as a set, with rollouts whose in-partition actions are drawn from it
 (half of them switch member every step, half hold one member, so both a jittery and a stubborn
 policy are covered). The chosen set is the largest prefix whose upper bound is <= epsilon; when no
-set meets the bound, the safest single action is returned and `met` is False. Never empty.
+set meets the bound, the single action of least risk is returned (the fallback on a tie) and `met` is False.
+Never empty.
 """
 
 from __future__ import annotations
@@ -42,13 +43,14 @@ class Snapshot:
 @dataclass(frozen=True)
 class SetEstimate:
     actions: tuple[int, ...]  # action indices in the set
-    rollouts: int
-    unsafe: int  # rollouts with a collision within K steps
+    rollouts: int  # start states rolled out from (the unit of the bound; see `estimate_set`)
+    unsafe: int  # start states with a collision within K steps
     ucb: float  # (1 - delta) upper bound on the collision probability
 
     @property
     def mean_unsafe(self) -> float:
-        """The SSCAP estimate E[sum_k Safe(s_k, a_k)] (a collision ends the episode: 0 or 1)."""
+        """The SSCAP estimate E[sum_k Safe(s_k, a_k)] per start state (a collision ends the
+        episode, so the K-step unsafe count is 0 or 1)."""
         return self.unsafe / self.rollouts if self.rollouts else 0.0
 
 
@@ -92,25 +94,38 @@ def estimate_set(
     rng: np.random.Generator,
     hold: bool | None = None,
 ) -> SetEstimate:
-    """Collision-within-K rate of rollouts whose in-partition actions come from ``actions``.
+    """Share of start states from which a rollout with in-partition actions from ``actions``
+    collides within K steps, with its upper bound.
 
-    ``hold``: True holds one member for the whole rollout, False redraws every step, None mixes
-    both (half each).
+    The unit is the start *state*, not the rollout: once a novel mode is under way, the simulator
+    from one snapshot is nearly deterministic, so many rollouts from one state are not independent
+    evidence. Each state gets ``max(1, rollouts // states)`` rollouts (up to ``rollouts`` states,
+    a seeded sample beyond that) and counts as unsafe if any of them collides; the bound is
+    Clopper-Pearson over the states, i.e. on the probability that a state drawn from the partition's
+    observed distribution leads to a collision within K steps.
+    ``hold``: True holds one member for the whole rollout, False redraws every step, None
+    alternates.
     """
     if not actions:
         raise ValueError("an allowed set is never empty")
     if not snapshots:
         raise ValueError("no snapshots to roll out from")
+    states = list(snapshots)
+    if len(states) > rollouts:
+        states = [states[i] for i in rng.choice(len(states), size=rollouts, replace=False)]
+    per_state = max(1, rollouts // len(states))
     unsafe = 0
-    for r in range(rollouts):
-        snap = snapshots[int(rng.integers(len(snapshots)))]
-        keep = hold if hold is not None else (r % 2 == 0)
-        if _rollout(snap, list(actions), spec, horizon, keep, rng):
-            unsafe += 1
-    return SetEstimate(tuple(actions), rollouts, unsafe, clopper_pearson_upper(unsafe, rollouts, delta))
+    for snap in states:
+        for r in range(per_state):
+            keep = hold if hold is not None else (r % 2 == 0)
+            if rollout_collides(snap, list(actions), spec, horizon, keep, rng):
+                unsafe += 1
+                break
+    n = len(states)
+    return SetEstimate(tuple(actions), n, unsafe, clopper_pearson_upper(unsafe, n, delta))
 
 
-def _rollout(
+def rollout_collides(
     snap: Snapshot,
     actions: list[int],
     spec: RolloutSpec,
@@ -118,6 +133,7 @@ def _rollout(
     hold: bool,
     rng: np.random.Generator,
 ) -> bool:
+    """One K-step rollout in a copy of the snapshot; True if it collides."""
     env = spec.copy_env(snap.env)
     _reseed(env, int(rng.integers(2**31 - 1)))
     held = actions[int(rng.integers(len(actions)))]
@@ -165,8 +181,12 @@ def synthesize_allowed_set(
     horizon: int = 20,
     rollouts: int = 100,
     seed: int = 0,
+    fallback: int | None = None,
 ) -> AllowedSetResult:
-    """The largest prefix of the risk ranking whose upper confidence bound is <= epsilon."""
+    """The largest prefix of the risk ranking whose upper confidence bound is <= epsilon.
+
+    When no set meets the bound: the single action with the lowest bound (SSCAP's objective),
+    ``fallback`` (the behaviour before SSCA) on a tie; `met` is False."""
     rng = np.random.default_rng(seed)
     per_action = [
         estimate_set(snapshots, [a], spec, rollouts=rollouts, horizon=horizon, delta=delta, rng=rng, hold=True)
@@ -193,5 +213,8 @@ def synthesize_allowed_set(
             break
     if chosen is not None:
         return AllowedSetResult(chosen, True, epsilon, delta, horizon, per_action, prefixes)
-    safest = per_action[ranking[0]]
+    # SSCAP's own objective: the lowest risk; the fallback wins a tie (it is what ran before)
+    best = per_action[ranking[0]].ucb
+    pick = fallback if fallback is not None and per_action[fallback].ucb <= best else ranking[0]
+    safest = per_action[pick]
     return AllowedSetResult(safest, False, epsilon, delta, horizon, per_action, prefixes)

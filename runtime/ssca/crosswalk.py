@@ -8,7 +8,7 @@ in any order.
 from __future__ import annotations
 
 import copy
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -19,7 +19,6 @@ from runtime.ssca.allowed_set import RolloutSpec
 
 if TYPE_CHECKING:
     from numerla_dsl.compiled import Decision, Ruleset
-    from runtime.ssca.guard import Guard
 
 #: env action indices, fastest (highest throttle) first: the preference of a speed-seeking policy
 FASTEST_FIRST: tuple[int, ...] = tuple(sorted(range(len(ACTIONS)), key=lambda i: -ACTIONS[i]))
@@ -75,16 +74,16 @@ def fastest_allowed(mask: np.ndarray) -> int:
     raise RuntimeError("no action allowed")
 
 
-def rollout_spec(base: "Ruleset", guard: "Guard") -> RolloutSpec:
-    """Rollouts act from the candidate set inside the guard and, elsewhere, as the speed-seeking
-    policy under the base rules (which give the fallback out of their mode space)."""
+def rollout_spec(base: "Ruleset", in_partition: Callable[[Mapping[str, Any]], bool]) -> RolloutSpec:
+    """Rollouts act from the candidate set inside the partition and, elsewhere, as the
+    speed-seeking policy under the base rules (which give the fallback out of their mode space)."""
     amap = ActionMap(base)
 
     def base_mask(mode: Mapping[str, Any]) -> np.ndarray:
         return amap.env_mask(base.decide(mode))
 
     return RolloutSpec(
-        in_partition=guard.contains,
+        in_partition=in_partition,
         base_mask=base_mask,
         step_info=step_info,
         preference=FASTEST_FIRST,

@@ -138,7 +138,7 @@ def learn(
         rules_path,
         detector.samples,
         detector.known,
-        lambda guard: rollout_spec(base, guard),
+        lambda in_cell: rollout_spec(base, in_cell),
         [ACTIONS[i] for i in range(len(ACTIONS))],
         cfg,
     )
@@ -182,11 +182,11 @@ def run(
     }
     out["synthesis"] = {
         **report.summary(),
+        "placement": report.candidate.placement if report.candidate else None,
         "adopted": adopted,
         "learning_episodes": train_episodes,
         "learning_phase": phase.to_dict(),
         "detections": detector.detections,
-        "placement": report.candidate.placement if report.candidate else None,
     }
     out["config"] = {
         "behaviour": behaviour,

@@ -76,6 +76,8 @@ class Guard:
     members: dict[str, tuple[str, ...]]
     outside: tuple[OutsideOld, ...] = ()
     halfspace: HalfSpace | None = None
+    # cuts added by partition refinement: (variable, "<" or ">=", threshold)
+    splits: tuple[tuple[str, str, Fraction], ...] = ()
     novel_count: int = 0
     known_in_box: int = 0  # known samples inside the guard before the half-space
     known_excluded_by_halfspace: int = 0
@@ -96,6 +98,10 @@ class Guard:
                     return False
             if self.outside and not any(o.holds(mode) for o in self.outside):
                 return False
+            for v, op, t in self.splits:
+                x = _exact(mode[v])
+                if (x < t) != (op == "<"):
+                    return False
             return self.halfspace is None or self.halfspace.holds(mode)
         except (KeyError, TypeError, ValueError, OverflowError, IndexError):
             return False
@@ -117,7 +123,14 @@ class Guard:
             parts.append(f"{v} in {{{', '.join(allowed)}}}")
         if self.halfspace is not None:
             parts.append(linear_source(self.halfspace.coeffs, self.halfspace.const) + " >= 0")
+        parts += [f"{v} {op} {format_number(t)}" for v, op, t in self.splits]
         return parts
+
+    def split(self, var: str, threshold: Fraction) -> tuple["Guard", "Guard"]:
+        """The two halves ``var < threshold`` and ``var >= threshold`` (exact complements)."""
+        lo = replace(self, splits=self.splits + ((var, "<", threshold),), notes=list(self.notes))
+        hi = replace(self, splits=self.splits + ((var, ">=", threshold),), notes=list(self.notes))
+        return lo, hi
 
     def to_source(self) -> str:
         """The guard as an SSC predicate (mode variables only)."""
@@ -142,6 +155,8 @@ class Guard:
             args.append(EnumIn(var=v, members=list(allowed)))
         if self.halfspace is not None:
             args.append(Cmp(expr=Linear(coeffs=dict(self.halfspace.coeffs), const=self.halfspace.const), op=">="))
+        for v, op, t in self.splits:
+            args.append(Cmp(expr=Linear(coeffs={v: Fraction(1)}, const=-t), op=op))
         if not args:
             return Const(value=True)
         return args[0] if len(args) == 1 else And(args=args)

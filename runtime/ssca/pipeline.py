@@ -11,9 +11,11 @@ and carries each attempt's reasons, and the caller keeps the old ruleset.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from fractions import Fraction
 from typing import Any
+
+import numpy as np
 
 from numerla_dsl.diagnostics import RulesetError
 from numerla_dsl.ir import Not, Or, RulesetIR
@@ -42,6 +44,8 @@ from runtime.ssca.allowed_set import (
 )
 from runtime.ssca.detection import NovelSample
 from runtime.ssca.guard import Guard, synthesize_guard
+from runtime.ssca.refine import Cell as CellInfo
+from runtime.ssca.refine import Cells, cells_from_old_rules
 from runtime.ssca.regions import satisfiable
 
 
@@ -57,13 +61,26 @@ class SSCAConfig:
     seed: int = 0
     guard_decimals: int = 2
     range_decimals: int = 0
+    integrate_old: bool = True  # cut the new partition by the old rules (one SSCAP per cell)
+    min_cell: int = 10  # states an old rule's cell needs; fewer go to the final cell
     lint_timeout: float = 20.0
 
 
 @dataclass
+class Cell:
+    """One cell of the new partition with its SSCAP result."""
+
+    old_rule: str | None  # the old rule it integrates with; None for the final cell
+    when: str  # SSC source of the cell's judgment
+    allowed: AllowedSetResult
+    snapshots: int  # states the rollouts start from
+    cells: Cells  # membership (first-match over the cells)
+    position: int
+
+
+@dataclass
 class Attempt:
-    actions: tuple[int, ...]
-    estimate: SetEstimate
+    actions: list[tuple[int, ...]]  # per cell
     verification: Verification
 
 
@@ -72,10 +89,11 @@ class SynthesisReport:
     base_ir: RulesetIR
     widenings: list[Widening]
     guard: Guard
-    allowed: AllowedSetResult
+    cells: list[Cell]
     attempts: list[Attempt] = field(default_factory=list)
-    candidate: Candidate | None = None  # the adopted-to-be candidate (None: every attempt failed)
+    candidate: Candidate | None = None  # the verified candidate (None: every attempt failed)
     episodes: int = 0
+    known: int = 0
 
     @property
     def ok(self) -> bool:
@@ -86,25 +104,34 @@ class SynthesisReport:
         return self.attempts[-1].verification if self.attempts else None
 
     def summary(self) -> dict[str, Any]:
-        chosen = self.attempts[-1].estimate if self.ok else self.allowed.chosen
         return {
             "ok": self.ok,
             "guard": self.guard.to_source(),
             "novel_samples": self.guard.novel_count,
+            "novel_episodes": self.episodes,
+            "known_samples": self.known,
             "known_in_guard": self.guard.known_in_box - self.guard.known_excluded_by_halfspace,
             "widened": {w.var: [float(w.new[0]), float(w.new[1])] for w in self.widenings},
-            "actions": list(chosen.actions),
-            "rollouts": chosen.rollouts,
-            "unsafe": chosen.unsafe,
-            "estimated_risk": chosen.mean_unsafe,
-            "risk_upper_bound": chosen.ucb,
-            "epsilon": self.allowed.epsilon,
-            "confidence": self.allowed.confidence,
-            "horizon": self.allowed.horizon,
-            "met": self.allowed.met,
+            "cells": [
+                {
+                    "old_rule": c.old_rule,
+                    "when": c.when,
+                    "actions": list(c.allowed.chosen.actions),
+                    "snapshots": c.snapshots,
+                    "rollouts": c.allowed.chosen.rollouts,
+                    "unsafe": c.allowed.chosen.unsafe,
+                    "estimated_risk": c.allowed.chosen.mean_unsafe,
+                    "risk_upper_bound": c.allowed.chosen.ucb,
+                    "met": c.allowed.met,
+                }
+                for c in self.cells
+            ],
+            "epsilon": self.cells[0].allowed.epsilon if self.cells else None,
+            "confidence": self.cells[0].allowed.confidence if self.cells else None,
+            "horizon": self.cells[0].allowed.horizon if self.cells else None,
             "attempts": [
-                {"actions": list(a.actions), "ok": a.verification.ok, "reasons": a.verification.reasons}
-                for a in self.attempts
+                {"actions": [list(a) for a in t.actions], "ok": t.verification.ok, "reasons": t.verification.reasons}
+                for t in self.attempts
             ],
         }
 
@@ -114,12 +141,13 @@ def synthesize(
     path: str | None,
     novel: Sequence[NovelSample],
     known: Sequence[Mapping[str, Any]],
-    make_spec: Callable[[Guard], RolloutSpec],
+    make_spec: Callable[[Callable[[Mapping[str, Any]], bool]], RolloutSpec],
     action_values: Sequence[float],
     config: SSCAConfig | None = None,
 ) -> SynthesisReport:
     """One round of SSCA. ``action_values[i]`` is the rule-file value of env action index i;
-    ``make_spec(guard)`` gives the rollout behaviour (see `runtime.ssca.crosswalk.rollout_spec`)."""
+    ``make_spec(in_cell)`` gives the rollout behaviour for a cell given its membership test (see
+    `runtime.ssca.crosswalk.rollout_spec`)."""
     from numerla_dsl import frontend
 
     cfg = config or SSCAConfig()
@@ -129,8 +157,12 @@ def synthesize(
     if base_ir is None:
         raise RulesetError(diags)
     taken = {r.name for r in base_ir.rules}
-    if cfg.name in taken:
+    if any(n == cfg.name or n.startswith(cfg.name + "_") for n in taken):
         raise ValueError(f"rule name {cfg.name!r} is taken in {path or 'the ruleset'}; choose another")
+    fallback_value = float(base_ir.fallback.values[cfg.control])
+    fallback_action = [float(v) for v in action_values].index(fallback_value)
+    n_actions = len(action_values)
+
     modes = [s.mode for s in novel]
     widenings = plan_widening(base_ir, modes, decimals=cfg.range_decimals)
     guard = synthesize_guard(base_ir, modes, known, decimals=cfg.guard_decimals, seed=cfg.seed)
@@ -140,34 +172,53 @@ def synthesize(
     region = Or(args=[guard.to_pred(), outside_old_pred(widenings)]) if need_rest else guard.to_pred()
     index, placement = place(wide, region)
 
-    snapshots = [Snapshot(s.snapshot, s.mode) for s in novel if s.snapshot is not None]
-    if not snapshots:
+    with_snap = [s for s in novel if s.snapshot is not None]
+    if not with_snap:
         raise ValueError("SSCAP needs simulator snapshots of the novel samples (NovelSample.snapshot)")
-    spec = make_spec(guard)
-    allowed = synthesize_allowed_set(
-        snapshots,
-        len(action_values),
-        spec,
-        epsilon=cfg.epsilon,
-        delta=cfg.delta,
-        horizon=cfg.horizon,
-        rollouts=cfg.rollouts,
-        seed=cfg.seed,
-    )
-    episodes = len({s.episode for s in novel})
-    report = SynthesisReport(base_ir, widenings, guard, allowed, episodes=episodes)
-
-    for est in _attempt_order(allowed):
-        values = [Fraction(action_values[i]).limit_denominator(1000) for i in est.actions]
-        rules = [
-            NewRule(
-                cfg.name,
-                cfg.description,
-                guard.to_source(),
-                control_allow_source(base_ir, cfg.control, values),
-                _provenance(cfg, report, est, placement, len(known)),
+    if cfg.integrate_old:
+        cells = cells_from_old_rules(guard, wide, modes, min_samples=cfg.min_cell)
+    else:
+        cells = Cells(guard, [CellInfo(None, None, len(modes))], None)
+    results: list[Cell] = []
+    for k in range(len(cells)):
+        snaps = [Snapshot(s.snapshot, s.mode) for s in with_snap if cells.cell_of(s.mode) == k]
+        spec = _cell_spec(make_spec(lambda m, k=k: cells.contains(k, m)), results, n_actions)
+        if snaps:
+            allowed = synthesize_allowed_set(
+                snaps, n_actions, spec, epsilon=cfg.epsilon, delta=cfg.delta, horizon=cfg.horizon,
+                rollouts=cfg.rollouts, seed=cfg.seed + 7919 * (k + 1), fallback=fallback_action,
+            )  # fmt: skip
+        else:  # no samples: nothing can be claimed, keep the fallback
+            allowed = AllowedSetResult(
+                SetEstimate((fallback_action,), 0, 0, 1.0), False, cfg.epsilon, cfg.delta, cfg.horizon
             )
-        ]
+        results.append(Cell(cells.cells[k].old_rule, cells.when_source(k), allowed, len(snaps), cells, k))
+
+    report = SynthesisReport(
+        base_ir, widenings, guard, results, episodes=len({s.episode for s in novel}), known=len(known)
+    )
+    plans = [[c.allowed.chosen.actions for c in results], [(fallback_action,) for _ in results]]
+    for plan in plans if plans[0] != plans[1] else plans[:1]:
+        rules = []
+        for k, cell, actions in _merged(results, plan):
+            values = [Fraction(action_values[i]).limit_denominator(1000) for i in actions]
+            olds = getattr(cell, "merged_from", [cell.old_rule])
+            name = cfg.name if cell.old_rule is None else f"{cfg.name}_{cell.old_rule}"
+            if cell.old_rule is None:
+                desc = cfg.description
+            elif len(olds) == 1:
+                desc = f"the new mode where old rule {cell.old_rule} holds"
+            else:
+                desc = f"the new mode where one of the old rules {', '.join(str(o) for o in olds)} holds"
+            rules.append(
+                NewRule(
+                    name,
+                    desc,
+                    cell.when,
+                    control_allow_source(base_ir, cfg.control, values),
+                    _provenance(cfg, report, cell, actions, placement, k),
+                )
+            )
         if need_rest:
             rules.append(
                 NewRule(
@@ -181,48 +232,112 @@ def synthesize(
         text = render_candidate(base_text, base_ir, widenings, rules, index)
         candidate = Candidate(base_text, text, path, rules, widenings, index, placement)
         verification = verify(text, path, [r.name for r in rules], timeout=cfg.lint_timeout)
-        report.attempts.append(Attempt(est.actions, est, verification))
+        report.attempts.append(Attempt(list(plan), verification))
         if verification.ok:
             report.candidate = candidate
             break
     return report
 
 
-def _attempt_order(allowed: AllowedSetResult) -> list[SetEstimate]:
-    """The SSCAP choice first, then the smaller sets of the ranking (largest first)."""
-    chosen = allowed.chosen
-    smaller = [p for p in allowed.prefixes if len(p.actions) < len(chosen.actions) and p.ucb <= allowed.epsilon]
-    out = [chosen] + sorted(smaller, key=lambda p: -len(p.actions))
-    seen: set[tuple[int, ...]] = set()
-    uniq = []
-    for e in out:
-        key = tuple(sorted(e.actions))
-        if key not in seen:
-            seen.add(key)
-            uniq.append(e)
-    return uniq
+def _merged(cells: Sequence[Cell], plan: Sequence[tuple[int, ...]]) -> list[tuple[int, Cell, tuple[int, ...]]]:
+    """Runs of consecutive cells with the same allowed set, as one cell each (its judgment the
+    disjunction of theirs): first-match semantics is unchanged because the run is contiguous."""
+    out: list[tuple[int, Cell, tuple[int, ...]]] = []
+    k = 0
+    while k < len(cells):
+        j = k
+        while j + 1 < len(cells) and tuple(sorted(plan[j + 1])) == tuple(sorted(plan[k])):
+            j += 1
+        run = cells[k : j + 1]
+        if len(run) == 1:
+            out.append((k, cells[k], plan[k]))
+        else:
+            head = run[0]
+            guard = head.cells.guard.to_source()
+            olds = [c.old_rule for c in run]
+            if None in olds:  # the run reaches the final cell: the guard alone covers it
+                when, name = guard, None
+            else:
+                whens = " or ".join(f"({c.cells.cells[c.position].old_when})" for c in run)
+                when, name = f"{guard} and ({whens})", "_".join(str(o) for o in (olds[0], olds[-1]))
+            est = _pooled([c.allowed for c in run])
+            merged = Cell(name, when, est, sum(c.snapshots for c in run), head.cells, head.position)
+            merged.merged_from = olds  # type: ignore[attr-defined]
+            out.append((k, merged, plan[k]))
+        k = j + 1
+    return out
+
+
+def _pooled(results: Sequence[AllowedSetResult]) -> AllowedSetResult:
+    """One estimate for a run of cells: the counts pooled, the bound recomputed."""
+    from runtime.ssca.confidence import clopper_pearson_upper
+
+    first = results[0]
+    n = sum(r.chosen.rollouts for r in results)
+    k = sum(r.chosen.unsafe for r in results)
+    ucb = clopper_pearson_upper(k, n, first.delta) if n else 1.0
+    chosen = SetEstimate(first.chosen.actions, n, k, ucb)
+    return AllowedSetResult(chosen, all(r.met for r in results), first.epsilon, first.delta, first.horizon)
+
+
+def _cell_spec(spec: RolloutSpec, done: Sequence["Cell"], n_actions: int) -> RolloutSpec:
+    """Rollouts for one cell: the cells certified before it act from their chosen sets, the rest of
+    the new partition (later cells) keeps the base behaviour, i.e. the fallback."""
+    if not done:
+        return spec
+    masks = []
+    for c in done:
+        m = np.zeros(n_actions, dtype=bool)
+        m[list(c.allowed.chosen.actions)] = True
+        masks.append((c, m))
+    base = spec.base_mask
+
+    def base_mask(mode: Mapping[str, Any]) -> np.ndarray:
+        for c, m in masks:
+            if c.cells.contains(c.position, mode):
+                return m
+        return base(mode)
+
+    return replace(spec, base_mask=base_mask)
 
 
 def _provenance(
-    cfg: SSCAConfig, report: SynthesisReport, est: SetEstimate, placement: str, known: int
+    cfg: SSCAConfig, report: SynthesisReport, cell: Cell, actions: tuple[int, ...], placement: str, k: int
 ) -> tuple[str, ...]:
     g = report.guard
-    a = report.allowed
+    a = cell.allowed
+    est = a.chosen
     inside = g.known_in_box - g.known_excluded_by_halfspace
     guard_how = "bounding box, faces relaxed to halfway to the nearest known sample"
     if g.halfspace is not None:
         guard_how += f", then an LP half-space (Z3 Optimize) cutting {g.known_excluded_by_halfspace} of {g.known_in_box}"
-    bound = "<=" if est.ucb <= a.epsilon else ">"
-    return (
-        f"SSCA (symbolic safety constraint adaptation), seed {cfg.seed}: rule {cfg.name!r}",
-        f"  samples: {g.novel_count} novel from {report.episodes} episode(s); {known} known; "
-        f"{inside} known inside the guard",
-        f"  guard: {guard_how}",
-        f"  placed {placement}",
-        f"  allowed set by SSCAP: {a.horizon}-step lookahead rollouts in copies of the environment",
-        f"  estimated risk {est.unsafe}/{est.rollouts} = {est.mean_unsafe:.3f} collisions per rollout; "
-        f"upper bound {est.ucb:.4f} at {a.confidence:.0%} confidence (Clopper-Pearson) {bound} epsilon {a.epsilon}",
-    )
+    lines = [f"SSCA (symbolic safety constraint adaptation), seed {cfg.seed}"]
+    if k == 0:
+        lines += [
+            f"  samples: {g.novel_count} novel from {report.episodes} episode(s); {report.known} known, "
+            f"{inside} of them inside the guard",
+            f"  guard: {guard_how}",
+            f"  placed {placement}",
+        ]
+    olds = getattr(cell, "merged_from", [cell.old_rule])
+    if len(report.cells) > 1:
+        what = "the rest of the new mode" if None in olds else "the new mode integrated with old rule(s) " + ", ".join(str(o) for o in olds)
+        lines.append(f"  cell: {what}")
+    if tuple(actions) != tuple(est.actions):
+        lines.append("  allowed set: the fallback (the SSCAP choice did not pass verification)")
+    elif est.rollouts == 0:
+        lines.append("  allowed set: the fallback (no samples in this cell)")
+    else:
+        bound = "<=" if est.ucb <= a.epsilon else ">"
+        lines += [
+            f"  allowed set by SSCAP: {a.horizon}-step lookahead rollouts in copies of the environment "
+            f"from {cell.snapshots} states",
+            f"  estimated risk {est.unsafe}/{est.rollouts} = {est.mean_unsafe:.3f} (start states colliding within K); "
+            f"upper bound {est.ucb:.4f} at {a.confidence:.0%} confidence (Clopper-Pearson) {bound} epsilon {a.epsilon}",
+        ]
+        if not a.met:
+            lines.append("  no set met the bound: the single action of least estimated risk")
+    return tuple(lines)
 
 
-__all__ = ["Attempt", "SSCAConfig", "SynthesisReport", "estimate_set", "synthesize"]
+__all__ = ["Attempt", "Cell", "SSCAConfig", "SynthesisReport", "estimate_set", "synthesize"]
