@@ -9,7 +9,7 @@ from __future__ import annotations
 import typer
 
 from numerla_dsl import cli as dsl_cli
-from runtime.cli import bench, collect, replay, reproduce, train
+from runtime.cli import bench, collect, replay, reproduce, synthesize, train
 
 app = typer.Typer(
     name="numerla",
@@ -19,7 +19,7 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 
-for module in (dsl_cli, bench, reproduce, train, collect, replay):
+for module in (dsl_cli, bench, reproduce, train, collect, replay, synthesize):
     module.register(app)
 
 
