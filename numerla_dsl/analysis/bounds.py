@@ -173,11 +173,14 @@ def pred_box(p: Pred, box: Box, positive: bool = True) -> Box:
         conj = isinstance(p, And) == positive
         if conj:
             out = box
-            for _ in range(2):  # a second sweep lets later bounds tighten earlier propagation
+            # A second sweep lets later bounds tighten the propagation through a multi-variable
+            # comparison met earlier; with single-variable atoms only, one sweep is the fixpoint.
+            sweeps = 2 if any(isinstance(a, Cmp) and len(a.expr.coeffs) > 1 for a in p.args) else 1
+            for _ in range(sweeps):
                 for a in p.args:
                     out = pred_box(a, out, positive)
-                    if out.is_empty():
-                        return out
+                if out.is_empty():
+                    return out
             return out
         hull: Optional[Box] = None
         for a in p.args:

@@ -2,19 +2,23 @@
 
 Contract: `space and assumes and not when_j (every rule j that can decide)` is unsat iff every mode
 is matched by some rule. The same query answers SSC106 when there is an `otherwise` (see
-`unreachable_otherwise`), so it is made once and its outcome shared. Prefilter: a rule whose `when`
-is true on the whole (assumed) space box closes the gap without the solver. A gap witness is replayed:
+`unreachable_otherwise`), so it is made once and its outcome shared. Prefilters: a rule whose `when`
+is true on the whole (assumed) space box closes the gap, and a sample point where certainly no rule
+holds (`sampling`) opens it, without the solver. A gap witness is replayed:
 the compiled function must answer with the fallback, reason "no_rule".
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from fractions import Fraction
 from typing import TYPE_CHECKING
+
+import numpy as np
 
 from numerla_dsl.analysis import bounds
 from numerla_dsl.analysis.reporting import diagnostic, mode_text, replay_note
-from numerla_dsl.analysis.session import Status
+from numerla_dsl.analysis.session import Status, Witness
 from numerla_dsl.analysis.witness import assumptions_hold, counterexample, decide
 from numerla_dsl.diagnostics import Diagnostic
 
@@ -33,29 +37,40 @@ def check(p: "Pass") -> Gap:
         p.session.stats.decided_by_bounds += 1
         return Gap("unsat")
     what = "whether every mode is matched by some rule"
-    out = p.session.check(p.none_holds(), check="SSC106" if p.ir.otherwise else "SSC101", what=what)
-    if out.status != "sat" or p.ir.otherwise is not None:
-        return Gap(out.status)
     c = p.compiler
 
     def shows(cex) -> bool:
         if not assumptions_hold(p.ir, cex):
             return False
-        d = decide(p.ruleset, cex)
+        d = decide(p.compiled(), cex)
         return d.source == "fallback" and d.reason_code == "no_rule"
 
-    w = p.session.witness(
-        out.model, p.none_holds_region, lambda m: counterexample(c.mode_of(m)), shows,
+    gaps = np.flatnonzero(p.sample.decider == -2) if p.sample is not None else np.zeros(0, int)
+    if gaps.size:  # a sample point certainly matched by no rule: the gap exists
+        p.session.stats.decided_by_bounds += 1
+        if p.ir.otherwise is not None:
+            return Gap("sat")
+        cex = counterexample(p.sample.point(int(gaps[0]), p.members))
+        if shows(cex):
+            return Gap("sat", [_diagnostic(p, Witness(cex, True, Fraction(0)))])
+    if p.ir.otherwise is not None:
+        return Gap(p.session.query(p.none_holds(), check="SSC106", what=what).status)
+    status, w = p.session.find(
+        p.none_holds_region, lambda m: counterexample(c.mode_of(m)), shows,
         check="SSC101", what=what, rule=None, span=None,
     )
-    fb = p.ir.fallback
-    diag = diagnostic(
+    if status != "sat" or w is None:
+        return Gap(status)
+    return Gap("sat", [_diagnostic(p, w)])
+
+
+def _diagnostic(p: "Pass", w: Witness) -> Diagnostic:
+    return diagnostic(
         "SSC101",
         f"coverage gap: no rule matches mode {mode_text(w.counterexample)} and there is no `otherwise`, "
         "so the fallback applies there",
-        fb.span,
+        p.ir.fallback.span,
         path=p.path,
         counterexample=w.counterexample,
         notes=replay_note(w.replayed, w.margin) + ["add a rule for these modes, or an `otherwise`"],
     )
-    return Gap("sat", [diag])

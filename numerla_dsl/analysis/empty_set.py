@@ -40,18 +40,12 @@ def _report(p: "Pass", index: int | None, allow: AllowSet, span: Span | None, na
     who = f"rule `{name}`" if name is not None else "`otherwise`"
     what = f"whether {who} can allow nothing"
     c = p.compiler
-    lit = p.session.literal(c.pred(emp), "empty")
-    out = p.session.check([*decides, lit], check="SSC104", what=what, rule=name, span=span)
-    if out.status != "sat":
-        return []
-
     def shows(cex) -> bool:
         if not assumptions_hold(p.ir, cex) or not holds(emp, float_point(cex)):
             return False
-        return shows_empty_set(p.ruleset, p.ir, cex, index)
+        return shows_empty_set(p.compiled(), p.ir, cex, index)
 
-    w = p.session.witness(
-        out.model,
+    status, w = p.session.find(
         lambda m: [*region(m), c.pred(emp, True, m)],
         lambda model: counterexample(c.mode_of(model)),
         shows,
@@ -60,7 +54,9 @@ def _report(p: "Pass", index: int | None, allow: AllowSet, span: Span | None, na
         rule=name,
         span=span,
     )
-    point = float_point(w.counterexample) if w.replayed else c.mode_of(out.model)
+    if status != "sat" or w is None:
+        return []
+    point = float_point(w.counterexample)
     empties = [ctl for ctl, q in empty_controls(p.ir, allow).items() if holds(q, point)]
     sets = ", ".join(f"`{e}`" for e in empties) or "a control"
     return [

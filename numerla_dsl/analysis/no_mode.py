@@ -25,17 +25,18 @@ def check(p: "Pass") -> tuple[list[Diagnostic], bool]:
         return [], True
     c = p.compiler
     preds = [a.pred for a in ir.assumes]
-    # Prefilter: an assume that is false on the whole space box is contradiction enough; an assume
-    # true on the whole box adds nothing.
+    # Prefilter: assumptions true on the whole space box leave every mode.
     if all(bounds.truth(q, p.space) is True for q in preds):
         p.session.stats.decided_by_bounds += 1
         return [], True
-    lits = [p.session.literal(c.pred(q), "assume") for q in preds]
-    out = p.session.check(lits, check="SSC108", what="whether the assumptions leave any mode", want_core=True)
+    lits = [p.session.literal(f"assume!{k}") for k in range(len(preds))]
+    what = "whether the assumptions leave any mode"
+    with p.session.scope([f"(=> |assume!{k}| {c.pred(q)})" for k, q in enumerate(preds)]):
+        out = p.session.check(lits, check="SSC108", what=what, want_core=True)
+        core = out.core
+        if out.status == "unsat":
+            core = p.session.minimal_core([], out.core, check="SSC108", what=what, rule=None, span=None)
     if out.status == "unsat":
-        core = p.session.minimal_core(
-            [], out.core, check="SSC108", what="which assumptions conflict", rule=None, span=None
-        )
         ids = {b.get_id() for b in core}
         culprits = [a for a, b in zip(ir.assumes, lits) if b.get_id() in ids] or list(ir.assumes)
         first = culprits[0]
@@ -51,6 +52,5 @@ def check(p: "Pass") -> tuple[list[Diagnostic], bool]:
         else:
             msg += " (this assumption contradicts the declared ranges)"
         return [diagnostic("SSC108", msg, first.span, path=p.path, notes=notes)], False
-    for q in preds:
-        p.session.add(c.pred(q))
+    p.session.add([c.pred(q) for q in preds])
     return [], True

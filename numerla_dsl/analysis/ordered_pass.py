@@ -1,12 +1,12 @@
 """The single incremental pass over the ordered rules that runs every analysis of one file.
 
 State shared by the analyses lives here: the compiler, the solver session, the compiled function
-(for replays), one box per rule (interval prefilter), and for each rule the assumption literals
-`holds_i => when_i` and `fails_i => not when_i`. The region where rule i decides is
-`holds_i` plus `fails_j` for every earlier rule j that can still decide and whose box meets rule i's
-box (a rule whose box is disjoint cannot hold there; a vacuous or shadowed rule is implied false by
-the others, so it is dropped from the prefix). The prefix is therefore built incrementally, one pair of
-literals per rule, and never re-added.
+(for replays, built on first use), one box per rule (interval prefilter), and each rule's guard as
+SMT-LIB text (compiled once, on first use). The region where rule i decides is `when_i` and
+`not when_j` for every earlier rule j that can still decide and whose box meets rule i's box (a rule
+whose box is disjoint cannot hold there; a vacuous or shadowed rule is implied false by the others,
+so it leaves the prefix for good). The prefix is built incrementally as the pass goes down the
+rules: `live` grows by one rule at a time, and only its overlapping part enters a query.
 
 Order of the pass: SSC108 (assumptions), then per rule SSC103, SSC102, SSC104, SSC105, then the
 region where no rule holds: SSC101 / SSC106 and the `otherwise` (or fallback) SSC104 / SSC105, and
@@ -19,14 +19,17 @@ from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Literal
 
+import itertools
+
 import numpy as np
 import z3
 
-from numerla_dsl.analysis import bounds
+from numerla_dsl.analysis import bounds, sampling
+from numerla_dsl.analysis.exact_eval import holds
 from numerla_dsl.analysis.session import Session
 from numerla_dsl.analysis.smt import SymbolicCompiler
 from numerla_dsl.diagnostics import Diagnostic
-from numerla_dsl.ir import And, EnumVar, RulesetIR
+from numerla_dsl.ir import And, EnumVar, Pred, RulesetIR, SymbolicChoice
 
 RuleStatus = Literal["live", "vacuous", "shadowed"]
 
@@ -36,14 +39,18 @@ class Pass:
     ir: RulesetIR
     compiler: SymbolicCompiler
     session: Session
-    ruleset: object  # numerla_dsl.compiled.Ruleset, for replays
+    ruleset: object  # numerla_dsl.compiled.Ruleset for replays; None until `compiled()` builds it
     space: bounds.Box
     members: dict[str, list[str]]
     boxes: list[bounds.Box] = field(default_factory=list)
-    holds: list[z3.BoolRef] = field(default_factory=list)
-    fails: list[z3.BoolRef] = field(default_factory=list)
     status: list[RuleStatus] = field(default_factory=list)
     live: list[int] = field(default_factory=list)  # earlier rules that may decide, in order
+    choice_names: dict[str, list[str]] | None = None  # symbolic controls' choices (box centers)
+    centers: dict[int, dict] = field(default_factory=dict)  # rule -> an exact mode where it decides
+    _probes: dict[int, str] = field(default_factory=dict)
+    sample: sampling.Sample | None = None
+    _when: dict[tuple[int, bool, Fraction], str] = field(default_factory=dict)
+    _prefix: dict[int, tuple[int, list[int]]] = field(default_factory=dict)
     # The boxes as float arrays, rounded outwards, for a vectorised overlap test.
     _lo: np.ndarray | None = None
     _hi: np.ndarray | None = None
@@ -55,12 +62,16 @@ class Pass:
 
     # --- the region where a rule decides ---------------------------------------------------------
 
-    def add_rule(self, i: int) -> None:
-        """Compile rule i's guard into its two literals and its box."""
-        when = self.ir.rules[i].when
-        self.holds.append(self.session.literal(self.compiler.pred(when, True), "holds"))
-        self.fails.append(self.session.literal(self.compiler.pred(when, False), "fails"))
-        self.status.append("live")
+    def when_text(self, i: int, positive: bool = True, margin: Fraction = Fraction(0)) -> str:
+        """Rule i's guard (or its negation) as SMT-LIB text, compiled once per margin."""
+        key = (i, positive, margin)
+        text = self._when.get(key)
+        if text is None:
+            text = self._when[key] = self.compiler.pred(self.ir.rules[i].when, positive, margin)
+        return text
+
+    def fails_literal(self, j: int) -> z3.BoolRef:
+        return self.session.literal(f"fails!{j}")
 
     def overlapping(self, i: int, candidates: list[int]) -> list[int]:
         """The candidates whose box meets rule i's box (conservatively: closed float hulls)."""
@@ -73,29 +84,130 @@ class Pass:
         return [int(j) for j in idx[ok]]
 
     def prefix(self, i: int) -> list[int]:
-        return self.overlapping(i, [j for j in self.live if j < i])
+        """The earlier rules that may decide and whose boxes meet rule i's: the only ones that can
+        take a mode of rule i away from it."""
+        cached = self._prefix.get(i)
+        if cached is None or cached[0] != len(self.live):
+            cached = self._prefix[i] = (len(self.live), self.overlapping(i, [j for j in self.live if j < i]))
+        return cached[1]
 
-    def decides(self, i: int) -> list[z3.BoolRef]:
-        """Assumption literals for "rule i decides"."""
-        return [self.holds[i], *(self.fails[j] for j in self.prefix(i))]
+    def decides(self, i: int) -> list[str]:
+        """Formulas for "rule i decides"."""
+        return [self.when_text(i), *(self.when_text(j, False) for j in self.prefix(i))]
 
-    def decides_region(self, i: int, margin: Fraction) -> list[z3.BoolRef]:
-        """The same region as formulas strengthened by `margin` (for interior witnesses)."""
-        c = self.compiler
-        out = [c.pred(a.pred, True, margin) for a in self.ir.assumes]
-        out.append(c.pred(self.ir.rules[i].when, True, margin))
-        out += [c.pred(self.ir.rules[j].when, False, margin) for j in self.prefix(i)]
+    def decides_region(self, i: int, margin: Fraction) -> list[str]:
+        """The same region strengthened by `margin` (for interior witnesses), with the assumptions."""
+        if margin == 0:
+            return self.decides(i)
+        out = self.assumes_text(margin)
+        out.append(self.when_text(i, True, margin))
+        out += [self.when_text(j, False, margin) for j in self.prefix(i)]
         return out
 
-    def none_holds(self) -> list[z3.BoolRef]:
-        """Assumption literals for "no rule holds" (where `otherwise` or the fallback decides)."""
-        return [self.fails[j] for j in self.live]
+    def assumes_text(self, margin: Fraction) -> list[str]:
+        """The assumptions strengthened by `margin` (they are already asserted exactly)."""
+        if margin == 0 or not self.ir.assumes:
+            return []
+        return [self.compiler.pred(a.pred, True, margin) for a in self.ir.assumes]
 
-    def none_holds_region(self, margin: Fraction) -> list[z3.BoolRef]:
-        c = self.compiler
-        out = [c.pred(a.pred, True, margin) for a in self.ir.assumes]
-        out += [c.pred(self.ir.rules[j].when, False, margin) for j in self.live]
-        return out
+    def none_holds(self) -> list[str]:
+        """Formulas for "no rule holds" (where `otherwise` or the fallback decides)."""
+        return [self.when_text(j, False) for j in self.live]
+
+    def none_holds_region(self, margin: Fraction) -> list[str]:
+        return self.assumes_text(margin) + [self.when_text(j, False, margin) for j in self.live]
+
+    # --- a cheap witness: the center of the rule's box --------------------------------------
+
+    def probe(self, i: int) -> Literal["decides", "holds", "neither"]:
+        """Does rule i certainly decide at a sample point (`sampling`)? Else, evaluated exactly at the
+        center of its box: does rule i hold there, and decide there?
+
+        "decides" proves rule i is neither vacuous nor shadowed, "holds" that it is not vacuous, without
+        a solver call; "neither" proves nothing. The answer is cached per rule (the center is kept as
+        `centers[i]` for later witnesses).
+        """
+        if i in self._probes:
+            return self._probes[i]
+        if self.sample is not None:
+            hits = np.flatnonzero(self.sample.decider == i)
+            if hits.size:
+                self.centers[i] = self.sample.point(int(hits[0]), self.members)
+                self._probes[i] = "decides"
+                return "decides"
+        box = self.boxes[i]
+        answer: Literal["decides", "holds", "neither"] = "neither"
+        if not box.is_empty():
+            when = self.ir.rules[i].when
+            for point in self.candidates(box):
+                if not (all(holds(a.pred, point) for a in self.ir.assumes) and holds(when, point)):
+                    continue
+                answer = "holds"
+                if not any(holds(self.ir.rules[j].when, point) for j in self.prefix(i)):
+                    answer = "decides"
+                    self.centers[i] = point
+                    break
+        self._probes[i] = answer
+        return answer
+
+    def candidates(self, box: bounds.Box, limit: int = 16):
+        """Exact points of a non-empty box: its real center with the enumerations' members (and the
+        symbolic controls' choices) combined, at most `limit` of them."""
+        center = box.center({**self.members, **(self.choice_names or {})})
+        order = {**self.members, **(self.choice_names or {})}
+        names = list(box.enums)
+        sets = [[m for m in order[n] if m in box.enums[n]] for n in names]
+        for k, combo in enumerate(itertools.product(*sets)):
+            if k >= limit:
+                return
+            yield {**center, **dict(zip(names, combo))}
+
+    def find_point(
+        self,
+        i: int | None,
+        extra: Pred,
+        box: bounds.Box,
+        choices: dict[str, list] | None = None,
+    ) -> dict | None:
+        """An exact point where rule i decides (None: no rule holds) and `extra` holds, or None.
+
+        Tries the center of `extra`'s propagated box; dimensions listed in `choices` (discrete numeric
+        controls) are tried at each of their values instead. A cheap witness search: None proves
+        nothing, the solver is asked next.
+        """
+        narrowed = bounds.pred_box(extra, box)
+        if narrowed.is_empty():
+            return None
+        names = list(choices or {})
+        tried = 0
+        for base in self.candidates(narrowed):
+            combos = itertools.product(*(choices[n] for n in names)) if names else [()]
+            for combo in combos:
+                tried += 1
+                if tried > 64:
+                    return None
+                point = {**base, **dict(zip(names, combo))}
+                if self.decides_at(i, point) and holds(extra, point):
+                    return point
+        return None
+
+    def decides_at(self, i: int | None, point: dict) -> bool:
+        """Exactly: the assumptions hold at the point and rule i decides there (None: no rule holds)."""
+        if not all(holds(a.pred, point) for a in self.ir.assumes):
+            return False
+        if i is None:
+            return not any(holds(self.ir.rules[j].when, point) for j in self.live)
+        return holds(self.ir.rules[i].when, point) and not any(
+            holds(self.ir.rules[j].when, point) for j in self.prefix(i)
+        )
+
+    def compiled(self):
+        """The compiled SSC function, built on the first replay (it costs ~1 ms per rule)."""
+        if self.ruleset is None:
+            from numerla_dsl.compiled import Ruleset
+
+            self.ruleset = Ruleset.from_ir(self.ir)
+        return self.ruleset
 
     # --- boxes --------------------------------------------------------------------------------
 
@@ -124,9 +236,11 @@ class Pass:
 
 def new_pass(ir: RulesetIR, ruleset: object, timeout: float) -> Pass:
     compiler = SymbolicCompiler(ir)
-    session = Session(compiler, timeout)
+    literals = [f"fails!{j}" for j in range(len(ir.rules))] + [f"assume!{k}" for k in range(len(ir.assumes))]
+    session = Session(compiler, timeout, literals)
     members = {v.name: list(v.members) for v in ir.mode if isinstance(v, EnumVar)}
-    return Pass(ir, compiler, session, ruleset, bounds.space_box(ir), members)
+    choice_names = {c.name: list(c.choices) for c in ir.controls if isinstance(c, SymbolicChoice)}
+    return Pass(ir, compiler, session, ruleset, bounds.space_box(ir), members, choice_names=choice_names)
 
 
 def run(ir: RulesetIR, timeout: float) -> list[Diagnostic]:
@@ -141,9 +255,7 @@ def run(ir: RulesetIR, timeout: float) -> list[Diagnostic]:
         unreachable_otherwise,
         vacuous,
     )
-    from numerla_dsl.compiled import Ruleset
-
-    p = new_pass(ir, Ruleset.from_ir(ir), timeout)
+    p = new_pass(ir, None, timeout)
     out: list[Diagnostic] = []
     found, satisfiable = no_mode.check(p)
     out += found
@@ -152,8 +264,9 @@ def run(ir: RulesetIR, timeout: float) -> list[Diagnostic]:
         if ir.assumes:
             assumed = bounds.pred_box(And(args=[a.pred for a in ir.assumes]), p.space)
         p.build_boxes(assumed)
+        p.sample = sampling.sample(ir, p.boxes, assumed)
+        p.status = ["live"] * len(ir.rules)
         for i in range(len(ir.rules)):
-            p.add_rule(i)
             found = vacuous.check(p, i)
             if found is None:
                 found = shadowed.check(p, i)

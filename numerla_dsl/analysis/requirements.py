@@ -6,21 +6,21 @@ fallback where no rule holds and there is no `otherwise`):
 not CONSTRAINT` is unsat iff every action d allows in every mode it decides satisfies the
 requirement. The action values are the controls' value variables (a numeric choice is one of its
 choices, an interval control a real in its range), so the model gives the offending action.
-Prefilter: where the constraint mentions only discrete controls, the violation is expanded to a
-mode-only predicate over their (few) choice combinations and checked on the rule's box; false there
-means no solver call. A witness is replayed: the compiled function must decide by d, allow the
-offending action, and the requirement must fail exactly at the float point.
+Prefilters: the violation with the controls lifted to plain variables (`violation`) is propagated
+over the rule's box extended by the controls' domains; an empty box means no solver call. A point
+search at the center of that box (each value of a discrete control tried) may find a witness without
+the solver. A witness is replayed: the compiled function must decide by d, allow the offending
+action, and the requirement must fail exactly at the float point.
 """
 
 from __future__ import annotations
 
-import itertools
 from fractions import Fraction
 from typing import TYPE_CHECKING, Callable
 
 from numerla_dsl.analysis import bounds
-from numerla_dsl.analysis.emptiness import by_control, choice_passes
 from numerla_dsl.analysis.reporting import action_text, diagnostic, mode_text, replay_note
+from numerla_dsl.analysis.session import Witness
 from numerla_dsl.analysis.smt import controls_in
 from numerla_dsl.analysis.witness import (
     action_allowed,
@@ -39,7 +39,9 @@ from numerla_dsl.ir import (
     Const,
     CtlCmp,
     CtlIn,
+    EnumIn,
     Linear,
+    Member,
     Not,
     NumericChoice,
     Or,
@@ -51,101 +53,129 @@ from numerla_dsl.ir import (
 if TYPE_CHECKING:
     from numerla_dsl.analysis.ordered_pass import Pass
 
-MAX_COMBINATIONS = 64
+
+def _ctl_linear(control: str, bound: Linear) -> Linear:
+    """`control - bound` as a linear form in which the control is one more variable."""
+    coeffs = {n: -c for n, c in bound.coeffs.items()}
+    coeffs[control] = Fraction(1)
+    return Linear(coeffs=coeffs, const=-bound.const)
 
 
-def substitute(p: Pred, values: dict[str, Fraction | str]) -> Pred:
-    """The constraint with the controls fixed to `values`: a predicate over the mode only."""
-    if isinstance(p, CtlCmp):
-        v = values[p.control]
-        lin = Linear(coeffs={n: -c for n, c in p.bound.coeffs.items()}, const=Fraction(v) - p.bound.const)
-        if not lin.coeffs:
-            x = lin.const
-            return Const(value={"<": x < 0, "<=": x <= 0, ">": x > 0, ">=": x >= 0, "==": x == 0, "!=": x != 0}[p.op])
-        return Cmp(expr=lin, op=p.op)
-    if isinstance(p, CtlIn):
-        v = values[p.control]
-        return Const(value=any((v == w) if isinstance(v, str) or isinstance(w, str) else Fraction(v) == Fraction(w)
-                               for w in p.values))
-    if isinstance(p, And):
-        return And(args=[substitute(a, values) for a in p.args])
-    if isinstance(p, Or):
-        return Or(args=[substitute(a, values) for a in p.args])
-    if isinstance(p, Not):
-        return Not(arg=substitute(p.arg, values))
-    return p
+def _ctl_in(p: "Pass", control: str, values) -> Pred:
+    if isinstance(p.ir.control(control), SymbolicChoice):
+        return EnumIn(var=control, members=[v for v in values if isinstance(v, str)])
+    alternatives: list[Pred] = [
+        Cmp(expr=_ctl_linear(control, Linear(const=Fraction(v))), op="==") for v in values if not isinstance(v, str)
+    ]
+    return Or(args=alternatives or [Const(value=False)])
 
 
-def violation_pred(p: "Pass", req: Require, allow: AllowSet | None) -> Pred | None:
-    """Mode-only "some allowed action breaks the requirement", or None if not expandable.
+def lift(p: "Pass", q: Pred) -> Pred:
+    """A requirement constraint with its controls as plain variables (for boxes and point checks)."""
+    if isinstance(q, CtlCmp):
+        return Cmp(expr=_ctl_linear(q.control, q.bound), op=q.op)
+    if isinstance(q, CtlIn):
+        return _ctl_in(p, q.control, q.values)
+    if isinstance(q, And):
+        return And(args=[lift(p, a) for a in q.args])
+    if isinstance(q, Or):
+        return Or(args=[lift(p, a) for a in q.args])
+    if isinstance(q, Not):
+        return Not(arg=lift(p, q.arg))
+    return q
 
-    `allow` None means the fallback's set (exactly the fallback values)."""
-    names = controls_in(req.constraint)
-    domains: list[list[Fraction | str]] = []
+
+def violation(p: "Pass", req: Require, allow: AllowSet | None) -> Pred:
+    """PRED, the controls in their domains and in the allowed set, and not CONSTRAINT, with the
+    controls as variables. `allow` None means the fallback's set (exactly the fallback values)."""
+    parts: list[Pred] = [req.pred]
+    mentioned = controls_in(req.constraint)
+    for name in mentioned:
+        c = p.ir.control(name)
+        if isinstance(c, NumericChoice):
+            parts.append(_ctl_in(p, name, c.choices))
+        if allow is None:
+            parts.append(_ctl_in(p, name, [p.ir.fallback.values[name]]))
+    if allow is not None:
+        for k in allow.constraints:
+            if k.control not in mentioned:
+                continue
+            if isinstance(k, Member):
+                parts.append(_ctl_in(p, k.control, k.values))
+            else:
+                parts.append(Cmp(expr=_ctl_linear(k.control, k.bound), op=k.op))
+    parts.append(Not(arg=lift(p, req.constraint)))
+    return And(args=parts)
+
+
+def control_box(p: "Pass", box: bounds.Box, names: list[str]) -> tuple[bounds.Box, dict[str, list]]:
+    """The mode box extended by the controls' declared domains (hull of a numeric choice's values)."""
+    reals = dict(box.reals)
+    enums = dict(box.enums)
+    choices: dict[str, list] = {}
     for n in names:
         c = p.ir.control(n)
-        if not isinstance(c, (NumericChoice, SymbolicChoice)):
-            return None
-        domains.append(list(c.choices))
-    if allow is None:
-        values = {n: p.ir.fallback.values[n] for n in names}
-        return And(args=[req.pred, Not(arg=substitute(req.constraint, values))])
-    total = 1
-    for d in domains:
-        total *= len(d)
-    if total > MAX_COMBINATIONS:
-        return None
-    constraints = by_control(allow)
-    cases: list[Pred] = []
-    for combo in itertools.product(*domains):
-        parts: list[Pred] = []
-        for n, v in zip(names, combo):
-            ks = constraints.get(n, [])
-            if isinstance(v, str):
-                ok = all(v in k.values for k in ks if hasattr(k, "values"))
-                parts.append(Const(value=ok))
-            else:
-                parts.append(choice_passes(Fraction(v), ks))
-        parts.append(Not(arg=substitute(req.constraint, dict(zip(names, combo)))))
-        cases.append(And(args=parts))
-    return And(args=[req.pred, Or(args=cases)])
+        if isinstance(c, SymbolicChoice):
+            enums[n] = frozenset(c.choices)
+        elif isinstance(c, NumericChoice):
+            reals[n] = (min(c.choices), False, max(c.choices), False)
+            choices[n] = list(c.choices)
+        else:
+            reals[n] = (c.lo, False, c.hi, False)
+    return bounds.Box(reals, enums, box.void), choices
 
 
 def _check(p: "Pass", req: Require, index: int | None, name: str | None, allow: AllowSet | None,
            decides, region: Callable, box: bounds.Box, who: str) -> list[Diagnostic]:
-    if bounds.truth(req.pred, box) is False:
-        p.session.stats.decided_by_bounds += 1
-        return []
-    expanded = violation_pred(p, req, allow)
-    if expanded is not None and bounds.truth(expanded, box) is False:
+    names = controls_in(req.constraint)
+    broken_pred = violation(p, req, allow)
+    ext, choices = control_box(p, box, names)
+    if bounds.pred_box(broken_pred, ext).is_empty():
         p.session.stats.decided_by_bounds += 1
         return []
     c = p.compiler
-    allows = (lambda m: c.fallback_allows()) if allow is None else (lambda m: c.allows(allow, m))
-
-    def broken(m: Fraction):
-        return [c.pred(req.pred, True, m), allows(m), c.pred(req.constraint, False, m)]
-
     what = f"whether requirement `{req.name}` holds where {who} decides"
-    lit = p.session.literal(c._all(broken(Fraction(0))), "broken")
-    out = p.session.check([*decides, lit], check="SSC105", what=what, rule=name, span=req.span)
-    if out.status != "sat":
-        return []
-    names = controls_in(req.constraint)
 
     def shows(cex) -> bool:
         if not assumptions_hold(p.ir, cex) or not requirement_broken(req.pred, req.constraint, cex):
             return False
-        d = decide(p.ruleset, cex)
+        d = decide(p.compiled(), cex)
         if allow is None:
             if not (d.source == "fallback" and d.reason_code == "no_rule"):
                 return False
         elif not decided_by(d, index):
             return False
-        return action_allowed(p.ruleset, d, float_action(cex))
+        return action_allowed(p.compiled(), d, float_action(cex))
 
-    w = p.session.witness(
-        out.model,
+    def report(w: Witness) -> list[Diagnostic]:
+        cex = w.counterexample
+        text = f" `{req.constraint.text}`" if req.constraint.text else ""
+        return [
+            diagnostic(
+                "SSC105",
+                f"requirement `{req.name}` is violated: at mode {mode_text(cex)} {who} decides and allows "
+                f"{action_text(cex)}, which breaks{text}",
+                req.span,
+                path=p.path,
+                rule=name,
+                counterexample=cex,
+                notes=replay_note(w.replayed, w.margin),
+            )
+        ]
+
+    point = p.find_point(index, broken_pred, ext, choices)
+    if point is not None:  # a witness without the solver, if its float replay shows the problem
+        mode = {v.name: point[v.name] for v in p.ir.mode}
+        cex = counterexample(mode, {n: point[n] for n in names})
+        if shows(cex):
+            p.session.stats.decided_by_bounds += 1
+            return report(Witness(cex, True, Fraction(0)))
+    allows = (lambda m: c.fallback_allows()) if allow is None else (lambda m: c.allows(allow, m))
+
+    def broken(m: Fraction) -> list[str]:
+        return [c.pred(req.pred, True, m), allows(m), c.pred(req.constraint, False, m)]
+
+    status, w = p.session.find(
         lambda m: [*region(m), *broken(m)],
         lambda model: counterexample(c.mode_of(model), c.action_of(model, names)),
         shows,
@@ -154,20 +184,9 @@ def _check(p: "Pass", req: Require, index: int | None, name: str | None, allow: 
         rule=name,
         span=req.span,
     )
-    cex = w.counterexample
-    text = f" `{req.constraint.text}`" if req.constraint.text else ""
-    return [
-        diagnostic(
-            "SSC105",
-            f"requirement `{req.name}` is violated: at mode {mode_text(cex)} {who} decides and allows "
-            f"{action_text(cex)}, which breaks{text}",
-            req.span,
-            path=p.path,
-            rule=name,
-            counterexample=cex,
-            notes=replay_note(w.replayed, w.margin),
-        )
-    ]
+    if status != "sat" or w is None:
+        return []
+    return report(w)
 
 
 def check_rule(p: "Pass", i: int) -> list[Diagnostic]:

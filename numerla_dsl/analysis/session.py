@@ -1,10 +1,15 @@
 """One incremental Z3 solver for a whole file, with a deadline and witness search.
 
-The solver holds the mode space, the assumptions and the control domains once. Everything a query is
-about goes in as an *assumption literal* `b` with `b => formula` added once (a rule's guard, "this
-rule does not hold", "this set is empty", ...), so a query is `check(literals)` and an unsat core is a
-subset of those literals. Nothing is ever popped for the main pass, so learned lemmas carry over from
-one rule to the next.
+The solver holds the mode space, the control domains and (once known satisfiable) the assumptions at
+its base level. A query pushes a scope with only the formulas it is about (a rule's guard, the
+negated guards of the earlier rules whose boxes overlap it, "this set is empty", ...) and pops it.
+Where a query needs an unsat core, the negated guards go in as `literal => formula` with the literals
+as check assumptions, so the core names rules.
+
+Why not one assertion set with a literal per rule for the whole file: measured on a 1000-rule file,
+Z3 spends 7-10 ms per `check(assumptions)` on the full set (it propagates every assertion each time)
+against 0.6-1.3 ms for a scope with the few overlapping rules; the cost per query must not grow with
+the file.
 
 Every check gets the time left before the file's deadline as Z3's `timeout`; an `unknown` answer or an
 exhausted deadline is recorded as inconclusive (SSC107) and is never read as a pass.
@@ -20,7 +25,8 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 from fractions import Fraction
-from typing import Callable, Literal, Optional, Sequence
+from contextlib import contextmanager
+from typing import Callable, Iterator, Literal, Optional, Sequence
 
 import z3
 
@@ -66,43 +72,53 @@ class Stats:
 
 
 class Session:
-    def __init__(self, compiler: SymbolicCompiler, timeout: float):
+    """One solver for the file: the mode space, the control domains and the assumptions at the base
+    level, every query in its own push/pop scope holding only the formulas it is about."""
+
+    def __init__(self, compiler: SymbolicCompiler, timeout: float, literals: Sequence[str] = ()):
         self.compiler = compiler
         self.ctx = compiler.ctx
         self.solver = z3.Solver(ctx=self.ctx)
-        self.solver.add(*compiler.domain)
-        self.solver.add(*compiler.control_domain)
+        # Declared once at the base level (the solver keeps what a script declared; a pop would not).
+        script = compiler.declarations + "".join(f"(declare-const |{n}| Bool)" for n in literals)
+        self.solver.from_string(script + _asserts([*compiler.domain, *compiler.control_domain]))
         self.timeout = timeout
         self.deadline = time.monotonic() + timeout
         self.inconclusive: list[Inconclusive] = []
         self.stats = Stats()
-        self._fresh = 0
 
-    # --- literals and checks --------------------------------------------------------------------
+    def literal(self, name: str) -> z3.BoolRef:
+        """The assumption literal `name` (declared at construction)."""
+        return z3.Bool(name, self.ctx)
 
-    def literal(self, formula: z3.BoolRef, prefix: str = "q") -> z3.BoolRef:
-        """A fresh assumption literal standing for `formula` (`literal => formula` is added)."""
-        self._fresh += 1
-        b = z3.Bool(f"{prefix}!{self._fresh}", self.ctx)
-        self.solver.add(z3.Implies(b, formula))
-        return b
+    def add(self, formulas: Sequence[str]) -> None:
+        """Assert for good, at the base level (the assumptions, once they are known satisfiable)."""
+        self.solver.from_string(_asserts(formulas))
 
-    def add(self, formula: z3.BoolRef) -> None:
-        self.solver.add(formula)
+    @contextmanager
+    def scope(self, formulas: Sequence[str]) -> Iterator[None]:
+        self.solver.push()
+        try:
+            self.solver.from_string(_asserts(formulas))
+            yield
+        finally:
+            self.solver.pop()
 
     def time_left(self) -> float:
         return self.deadline - time.monotonic()
 
     def check(
         self,
-        assumptions: Sequence[z3.BoolRef],
+        assumptions: Sequence[z3.BoolRef] = (),
         *,
         check: str,
         what: str,
         rule: str | None = None,
         span: Span | None = None,
         want_core: bool = False,
+        want_model: bool = False,
     ) -> Outcome:
+        """Check what is asserted (in the current scope) under `assumptions`, within the deadline."""
         left = self.time_left()
         if left <= 0:
             self.inconclusive.append(Inconclusive(check, what, rule, span, "timeout"))
@@ -110,8 +126,8 @@ class Session:
         self.solver.set("timeout", max(1, int(left * 1000)))
         self.stats.solver_checks += 1
         result = self.solver.check(*assumptions)
-        if result == z3.sat:
-            return Outcome("sat", model=self.solver.model())
+        if result == z3.sat:  # fetching a model costs about as much as a check: only when asked
+            return Outcome("sat", model=self.solver.model() if want_model else None)
         if result == z3.unsat:
             return Outcome("unsat", core=list(self.solver.unsat_core()) if want_core else [])
         reason = self.solver.reason_unknown() or "unknown"
@@ -119,6 +135,13 @@ class Session:
             reason = "timeout"
         self.inconclusive.append(Inconclusive(check, what, rule, span, reason))
         return Outcome("unknown", reason=reason)
+
+    def query(self, formulas: Sequence[str], **kw) -> Outcome:
+        """`check` of `formulas` in a scope of their own."""
+        if self.time_left() <= 0:
+            return self.check(**kw)  # records the time-out without parsing anything
+        with self.scope(formulas):
+            return self.check(**kw)
 
     def minimal_core(
         self,
@@ -130,7 +153,8 @@ class Session:
         rule: str | None,
         span: Span | None,
     ) -> list[z3.BoolRef]:
-        """Shrink an unsat core (deletion: drop a literal whenever the rest stays unsat) to a minimal one."""
+        """Shrink an unsat core (deletion: drop a literal whenever the rest stays unsat) to a minimal
+        one. Call inside the scope that holds the literals' formulas."""
         keep = list(core)
         i = 0
         while i < len(keep):
@@ -148,10 +172,9 @@ class Session:
 
     # --- witnesses ------------------------------------------------------------------------------
 
-    def witness(
+    def find(
         self,
-        model: z3.ModelRef,
-        region: Callable[[Fraction], list[z3.BoolRef]],
+        region: Callable[[Fraction], list[str]],
         build: Callable[[z3.ModelRef], Counterexample],
         shows: Callable[[Counterexample], bool],
         *,
@@ -159,25 +182,60 @@ class Session:
         what: str,
         rule: str | None,
         span: Span | None,
+    ) -> tuple[Status, Witness | None]:
+        """Is `region(0)` satisfiable, and a replayed witness if so.
+
+        The interior region `region(MARGINS[0])` is asked first: a simplex model sits on a vertex of the
+        region, i.e. on rule boundaries, where the float rounding of a decimal constant flips the
+        replay; an interior model does not. Only if that fails is the exact region asked (which
+        decides sat/unsat), then the larger margins (`witness`).
+        """
+        if self.time_left() > 0:
+            with self.scope(region(MARGINS[0])):
+                out = self.check(check=check, what=what, rule=rule, span=span, want_model=True)
+                if out.status == "unknown":
+                    self.inconclusive.pop()  # not the answer: the exact query below is
+                elif out.status == "sat" and out.model is not None:
+                    cex = build(out.model)
+                    if shows(cex):
+                        return "sat", Witness(cex, True, MARGINS[0])
+        out = self.query(region(Fraction(0)), check=check, what=what, rule=rule, span=span, want_model=True)
+        if out.status != "sat" or out.model is None:
+            return out.status, None
+        return "sat", self.witness(out.model, region, build, shows, check=check, what=what, rule=rule,
+                                   span=span, margins=MARGINS[1:])
+
+    def witness(
+        self,
+        model: z3.ModelRef,
+        region: Callable[[Fraction], list[str]],
+        build: Callable[[z3.ModelRef], Counterexample],
+        shows: Callable[[Counterexample], bool],
+        *,
+        check: str,
+        what: str,
+        rule: str | None,
+        span: Span | None,
+        margins: Sequence[Fraction] = MARGINS,
     ) -> Witness:
         """The counterexample of `model`, or of an interior model when its float replay fails."""
         first = build(model)
         if shows(first):
             return Witness(first, True, Fraction(0))
-        for margin in MARGINS:
+        for margin in margins:
             if self.time_left() <= 0:
                 break
             self.stats.retries += 1
-            self.solver.push()
-            try:
-                self.solver.add(*region(margin))
-                out = self.check([], check=check, what=what, rule=rule, span=span)
+            with self.scope(region(margin)):
+                out = self.check(check=check, what=what, rule=rule, span=span, want_model=True)
                 if out.status == "unknown":
                     self.inconclusive.pop()  # the exact answer is known; only the interior retry gave up
                 if out.status == "sat" and out.model is not None:
                     cex = build(out.model)
                     if shows(cex):
                         return Witness(cex, True, margin)
-            finally:
-                self.solver.pop()
         return Witness(first, False, Fraction(0))
+
+
+def _asserts(formulas: Sequence[str]) -> str:
+    return "".join(f"(assert {f})" for f in formulas)

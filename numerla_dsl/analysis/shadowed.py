@@ -4,7 +4,8 @@ Contract: `space and assumes and when_i and not when_j (every earlier rule j tha
 unsat iff rule i is shadowed (it never decides: earlier rules catch every mode it matches).
 Each `not when_j` is an assumption literal, so the unsat core, shrunk by deletion, names a *minimal*
 set of earlier rules that together catch rule i. Only earlier rules whose boxes meet rule i's box are
-in the query (the others cannot hold where rule i does). Called only for a rule that is not vacuous.
+in the query (the others cannot hold where rule i does). Prefilter: rule i deciding exactly at the
+center of its box disproves shadowing without the solver. Called only for a rule that is not vacuous.
 """
 
 from __future__ import annotations
@@ -24,21 +25,24 @@ def check(p: "Pass", i: int) -> list[Diagnostic] | None:
     if not prefix:
         p.session.stats.decided_by_bounds += 1
         return None  # nothing earlier overlaps: it decides wherever it holds
-    what = f"whether rule `{rule.name}` ever decides"
-    lits = [p.fails[j] for j in prefix]
-    out = p.session.check([p.holds[i], *lits], check="SSC102", what=what, rule=rule.name, span=rule.span, want_core=True)
-    if out.status != "unsat":
+    if p.probe(i) == "decides":  # it decides at its box's center
+        p.session.stats.decided_by_bounds += 1
         return None
-    core = p.session.minimal_core(
-        [p.holds[i]],
-        [b for b in out.core if b.get_id() != p.holds[i].get_id()],
-        check="SSC102",
-        what=what,
-        rule=rule.name,
-        span=rule.span,
-    )
+    what = f"whether rule `{rule.name}` ever decides"
+    lits = [p.fails_literal(j) for j in prefix]
+    scope = [p.when_text(i), *(f"(=> |fails!{j}| {p.when_text(j, False)})" for j in prefix)]
+    if p.session.time_left() <= 0:
+        p.session.check(check="SSC102", what=what, rule=rule.name, span=rule.span)  # records the time-out
+        return None
+    with p.session.scope(scope):
+        out = p.session.check(lits, check="SSC102", what=what, rule=rule.name, span=rule.span, want_core=True)
+        if out.status != "unsat":
+            return None
+        core = p.session.minimal_core(
+            [], out.core, check="SSC102", what=what, rule=rule.name, span=rule.span
+        )
     ids = {b.get_id() for b in core}
-    catchers = [j for j in prefix if p.fails[j].get_id() in ids]
+    catchers = [j for j, b in zip(prefix, lits) if b.get_id() in ids]
     p.status[i] = "shadowed"
     names = ", ".join(f"`{p.ir.rules[j].name}`" for j in catchers)
     notes = [

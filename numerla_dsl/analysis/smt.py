@@ -1,7 +1,7 @@
-"""The symbolic compiler: IR -> Z3 terms, exact.
+"""The symbolic compiler: IR -> Z3 formulas (as SMT-LIB 2 text), exact.
 
 * A real mode variable is a Z3 `Real` constrained to its closed range; every number is an exact
-  rational (`Fraction` -> "p/q" literal), so 1e-30 and 10**40 stay what the file says.
+  rational (`Fraction` -> `(/ p.0 q.0)`), so 1e-30 and 10**40 stay what the file says.
 * An enumerated mode variable is a bounded `Int` (its member index, the encoding the compiled
   function uses for vectors), `0 <= e < len(members)`.
 * `let`s are already inlined in the IR; `assume`s are compiled like any predicate.
@@ -9,8 +9,11 @@
   (a finite disjunction), a symbolic choice an `Int` index, an interval control a `Real` in its range.
 * An allowed set whose bounds move with the mode is a formula over mode *and* control variables:
   a choice `c` is allowed iff every `Member`/`Bound` constraint on its control holds at `c` and the
-  mode; the emptiness of a control's set is the conjunction "no choice is allowed" (discrete) or
-  "some lower bound exceeds some upper bound" (interval), both quantifier-free and exact.
+  mode; the emptiness of a set is the mode predicate of `emptiness.empty_pred` (exact, quantifier-free).
+
+Why text: building terms through the Python API costs ~0.3 ms per comparison (wrapper objects,
+reference counting); SMT-LIB text is built at string speed and parsed by Z3 in C++, in one batch per
+query. Every symbol is quoted (`|name|`), so no identifier of a rule file can clash with SMT-LIB.
 
 Predicates are compiled in negation normal form with a *margin*: with `margin > 0` every atom is
 strengthened by `margin * (1 + sum |coeff|)` in the direction of its polarity, so a model of the
@@ -36,7 +39,6 @@ from numerla_dsl.ir import (
     CtlIn,
     EnumIn,
     EnumVar,
-    Interval,
     Linear,
     Member,
     Not,
@@ -56,176 +58,144 @@ def negate_op(op: str) -> str:
 
 
 class SymbolicCompiler:
-    """Compiles the pieces of one `RulesetIR` into terms of one Z3 context."""
+    """Compiles the pieces of one `RulesetIR` into SMT-LIB formulas over one Z3 context."""
 
     def __init__(self, ir: RulesetIR, ctx: z3.Context | None = None):
         self.ir = ir
         self.ctx = ctx or z3.Context()
-        self.reals: dict[str, z3.ArithRef] = {}
-        self.enums: dict[str, z3.ArithRef] = {}
         self.enum_members: dict[str, list[str]] = {}
-        self.domain: list[z3.BoolRef] = []  # ranges and enum bounds
+        decls: list[str] = []
+        self.domain: list[str] = []  # ranges and enum bounds
         for v in ir.mode:
+            x = sym(v.name)
             if isinstance(v, RealVar):
-                x = z3.Real(v.name, self.ctx)
-                self.reals[v.name] = x
-                self.domain += [x >= self.num(v.lo), x <= self.num(v.hi)]
+                decls.append(f"(declare-const {x} Real)")
+                self.domain += [f"(>= {x} {num(v.lo)})", f"(<= {x} {num(v.hi)})"]
             else:
-                e = z3.Int(v.name, self.ctx)
-                self.enums[v.name] = e
                 self.enum_members[v.name] = list(v.members)
-                self.domain += [e >= 0, e < len(v.members)]
+                decls.append(f"(declare-const {x} Int)")
+                self.domain += [f"(>= {x} 0)", f"(< {x} {len(v.members)})"]
         self.controls = {c.name: c for c in ir.controls}
-        self.control_vars: dict[str, z3.ArithRef] = {}
-        self.control_domain: list[z3.BoolRef] = []
+        self.control_domain: list[str] = []
         for c in ir.controls:
+            a = control_sym(c.name)
             if isinstance(c, NumericChoice):
-                a = z3.Real(f"{c.name}!value", self.ctx)
-                self.control_domain.append(self._any([a == self.num(q) for q in c.choices]))
+                decls.append(f"(declare-const {a} Real)")
+                self.control_domain.append(_any([f"(= {a} {num(q)})" for q in c.choices]))
             elif isinstance(c, SymbolicChoice):
-                a = z3.Int(f"{c.name}!index", self.ctx)
-                self.control_domain += [a >= 0, a < len(c.choices)]
+                decls.append(f"(declare-const {a} Int)")
+                self.control_domain += [f"(>= {a} 0)", f"(< {a} {len(c.choices)})"]
             else:
-                a = z3.Real(f"{c.name}!value", self.ctx)
-                self.control_domain += [a >= self.num(c.lo), a <= self.num(c.hi)]
-            self.control_vars[c.name] = a
+                decls.append(f"(declare-const {a} Real)")
+                self.control_domain += [f"(>= {a} {num(c.lo)})", f"(<= {a} {num(c.hi)})"]
+        self.declarations = "".join(decls)
 
     # --- terms -----------------------------------------------------------------------------
 
-    def num(self, q: Fraction | int) -> z3.ArithRef:
-        q = Fraction(q)
-        return z3.RealVal(f"{q.numerator}/{q.denominator}", self.ctx)
-
-    def linear(self, lin: Linear) -> z3.ArithRef:
-        terms: list[z3.ArithRef] = []
+    def linear(self, lin: Linear) -> str:
+        terms: list[str] = []
         for name, c in lin.coeffs.items():
             if c == 0:
                 continue
-            x = self.reals[name]
-            terms.append(x if c == 1 else self.num(c) * x)
+            terms.append(sym(name) if c == 1 else f"(* {num(c)} {sym(name)})")
         if lin.const != 0 or not terms:
-            terms.append(self.num(lin.const))
-        return terms[0] if len(terms) == 1 else z3.Sum(terms)
+            terms.append(num(lin.const))
+        return terms[0] if len(terms) == 1 else f"(+ {' '.join(terms)})"
 
-    def _true(self) -> z3.BoolRef:
-        return z3.BoolVal(True, self.ctx)
-
-    def _false(self) -> z3.BoolRef:
-        return z3.BoolVal(False, self.ctx)
-
-    def _all(self, xs: Sequence[z3.BoolRef]) -> z3.BoolRef:
-        xs = list(xs)
-        if not xs:
-            return self._true()
-        return xs[0] if len(xs) == 1 else z3.And(xs)
-
-    def _any(self, xs: Sequence[z3.BoolRef]) -> z3.BoolRef:
-        xs = list(xs)
-        if not xs:
-            return self._false()
-        return xs[0] if len(xs) == 1 else z3.Or(xs)
-
-    def atom(self, expr: z3.ArithRef, norm: Fraction, op: str, margin: Fraction) -> z3.BoolRef:
+    @staticmethod
+    def atom(expr: str, norm: Fraction, op: str, margin: Fraction) -> str:
         """`expr OP 0`, strengthened by `margin * (1 + norm)` when margin > 0."""
         if margin == 0:
-            zero = self.num(0)
-            return {
-                "<": lambda: expr < zero,
-                "<=": lambda: expr <= zero,
-                ">": lambda: expr > zero,
-                ">=": lambda: expr >= zero,
-                "==": lambda: expr == zero,
-                "!=": lambda: expr != zero,
-            }[op]()
-        m = self.num(margin * (1 + norm))
+            if op == "!=":
+                return f"(not (= {expr} 0.0))"
+            return f"({'=' if op == '==' else op} {expr} 0.0)"
+        m = num(margin * (1 + norm))
         if op in ("<", "<="):
-            return expr + m <= 0
+            return f"(<= (+ {expr} {m}) 0.0)"
         if op in (">", ">="):
-            return expr - m >= 0
+            return f"(>= (- {expr} {m}) 0.0)"
         if op == "==":
-            return expr == 0  # an equality has no interior; it is kept exact
-        return z3.Or(expr - m >= 0, expr + m <= 0)
+            return f"(= {expr} 0.0)"  # an equality has no interior; it is kept exact
+        return f"(or (>= (- {expr} {m}) 0.0) (<= (+ {expr} {m}) 0.0))"
 
     @staticmethod
     def _norm(lin: Linear) -> Fraction:
         return sum((abs(c) for c in lin.coeffs.values()), Fraction(0)) + abs(lin.const)
 
-    def cmp(self, lin: Linear, op: str, margin: Fraction = Fraction(0)) -> z3.BoolRef:
+    def cmp(self, lin: Linear, op: str, margin: Fraction = Fraction(0)) -> str:
         return self.atom(self.linear(lin), self._norm(lin), op, margin)
 
-    def enum_in(self, var: str, members: Iterable[str]) -> z3.BoolRef:
-        e = self.enums[var]
+    def enum_in(self, var: str, members: Iterable[str]) -> str:
         names = self.enum_members[var]
         wanted = sorted({names.index(m) for m in members if m in names})
         if len(wanted) == len(names):
-            return self._true()
-        return self._any([e == k for k in wanted])
+            return "true"
+        return _any([f"(= {sym(var)} {k})" for k in wanted])
 
     # --- predicates ---------------------------------------------------------------------------
 
-    def pred(self, p: Pred, positive: bool = True, margin: Fraction = Fraction(0)) -> z3.BoolRef:
+    def pred(self, p: Pred, positive: bool = True, margin: Fraction = Fraction(0)) -> str:
         """The predicate (or its negation when `positive` is False), in negation normal form."""
         if isinstance(p, Const):
-            return z3.BoolVal(p.value == positive, self.ctx)
+            return "true" if p.value == positive else "false"
         if isinstance(p, Cmp):
             return self.cmp(p.expr, p.op if positive else negate_op(p.op), margin)
         if isinstance(p, EnumIn):
             if positive:
                 return self.enum_in(p.var, p.members)
-            rest = [m for m in self.enum_members[p.var] if m not in p.members]
-            return self.enum_in(p.var, rest)
+            return self.enum_in(p.var, [m for m in self.enum_members[p.var] if m not in p.members])
         if isinstance(p, And):
             parts = [self.pred(a, positive, margin) for a in p.args]
-            return self._all(parts) if positive else self._any(parts)
+            return _all(parts) if positive else _any(parts)
         if isinstance(p, Or):
             parts = [self.pred(a, positive, margin) for a in p.args]
-            return self._any(parts) if positive else self._all(parts)
+            return _any(parts) if positive else _all(parts)
         if isinstance(p, Not):
             return self.pred(p.arg, not positive, margin)
         if isinstance(p, CtlCmp):
             return self.control_cmp(p.control, p.op if positive else negate_op(p.op), p.bound, margin)
         if isinstance(p, CtlIn):
             inside = self.control_in(p.control, p.values)
-            return inside if positive else z3.Not(inside)
+            return inside if positive else f"(not {inside})"
         raise TypeError(f"unknown predicate node {type(p).__name__}")
 
     # --- controls and allowed sets ----------------------------------------------------------
 
-    def control_cmp(self, control: str, op: str, bound: Linear, margin: Fraction) -> z3.BoolRef:
+    def control_cmp(self, control: str, op: str, bound: Linear, margin: Fraction) -> str:
         """`control OP bound(mode)` on the control's value variable."""
-        a = self.control_vars[control]
         if isinstance(self.controls[control], SymbolicChoice):
             raise TypeError(f"a comparison on the symbolic control {control!r}")
-        return self.atom(a - self.linear(bound), self._norm(bound) + 1, op, margin)
+        expr = f"(- {control_sym(control)} {self.linear(bound)})"
+        return self.atom(expr, self._norm(bound) + 1, op, margin)
 
-    def control_in(self, control: str, values: Sequence[Fraction | str]) -> z3.BoolRef:
+    def control_in(self, control: str, values: Sequence[Fraction | str]) -> str:
         c = self.controls[control]
-        a = self.control_vars[control]
+        a = control_sym(control)
         if isinstance(c, SymbolicChoice):
-            return self._any([a == c.choices.index(v) for v in values if v in c.choices])
-        return self._any([a == self.num(Fraction(v)) for v in values if not isinstance(v, str)])
+            return _any([f"(= {a} {c.choices.index(v)})" for v in values if v in c.choices])
+        return _any([f"(= {a} {num(Fraction(v))})" for v in values if not isinstance(v, str)])
 
-    def allows(self, allow: AllowSet, margin: Fraction = Fraction(0)) -> z3.BoolRef:
+    def allows(self, allow: AllowSet, margin: Fraction = Fraction(0)) -> str:
         """The control values (value variables) lie in the allowed set at the mode."""
-        parts: list[z3.BoolRef] = []
+        parts: list[str] = []
         for k in allow.constraints:
             if isinstance(k, Member):
                 parts.append(self.control_in(k.control, k.values))
             else:
                 parts.append(self.control_cmp(k.control, k.op, k.bound, margin))
-        return self._all(parts)
+        return _all(parts)
 
-    def fallback_allows(self) -> z3.BoolRef:
+    def fallback_allows(self) -> str:
         """The fallback's allowed set: exactly the fallback value of every control."""
-        parts = []
-        for name, v in self.ir.fallback.values.items():
-            if name in self.control_vars:
-                parts.append(self.control_in(name, [v]))
-        return self._all(parts)
+        return _all([self.control_in(n, [v]) for n, v in self.ir.fallback.values.items() if n in self.controls])
 
-    def empty(self, allow: AllowSet, margin: Fraction = Fraction(0)) -> z3.BoolRef:
+    def empty(self, allow: AllowSet, margin: Fraction = Fraction(0)) -> str:
         """At the mode, some control's allowed set is empty (so the rule allows nothing)."""
         return self.pred(empty_pred(self.ir, allow), True, margin)
+
+    def script(self, formulas: Iterable[str]) -> str:
+        """An SMT-LIB script asserting `formulas` (with the declarations it needs)."""
+        return self.declarations + "".join(f"(assert {f})" for f in formulas)
 
     # --- models ---------------------------------------------------------------------------------
 
@@ -234,10 +204,10 @@ class SymbolicCompiler:
         out: dict[str, Fraction | str] = {}
         for v in self.ir.mode:
             if isinstance(v, RealVar):
-                out[v.name] = rational(model.eval(self.reals[v.name], model_completion=True))
+                out[v.name] = rational(model.eval(z3.Real(v.name, self.ctx), model_completion=True))
             else:
                 assert isinstance(v, EnumVar)
-                k = model.eval(self.enums[v.name], model_completion=True).as_long()
+                k = model.eval(z3.Int(v.name, self.ctx), model_completion=True).as_long()
                 out[v.name] = v.members[k]
         return out
 
@@ -245,12 +215,49 @@ class SymbolicCompiler:
         out: dict[str, Fraction | str] = {}
         for name in controls:
             c = self.controls[name]
-            val = model.eval(self.control_vars[name], model_completion=True)
             if isinstance(c, SymbolicChoice):
+                val = model.eval(z3.Int(f"{name}!value", self.ctx), model_completion=True)
                 out[name] = c.choices[val.as_long()]
             else:
+                val = model.eval(z3.Real(f"{name}!value", self.ctx), model_completion=True)
                 out[name] = rational(val)
         return out
+
+
+def sym(name: str) -> str:
+    return f"|{name}|"
+
+
+def control_sym(name: str) -> str:
+    return f"|{name}!value|"
+
+
+def num(q: Fraction | int) -> str:
+    q = Fraction(q)
+    p = f"{abs(q.numerator)}.0" if q.denominator == 1 else f"(/ {abs(q.numerator)}.0 {q.denominator}.0)"
+    return f"(- {p})" if q < 0 else p
+
+
+def _all(parts: Sequence[str]) -> str:
+    parts = [x for x in parts if x != "true"]
+    if "false" in parts:
+        return "false"
+    if not parts:
+        return "true"
+    return parts[0] if len(parts) == 1 else f"(and {' '.join(parts)})"
+
+
+def _any(parts: Sequence[str]) -> str:
+    parts = [x for x in parts if x != "false"]
+    if "true" in parts:
+        return "true"
+    if not parts:
+        return "false"
+    return parts[0] if len(parts) == 1 else f"(or {' '.join(parts)})"
+
+
+def conjunction(parts: Sequence[str]) -> str:
+    return _all(parts)
 
 
 def rational(val: z3.ExprRef) -> Fraction:
@@ -280,4 +287,4 @@ def controls_in(p: Pred) -> list[str]:
     return found
 
 
-__all__ = ["SymbolicCompiler", "rational", "controls_in", "negate_op", "Interval"]
+__all__ = ["SymbolicCompiler", "rational", "controls_in", "negate_op", "conjunction", "num", "sym"]

@@ -1,7 +1,8 @@
 """SSC103: a vacuous rule.
 
 Contract: `space and assumes and when_i` is unsat iff rule i is vacuous (its `when` holds for no
-mode). Prefilter: an empty bound-propagation box of the guard proves vacuity without the solver.
+mode). Prefilters: an empty bound-propagation box of the guard proves vacuity, and the guard holding
+exactly at the center of its box disproves it, both without the solver.
 Returns None when the rule is not vacuous (or the solver could not tell: never a pass, SSC107).
 """
 
@@ -21,9 +22,12 @@ def check(p: "Pass", i: int) -> list[Diagnostic] | None:
     if p.boxes[i].is_empty():
         p.session.stats.decided_by_bounds += 1
         vacuous = True
+    elif p.probe(i) != "neither":  # the rule holds at its box's center
+        p.session.stats.decided_by_bounds += 1
+        return None
     else:
-        out = p.session.check(
-            [p.holds[i]], check="SSC103", what=f"whether rule `{rule.name}` can hold", rule=rule.name, span=rule.span
+        out = p.session.query(
+            [p.when_text(i)], check="SSC103", what=f"whether rule `{rule.name}` can hold", rule=rule.name, span=rule.span
         )
         if out.status != "unsat":
             return None
