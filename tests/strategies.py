@@ -1,0 +1,530 @@
+"""Hypothesis strategies for random rule files, shared by the compiled-function and Z3 tests.
+
+`rulesets()` draws a random rule file as BOTH its IR (built directly, the way the front end
+lowers it: lets inlined, comparisons as `expr OP 0`, `!=`/`not in` as complements, `=>` as
+`Or(Not(a), b)`) AND its source text in the language of `../shared/spec/ssc-language.md`, so a test
+can compare the two routes. `modes(gen)` draws modes for it, biased to the places where bugs live:
+exactly on guard thresholds and range ends (and one ulp either side), near the zero set of
+multi-variable comparisons, and outside the mode space (NaN, inf, out of range, unknown members,
+missing fields).
+
+Every constant is a multiple of 1/100, so the text writes it exactly as a decimal.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from fractions import Fraction
+from typing import Any
+
+from hypothesis import strategies as st
+
+from numerla_dsl import ir as I
+
+Q = Fraction
+
+
+def dec(q: Fraction) -> str:
+    """A multiple of 1/100 as an exact decimal literal."""
+    q = Fraction(q)
+    assert (q * 100).denominator == 1, q
+    n = int(q * 100)
+    sign = "-" if n < 0 else ""
+    n = abs(n)
+    whole, frac = divmod(n, 100)
+    return f"{sign}{whole}" if frac == 0 else f"{sign}{whole}.{frac:02d}".rstrip("0")
+
+
+@dataclass
+class Lin:
+    """A linear expression over real mode variables, with the text that writes it."""
+
+    coeffs: dict[str, Fraction]
+    const: Fraction
+    text: str
+
+    def ir(self, minus: "Lin | None" = None) -> I.Linear:
+        coeffs = dict(self.coeffs)
+        const = self.const
+        if minus is not None:
+            for k, v in minus.coeffs.items():
+                coeffs[k] = coeffs.get(k, Q(0)) - v
+            const -= minus.const
+        return I.Linear(coeffs={k: v for k, v in coeffs.items() if v != 0}, const=const)
+
+
+def const_lin(q: Fraction) -> Lin:
+    return Lin({}, Q(q), dec(q))
+
+
+@dataclass
+class GeneratedRuleset:
+    ir: I.RulesetIR
+    text: str
+    # per real variable, the exact thresholds its one-variable comparisons use (for boundary modes)
+    thresholds: dict[str, list[Fraction]] = field(default_factory=dict)
+    # linear forms (expr == 0 is a boundary) over several variables, for near-tie modes
+    forms: list[I.Linear] = field(default_factory=list)
+
+
+_COEFFS = [Q(1), Q(-1), Q(2), Q(-2), Q(1, 2), Q(-1, 4), Q(3, 4), Q(1, 10), Q(3), Q(-3, 10)]
+
+
+def _consts(lo: int = -20, hi: int = 20) -> st.SearchStrategy[Fraction]:
+    return st.one_of(
+        st.integers(lo, hi).map(Q),
+        st.integers(lo * 4, hi * 4).map(lambda n: Q(n, 4)),
+        st.integers(lo * 100, hi * 100).map(lambda n: Q(n, 100)),
+    )
+
+
+class _Builder:
+    """Draws the pieces of one rule file; keeps the IR and the text in step."""
+
+    def __init__(self, draw: Any):
+        self.draw = draw
+        self.thresholds: dict[str, list[Fraction]] = {}
+        self.forms: list[I.Linear] = []
+
+    # -- declarations -----------------------------------------------------------------------
+    def mode(self) -> list[I.RealVar | I.EnumVar]:
+        n = self.draw(st.integers(2, 6))
+        out: list[I.RealVar | I.EnumVar] = []
+        for i in range(n):
+            if i == 0 or self.draw(st.integers(0, 9)) < 7:
+                lo = self.draw(_consts(-10, 10))
+                width = self.draw(_consts(1, 20))
+                out.append(I.RealVar(name=f"x{i}", lo=lo, hi=lo + width))
+            else:
+                k = self.draw(st.integers(2, 4))
+                out.append(I.EnumVar(name=f"e{i}", members=[f"m{i}_{j}" for j in range(k)]))
+        return out
+
+    def controls(self) -> list[I.NumericChoice | I.SymbolicChoice | I.Interval]:
+        n = self.draw(st.integers(1, 3))
+        out: list[Any] = []
+        for i in range(n):
+            kind = self.draw(st.sampled_from(["numeric", "symbolic", "interval"]))
+            role = self.draw(st.sampled_from(["action", "param"])) if kind == "interval" else "action"
+            if kind == "numeric":
+                vals = self.draw(st.lists(_consts(-3, 3), min_size=1, max_size=5, unique=True))
+                out.append(I.NumericChoice(name=f"a{i}", choices=vals))
+            elif kind == "symbolic":
+                k = self.draw(st.integers(1, 4))
+                out.append(I.SymbolicChoice(name=f"s{i}", choices=[f"S{i}_{j}" for j in range(k)]))
+            else:
+                lo = self.draw(_consts(-5, 5))
+                width = self.draw(st.one_of(st.just(Q(0)), _consts(1, 10)))
+                out.append(I.Interval(name=f"p{i}", role=role, lo=lo, hi=lo + width))
+        return out
+
+    # -- expressions ------------------------------------------------------------------------
+    def linear(self, refs: list[tuple[str, Lin]], const_ok: bool = True) -> Lin:
+        """1-2 terms over real variables or lets, maybe plus a constant."""
+        k = self.draw(st.integers(1, min(2, len(refs))))
+        picked = self.draw(st.lists(st.sampled_from(range(len(refs))), min_size=k, max_size=k, unique=True))
+        coeffs: dict[str, Fraction] = {}
+        const = Q(0)
+        text = ""
+        for j, idx in enumerate(picked):
+            name, lin = refs[idx]
+            c = self.draw(st.sampled_from(_COEFFS))
+            for v, a in lin.coeffs.items():
+                coeffs[v] = coeffs.get(v, Q(0)) + c * a
+            const += c * lin.const
+            mag = abs(c)
+            if mag == 1:
+                term = name
+            elif mag.numerator == 1 and mag.denominator in (2, 4, 10) and self.draw(st.booleans()):
+                term = f"{name} / {mag.denominator}"
+            else:
+                term = f"{dec(mag)} * {name}"
+            if j == 0:
+                text = term if c > 0 else f"-{term}"
+            else:
+                text += f" + {term}" if c > 0 else f" - {term}"
+        if const_ok and self.draw(st.booleans()):
+            k0 = self.draw(_consts(-10, 10))
+            if k0 != 0:
+                const += k0
+                text += f" + {dec(k0)}" if k0 > 0 else f" - {dec(-k0)}"
+        coeffs = {v: a for v, a in coeffs.items() if a != 0}
+        return Lin(coeffs, const, text)
+
+    def const_in_range(self, lin: Lin, spread: int = 0) -> Fraction:
+        """A constant (multiple of 1/100) inside the range `lin` takes over the mode box, so that a
+        comparison with it is neither always true nor always false (usually)."""
+        a = lin.const + sum(min(c * v.lo, c * v.hi) for v in self.reals for n, c in lin.coeffs.items() if n == v.name)
+        b = lin.const + sum(max(c * v.lo, c * v.hi) for v in self.reals for n, c in lin.coeffs.items() if n == v.name)
+        lo_n, hi_n = math.ceil(a * 100) - spread, math.floor(b * 100) + spread
+        if lo_n > hi_n:
+            return self.draw(_consts(-15, 15))
+        return self.draw(
+            st.one_of(
+                st.integers(lo_n, hi_n).map(lambda n: Q(n, 100)),
+                st.integers(math.ceil(Q(lo_n, 25)), math.floor(Q(hi_n, 25))).map(lambda n: Q(n, 4))
+                if math.ceil(Q(lo_n, 25)) <= math.floor(Q(hi_n, 25))
+                else st.just(Q(lo_n, 100)),
+            )
+        )
+
+    def note_form(self, lin: I.Linear) -> None:
+        coeffs = {k: v for k, v in lin.coeffs.items() if v != 0}
+        if len(coeffs) == 1:
+            (v, c), = coeffs.items()
+            self.thresholds.setdefault(v, []).append(-lin.const / c)
+        elif len(coeffs) > 1:
+            self.forms.append(lin)
+
+    def pred(self, depth: int) -> tuple[Any, str]:
+        """A predicate over the mode: (IR node, text)."""
+        leafy = depth <= 0 or self.draw(st.integers(0, 9)) < 5
+        if leafy:
+            return self.atom()
+        kind = self.draw(st.sampled_from(["and", "or", "not", "implies"]))
+        if kind == "not":
+            p, t = self.pred(depth - 1)
+            return I.Not(arg=p, text=f"not ({t})"), f"not ({t})"
+        if kind == "implies":
+            a, ta = self.pred(depth - 1)
+            b, tb = self.pred(depth - 1)
+            text = f"({ta}) => ({tb})"
+            return I.Or(args=[I.Not(arg=a, text=ta), b], text=text), text
+        n = self.draw(st.integers(2, 3))
+        parts = [self.pred(depth - 1) for _ in range(n)]
+        text = f" {kind} ".join(f"({t})" for _, t in parts)
+        node = (I.And if kind == "and" else I.Or)(args=[p for p, _ in parts], text=text)
+        return node, text
+
+    def atom(self) -> tuple[Any, str]:
+        kinds = ["cmp", "cmp", "cmp", "chain", "const"]
+        if self.enums:
+            kinds += ["enum", "enum"]
+        if len(self.reals) >= 2:
+            kinds.append("cmp2")
+        kind = self.draw(st.sampled_from(kinds))
+        if kind == "const":
+            v = self.draw(st.booleans())
+            return I.Const(value=v, text="true" if v else "false"), "true" if v else "false"
+        if kind == "enum":
+            var = self.draw(st.sampled_from(self.enums))
+            form = self.draw(st.sampled_from(["==", "!=", "in", "not in"]))
+            if form in ("==", "!="):
+                m = self.draw(st.sampled_from(var.members))
+                text = f"{var.name} {form} {m}"
+                members = [m] if form == "==" else [x for x in var.members if x != m]
+            else:
+                ms = self.draw(st.lists(st.sampled_from(var.members), min_size=1, unique=True))
+                text = f"{var.name} {form} {{{', '.join(ms)}}}"
+                members = ms if form == "in" else [x for x in var.members if x not in ms]
+            return I.EnumIn(var=var.name, members=members, text=text), text
+        refs = self.refs
+        if kind == "chain":
+            lin = self.linear(refs, const_ok=False)
+            a, b = sorted([self.const_in_range(lin), self.const_in_range(lin)])
+            op1 = self.draw(st.sampled_from(["<", "<="]))
+            op2 = self.draw(st.sampled_from(["<", "<="]))
+            t1, t2 = f"{dec(a)} {op1} {lin.text}", f"{lin.text} {op2} {dec(b)}"
+            c1 = I.Cmp(expr=const_lin(a).ir(lin), op=op1, text=t1)
+            c2 = I.Cmp(expr=lin.ir(const_lin(b)), op=op2, text=t2)
+            self.note_form(c1.expr)
+            self.note_form(c2.expr)
+            text = f"{dec(a)} {op1} {lin.text} {op2} {dec(b)}"
+            return I.And(args=[c1, c2], text=text), text
+        op = self.draw(st.sampled_from(["<", "<=", ">", ">=", "==", "!="]))
+        lin = self.linear(refs, const_ok=kind != "cmp2")
+        if kind == "cmp2":
+            rhs = self.linear(refs)
+        else:
+            rhs = const_lin(self.const_in_range(lin, spread=self.draw(st.sampled_from([0, 0, 0, 200]))))
+            var = next((r for r in self.reals if r.name == lin.text), None)
+            if op == "==" and var is not None:  # `x == c` must lie in x's range (SSC006)
+                rhs = const_lin(min(max(rhs.const, var.lo), var.hi))
+        text = f"{lin.text} {op} {rhs.text}"
+        node = I.Cmp(expr=lin.ir(rhs), op=op, text=text)
+        self.note_form(node.expr)
+        return node, text
+
+    # -- allowed sets -----------------------------------------------------------------------
+    def allow(self) -> tuple[I.AllowSet, str]:
+        if self.draw(st.integers(0, 9)) < 2:
+            return I.AllowSet(constraints=[], text="*"), "*"
+        cons: list[Any] = []
+        texts: list[str] = []
+        for ctl in self.controls_:
+            n = self.draw(st.integers(0, 2))
+            for _ in range(n):
+                con, t = self.constraint(ctl)
+                cons.append(con)
+                texts.append(t)
+        if not cons:
+            return I.AllowSet(constraints=[], text="*"), "*"
+        text = ", ".join(texts)
+        return I.AllowSet(constraints=cons, text=text), text
+
+    def constraint(self, ctl: Any) -> tuple[Any, str]:
+        name = ctl.name
+        if isinstance(ctl, I.SymbolicChoice):
+            form = self.draw(st.sampled_from(["==", "!=", "in", "not in"]))
+            if form in ("==", "!="):
+                v = self.draw(st.sampled_from(ctl.choices))
+                vals = [v] if form == "==" else [c for c in ctl.choices if c != v]
+                text = f"{name} {form} {v}"
+            else:
+                vs = self.draw(st.lists(st.sampled_from(ctl.choices), min_size=1, unique=True))
+                vals = vs if form == "in" else [c for c in ctl.choices if c not in vs]
+                text = f"{name} {form} {{{', '.join(vs)}}}"
+            return I.Member(control=name, values=vals, text=text), text
+        if isinstance(ctl, I.NumericChoice):
+            form = self.draw(st.sampled_from(["==", "!=", "in", "not in", "bound", "bound", "bound"]))
+            if form in ("==", "!="):
+                v = self.draw(st.sampled_from(ctl.choices))
+                vals = [v] if form == "==" else [c for c in ctl.choices if c != v]
+                text = f"{name} {form} {dec(v)}"
+                return I.Member(control=name, values=vals, text=text), text
+            if form in ("in", "not in"):
+                vs = self.draw(st.lists(st.sampled_from(ctl.choices), min_size=1, unique=True))
+                vals = vs if form == "in" else [c for c in ctl.choices if c not in vs]
+                text = f"{name} {form} {{{', '.join(dec(v) for v in vs)}}}"
+                return I.Member(control=name, values=vals, text=text), text
+        # a bound: constant or moving with the mode
+        op = self.draw(st.sampled_from(["<", "<=", ">", ">="]))
+        if self.draw(st.booleans()):
+            bound = self.linear(self.refs)
+        else:
+            lo, hi = (min(ctl.choices), max(ctl.choices)) if isinstance(ctl, I.NumericChoice) else (ctl.lo, ctl.hi)
+            bound = const_lin(self.draw(st.sampled_from(sorted({lo, hi, (lo + hi) / 2 if ((lo + hi) / 2 * 100).denominator == 1 else lo}))))
+        if isinstance(ctl, I.Interval) and not bound.coeffs and self.draw(st.integers(0, 4)) == 0:
+            v = self.draw(st.sampled_from([ctl.lo, ctl.hi]))
+            text = f"{name} == {dec(v)}"
+            return I.Bound(control=name, op="==", bound=I.Linear(const=v), text=text), text
+        b_ir = bound.ir()
+        for v in getattr(ctl, "choices", [None]):
+            if v is not None:
+                self.note_form(I.Linear(coeffs={k: -c for k, c in b_ir.coeffs.items()}, const=v - b_ir.const))
+        if len(b_ir.coeffs) >= 1 and isinstance(ctl, I.Interval):
+            self.note_form(I.Linear(coeffs=dict(b_ir.coeffs), const=b_ir.const - ctl.lo))
+            self.note_form(I.Linear(coeffs=dict(b_ir.coeffs), const=b_ir.const - ctl.hi))
+        if self.draw(st.booleans()):
+            text = f"{name} {op} {bound.text}"
+        else:  # written the other way round: `bound OP' name`
+            flipped = {"<": ">", "<=": ">=", ">": "<", ">=": "<="}[op]
+            text = f"{bound.text} {flipped} {name}"
+        return I.Bound(control=name, op=op, bound=b_ir, text=text), text
+
+    def fallback(self) -> tuple[I.Fallback, str]:
+        vals: dict[str, Any] = {}
+        texts = []
+        for ctl in self.controls_:
+            if isinstance(ctl, I.Interval):
+                v = self.draw(st.sampled_from([ctl.lo, ctl.hi]))
+                texts.append(f"{ctl.name} = {dec(v)}")
+            else:
+                v = self.draw(st.sampled_from(ctl.choices))
+                texts.append(f"{ctl.name} = {v if isinstance(v, str) else dec(v)}")
+            vals[ctl.name] = v
+        return I.Fallback(values=vals), ", ".join(texts)
+
+    def require_constraint(self) -> tuple[Any, str]:
+        ctl = self.draw(st.sampled_from(self.controls_))
+        if isinstance(ctl, I.SymbolicChoice):
+            v = self.draw(st.sampled_from(ctl.choices))
+            eq = self.draw(st.booleans())
+            text = f"{ctl.name} {'==' if eq else '!='} {v}"
+            vals = [v] if eq else [c for c in ctl.choices if c != v]
+            return I.CtlIn(control=ctl.name, values=vals, text=text), text
+        op = self.draw(st.sampled_from(["<", "<=", ">", ">="]))
+        lo, hi = (min(ctl.choices), max(ctl.choices)) if isinstance(ctl, I.NumericChoice) else (ctl.lo, ctl.hi)
+        b = self.draw(st.sampled_from([lo, hi]))
+        text = f"{ctl.name} {op} {dec(b)}"
+        return I.CtlCmp(control=ctl.name, op=op, bound=I.Linear(const=b), text=text), text
+
+
+@st.composite
+def rulesets(draw: Any, max_rules: int = 6, depth: int = 2) -> GeneratedRuleset:
+    """A random rule file as IR and as text (see the module doc)."""
+    b = _Builder(draw)
+    mode = b.mode()
+    b.reals = [v for v in mode if isinstance(v, I.RealVar)]
+    b.enums = [v for v in mode if isinstance(v, I.EnumVar)]
+    b.controls_ = b.controls()
+    lines = [f'ruleset gen "a generated rule file"', "", "mode {"]
+    for v in mode:
+        if isinstance(v, I.RealVar):
+            lines.append(f"  {v.name} : real [{dec(v.lo)}, {dec(v.hi)}]")
+        else:
+            lines.append(f"  {v.name} : {{{', '.join(v.members)}}}")
+    lines += ["}", ""]
+    for c in b.controls_:
+        if isinstance(c, I.Interval):
+            lines.append(f"{c.role} {c.name} : real [{dec(c.lo)}, {dec(c.hi)}]")
+        elif isinstance(c, I.NumericChoice):
+            lines.append(f"action {c.name} : {{{', '.join(dec(v) for v in c.choices)}}}")
+        else:
+            lines.append(f"action {c.name} : {{{', '.join(c.choices)}}}")
+    # lets over the real variables: usable in every later expression, inlined in the IR
+    b.refs = [(v.name, Lin({v.name: Q(1)}, Q(0), v.name)) for v in b.reals]
+    lets: list[I.Let] = []
+    for k in range(draw(st.integers(0, 2))):
+        lin = b.linear(b.refs)
+        name = f"z{k}"
+        lets.append(I.Let(name=name, expr=lin.ir(), text=lin.text))
+        lines.append(f"let {name} = {lin.text}")
+        b.refs.append((name, Lin(lin.coeffs, lin.const, name)))
+    assumes: list[I.Assume] = []
+    for _ in range(draw(st.integers(0, 2))):
+        p, t = b.pred(1)
+        assumes.append(I.Assume(pred=p))
+        lines.append(f"assume {t}")
+    lines.append("")
+    rules: list[I.Rule] = []
+    for k in range(draw(st.integers(0, max_rules))):
+        p, t = b.pred(depth)
+        allow, at = b.allow()
+        desc = draw(st.one_of(st.none(), st.just(f"rule number {k}")))
+        rules.append(I.Rule(name=f"r{k}", description=desc, when=p, allow=allow))
+        lines.append(f'rule r{k}{f" {chr(34)}{desc}{chr(34)}" if desc else ""}:')
+        lines.append(f"  when {t}")
+        lines.append(f"  allow {at}")
+        lines.append("")
+    otherwise = None
+    if draw(st.booleans()):
+        allow, at = b.allow()
+        otherwise = I.Otherwise(allow=allow)
+        lines.append(f"otherwise allow {at}")
+    fb, ft = b.fallback()
+    lines.append(f"fallback {ft}")
+    requires: list[I.Require] = []
+    for k in range(draw(st.integers(0, 2))):
+        p, t = b.pred(1)
+        con, ct = b.require_constraint()
+        requires.append(I.Require(name=f"q{k}", pred=p, constraint=con))
+        lines.append(f"require q{k}: ({t}) => {ct}")
+    ir = I.RulesetIR(
+        name="gen",
+        description="a generated rule file",
+        mode=mode,
+        controls=b.controls_,
+        lets=lets,
+        assumes=assumes,
+        rules=rules,
+        otherwise=otherwise,
+        fallback=fb,
+        requires=requires,
+    )
+    return GeneratedRuleset(ir=ir, text="\n".join(lines) + "\n", thresholds=b.thresholds, forms=b.forms)
+
+
+# ----------------------------------------------------------------------------------------------
+# Modes
+# ----------------------------------------------------------------------------------------------
+
+MISSING = object()  # marks a field to leave out of the mapping
+
+
+def _around(x: float) -> list[float]:
+    return [x, math.nextafter(x, math.inf), math.nextafter(x, -math.inf)]
+
+
+def _real_values(var: I.RealVar, thresholds: list[Fraction], out_of_space: bool) -> st.SearchStrategy[Any]:
+    lo, hi = float(var.lo), float(var.hi)
+    inside = [v for t in thresholds for v in _around(float(t)) if var.lo <= Fraction(v) <= var.hi]
+    ends = [lo, hi, math.nextafter(lo, math.inf), math.nextafter(hi, -math.inf)]
+    options = [st.floats(lo, hi), st.sampled_from(ends)]
+    if inside:
+        options += [st.sampled_from(inside)] * 2
+    valid = st.one_of(*options)
+    if not out_of_space:
+        return valid
+    bad = st.sampled_from(
+        [math.nan, math.inf, -math.inf, math.nextafter(lo, -math.inf), math.nextafter(hi, math.inf), hi + 1.0, lo - 7.5, MISSING]
+    )
+    return bad
+
+
+def _enum_values(var: I.EnumVar, out_of_space: bool) -> st.SearchStrategy[Any]:
+    n = len(var.members)
+    valid = st.one_of(st.sampled_from(var.members), st.integers(0, n - 1), st.integers(0, n - 1).map(float))
+    if not out_of_space:
+        return valid
+    bad = st.sampled_from(["no_such_member", n, -1, 0.5, math.nan, math.inf, MISSING])
+    return bad
+
+
+@st.composite
+def modes(draw: Any, gen: GeneratedRuleset, out_of_space: bool = True) -> dict[str, Any]:
+    """A mode for `gen` as a mapping (member names, or indices as int or float, for enums).
+
+    With `out_of_space`, about one mode in four has one or two bad fields (NaN, inf, out of range,
+    unknown member, missing).
+    """
+    names = [v.name for v in gen.ir.mode]
+    bad: set[str] = set()
+    if out_of_space and draw(st.integers(0, 3)) == 3:
+        bad = set(draw(st.lists(st.sampled_from(names), min_size=1, max_size=2, unique=True)))
+    m: dict[str, Any] = {}
+    for var in gen.ir.mode:
+        if isinstance(var, I.RealVar):
+            v = draw(_real_values(var, gen.thresholds.get(var.name, []), var.name in bad))
+        else:
+            v = draw(_enum_values(var, var.name in bad))
+        if v is not MISSING:
+            m[var.name] = v
+    # Sometimes move one variable onto the zero set of a multi-variable comparison (a near-tie).
+    if gen.forms and draw(st.integers(0, 2)) == 0:
+        form = draw(st.sampled_from(gen.forms))
+        names = sorted(form.coeffs)
+        target = draw(st.sampled_from(names))
+        others = [n for n in names if n != target]
+        if all(isinstance(m.get(n), float) and math.isfinite(m[n]) for n in others):
+            rest = form.const + sum(form.coeffs[n] * Fraction(m[n]) for n in others)
+            x = float(-rest / form.coeffs[target])
+            var = gen.ir.mode_var(target)
+            if var.lo <= Fraction(x) <= var.hi:
+                m[target] = draw(st.sampled_from(_around(x)))
+    return m
+
+
+def as_vector(ir: I.RulesetIR, mode: dict[str, Any]) -> list[float] | None:
+    """The mode as a float vector in declaration order (enum members as indices); None if a field
+    is missing or an unknown member name cannot be written as a number."""
+    out: list[float] = []
+    for var in ir.mode:
+        if var.name not in mode:
+            return None
+        v = mode[var.name]
+        if isinstance(var, I.EnumVar) and isinstance(v, str):
+            if v not in var.members:
+                return None
+            v = var.members.index(v)
+        out.append(float(v))
+    return out
+
+
+def assert_same_decision(a: Any, b: Any, where: str = "") -> None:
+    """Two `Decision`s agree: the same rule, source, reason and masks; intervals to a few ulps.
+
+    Interval endpoints that move with the mode are floats near an exact rational (see
+    numerla_dsl.compiled), so they are compared with a tolerance; everything else exactly.
+    """
+    import numpy as np
+
+    ctx = f" ({where})" if where else ""
+    assert (a.rule, a.index, a.source, a.reason_code, a.out_of_space) == (
+        b.rule,
+        b.index,
+        b.source,
+        b.reason_code,
+        b.out_of_space,
+    ), f"{a} != {b}{ctx}"
+    assert a.reason == b.reason, f"{a.reason!r} != {b.reason!r}{ctx}"
+    assert a.masks.keys() == b.masks.keys(), ctx
+    for k in a.masks:
+        assert np.array_equal(a.masks[k], b.masks[k]), f"mask {k}: {a.masks[k]} != {b.masks[k]}{ctx}"
+    assert a.intervals.keys() == b.intervals.keys(), ctx
+    for k in a.intervals:
+        for x, y in zip(a.intervals[k], b.intervals[k]):
+            assert math.isclose(x, y, rel_tol=1e-12, abs_tol=1e-12), f"interval {k}: {a.intervals[k]} != {b.intervals[k]}{ctx}"
+        if a.intervals[k] == b.intervals[k]:
+            assert a.interval_open.get(k) == b.interval_open.get(k), f"open ends {k}{ctx}"
