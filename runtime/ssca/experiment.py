@@ -16,7 +16,7 @@ Every condition runs on the same evaluation seeds, and episode i uses gap `GAPS[
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -40,9 +40,12 @@ class ConditionResult:
     fallback_share: float  # share of steps driven under the fallback
     collisions: int
     arrivals: int
+    collided: list[int] = field(default_factory=list, repr=False)  # episode positions
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        d = asdict(self)
+        d.pop("collided")
+        return d
 
 
 def make_env(behaviour: str, gap: float) -> Any:
@@ -72,6 +75,7 @@ def drive(
     rewards: list[float] = []
     steps_total = fallback_steps = 0
     times: list[float] = []
+    collided: list[int] = []
     for i, seed in enumerate(seeds):
         env = envs[GAPS[i % len(GAPS)]]
         _, info = env.reset(seed=int(seed))
@@ -99,6 +103,8 @@ def drive(
         if detector is not None:
             detector.end_episode()
         collisions += int(info["collision"])
+        if info["collision"]:
+            collided.append(i)
         arrivals += int(info["arrived"])
         rewards.append(total)
         times.append(float(info["time"]))
@@ -112,7 +118,33 @@ def drive(
         fallback_share=fallback_steps / steps_total if steps_total else 0.0,
         collisions=collisions,
         arrivals=arrivals,
+        collided=collided,
     )
+
+
+def inevitable_collisions(
+    ruleset: Any, detector: NoveltyDetector, collided: Sequence[int], *, horizon: int = 30, seed: int = 0
+) -> tuple[int, int]:
+    """Of the collided episodes, how many were already lost when the mode was first flagged: from
+    the first flagged state, every action held while the mode stays out of the old space collides
+    within `horizon` steps. Returns (lost at the first flag, collided episodes with a flag)."""
+    from runtime.ssca.allowed_set import Snapshot, rollout_collides
+
+    first: dict[int, Any] = {}
+    for s in detector.samples:
+        first.setdefault(s.episode, s)
+    spec = rollout_spec(ruleset, lambda m: bool(ruleset.decide(m).out_of_space))
+    rng = np.random.default_rng(seed)
+    lost = seen = 0
+    for ep in collided:
+        s = first.get(ep)
+        if s is None or s.snapshot is None:
+            continue
+        seen += 1
+        snap = Snapshot(s.snapshot, s.mode)
+        if all(rollout_collides(snap, [a], spec, horizon, True, rng) for a in range(len(ACTIONS))):
+            lost += 1
+    return lost, seen
 
 
 def learn(
@@ -168,7 +200,13 @@ def run(
 
     out: dict[str, Any] = {}
     out["shipped"] = drive(Monitor(shipped), behaviour, seeds).to_dict()
-    out["fallback"] = drive(Monitor(shipped), behaviour, seeds, detector=NoveltyDetector(window=window)).to_dict()
+    fb_detector = NoveltyDetector(window=1, seed=seed)  # window 1: the very first flagged state
+    fb = drive(Monitor(shipped), behaviour, seeds, detector=NoveltyDetector(window=window))
+    out["fallback"] = fb.to_dict()
+    # replay the collided episodes, keeping the first flagged state of each (the trajectory up to
+    # it is the same: out-of-space steps get the fallback with any window)
+    drive(Monitor(shipped), behaviour, [seeds[i] for i in fb.collided], detector=fb_detector, keep_snapshots=True)
+    lost, flagged = inevitable_collisions(shipped, fb_detector, list(range(len(fb.collided))), seed=seed)
 
     monitor = Monitor(shipped)  # the running monitor that SSCA updates in place
     report, detector, phase = learn(
@@ -188,6 +226,8 @@ def run(
         "learning_phase": phase.to_dict(),
         "detections": detector.detections,
     }
+    out["fallback"]["collisions_lost_at_first_flag"] = lost
+    out["fallback"]["collided_with_flag"] = flagged
     out["config"] = {
         "behaviour": behaviour,
         "seed": seed,

@@ -1,0 +1,99 @@
+"""SSCA end to end on the real crosswalk (highway-env) with the shipped rules and the runner."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import numerla_dsl
+from numerla_dsl.lint import LintOptions, lint_text
+from runtime.monitor import Monitor
+from runtime.ssca.adopt import adopt
+from runtime.ssca.allowed_set import Snapshot, estimate_set, synthesize_allowed_set
+from runtime.ssca.crosswalk import rollout_spec
+from runtime.ssca.detection import NoveltyDetector
+from runtime.ssca.experiment import drive, learn
+from runtime.ssca.pipeline import SSCAConfig
+
+RULES = Path(__file__).resolve().parents[3] / "rules" / "crosswalk.ssc"
+RUNNER_MODE = {"d_car": 30.0, "v_car": 6.0, "d_ped": 9.0, "v_ped": 5.0, "light": "red"}
+
+
+@pytest.fixture(scope="module")
+def learned():
+    text = RULES.read_text()
+    shipped = numerla_dsl.parse(text, str(RULES))
+    monitor = Monitor(shipped)
+    cfg = SSCAConfig(rollouts=30, horizon=20, seed=3)
+    report, detector, phase = learn(monitor, text, str(RULES), "runner", 16, 3, window=3, config=cfg)
+    return shipped, monitor, report, detector
+
+
+def test_learning_phase_detects_the_runner_and_keeps_samples(learned):
+    _, _, report, detector = learned
+    assert detector.detections > 0
+    assert detector.samples and all(s.snapshot is not None for s in detector.samples)
+    assert all(s.mode["v_ped"] > 1.4 for s in detector.samples)  # only out-of-space steps
+    assert report.guard.to_source() == "v_ped > 1.4"
+    assert all(report.guard.contains(s.mode) for s in detector.samples)
+
+
+def test_synthesised_ruleset_passes_lint_or_is_rejected(learned):
+    shipped, monitor, report, _ = learned
+    if report.candidate is None:  # rejected: reasons given, monitor untouched
+        assert report.attempts and all(a.verification.reasons for a in report.attempts)
+        assert monitor.ruleset is shipped
+        return
+    errors = [d for d in lint_text(report.candidate.text, "runner.ssc", LintOptions()) if d.severity == "error"]
+    assert errors == []
+    for rule in report.candidate.rules:  # provenance on every new rule
+        assert f"rule {rule.name} " in report.candidate.text and rule.provenance
+    assert "SSCA widened v_ped from [-1, 1.4] to [-1, 5]" in report.candidate.text
+
+
+def test_adopted_rules_take_the_runner_into_the_mode_space(learned):
+    shipped, monitor, report, _ = learned
+    assert monitor.decide(RUNNER_MODE).out_of_space
+    assert adopt(monitor, report.verification)
+    d = monitor.decide(RUNNER_MODE)
+    assert not d.out_of_space and d.rule is not None and d.rule.startswith("ssca_1")
+    # the known modes decide as before
+    walker = {"d_car": 30.0, "v_car": 6.0, "d_ped": 9.0, "v_ped": 1.4, "light": "red"}
+    a, b = shipped.decide(walker), monitor.decide(walker)
+    assert a.rule == b.rule and np.array_equal(a.masks["throttle"], b.masks["throttle"])
+
+
+def test_sscap_set_meets_its_bound_or_is_a_single_action(learned):
+    shipped, _, report, detector = learned
+    for cell in report.cells:
+        chosen = cell.allowed.chosen
+        assert len(chosen.actions) >= 1  # never empty
+        if cell.allowed.met:
+            assert chosen.ucb <= cell.allowed.epsilon
+        else:
+            assert len(chosen.actions) == 1
+    # an impossible budget is never met, and still gives one action
+    snaps = [Snapshot(s.snapshot, s.mode) for s in detector.samples[:20]]
+    spec = rollout_spec(shipped, lambda m: m["v_ped"] > 1.4)
+    res = synthesize_allowed_set(snaps, 7, spec, epsilon=1e-9, rollouts=20, horizon=10, fallback=4)
+    assert not res.met and len(res.chosen.actions) == 1
+
+
+def test_rollouts_run_in_copies_and_leave_the_snapshot_untouched(learned):
+    shipped, _, _, detector = learned
+    s = detector.samples[0]
+    before = (s.snapshot.vehicle.position.copy(), s.snapshot.decision_steps)
+    spec = rollout_spec(shipped, lambda m: m["v_ped"] > 1.4)
+    est = estimate_set([Snapshot(s.snapshot, s.mode)], [1], spec, rollouts=3, horizon=15, delta=0.05,
+                       rng=np.random.default_rng(0))  # fmt: skip
+    assert est.rollouts == 1
+    assert np.array_equal(s.snapshot.vehicle.position, before[0]) and s.snapshot.decision_steps == before[1]
+
+
+def test_known_modes_never_flag_novelty():
+    shipped = numerla_dsl.load(RULES)
+    det = NoveltyDetector(window=3)
+    r = drive(Monitor(shipped), "jaywalking", list(range(10)), detector=det)
+    assert det.detections == 0 and det.samples == [] and r.collision_rate == 0.0
