@@ -262,7 +262,7 @@ def raw_values(mode_vars: Sequence[I.RealVar | I.EnumVar], mode: Any) -> list[An
         unknown = [k for k in mode if k not in names]
         if unknown:
             k = unknown[0]
-            close = difflib.get_close_matches(str(k), names, n=1)
+            close = [n for n in names if n.lower() == str(k).lower()] or difflib.get_close_matches(str(k), names, n=1)
             hint = f"; did you mean {close[0]!r}?" if close else f"; known: {', '.join(names)}"
             raise ValueError(f"unknown mode variable {k!r}{hint}")
         return [mode.get(n, _MISSING) for n in names]

@@ -432,6 +432,8 @@ def _real_values(var: I.RealVar, thresholds: list[Fraction], out_of_space: bool)
     inside = [v for t in thresholds for v in _around(float(t)) if var.lo <= Fraction(v) <= var.hi]
     ends = [lo, hi, math.nextafter(lo, math.inf), math.nextafter(hi, -math.inf)]
     options = [st.floats(lo, hi), st.sampled_from(ends)]
+    if math.ceil(lo) <= math.floor(hi):  # a Python int is converted to float64 first
+        options.append(st.integers(math.ceil(lo), math.floor(hi)))
     if inside:
         options += [st.sampled_from(inside)] * 2
     valid = st.one_of(*options)

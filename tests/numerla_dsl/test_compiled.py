@@ -76,3 +76,180 @@ def test_source_text_parses_to_a_ruleset_that_decides_the_same(data: st.DataObje
     assert parsed.mode_names == direct.mode_names
     for m in data.draw(st.lists(modes(gen), min_size=1, max_size=15)):
         assert_same_decision(parsed.decide(m), direct.decide(m), f"mode {m}\n{gen.text}")
+
+
+# ----------------------------------------------------------------------------------------------
+# Exact thresholds
+# ----------------------------------------------------------------------------------------------
+
+from fractions import Fraction  # noqa: E402
+
+from numerla_dsl.compiled import float_threshold  # noqa: E402
+
+_OPS = {"<": float.__lt__, "<=": float.__le__, ">": float.__gt__, ">=": float.__ge__}
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.fractions(max_denominator=10**6).filter(lambda q: abs(q) < 10**6),
+    st.sampled_from(["<", "<=", ">", ">="]),
+    st.integers(-3, 3),
+)
+def test_float_threshold_decides_like_the_exact_comparison(t: Fraction, op: str, ulps: int) -> None:
+    x = float(t)
+    for _ in range(abs(ulps)):
+        x = math.nextafter(x, math.copysign(math.inf, ulps))
+    exact = {"<": Fraction(x) < t, "<=": Fraction(x) <= t, ">": Fraction(x) > t, ">=": Fraction(x) >= t}[op]
+    fop, f = float_threshold(t, op)
+    assert _OPS[fop](x, f) == exact
+
+
+# ----------------------------------------------------------------------------------------------
+# The Python-facing contract
+# ----------------------------------------------------------------------------------------------
+
+SRC = """
+ruleset t
+mode {
+  x : real [0, 10]
+  y : real [-5, 5]
+  light : {red, green}
+}
+action a : {1, 0.5, 0, -1}
+param s : real [0, 15]
+
+rule slow "near":
+  when x < 2 and light == red
+  allow a <= 0, s > y + 5
+rule pair:
+  when x + y >= 3
+  allow a in {0.5, 0}
+otherwise allow a != 1, s <= 10
+
+fallback a = -1, s = 0
+"""
+
+
+@pytest.fixture(scope="module")
+def rs() -> Ruleset:
+    return parse(SRC, "t.ssc")
+
+
+def test_a_moving_strict_bound_that_meets_the_static_end_opens_it(rs: Ruleset) -> None:
+    d = rs.decide({"x": 1.0, "y": -5.0, "light": "red"})  # s > y + 5 = 0 = the declared lo
+    assert d.rule == "slow" and d.intervals["s"] == (0.0, 15.0) and d.interval_open["s"] == (True, False)
+    bd = rs.decide_batch(np.array([[1.0, -5.0, 0.0]]))
+    assert bd.interval_open["s"][0].tolist() == [True, False]
+
+
+def test_batch_of_a_million_rows_is_vectorised_and_matches_single_decisions(rs: Ruleset) -> None:
+    rng = np.random.default_rng(7)
+    X = np.column_stack([rng.uniform(-1, 11, 200_000), rng.uniform(-6, 6, 200_000), rng.integers(0, 3, 200_000)])
+    X[::997, 0] = np.nan
+    bd = rs.decide_batch(X)
+    assert set(np.unique(bd.rule_index).tolist()) == {-2, -1, 0, 1}
+    for i in rng.choice(len(X), 300, replace=False).tolist():
+        assert_same_decision(bd.decision(i), Interpreter(rs.ir).decide(X[i]), f"row {i}")
+        assert bd.rule_index[i] == (lambda d: d.index if d.source == "rule" else -1 if d.source == "otherwise" else -2)(rs.decide(X[i]))
+    assert bd.reason_code[2 * 997] in ("nan",)
+
+
+@pytest.mark.parametrize(
+    "modes, needle",
+    [
+        (np.zeros((4, 2)), r"\(N, 3\) array"),
+        (np.zeros(3), r"\(N, 3\) array"),
+        (np.array([["a", "b", "c"]]), "numeric array"),
+        (np.zeros((2, 3), dtype=complex), "numeric array"),
+        ([[1.0, 2.0], [3.0]], r"\(N, 3\)"),
+    ],
+)
+def test_batch_programmer_errors_raise_value_error(rs: Ruleset, modes: object, needle: str) -> None:
+    with pytest.raises(ValueError, match=needle):
+        rs.decide_batch(modes)  # type: ignore[arg-type]
+
+
+def test_single_mode_programmer_errors_raise_value_error(rs: Ruleset) -> None:
+    with pytest.raises(ValueError, match="unknown mode variable 'z'"):
+        rs.decide({"x": 1.0, "y": 0.0, "light": "red", "z": 1.0})
+    with pytest.raises(ValueError, match="needs 3 values"):
+        rs.decide([1.0, 2.0, 3.0, 4.0])
+    with pytest.raises(ValueError, match="'light' is an enumeration"):
+        rs.decide({"x": 1.0, "y": 0.0, "light": [1]})
+    with pytest.raises(ValueError, match="mapping or a sequence"):
+        rs.decide(3.0)  # type: ignore[arg-type]
+
+
+def test_an_empty_batch_is_fine(rs: Ruleset) -> None:
+    bd = rs.decide_batch(np.zeros((0, 3)))
+    assert len(bd) == 0 and bd.masks["a"].shape == (0, 4) and bd.intervals["s"].shape == (0, 2)
+
+
+def test_mask_logits_single_and_batched(rs: Ruleset) -> None:
+    logits = torch.arange(4, dtype=torch.float32)
+    out = rs.mask_logits(logits, {"x": 1.0, "y": 0.0, "light": "red"})  # slow: a <= 0
+    assert torch.isinf(out[:2]).all() and (out[:2] < 0).all() and torch.equal(out[2:], logits[2:])
+    modes = np.array([[1.0, 0.0, 0.0], [9.0, 0.0, 1.0], [math.nan, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    batch = torch.zeros(4, 4)
+    out = rs.mask_logits(batch, modes, action="a")
+    allowed = torch.isfinite(out)
+    assert allowed.tolist() == [
+        [False, False, True, True],  # slow
+        [False, True, True, False],  # pair
+        [False, False, False, True],  # fallback: exactly the fallback value
+        [False, True, True, True],  # otherwise
+    ]
+    assert torch.equal(rs.mask_logits(batch, rs.decide_batch(modes)), out)
+    assert torch.equal(rs.mask_logits(batch, [dict(zip(rs.mode_names, m)) for m in modes.tolist()]), out)
+    assert rs.mask_logits(batch.requires_grad_(), modes).requires_grad
+
+
+def test_mask_logits_rejects_bad_shapes_and_names(rs: Ruleset) -> None:
+    with pytest.raises(ValueError, match=r"\(N, 4\)"):
+        rs.mask_logits(torch.zeros(3, 5), np.zeros((3, 3)))
+    with pytest.raises(ValueError, match="3 rows of logits but 2 modes"):
+        rs.mask_logits(torch.zeros(3, 4), np.zeros((2, 3)))
+    with pytest.raises(ValueError, match="not a discrete control"):
+        rs.mask_logits(torch.zeros(4), [1.0, 0.0, 0.0], action="s")
+    with pytest.raises(ValueError, match="torch.Tensor"):
+        rs.mask_logits(np.zeros(4), [1.0, 0.0, 0.0])  # type: ignore[arg-type]
+
+
+def test_explain_names_the_deciding_rule_and_the_first_failed_conjunct(rs: Ruleset) -> None:
+    ex = rs.explain({"x": 5.0, "y": 0.0, "light": "red"})
+    assert ex.decision.rule == "pair"
+    assert [(f.rule, f.text) for f in ex.failed] == [("slow", "x < 2")]
+    assert ex.failed[0].span is not None and ex.failed[0].span.line == 12
+    ex = rs.explain({"x": 1.0, "y": 0.0, "light": "green"})
+    assert ex.decision.source == "otherwise"
+    assert [(f.rule, f.text) for f in ex.failed] == [("slow", "light == red"), ("pair", "x + y >= 3")]
+    as_json = ex.to_dict()
+    assert as_json["decision"]["source"] == "otherwise" and as_json["failed"][1]["span"]["line"] == 15
+    ex = rs.explain({"x": 1.0, "y": 0.0, "light": "blue"})
+    assert ex.decision.reason_code == "unknown_member" and ex.failed == []
+
+
+def test_the_shipped_schema_is_current_and_validates_compiled_output(rs: Ruleset) -> None:
+    import json
+
+    import jsonschema
+
+    from numerla_dsl.schema import SCHEMA_PATH, schema_text
+
+    assert SCHEMA_PATH.read_text() == schema_text(), "run `python -m numerla_dsl.schema`"
+    schema = json.loads(SCHEMA_PATH.read_text())
+    jsonschema.Draft202012Validator.check_schema(schema)
+    jsonschema.validate(json.loads(rs.to_json()), schema)
+    bad = json.loads(rs.to_json())
+    bad["rules"][0]["when"]["kind"] = "maybe"
+    with pytest.raises(jsonschema.ValidationError):
+        jsonschema.validate(bad, schema)
+
+
+def test_from_json_rejects_a_broken_file() -> None:
+    with pytest.raises(ValueError):
+        Ruleset.from_json('{"name": "x"}')
+    with pytest.raises(ValueError, match="unknown mode variable"):
+        ir = parse(SRC).ir
+        rule = ir.rules[1].model_copy(update={"when": I.Cmp(expr=I.Linear(coeffs={"nope": 1}), op=">")})
+        Ruleset.from_ir(ir.model_copy(update={"rules": [rule]}))

@@ -1,0 +1,39 @@
+"""The JSON schema of the IR (`numerla compile` output), generated from `ir.RulesetIR`.
+
+The shipped file `ruleset.schema.json` is package data; `python -m numerla_dsl.schema` regenerates
+it after an IR change (a test fails while it is stale). Rationals are strings "p/q" (format
+"fraction").
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+SCHEMA_PATH = Path(__file__).with_name("ruleset.schema.json")
+SCHEMA_ID = "https://numerla.invalid/schema/ruleset.schema.json"
+
+
+def ruleset_schema() -> dict[str, Any]:
+    """The schema as a dict: pydantic's, plus the JSON Schema dialect, an id and the IR version."""
+    from numerla_dsl import ir
+
+    schema = ir.RulesetIR.model_json_schema()
+    return {
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "$id": SCHEMA_ID,
+        "description": f"A compiled numerla rule file (IR version {ir.IR_VERSION}), as printed by `numerla compile`.",
+        **{k: v for k, v in schema.items() if k != "description"},
+    }
+
+
+def schema_text() -> str:
+    return json.dumps(ruleset_schema(), indent=2, sort_keys=True) + "\n"
+
+
+def write_schema(path: Path = SCHEMA_PATH) -> Path:
+    from numerla_dsl.atomic_write import atomic_write_text
+
+    atomic_write_text(path, schema_text())
+    return path
