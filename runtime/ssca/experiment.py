@@ -66,9 +66,11 @@ def drive(
     *,
     detector: NoveltyDetector | None = None,
     keep_snapshots: bool = False,
+    gaps: Sequence[float] | None = None,
 ) -> ConditionResult:
     """Run one episode per seed behind `monitor`; with a `detector`, drive under the fallback while
-    the mode is novel (and, with `keep_snapshots`, keep a simulator copy of every flagged step)."""
+    the mode is novel (and, with `keep_snapshots`, keep a simulator copy of every flagged step).
+    Episode i uses `gaps[i]`, by default `GAPS[i % 3]`."""
     envs = {g: make_env(behaviour, g) for g in GAPS}
     amap = ActionMap(monitor.ruleset)  # a swap keeps the controls (Monitor.swap checks), so it stays valid
     collisions = arrivals = 0
@@ -77,7 +79,7 @@ def drive(
     times: list[float] = []
     collided: list[int] = []
     for i, seed in enumerate(seeds):
-        env = envs[GAPS[i % len(GAPS)]]
+        env = envs[gaps[i] if gaps is not None else GAPS[i % len(GAPS)]]
         _, info = env.reset(seed=int(seed))
         total, done = 0.0, False
         while not done:
@@ -205,7 +207,10 @@ def run(
     out["fallback"] = fb.to_dict()
     # replay the collided episodes, keeping the first flagged state of each (the trajectory up to
     # it is the same: out-of-space steps get the fallback with any window)
-    drive(Monitor(shipped), behaviour, [seeds[i] for i in fb.collided], detector=fb_detector, keep_snapshots=True)
+    drive(
+        Monitor(shipped), behaviour, [seeds[i] for i in fb.collided], detector=fb_detector,
+        keep_snapshots=True, gaps=[GAPS[i % len(GAPS)] for i in fb.collided],
+    )  # fmt: skip
     lost, flagged = inevitable_collisions(shipped, fb_detector, list(range(len(fb.collided))), seed=seed)
 
     monitor = Monitor(shipped)  # the running monitor that SSCA updates in place

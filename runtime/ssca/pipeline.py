@@ -57,7 +57,7 @@ class SSCAConfig:
     epsilon: float = 0.05  # risk budget: P(collision within K steps)
     delta: float = 0.05  # 1 - confidence of the upper bound
     horizon: int = 30  # K, decision steps of lookahead
-    rollouts: int = 200  # per candidate set
+    rollouts: int = 100  # start states (at most) per candidate set
     seed: int = 0
     guard_decimals: int = 2
     range_decimals: int = 0
