@@ -600,7 +600,7 @@ class Lowerer:
         if name in var.members:
             return name
         decl = self.names.get(name)
-        if decl is not None and decl.kind != "let":
+        if decl is not None:
             self.error(
                 "SSC003",
                 span,

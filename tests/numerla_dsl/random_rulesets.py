@@ -86,9 +86,20 @@ def allowed(draw) -> str:
     return ", ".join(parts)
 
 
+def _lowers(text: str) -> bool:
+    from numerla_dsl.frontend import check
+
+    return check(text)[0] is not None
+
+
+def ruleset_text() -> st.SearchStrategy[str]:
+    """A random rule file that has no front-end errors (rarely, `C == y` with C outside y's range
+    is drawn: SSC006; those are filtered out)."""
+    return _ruleset_text().filter(_lowers)
+
+
 @st.composite
-def ruleset_text(draw) -> str:
-    """A random rule file that has no front-end errors."""
+def _ruleset_text(draw) -> str:
     lines = [HEADER.format(tag=draw(st.integers(0, 99)))]
     if draw(st.booleans()):
         lines.append(f"assume {draw(pred(1))}  # an assumption\n")
