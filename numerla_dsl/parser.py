@@ -51,7 +51,7 @@ _HUMAN = {
     "STRING": "a string",
     "CMP_OP": "a comparison (`<`, `<=`, `>`, `>=`, `==`, `!=`)",
     "ADD_OP": "`+`, `-`",
-    "$END": "end of file",
+    "$END": "a new item (`rule`, `let`, `fallback`, ...)",  # a chunk ends where the next item starts
 }
 # The order in which expected things are listed: nouns first, then keywords and punctuation.
 _FIRST = ["NAME", "NUMBER", "STRING", "CMP_OP"]
@@ -413,6 +413,8 @@ def _parse_chunk(
             notes.append(f"the `{head.value}` item that starts at line {head.line} is incomplete")
         if shown is not None and shown.type == "NAME" and "CMP_OP" in e.expected and shown.value in {"is", "equals"}:
             notes.append("write `==` for equality")
+        if shown is not None and shown.value == "," and previous is not None and previous.type == "STAR":
+            notes.append("`allow *` allows everything; it cannot be combined with constraints")
         if shown is not None and shown.value == "=" and "CMP_OP" in e.expected:
             notes.append("write `==` to compare; `=` only appears in `let` and `fallback`")
         diags.append(_diag(path, span, message, notes))
