@@ -67,7 +67,7 @@ def draw(result: dict, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    names = ["shipped", "fallback", "ssca"] + [f"known:\n{k}" for k in result["known"]]
+    names = ["(a) shipped", "(b) fallback", "(c) ssca"] + [f"known:\n{k}" for k in result["known"]]
     data = [result["shipped"], result["fallback"], result["ssca"]] + list(result["known"].values())
     colours = ["#c44e52", "#8c8c8c", "#4c72b0"] + ["#55a868"] * len(result["known"])
     metrics = [("collision_rate", "collision rate"), ("arrival_rate", "arrival rate"),
@@ -76,10 +76,20 @@ def draw(result: dict, path: Path) -> None:
     for ax, (key, label) in zip(axes, metrics):
         vals = [d[key] for d in data]
         ax.bar(range(len(vals)), vals, color=colours)
-        ax.set_xticks(range(len(vals)), names, fontsize=7)
+        ax.set_xticks(range(len(vals)), names, fontsize=7, rotation=20, ha="right")
         ax.set_title(label, fontsize=10)
         for i, v in enumerate(vals):
             ax.text(i, v, f"{v:.3g}", ha="center", va="bottom", fontsize=7)
+    fb = result["fallback"]
+    top = max(d["collision_rate"] for d in data)
+    axes[0].set_ylim(0, top * 1.9 if top > 0 else 1.0)  # room for the note above the bars
+    if "collisions_lost_at_first_flag" in fb:
+        axes[0].text(
+            0.98, 0.97,
+            f"(b): {fb['collisions_lost_at_first_flag']} of {fb['collided_with_flag']} collisions are lost\n"
+            "at the first sight of the runner:\nevery action collides from there",
+            transform=axes[0].transAxes, ha="right", va="top", fontsize=7,
+        )  # fmt: skip
     cfg = result["config"]
     fig.suptitle(
         f"runner (novel mode), {result['ssca']['episodes']} episodes per condition, seed {cfg['seed']}; "
