@@ -16,7 +16,7 @@ from numerla_dsl.diagnostics import Diagnostic, RulesetError
 if TYPE_CHECKING:  # the compiled function is imported lazily: `check` does not need numpy
     from numerla_dsl.compiled import Ruleset
 
-MAX_FILE_BYTES = 1 << 20  # 1 MiB: a rule file is a few KB; anything this big is a mistake
+MAX_FILE_BYTES = 512 * 1024  # a rule file is a few KB; one this big is a mistake (and slow to lex)
 READ_ERROR = "SSC000"
 
 

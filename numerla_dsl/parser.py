@@ -161,8 +161,11 @@ def _lex(text: str, lines: _Lines, path: str | None) -> tuple[list[Token], list[
                 while stop < len(text) and not text[stop].isspace() and _unknown_at(text, stop):
                     stop += 1
                 message = f"unexpected character {_show_chars(text[bad:stop])}"
-            if len(diags) < MAX_SYNTAX_ERRORS:
-                diags.append(_diag(path, lines.span(bad, stop), message, _char_notes(text[bad:stop])))
+            diags.append(_diag(path, lines.span(bad, stop), message, _char_notes(text[bad:stop])))
+            if len(diags) >= MAX_SYNTAX_ERRORS:
+                # Stop here: resuming costs a copy of the rest of the text each time.
+                diags.append(_diag(path, lines.span(stop, stop), f"too many syntax errors; stopped after {MAX_SYNTAX_ERRORS}"))
+                break
             offset = stop
     return tokens, comments, diags
 
