@@ -38,6 +38,14 @@ def counterexample_text(cx: Counterexample) -> list[str]:
     return lines
 
 
+def explain_command(path: str, cx: Counterexample) -> str:
+    """The `numerla explain` call that replays a counterexample (reals in full precision)."""
+    import shlex
+
+    args = " ".join(f"--mode {shlex.quote(f'{k}={v!r}' if isinstance(v, float) else f'{k}={v}')}" for k, v in cx.mode.items())
+    return f"numerla explain {shlex.quote(path)} {args}"
+
+
 def _snippet(text: str | None, d: Diagnostic) -> list[str]:
     if text is None:
         return []
@@ -73,6 +81,7 @@ def render_text(results: list[FileResult], summary: bool = True) -> str:
             out.extend(f"   = note: {n}" for n in d.notes)
             if d.counterexample is not None:
                 out.extend("   " + line for line in counterexample_text(d.counterexample))
+                out.append("   reproduce: " + explain_command(d.path or r.path, d.counterexample))
         for n in r.notes:
             out.append(f"{r.path}: note: {n}")
     if summary:

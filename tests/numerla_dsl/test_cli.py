@@ -211,3 +211,18 @@ def test_analyses_skipped_note_and_strict(tmp_path: Path) -> None:
     codes = [d["code"] for d in json.loads(r.output)["files"][0]["diagnostics"]]
     assert "SSC102" in codes and r.exit_code == 0  # a warning only
     assert lint("--strict", str(shadowed)).exit_code == 1
+
+
+def test_counterexample_reproduce_line_replays_with_explain(tmp_path: Path) -> None:
+    import shlex
+
+    gap = tmp_path / "gap.ssc"
+    gap.write_text(EXAMPLE.read_text().replace("otherwise allow throttle not in {1.0}", ""))
+    r = lint(str(gap))
+    assert r.exit_code == 1 and "SSC101" in r.output
+    line = next(x for x in r.output.splitlines() if x.strip().startswith("reproduce: "))
+    argv = shlex.split(line.split("reproduce: ", 1)[1])
+    assert argv[:2] == ["numerla", "explain"]
+    replay = runner.invoke(app, argv[1:])
+    assert replay.exit_code == 0
+    assert "the fallback applies: no rule matches" in replay.output
