@@ -1044,18 +1044,17 @@ class Ruleset:
                     _walk_literals(a, lit)
         self._lit = lit
         n = len(ir.mode)
-        row_lits = [key for key in lit if key[0] == "row"]
-        enum_lits = [key for key in lit if key[0] == "enum"]
-        # Literal order: rows first (one matrix product), then enum lookups.
-        order = {key: i for i, key in enumerate(row_lits + enum_lits)}
-        self._lit_order = order
-        # Every row is tested as `Aa @ [x, 1] > 0`. A one-variable row becomes `x - f' > 0` or
-        # `f' - x > 0` with f' a float (x >= f is x > prev(f)): its float sign is exact. A row over
-        # several variables is `> 0` outside the band |value| <= eps, which is re-evaluated exactly.
-        Aa = np.zeros((len(row_lits), n + 1))
-        eps = np.zeros(len(row_lits))
-        near_rows: list[int] = []
-        for j, key in enumerate(row_lits):
+        # One-variable rows are `x > f'` or `x < f'` for a float f' (x >= f is x > prev(f)), exact
+        # for every float x: they are column comparisons, grouped by (variable, direction) so one
+        # broadcast compare fills a block of rows. Rows over several variables are one matrix
+        # product `A @ [x, 1]`; outside the band |value| <= eps their float sign is exact, inside it
+        # they are re-evaluated with Fractions. (A product with one-hot rows would compute the
+        # one-variable rows too, at ten times the memory traffic.)
+        singles: dict[tuple[int, str], list[tuple[float, tuple]]] = {}
+        multi: list[tuple] = []
+        for key in lit:
+            if key[0] != "row":
+                continue
             row = comp.rows[key[1]]
             if len(row.coeffs) == 1:
                 p, c = row.coeffs[0]
@@ -1063,36 +1062,45 @@ class Ruleset:
                 op = (">" if row.strict else ">=") if c > 0 else ("<" if row.strict else "<=")
                 fop, f = float_threshold(t, op)  # type: ignore[misc]
                 if fop == ">=":
-                    Aa[j, p], Aa[j, n] = 1.0, -math.nextafter(f, -math.inf)
-                elif fop == ">":
-                    Aa[j, p], Aa[j, n] = 1.0, -f
+                    fop, f = ">", math.nextafter(f, -math.inf)
                 elif fop == "<=":
-                    Aa[j, p], Aa[j, n] = -1.0, math.nextafter(f, math.inf)
-                else:
-                    Aa[j, p], Aa[j, n] = -1.0, f
+                    fop, f = "<", math.nextafter(f, math.inf)
+                singles.setdefault((p, fop), []).append((f, key))
             else:
-                near_rows.append(j)
-                eps[j] = self._eps(row)
-                for p, c in row.coeffs:
-                    Aa[j, p] = float(c)
-                Aa[j, n] = float(row.const)
-        # Range rows (x >= lo is x - prev(lo) > 0, x <= hi is next(hi) - x > 0), after the literals.
-        space_rows = []
-        for p, v in enumerate(ir.mode):
+                multi.append(key)
+        order: dict[tuple, int] = {}
+        self._single_groups: list[tuple[int, bool, np.ndarray, int, int]] = []  # (col, greater, f, start, stop)
+        for (p, fop), items in sorted(singles.items()):
+            start = len(order)
+            for _, key in items:
+                order[key] = len(order)
+            self._single_groups.append((p, fop == ">", np.array([f for f, _ in items])[:, None], start, len(order)))
+        self._multi_start = len(order)
+        Am = np.zeros((len(multi), n + 1))
+        eps = np.zeros(len(multi))
+        for j, key in enumerate(multi):
+            row = comp.rows[key[1]]
+            order[key] = len(order)
+            for p, c in row.coeffs:
+                Am[j, p] = float(c)
+            Am[j, n] = float(row.const)
+            eps[j] = self._eps(row)
+        self._Am, self._eps_multi, self._multi_keys = Am, eps[:, None], multi
+        self._n_rows = len(order)
+        enum_lits = [key for key in lit if key[0] == "enum"]
+        for key in enum_lits:
+            order[key] = len(order)
+        self._lit_order = order
+        # The mode space as per-column float thresholds: lo' < x < hi' (exact, as above).
+        lo_v, hi_v = [], []
+        for v in ir.mode:
             if isinstance(v, I.RealVar):
                 (lop, lof), (hop, hif) = float_threshold(Fraction(v.lo), ">="), float_threshold(Fraction(v.hi), "<=")  # type: ignore[misc]
             else:
                 (lop, lof), (hop, hif) = (">=", 0.0), ("<", float(len(v.members)))
-            r1 = np.zeros(n + 1)
-            r1[p], r1[n] = 1.0, -(math.nextafter(lof, -math.inf) if lop == ">=" else lof)
-            r2 = np.zeros(n + 1)
-            r2[p], r2[n] = -1.0, (math.nextafter(hif, math.inf) if hop == "<=" else hif)
-            space_rows += [r1, r2]
-        Aa = np.vstack([Aa] + space_rows) if space_rows else Aa
-        eps = np.concatenate([eps, np.zeros(len(space_rows))])
-        self._Aa, self._eps_rows = Aa, eps
-        self._near_rows = np.asarray(near_rows, dtype=np.intp)
-        self._row_lits = row_lits
+            lo_v.append(math.nextafter(lof, -math.inf) if lop == ">=" else lof)
+            hi_v.append(math.nextafter(hif, math.inf) if hop == "<=" else hif)
+        self._space_lo, self._space_hi = np.array(lo_v)[:, None], np.array(hi_v)[:, None]
         self._enum_lits = [(key[1], np.array([i in key[2] for i in range(len(ir.mode[key[1]].members))])) for key in enum_lits]
         # Guards: each a DNF (conjunctions of literal ids) unless that would blow up (then the tree).
         self._dnfs: list[list[list[int]] | None] = []
@@ -1164,7 +1172,7 @@ class Ruleset:
             ok[:, p] &= col == np.floor(col)
         return ok
 
-    _CHUNK = 16384
+    _CHUNK = 32768  # modes per chunk: the literal block stays in cache
 
     def decide_batch(self, modes: np.ndarray) -> BatchDecision:
         """Decide N modes at once: `modes` is an (N, n_mode_vars) float array, columns in declaration
@@ -1230,7 +1238,7 @@ class Ruleset:
                 reason[bad] = code[bad]
                 bad_col[bad] = p
         # 3. Guards: OR of ANDs of literal rows, then the first rule that holds.
-        plan = np.full(N, n_rules, dtype=np.intp)
+        plan = np.full(N, n_rules, dtype=np.int16 if n_rules < 32000 else np.intp)
         for k in range(n_rules - 1, -1, -1):
             dnf = self._dnfs[k]
             sat = self._dnf_batch(dnf, T) if dnf is not None else self._tree_batch(self._guards[k], T)
@@ -1258,14 +1266,13 @@ class Ruleset:
                 continue
             p = self._all_plans[k]
             rows = np.nonzero(plan == k)[0]
-            Tk = T[:, rows]
             for name, d in p.discrete.items():
                 if not d.dynamic:
                     continue
                 m = masks[name][rows]
                 for choice, atoms in d.dynamic:
                     for a in atoms:
-                        m[:, choice] &= self._tree_batch(a, Tk)
+                        m[:, choice] &= self._tree_batch(a, T, rows)
                 masks[name][rows] = m
                 empty[rows] |= ~m.any(axis=1)
             for name, iv in p.intervals.items():
@@ -1273,7 +1280,7 @@ class Ruleset:
                     continue
                 ok = np.ones(rows.size, dtype=bool)
                 for a in iv.nonempty:
-                    ok &= self._tree_batch(a, Tk)
+                    ok &= self._tree_batch(a, T, rows)
                 empty[rows] |= ~ok
                 Xk = X[rows]
                 lo = np.full(rows.size, float(iv.lo))
@@ -1303,34 +1310,31 @@ class Ruleset:
         np.take(self._plan_rule_index, plan, out=rule_index)
 
     def _literals(self, X: np.ndarray, idx_cols: dict[int, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-        """(n_literals, N) bool and the (N,) in-space flags: one matrix product gives every row
-        (exact, see _build_batch) and the range checks; enumeration atoms are table lookups."""
-        n_rows = len(self._row_lits)
+        """(n_literals, N) bool and the (N,) in-space flags (see _build_batch for the exactness)."""
         N, n = X.shape
-        n_lit = n_rows + len(self._enum_lits)
-        Xa = np.empty((N, n + 1))
-        Xa[:, :n] = X
-        Xa[:, n] = 1.0
-        R = self._Aa @ Xa.T
-        T = np.empty((R.shape[0] + len(self._enum_lits), N), dtype=bool)
-        np.greater(R, 0.0, out=T[: R.shape[0]])
-        if self._near_rows.size:
-            sub = R[self._near_rows]
-            near = np.abs(sub) <= self._eps_rows[self._near_rows][:, None]
+        XT = np.ascontiguousarray(X.T)
+        T = np.empty((len(self._lit_order), N), dtype=bool)
+        for p, greater, f, start, stop in self._single_groups:
+            (np.greater if greater else np.less)(XT[p], f, out=T[start:stop])
+        if self._multi_keys:
+            Xa = np.empty((n + 1, N))
+            Xa[:n] = XT
+            Xa[n] = 1.0
+            R = self._Am @ Xa
+            block = T[self._multi_start : self._n_rows]
+            np.greater(R, 0.0, out=block)
+            near = np.abs(R) <= self._eps_multi
             if near.any():
-                for jj, i in zip(*np.nonzero(near)):
-                    j = int(self._near_rows[jj])
-                    row = self._comp.rows[self._row_lits[j][1]]
-                    T[j, i] = row.exact(X[i].tolist())
-        # the range rows sit after the literal rows; move the enum lookups to follow the literals
-        space = T[n_rows : R.shape[0]]
-        valid = np.logical_and.reduce(space, axis=0) if space.shape[0] else np.ones(N, dtype=bool)
+                for j, i in zip(*np.nonzero(near)):
+                    row = self._comp.rows[self._multi_keys[j][1]]
+                    block[j, i] = row.exact(X[i].tolist())
+        ok = (XT > self._space_lo) & (XT < self._space_hi)
+        valid = np.logical_and.reduce(ok, axis=0) if n else np.ones(N, dtype=bool)
         for p in self._enum_cols:
-            col = X[:, p]
-            valid &= col == np.floor(col)
+            valid &= XT[p] == np.floor(XT[p])
         for e, (p, table) in enumerate(self._enum_lits):
-            T[n_rows + e] = table[idx_cols[p]]
-        return T[:n_lit], valid
+            T[self._n_rows + e] = table[idx_cols[p]]
+        return T, valid
 
     @staticmethod
     def _dnf_batch(dnf: list[list[int]], T: np.ndarray) -> np.ndarray | bool | None:
@@ -1348,13 +1352,15 @@ class Ruleset:
                 out |= acc
         return out
 
-    def _tree_batch(self, tree: _Tree, T: np.ndarray) -> np.ndarray:
+    def _tree_batch(self, tree: _Tree, T: np.ndarray, cols: np.ndarray | None = None) -> np.ndarray:
+        """An NNF tree over the literal rows (only the modes `cols`, if given)."""
         kind = tree[0]
         if kind == "const":
-            return np.full(T.shape[1], tree[1], dtype=bool)
+            return np.full(T.shape[1] if cols is None else cols.size, tree[1], dtype=bool)
         if kind in ("row", "enum"):
-            return T[self._lit_order[_lit_key(tree)]]
-        parts = [self._tree_batch(k, T) for k in tree[1]]
+            row = T[self._lit_order[_lit_key(tree)]]
+            return row if cols is None else row[cols]
+        parts = [self._tree_batch(k, T, cols) for k in tree[1]]
         return np.logical_and.reduce(parts) if kind == "and" else np.logical_or.reduce(parts)
 
     # -- torch ---------------------------------------------------------------------------------

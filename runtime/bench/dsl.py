@@ -1,0 +1,206 @@
+"""`numerla bench --only dsl`: the compiled SSC function against the reference interpreter.
+
+Figures (each next to the interpreter measured in the same run):
+
+* single-mode decision latency, median and p99, for generated 20-rule and 200-rule files
+  (goal: median <= 10 us at 20 rules, more than 20x faster than the interpreter);
+* batch throughput in modes per second for 10^6 modes (goal: >= 5e6 modes/s at 20 rules on one
+  core). The batch runs in a child process started with OPENBLAS/OMP/MKL threads = 1 (and torch
+  threads = 1): the BLAS thread count is fixed when numpy loads, so it cannot be lowered later.
+
+The rule files are generated (seeded) in the shape of `rules/crosswalk.ssc`: speed bands with a
+stopping-distance comparison over two variables, pedestrian and light tests, some allowed sets
+with bounds that move with the mode, and an `otherwise`. They go through the real front end.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import subprocess
+import sys
+import time
+from typing import Any
+
+from runtime.bench import BenchResult
+
+GROUP = "dsl"
+
+
+def rule_text(n_rules: int, seed: int = 0) -> str:
+    """A crosswalk-like rule file with `n_rules` rules (deterministic for a seed)."""
+    rng = random.Random(seed)
+    lines = [
+        f'ruleset bench{n_rules} "generated for numerla bench"',
+        "mode {",
+        "  d_car : real [0, 120]",
+        "  v_car : real [0, 20]",
+        "  d_ped : real [-1, 20]",
+        "  v_ped : real [-1, 3]",
+        "  light : {unseen, red, yellow, green}",
+        "}",
+        "action throttle : {1.0, 0.5, 0.25, 0.0, -0.25, -0.5, -1.0}",
+        "param target_speed : real [0, 15]",
+        "let to_crossing = d_car - 40",
+        "",
+    ]
+    for k in range(n_rules):
+        kind = k % 4
+        lo = rng.randrange(0, 19)
+        if kind == 0:
+            a, b = rng.randrange(5, 30) / 10, rng.randrange(-50, 50) / 10
+            when = f"{lo} <= v_car < {lo + 1} and to_crossing >= {a} * v_car + {b}"
+            allow = rng.choice(["throttle >= -0.25", "throttle <= 0", "throttle == -1.0", "*"])
+        elif kind == 1:
+            light = rng.choice(["red", "yellow", "green"])
+            c = rng.randrange(0, 19)
+            when = f"light == {light} and d_ped > {c} and to_crossing < {rng.randrange(0, 60)}"
+            allow = f"throttle <= 0, target_speed <= v_car / 2 + {rng.randrange(1, 5)}"
+        elif kind == 2:
+            c, d = rng.randrange(0, 19), rng.randrange(0, 30) / 10
+            when = f"0 <= d_ped <= {c} or v_ped > {d} and light != unseen"
+            allow = "throttle in {0.0, -0.25, -0.5}"
+        else:
+            when = f"to_crossing > {rng.randrange(0, 80)} and v_car <= {lo + 1}"
+            allow = f"throttle >= -0.5, target_speed <= {rng.randrange(2, 15)}"
+        lines += [f"rule r{k}:", f"  when {when}", f"  allow {allow}", ""]
+    lines += ["otherwise allow throttle <= 0.25", "fallback throttle = -1.0, target_speed = 0"]
+    return "\n".join(lines) + "\n"
+
+
+def random_modes(n: int, seed: int = 1) -> list[dict[str, Any]]:
+    rng = random.Random(seed)
+    lights = ["unseen", "red", "yellow", "green"]
+    return [
+        {
+            "d_car": rng.uniform(0, 120),
+            "v_car": rng.uniform(0, 20),
+            "d_ped": rng.uniform(-1, 20),
+            "v_ped": rng.uniform(-1, 3),
+            "light": rng.choice(lights),
+        }
+        for _ in range(n)
+    ]
+
+
+def _latencies(fn: Any, modes: list[dict[str, Any]], repeat: int) -> list[float]:
+    """Per-call wall time in us (perf_counter_ns around each call; its own cost is ~0.05 us)."""
+    clock = time.perf_counter_ns
+    out: list[float] = []
+    for _ in range(repeat):
+        for m in modes:
+            t0 = clock()
+            fn(m)
+            out.append((clock() - t0) / 1000.0)
+    return out
+
+
+def _pct(xs: list[float], q: float) -> float:
+    s = sorted(xs)
+    return s[min(len(s) - 1, int(q * len(s)))]
+
+
+def _single(n_rules: int, quick: bool) -> list[BenchResult]:
+    import numerla_dsl
+    from numerla_dsl.interpreter import Interpreter
+
+    rs = numerla_dsl.parse(rule_text(n_rules), f"bench{n_rules}.ssc")
+    oracle = Interpreter(rs.ir)
+    modes = random_modes(2000 if not quick else 300)
+    for m in modes[:200]:  # warm up, and make sure both agree on what is being timed
+        assert rs.decide(m).rule == oracle.decide(m).rule
+    fast = _latencies(rs.decide, modes, 5 if not quick else 2)
+    slow = _latencies(oracle.decide, modes[: (500 if not quick else 100)], 1)
+    goal_med = "<= 10 us, > 20x faster than the interpreter" if n_rules == 20 else "> 20x faster than the interpreter"
+    return [
+        BenchResult(
+            GROUP,
+            f"decide, {n_rules} rules, median",
+            _pct(fast, 0.5),
+            "us",
+            baseline=_pct(slow, 0.5),
+            baseline_name="interpreter median",
+            goal=goal_med,
+        ),
+        BenchResult(
+            GROUP,
+            f"decide, {n_rules} rules, p99",
+            _pct(fast, 0.99),
+            "us",
+            baseline=_pct(slow, 0.99),
+            baseline_name="interpreter p99",
+        ),
+    ]
+
+
+def _batch_worker(n_rules: int, n_modes: int, reps: int) -> dict[str, float]:
+    """Runs in the child process (one BLAS / torch thread)."""
+    import numpy as np
+    import torch
+
+    torch.set_num_threads(1)
+    import numerla_dsl
+    from numerla_dsl.interpreter import Interpreter
+
+    rs = numerla_dsl.parse(rule_text(n_rules), f"bench{n_rules}.ssc")
+    rng = np.random.default_rng(3)
+    X = np.column_stack(
+        [
+            rng.uniform(0, 120, n_modes),
+            rng.uniform(0, 20, n_modes),
+            rng.uniform(-1, 20, n_modes),
+            rng.uniform(-1, 3, n_modes),
+            rng.integers(0, 4, n_modes).astype(float),
+        ]
+    )
+    rs.decide_batch(X[:1000])  # warm up
+    best = min(_timed(lambda: rs.decide_batch(X)) for _ in range(reps))
+    oracle = Interpreter(rs.ir)
+    sample = X[:300].tolist()
+    slow = _timed(lambda: [oracle.decide(v) for v in sample])
+    return {"batch": n_modes / best, "interpreter": len(sample) / slow}
+
+
+def _timed(fn: Any) -> float:
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
+
+
+def _batch(n_rules: int, quick: bool) -> BenchResult:
+    n_modes = 10**5 if quick else 10**6
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    proc = subprocess.run(
+        [sys.executable, "-m", "runtime.bench.dsl", "batch", str(n_rules), str(n_modes), "2" if quick else "3"],
+        capture_output=True,
+        text=True,
+        env=env,
+        check=True,
+    )
+    got = json.loads(proc.stdout.strip().splitlines()[-1])
+    return BenchResult(
+        GROUP,
+        f"decide_batch, {n_rules} rules, {n_modes:.0e} modes, 1 thread",
+        got["batch"],
+        "modes/s",
+        baseline=got["interpreter"],
+        baseline_name="interpreter, one mode at a time",
+        goal=">= 5e6 modes/s" if n_rules == 20 else None,
+    )
+
+
+def run(quick: bool) -> list[BenchResult]:
+    results: list[BenchResult] = []
+    for n_rules in (20, 200):
+        results += _single(n_rules, quick)
+    for n_rules in (20, 200):
+        results.append(_batch(n_rules, quick))
+    return results
+
+
+if __name__ == "__main__":  # the batch child: python -m runtime.bench.dsl batch N_RULES N_MODES REPS
+    if len(sys.argv) == 5 and sys.argv[1] == "batch":
+        print(json.dumps(_batch_worker(int(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4]))))
+    else:
+        raise SystemExit("usage: python -m runtime.bench.dsl batch N_RULES N_MODES REPS")
