@@ -11,6 +11,7 @@ downstream (lowering, the compiled function, the Z3 translation).
 
 from __future__ import annotations
 
+import bisect
 import dataclasses
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -91,8 +92,6 @@ class _Lines:
             pos = text.find("\n", pos + 1)
 
     def at(self, offset: int) -> tuple[int, int]:
-        import bisect
-
         i = bisect.bisect_right(self.starts, offset) - 1
         return i + 1, offset - self.starts[i] + 1
 
@@ -131,22 +130,30 @@ def _lex(text: str, lines: _Lines, path: str | None) -> tuple[list[Token], list[
     diags: list[Diagnostic] = []
     offset = 0
     while offset <= len(text):
+        base_line, base_col = lines.at(offset)
         try:
-            for tok in lark.lex(text[offset:], dont_ignore=True):
-                start = tok.start_pos + offset
-                end = start + len(tok.value)
-                if tok.type == "COMMENT":
-                    line_start = lines.starts[lines.at(start)[0] - 1]
-                    own = text[line_start:start].strip() == ""
-                    comments.append(cst.Comment(tok.value.rstrip(), lines.span(start, end), own))
+            for tok in lark.lex(text[offset:] if offset else text, dont_ignore=True):
+                kind = tok.type
+                if kind.startswith("__IGNORE"):
                     continue
-                if tok.type.startswith("__IGNORE"):
+                if offset:  # resumed after a bad character: shift to positions in the whole text
+                    tok = Token(
+                        kind,
+                        tok.value,
+                        tok.start_pos + offset,
+                        tok.line + base_line - 1,
+                        tok.column + (base_col - 1 if tok.line == 1 else 0),
+                        tok.end_line + base_line - 1,
+                        tok.end_column + (base_col - 1 if tok.end_line == 1 else 0),
+                        tok.end_pos + offset,
+                    )
+                if kind == "COMMENT":
+                    start, end = tok.start_pos, tok.end_pos
+                    own = text[start - tok.column + 1 : start].strip() == ""
+                    span = cst.Span(tok.line, tok.column, tok.end_line, tok.end_column, start, end)
+                    comments.append(cst.Comment(tok.value.rstrip(), span, own))
                     continue
-                line, col = lines.at(start)
-                end_line, end_col = lines.at(end)
-                tokens.append(
-                    Token(tok.type, tok.value, start, line, col, end_line, end_col, end)
-                )
+                tokens.append(tok)
             break
         except UnexpectedCharacters as e:
             bad = offset + e.pos_in_stream
@@ -452,8 +459,9 @@ class _CstBuilder(Transformer_NonRecursive):
         self.lines = lines
         self.depth: dict[int, tuple[object, int]] = {}
 
-    def _span(self, meta) -> cst.Span:
-        return self.lines.span(meta.start_pos, meta.end_pos)
+    @staticmethod
+    def _span(meta) -> cst.Span:
+        return cst.Span(meta.line, meta.column, meta.end_line, meta.end_column, meta.start_pos, meta.end_pos)
 
     def _depth(self, node) -> int:
         entry = self.depth.get(id(node))
