@@ -29,7 +29,11 @@ def register(app: typer.Typer) -> None:
         ),
         episodes: int = typer.Option(60, "--episodes", min=1, help="Learning episodes to collect samples in."),
         seed: int = typer.Option(0, "--seed", help="Seed of the episodes and of the rollouts."),
-        window: int = typer.Option(3, "--window", min=1, help="W: steps out of the mode space before a mode is novel."),
+        window: int = typer.Option(3, "--window", min=1, help="W: flagged steps in a row before a mode is novel."),
+        surprise: float = typer.Option(
+            5.0, "--surprise-threshold",
+            help="Also flag a step when the belief's surprise (-log of the best known mode's likelihood) exceeds this; <= 0 turns it off.",
+        ),  # fmt: skip
         epsilon: float = typer.Option(0.05, "--epsilon", help="Risk budget: P(collision within K steps) per state."),
         confidence: float = typer.Option(0.95, "--confidence", help="Confidence of the Clopper-Pearson upper bound."),
         horizon: int = typer.Option(30, "--horizon", min=1, help="K: lookahead steps (0.1 s each) of each rollout."),
@@ -93,8 +97,9 @@ def register(app: typer.Typer) -> None:
         with err.status(f"driving {episodes} {behaviour} episodes and synthesising ..."):
             try:
                 report, detector, phase = learn(
-                    monitor, text, str(rules), behaviour, episodes, seed, window=window, config=cfg
-                )
+                    monitor, text, str(rules), behaviour, episodes, seed, window=window, config=cfg,
+                    surprise_threshold=surprise if surprise > 0 else None,
+                )  # fmt: skip
             except ValueError as exc:
                 err.print(f"error: {exc}", markup=False)
                 raise typer.Exit(2)

@@ -39,6 +39,8 @@ class NoveltyDetector:
     samples: list[NovelSample] = field(default_factory=list)
     known: list[dict[str, Any]] = field(default_factory=list)
     detections: int = 0  # how many times the mode became novel
+    flagged_by_surprise: int = 0  # flagged steps the surprise score flagged (alone or not)
+    flagged_out_of_space: int = 0
     _flagged_run: int = 0
     _clear_run: int = 0
     _pending: deque = field(default_factory=deque)  # flagged samples before the window fills
@@ -59,18 +61,24 @@ class NoveltyDetector:
         surprise: float | None = None,
         snapshot: Any = None,
         reason: str | None = None,
+        explained: bool = False,
     ) -> bool:
         """Record one step; returns whether the mode is novel after it (drive under the fallback).
 
         ``snapshot`` is kept with a flagged sample; pass a zero-argument callable to copy the
-        simulator only on the steps that are flagged."""
+        simulator only on the steps that are flagged. ``explained``: a rule synthesised for an
+        earlier novel mode decided this step, so that mode is known now and its surprise (the
+        belief still lacks it) does not flag."""
         self._step += 1
         by_surprise = (
-            self.surprise_threshold is not None
+            not explained
+            and self.surprise_threshold is not None
             and surprise is not None
             and float(surprise) > self.surprise_threshold
         )
         flagged = bool(out_of_space) or by_surprise
+        self.flagged_by_surprise += int(by_surprise)
+        self.flagged_out_of_space += int(bool(out_of_space))
         if flagged:
             why = reason or ("out of the mode space" if out_of_space else f"surprise {float(surprise):.3g}")
             snap = snapshot() if callable(snapshot) else snapshot  # copied only when it is kept

@@ -28,6 +28,18 @@ from runtime.ssca.detection import NoveltyDetector
 from runtime.ssca.pipeline import SSCAConfig, SynthesisReport, synthesize
 
 TRAIN_SEED_OFFSET = 1_000_000  # learning-phase seeds never coincide with evaluation seeds
+KNOWN_BEHAVIOURS: tuple[str, ...] = ("well_behaved", "jaywalking")  # the modes the belief knows
+SURPRISE_THRESHOLD = 5.0
+"""-log of the best known mode's likelihood above which a step is flagged: 5 means every known mode
+gives the transition a probability below 0.7%. A known pedestrian never scores above
+-log(0.03) = 3.5 (a jaywalker's start), a 5 m/s runner scores the cap, -log(1e-9) = 20.7."""
+
+
+def known_belief(modes: Sequence[str] = KNOWN_BEHAVIOURS) -> Any:
+    """The belief over the known modes only (the novel mode is, by definition, not among them)."""
+    from runtime.cola.belief import Belief
+
+    return Belief.from_registry(modes=list(modes))
 
 
 @dataclass
@@ -67,10 +79,14 @@ def drive(
     detector: NoveltyDetector | None = None,
     keep_snapshots: bool = False,
     gaps: Sequence[float] | None = None,
+    belief: Any = None,
+    explained_rules: frozenset[str] = frozenset(),
 ) -> ConditionResult:
     """Run one episode per seed behind `monitor`; with a `detector`, drive under the fallback while
     the mode is novel (and, with `keep_snapshots`, keep a simulator copy of every flagged step).
-    Episode i uses `gaps[i]`, by default `GAPS[i % 3]`."""
+    Episode i uses `gaps[i]`, by default `GAPS[i % 3]`. With a `belief` (over the known modes,
+    `runtime.cola.belief.Belief`) its surprise score feeds the detector too; a step decided by one
+    of `explained_rules` (rules SSCA adopted) is not flagged by surprise."""
     envs = {g: make_env(behaviour, g) for g in GAPS}
     amap = ActionMap(monitor.ruleset)  # a swap keeps the controls (Monitor.swap checks), so it stays valid
     collisions = arrivals = 0
@@ -80,16 +96,24 @@ def drive(
     collided: list[int] = []
     for i, seed in enumerate(seeds):
         env = envs[gaps[i] if gaps is not None else GAPS[i % len(GAPS)]]
-        _, info = env.reset(seed=int(seed))
+        obs, info = env.reset(seed=int(seed))
+        if belief is not None:
+            belief.reset()
         total, done = 0.0, False
         while not done:
             mode = info["mode"]
             decision = monitor.decide(mode)
             novel = False
             if detector is not None:
+                surprise = None
+                if belief is not None:
+                    belief.update(obs)
+                    surprise = belief.surprise
                 novel = detector.observe(
                     mode,
                     out_of_space=decision.out_of_space,
+                    surprise=surprise,
+                    explained=decision.rule in explained_rules,
                     snapshot=(lambda e=env: snapshot(e)) if keep_snapshots else None,
                     reason=decision.reason,
                 )
@@ -98,7 +122,7 @@ def drive(
             else:
                 action = fastest_allowed(amap.env_mask(decision))
             fallback_steps += int(novel or decision.source == "fallback")
-            _, r, terminated, truncated, info = env.step(action)
+            obs, r, terminated, truncated, info = env.step(action)
             total += float(r)
             steps_total += 1
             done = terminated or truncated
@@ -159,12 +183,17 @@ def learn(
     *,
     window: int = 3,
     config: SSCAConfig | None = None,
+    surprise_threshold: float | None = SURPRISE_THRESHOLD,
+    known_behaviours: Sequence[str] = KNOWN_BEHAVIOURS,
 ) -> tuple[SynthesisReport, NoveltyDetector, ConditionResult]:
     """The learning phase: drive `episodes` under the fallback-on-novelty agent, keep the samples,
     synthesise and verify a rule. The caller adopts it (`runtime.ssca.adopt.adopt`)."""
-    detector = NoveltyDetector(window=window, seed=seed)
+    detector = NoveltyDetector(window=window, surprise_threshold=surprise_threshold, seed=seed)
     seeds = [TRAIN_SEED_OFFSET + seed * 10_000 + i for i in range(episodes)]
-    phase = drive(monitor, behaviour, seeds, detector=detector, keep_snapshots=True)
+    phase = drive(
+        monitor, behaviour, seeds, detector=detector, keep_snapshots=True,
+        belief=known_belief(known_behaviours) if surprise_threshold is not None else None,
+    )  # fmt: skip
     cfg = config or SSCAConfig(seed=seed)
     base = monitor.ruleset
     report = synthesize(
@@ -188,7 +217,8 @@ def run(
     train_episodes: int = 60,
     window: int = 3,
     config: SSCAConfig | None = None,
-    known_behaviours: Sequence[str] = ("well_behaved", "jaywalking"),
+    known_behaviours: Sequence[str] = KNOWN_BEHAVIOURS,
+    surprise_threshold: float | None = SURPRISE_THRESHOLD,
 ) -> dict[str, Any]:
     """The three conditions on the novel behaviour, and the shipped rules on the known modes."""
     import numerla_dsl
@@ -203,7 +233,14 @@ def run(
     out: dict[str, Any] = {}
     out["shipped"] = drive(Monitor(shipped), behaviour, seeds).to_dict()
     fb_detector = NoveltyDetector(window=1, seed=seed)  # window 1: the very first flagged state
-    fb = drive(Monitor(shipped), behaviour, seeds, detector=NoveltyDetector(window=window))
+    def detector() -> NoveltyDetector:
+        return NoveltyDetector(window=window, surprise_threshold=surprise_threshold, seed=seed)
+
+    def belief() -> Any:
+        return known_belief(known_behaviours) if surprise_threshold is not None else None
+
+    fb_det = detector()
+    fb = drive(Monitor(shipped), behaviour, seeds, detector=fb_det, belief=belief())
     out["fallback"] = fb.to_dict()
     # replay the collided episodes, keeping the first flagged state of each (the trajectory up to
     # it is the same: out-of-space steps get the fallback with any window)
@@ -214,22 +251,30 @@ def run(
     lost, flagged = inevitable_collisions(shipped, fb_detector, list(range(len(fb.collided))), seed=seed)
 
     monitor = Monitor(shipped)  # the running monitor that SSCA updates in place
-    report, detector, phase = learn(
-        monitor, text, path, behaviour, train_episodes, seed, window=window, config=config
-    )
+    report, learned, phase = learn(
+        monitor, text, path, behaviour, train_episodes, seed, window=window, config=config,
+        surprise_threshold=surprise_threshold, known_behaviours=known_behaviours,
+    )  # fmt: skip
     adopted = adopt(monitor, report.verification) if report.verification is not None else False
-    out["ssca"] = drive(monitor, behaviour, seeds, detector=NoveltyDetector(window=window)).to_dict()
-    out["known"] = {
-        b: drive(Monitor(shipped), b, seeds, detector=NoveltyDetector(window=window)).to_dict()
-        for b in known_behaviours
-    }
+    new_rules = frozenset(r.name for r in report.candidate.rules) if adopted and report.candidate else frozenset()
+    c_det = detector()
+    out["ssca"] = drive(monitor, behaviour, seeds, detector=c_det, belief=belief(), explained_rules=new_rules).to_dict()
+    out["ssca"]["detections"] = c_det.detections
+    out["fallback"]["detections"] = fb_det.detections
+    out["known"] = {}
+    for b in known_behaviours:
+        k_det = detector()
+        out["known"][b] = drive(Monitor(shipped), b, seeds, detector=k_det, belief=belief()).to_dict()
+        out["known"][b]["detections"] = k_det.detections
     out["synthesis"] = {
         **report.summary(),
         "placement": report.candidate.placement if report.candidate else None,
         "adopted": adopted,
         "learning_episodes": train_episodes,
         "learning_phase": phase.to_dict(),
-        "detections": detector.detections,
+        "detections": learned.detections,
+        "flagged_steps_out_of_space": learned.flagged_out_of_space,
+        "flagged_steps_by_surprise": learned.flagged_by_surprise,
     }
     out["fallback"]["collisions_lost_at_first_flag"] = lost
     out["fallback"]["collided_with_flag"] = flagged
@@ -237,6 +282,8 @@ def run(
         "behaviour": behaviour,
         "seed": seed,
         "window": window,
+        "surprise_threshold": surprise_threshold,
+        "belief_modes": list(known_behaviours),
         "policy": "speed-seeking (highest allowed throttle)",
         "gaps": list(GAPS),
         "rules": path,

@@ -112,8 +112,7 @@ def test_a_candidate_with_a_syntax_error_is_rejected_with_positions():
 )  # fmt: skip
 def test_adoption_never_changes_a_decision_on_the_old_mode_space(d_car, v_car, v_ped, light):
     """The guard lies beyond the old ranges, so the old function is kept on its old domain."""
-    _, _, _, text = _candidate("throttle <= -0.5")
-    new = _adopted(text)
+    new = _adopted(_safe_text())
     old = _old()
     mode = {"d_car": d_car, "v_car": v_car, "v_ped": v_ped, "light": light}
     a, b = old.decide(mode), new.decide(mode)
@@ -122,6 +121,12 @@ def test_adoption_never_changes_a_decision_on_the_old_mode_space(d_car, v_car, v
 
 
 _CACHE: dict[str, object] = {}
+
+
+def _safe_text() -> str:
+    if "safe" not in _CACHE:
+        _CACHE["safe"] = _candidate("throttle <= -0.5")[3]
+    return _CACHE["safe"]  # type: ignore[return-value]
 
 
 def _adopted(text: str):

@@ -34,6 +34,8 @@ def learned():
 def test_learning_phase_detects_the_runner_and_keeps_samples(learned):
     _, _, report, detector = learned
     assert detector.detections > 0
+    # both criteria fire on a runner: out of the mode space, and the known-mode belief's surprise
+    assert detector.flagged_out_of_space > 0 and detector.flagged_by_surprise > 0
     assert detector.samples and all(s.snapshot is not None for s in detector.samples)
     assert all(s.mode["v_ped"] > 1.4 for s in detector.samples)  # only out-of-space steps
     assert report.guard.to_source() == "v_ped > 1.4"
