@@ -149,12 +149,12 @@ class Lowerer:
             elif isinstance(item, cst.ModeDecl):
                 for var in item.vars:
                     node = self.mode_var(var)
-                    if self.declare(var.name, "enum" if isinstance(node, ir.EnumVar) else "real", node, index):
-                        if node is not None:
-                            mode.append(node)
+                    kind = "broken" if node is None else "enum" if isinstance(node, ir.EnumVar) else "real"
+                    if self.declare(var.name, kind, node, index) and node is not None:
+                        mode.append(node)
             elif isinstance(item, cst.ControlDecl):
                 node = self.control(item)
-                if self.declare(item.name, "control", node, index) and node is not None:
+                if self.declare(item.name, "control" if node is not None else "broken", node, index) and node is not None:
                     controls.append(node)
         for index, item in enumerate(items):
             if isinstance(item, cst.LetDecl):
@@ -274,7 +274,8 @@ class Lowerer:
     def declare(self, name: cst.Name, kind: str, node: object, index: int) -> bool:
         prior = self.names.get(name.text)
         if prior is not None:
-            what = {"real": "mode variable", "enum": "mode variable", "control": "action or param", "let": "let"}[prior.kind]
+            what = {"real": "mode variable", "enum": "mode variable", "control": "action or param", "let": "let",
+                    "broken": "name"}[prior.kind]
             self.error(
                 "SSC005",
                 name.span,
@@ -465,6 +466,8 @@ class Lowerer:
                 or self._suggest(expr.name, list(self.names)),
             )
             return None
+        if decl.kind == "broken":
+            return None  # its declaration has an error, already reported
         if decl.kind == "real":
             return _Lin({expr.name: Fraction(1)})
         if decl.kind == "let":
@@ -542,6 +545,8 @@ class Lowerer:
     def compare(self, left: cst.Expr, op: cst.Name, right: cst.Expr, ctx: Context, span: cst.Span) -> ir.Pred | None:
         ispan, text = span.to_ir(), self._src(span)
         kl, kr = self._kind_of(left), self._kind_of(right)
+        if "broken" in (kl, kr):
+            return None  # a variable whose declaration has an error: its kind is unknown
         if "enum" in (kl, kr):
             var, other, opname = (left, right, op.text) if kl == "enum" else (right, left, _FLIP[op.text])
             return self.enum_compare(var, opname, other, op, ctx, span)  # type: ignore[arg-type]
@@ -619,6 +624,8 @@ class Lowerer:
     def membership(self, p: cst.Membership, ctx: Context) -> ir.Pred | None:
         span, text = p.span.to_ir(), self._src(p.span)
         kind = self._kind_of(p.subject)
+        if kind == "broken":
+            return None
         if not p.items.items:
             self.error("SSC008", p.items.span, "empty set `{}`: nothing can be a member")
             return None
@@ -769,8 +776,8 @@ class Lowerer:
         elif kind == "let":
             self.error("SSC003", _expr_span(expr), f"the let `{shown}` cannot be constrained in an allowed set",
                        ["an allowed set constrains actions and params"])
-        elif isinstance(expr, cst.Ref) and expr.name in self.broken_names:
-            pass
+        elif kind == "broken" or (isinstance(expr, cst.Ref) and expr.name in self.broken_names):
+            pass  # already reported
         elif isinstance(expr, cst.Ref):
             controls = [n for n, d in self.names.items() if d.kind == "control"]
             self.error("SSC002", expr.span, f"undefined name `{shown}`", self._suggest(shown, controls) or self._suggest(shown, list(self.names)))
@@ -781,6 +788,8 @@ class Lowerer:
     def allow_constraint(self, c: cst.Pred) -> list[ir.Member | ir.Bound] | None:
         span, text = c.span.to_ir(), self._src(c.span)
         if isinstance(c, cst.Membership):
+            if self._kind_of(c.subject) == "broken":
+                return None
             if self._kind_of(c.subject) != "control":
                 self._not_a_control(c.subject, c.span)
                 return None
@@ -798,6 +807,8 @@ class Lowerer:
         for i, op_tok in enumerate(c.ops):
             left, right = c.operands[i], c.operands[i + 1]
             pspan = _expr_span(left).cover(_expr_span(right))
+            if "broken" in (self._kind_of(left), self._kind_of(right)):
+                return None
             if self._kind_of(left) == "control":
                 ctl_ref, other, op = left, right, op_tok.text
             elif self._kind_of(right) == "control":
@@ -873,6 +884,9 @@ class Lowerer:
             if kind is None:
                 self.error("SSC002", item.name.span, f"undefined name `{name}`",
                            self._suggest(name, [c.name for c in controls]))
+                ok = False
+                continue
+            if kind == "broken":
                 ok = False
                 continue
             if kind != "control":
