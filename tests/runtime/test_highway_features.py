@@ -95,14 +95,27 @@ def test_binding_stays_in_the_mode_space_on_real_driving(ruleset) -> None:
     assert len(seen_rules) >= 3
 
 
-def test_rules_forbid_faster_when_closing_in(ruleset) -> None:
+def test_rules_brake_when_closing_in_fast(ruleset) -> None:
     env = gym.make("highway-fast-v0")
     ego, road = lone_scene(env)
+    ego.speed = 25.0
     place(road, ego, ego.lane_index[2], 25.0, ego.speed - 8.0)
     d = ruleset.decide(highway_mode(env))
-    assert d.rule is not None and d.rule.startswith("danger")
-    assert not d.masks["meta"][3]  # FASTER
-    assert d.masks["meta"][4]  # SLOWER
+    assert d.rule == "brake"
+    assert d.masks["meta"].tolist() == [False, False, False, False, True]  # SLOWER only
+
+
+def test_rules_escape_sideways_at_the_lowest_speed(ruleset) -> None:
+    """At 20 m/s SLOWER cannot slow the car further: an open lane is the way out."""
+    env = gym.make("highway-fast-v0")
+    ego, road = lone_scene(env)
+    ego.speed = 20.0
+    lane_id = ego.lane_index[2]
+    place(road, ego, lane_id, 12.0, 18.0)
+    d = ruleset.decide(highway_mode(env))
+    assert d.rule is not None and d.rule.startswith("escape")
+    assert d.masks["meta"][4] and not d.masks["meta"][3]  # SLOWER allowed, FASTER not
+    assert d.masks["meta"][0] or d.masks["meta"][2]  # a lane change is allowed
 
 
 def test_shield_lowers_the_crash_rate_of_an_aggressive_agent() -> None:
