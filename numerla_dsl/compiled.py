@@ -6,10 +6,13 @@ reference interpreter (`numerla_dsl.interpreter`, exact rationals):
 * **one mode** (`decide`): a Python function generated for this rule file (`if guard0: return ...`
   with every guard a straight-line boolean expression over local floats), returning a decision
   precomputed at compile time whenever the deciding rule's allowed set does not move with the mode;
-* **a batch** (`decide_batch`): numpy. Every atom of every guard and every moving bound is one row
-  of a matrix `A`, so one `A @ X.T + b` per chunk gives all of them; guards are DNFs over those atoms
-  (conjunction counts by a second matrix product), enumeration atoms are table lookups. There is no
-  Python loop over modes.
+* **a batch** (`decide_batch`): numpy, in chunks of modes. Every atom of every guard and of every
+  moving allowed set is a linear inequality `a.x + b > 0`, evaluated for all modes at once: the
+  atoms over several variables by one matrix product `A @ [X, 1].T`, the atoms over one variable
+  (most of them) as grouped column comparisons `x > f` (the same product with one-hot rows, at a
+  tenth of the memory traffic); enumeration atoms are table lookups. Each guard is compiled once to
+  a DNF over those atoms (boolean ANDs and ORs of whole rows), and the first rule that holds is
+  picked by masked assignment in reverse rule order. There is no Python loop over modes.
 
 Exactness (why the differential test can demand equality). Inputs are float64 (a Python int or
 Fraction is first converted to float64); the meaning of a guard is the exact rational comparison

@@ -94,11 +94,12 @@ class Interpreter:
         raise ValueError(f"unknown predicate node {type(p).__name__}")
 
     def first_failed(self, when: Any, values: Values) -> Any:
-        """The first conjunct of `when` that is false (the whole `when` if it is not a conjunction)."""
+        """The first conjunct of `when` that is false, looking inside nested conjunctions (a chained
+        comparison `0 <= x < 10` is one): the whole `when` if it is not a conjunction."""
         if isinstance(when, I.And):
             for a in when.args:
                 if not self.holds(a, values):
-                    return a
+                    return self.first_failed(a, values) if isinstance(a, I.And) else a
         return when
 
     # -- rule 3: the allowed set ---------------------------------------------------------------

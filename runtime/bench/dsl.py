@@ -58,11 +58,11 @@ def rule_text(n_rules: int, seed: int = 0) -> str:
             when = f"light == {light} and d_ped > {c} and to_crossing < {rng.randrange(0, 60)}"
             allow = f"throttle <= 0, target_speed <= v_car / 2 + {rng.randrange(1, 5)}"
         elif kind == 2:
-            c, d = rng.randrange(0, 19), rng.randrange(0, 30) / 10
-            when = f"0 <= d_ped <= {c} or v_ped > {d} and light != unseen"
+            c, d = rng.randrange(0, 18), rng.randrange(0, 25) / 10
+            when = f"{c} <= d_ped <= {c + 2} and (v_ped > {d} or light == yellow) and light != unseen"
             allow = "throttle in {0.0, -0.25, -0.5}"
         else:
-            when = f"to_crossing > {rng.randrange(0, 80)} and v_car <= {lo + 1}"
+            when = f"to_crossing > {rng.randrange(40, 80)} and v_car <= {lo / 4}"
             allow = f"throttle >= -0.5, target_speed <= {rng.randrange(2, 15)}"
         lines += [f"rule r{k}:", f"  when {when}", f"  allow {allow}", ""]
     lines += ["otherwise allow throttle <= 0.25", "fallback throttle = -1.0, target_speed = 0"]
@@ -113,7 +113,23 @@ def _single(n_rules: int, quick: bool) -> list[BenchResult]:
     fast = _latencies(rs.decide, modes, 5 if not quick else 2)
     slow = _latencies(oracle.decide, modes[: (500 if not quick else 100)], 1)
     goal_med = "<= 10 us, > 20x faster than the interpreter" if n_rules == 20 else "> 20x faster than the interpreter"
-    return [
+    # The worst case: modes where `otherwise` decides, so every guard is evaluated.
+    worst = [m for m in modes if rs.decide(m).source == "otherwise"][:300]
+    extra = []
+    if worst:
+        w_fast = _latencies(rs.decide, worst, 5 if not quick else 2)
+        w_slow = _latencies(oracle.decide, worst[:100], 1)
+        extra.append(
+            BenchResult(
+                GROUP,
+                f"decide, {n_rules} rules, every guard tried (otherwise decides), median",
+                _pct(w_fast, 0.5),
+                "us",
+                baseline=_pct(w_slow, 0.5),
+                baseline_name="interpreter median",
+            )
+        )
+    return extra + [
         BenchResult(
             GROUP,
             f"decide, {n_rules} rules, median",

@@ -253,3 +253,20 @@ def test_from_json_rejects_a_broken_file() -> None:
         ir = parse(SRC).ir
         rule = ir.rules[1].model_copy(update={"when": I.Cmp(expr=I.Linear(coeffs={"nope": 1}), op=">")})
         Ruleset.from_ir(ir.model_copy(update={"rules": [rule]}))
+
+
+def test_explain_looks_inside_a_chained_comparison() -> None:
+    rs = parse(SRC.replace("when x + y >= 3", "when 0 <= y < 1 and x > 5"), "t.ssc")
+    ex = rs.explain({"x": 9.0, "y": 2.0, "light": "green"})
+    assert [(f.rule, f.text) for f in ex.failed] == [("slow", "x < 2"), ("pair", "y < 1")]
+
+
+def test_the_fallback_of_an_empty_moving_set_names_the_rule_and_control(rs: Ruleset) -> None:
+    # slow allows a <= 0 and s > y + 5; at y = 5 s > 10 is fine, so use a file where it empties
+    tight = parse(SRC.replace("s > y + 5", "s > y + 10"), "t.ssc")
+    d = tight.decide({"x": 1.0, "y": 5.0, "light": "red"})  # s > 15 = the declared hi: empty
+    assert (d.source, d.reason_code, d.out_of_space) == ("fallback", "empty_set", False)
+    assert "rule 'slow'" in d.reason and "'s'" in d.reason
+    bd = tight.decide_batch(np.array([[1.0, 5.0, 0.0], [1.0, 4.0, 0.0]]))
+    assert bd.reason_code.tolist() == ["empty_set", ""] and bd.rule_index.tolist() == [-2, 0]
+    assert bd.intervals["s"][1].tolist() == [14.0, 15.0] and bd.interval_open["s"][1].tolist() == [True, False]
