@@ -5,6 +5,12 @@
 steps (`swap`). It never raises into the control loop: a bad input, a failing feature function, an
 empty allowed set or any internal error applies the rule file's `fallback` and records why.
 
+Fail-safe reason codes (`Decision.reason_code`, counted in `stats.fallback_reasons`): the compiled
+function's `missing`, `nan`, `infinite`, `out_of_range`, `unknown_member`, `no_rule`,
+`empty_set`; and the monitor's own `features` (the feature function raised) and `error` (anything
+else: a wrong shape, an unknown name, a fault inside the monitor). Out-of-space inputs (the first
+five) are also kept in `novel_candidates` with the mode and the step, for SSCA.
+
 Replacement of a disallowed action (documented choice, see `filter`):
 
 * discrete, with `probs` (probabilities or logits; only their order matters): the allowed action
@@ -12,7 +18,16 @@ Replacement of a disallowed action (documented choice, see `filter`):
 * discrete numeric, no `probs`: the allowed choice nearest in value to the proposal (ties: the
   first in declaration order);
 * discrete symbolic, no `probs`: the first allowed choice in declaration order;
-* interval (continuous action or param): the proposal clipped into the interval.
+* an invalid proposal (not an index of the control): the fallback value if allowed, else the
+  first allowed choice;
+* interval (continuous action or param): the proposal clipped into the interval (NaN: the
+  fallback value, clipped).
+
+Lookahead (`prepare`): a forecast step that is a distribution gets the intersection of the allowed
+sets of its modes with weight >= eps, or the most probable mode's set where that is empty.
+
+Wrappers that decide once per step and filter later use `assess` / `assess_from` and `enforce`
+(`SafetyShield` does); `decide`, `mask` and `filter` are those two halves in one call.
 
 Concurrency: everything that depends on the rule version lives in one immutable `_Compiled`
 object. Each public call reads `self._state` exactly once, so `swap` (a single reference

@@ -222,3 +222,28 @@ def test_highway_random_agent_behind_the_shield() -> None:
         if terminated or truncated:
             shield.reset(seed=int(rng.integers(1000)))
     assert monitor.stats.fallbacks == 0  # the binding stays inside the rule file's mode space
+
+
+def test_continuous_action_is_clipped_through_the_wrapper() -> None:
+    rules = numerla_dsl.parse(
+        "ruleset pendulum\nmode { cos_theta : real [-1, 1]\n  speed : real [-8, 8] }\n"
+        "action torque : real [-2, 2]\n"
+        "rule spinning: when speed > 4 or speed < -4\n  allow torque <= 0.5, torque >= -0.5\n"
+        "otherwise allow *\nfallback torque = 0\n"
+    )
+    env = gym.make("Pendulum-v1")
+    shield = SafetyShield(env, Monitor(rules), features=lambda obs, info: [float(obs[0]), float(obs[2])])
+    obs, _ = shield.reset(seed=0)
+    rng = np.random.default_rng(0)
+    clipped = 0
+    for _ in range(200):
+        speed = float(obs[2])
+        proposal = rng.uniform(-2, 2, size=(1,)).astype(np.float32)
+        obs, _, _, _, info = shield.step(proposal)
+        applied = info["shield"]["applied"]
+        if abs(speed) > 4:
+            assert -0.5 <= applied <= 0.5
+            clipped += abs(float(proposal[0])) > 0.5
+        else:
+            assert applied == pytest.approx(float(proposal[0]))
+    assert clipped > 10
