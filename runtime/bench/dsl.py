@@ -171,20 +171,27 @@ def _batch_worker(n_rules: int, n_modes: int, reps: int) -> dict[str, float]:
         ]
     )
     rs.decide_batch(X[:1000])  # warm up
-    best = min(_timed(lambda: rs.decide_batch(X)) for _ in range(reps))
+    runs = [_timed(lambda: rs.decide_batch(X)) for _ in range(reps)]
     oracle = Interpreter(rs.ir)
     sample = X[:300].tolist()
-    slow = _timed(lambda: [oracle.decide(v) for v in sample])
-    return {"batch": n_modes / best, "interpreter": len(sample) / slow}
+    wall, cpu = _timed(lambda: [oracle.decide(v) for v in sample])
+    return {
+        "batch": n_modes / min(w for w, _ in runs),
+        "batch_cpu": n_modes / min(c for _, c in runs),
+        "interpreter": len(sample) / wall,
+        "interpreter_cpu": len(sample) / cpu,
+    }
 
 
-def _timed(fn: Any) -> float:
-    t0 = time.perf_counter()
+def _timed(fn: Any) -> tuple[float, float]:
+    """(wall seconds, CPU seconds of this process). On a shared machine the CPU time is what one
+    core would take; the wall time also counts waiting for a core."""
+    t0, c0 = time.perf_counter(), time.process_time()
     fn()
-    return time.perf_counter() - t0
+    return time.perf_counter() - t0, time.process_time() - c0
 
 
-def _batch(n_rules: int, quick: bool) -> BenchResult:
+def _batch(n_rules: int, quick: bool) -> list[BenchResult]:
     n_modes = 10**5 if quick else 10**6
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
     proc = subprocess.run(
@@ -195,15 +202,18 @@ def _batch(n_rules: int, quick: bool) -> BenchResult:
         check=True,
     )
     got = json.loads(proc.stdout.strip().splitlines()[-1])
-    return BenchResult(
-        GROUP,
-        f"decide_batch, {n_rules} rules, {n_modes:.0e} modes, 1 thread",
-        got["batch"],
-        "modes/s",
-        baseline=got["interpreter"],
-        baseline_name="interpreter, one mode at a time",
-        goal=">= 5e6 modes/s" if n_rules == 20 else None,
-    )
+    return [
+        BenchResult(
+            GROUP,
+            f"decide_batch, {n_rules} rules, {n_modes:.0e} modes, 1 thread, {clock}",
+            got[key],
+            "modes/s",
+            baseline=got[base],
+            baseline_name=f"interpreter, one mode at a time, {clock}",
+            goal=">= 5e6 modes/s" if n_rules == 20 else None,
+        )
+        for clock, key, base in (("wall clock", "batch", "interpreter"), ("CPU time", "batch_cpu", "interpreter_cpu"))
+    ]
 
 
 def run(quick: bool) -> list[BenchResult]:
@@ -211,7 +221,7 @@ def run(quick: bool) -> list[BenchResult]:
     for n_rules in (20, 200):
         results += _single(n_rules, quick)
     for n_rules in (20, 200):
-        results.append(_batch(n_rules, quick))
+        results += _batch(n_rules, quick)
     return results
 
 
