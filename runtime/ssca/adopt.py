@@ -196,8 +196,10 @@ def render_candidate(
     widenings: Sequence[Widening],
     rules: Sequence[NewRule],
     index: int,
+    tightened: Sequence[tuple[int, str, Sequence[str]]] = (),
 ) -> str:
-    """The base text with the ranges widened and `rules` inserted before rule `index`."""
+    """The base text with the ranges widened and `rules` inserted before rule `index`;
+    `tightened` replaces old rules' allowed sets: (rule index, new allow source, comment lines)."""
     lines = base_text.splitlines()
     edits: list[tuple[int, int, list[str]]] = []  # (line index, lines replaced, new lines)
     by_name = {w.var: w for w in widenings}
@@ -218,8 +220,20 @@ def render_candidate(
         if n != 1:
             raise ValueError(f"cannot find the range of {var.name!r} in {decl!r}")
         edits.append((li, 1, [f"{indent}# {w.comment()}", line[:start] + new_decl + line[end:]]))
+    for i, allow, comments in tightened:
+        rule = ir.rules[i]
+        a = rule.allow.span
+        if rule.span is None or a is None or a.line != a.end_line:
+            raise ValueError(f"rule {rule.name!r}: cannot edit an allowed set without a one-line span")
+        head = rule.span.line - 1
+        if a.line - 1 == head:
+            raise ValueError(f"rule {rule.name!r}: `allow` on the rule's first line is not supported")
+        line = lines[a.line - 1]
+        edits.append((a.line - 1, 1, [line[: a.column - 1] + allow + line[a.end_column - 1 :]]))
+        edits.append((head, 1, [f"# {c}" if c else "#" for c in comments] + [lines[head]]))
     edits.append((_insertion_line(lines, ir, index), 0, _rule_block(rules)))
-    for li, n, new in sorted(edits, key=lambda e: e[0], reverse=True):
+    # bottom-up, and at one line a replacement before an insertion, so line numbers stay valid
+    for li, n, new in sorted(edits, key=lambda e: (e[0], e[1]), reverse=True):
         lines[li : li + n] = new
     text = "\n".join(lines) + "\n"
     return _formatted(text)

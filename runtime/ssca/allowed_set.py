@@ -182,39 +182,45 @@ def synthesize_allowed_set(
     rollouts: int = 100,
     seed: int = 0,
     fallback: int | None = None,
+    candidates: Sequence[int] | None = None,
 ) -> AllowedSetResult:
     """The largest prefix of the risk ranking whose upper confidence bound is <= epsilon.
 
     When no set meets the bound: the single action with the lowest bound (SSCAP's objective),
-    ``fallback`` (the behaviour before SSCA) on a tie; `met` is False."""
+    ``fallback`` (the behaviour before SSCA) on a tie; `met` is False. ``candidates`` restricts the
+    sets to those actions (default: all)."""
     rng = np.random.default_rng(seed)
-    per_action = [
-        estimate_set(snapshots, [a], spec, rollouts=rollouts, horizon=horizon, delta=delta, rng=rng, hold=True)
-        for a in range(n_actions)
-    ]
+    pool = list(candidates) if candidates is not None else list(range(n_actions))
+    if not pool:
+        raise ValueError("no candidate actions")
+    est = {
+        a: estimate_set(snapshots, [a], spec, rollouts=rollouts, horizon=horizon, delta=delta, rng=rng, hold=True)
+        for a in pool
+    }
+    per_action = [est[a] for a in pool]
     # lower risk first; among equals the caller's preference (e.g. faster first) decides
     pref_rank = {a: i for i, a in enumerate(spec.preference or range(n_actions))}
-    ranking = sorted(range(n_actions), key=lambda a: (per_action[a].ucb, pref_rank.get(a, n_actions)))
+    ranking = sorted(pool, key=lambda a: (est[a].ucb, pref_rank.get(a, n_actions)))
     prefixes: list[SetEstimate] = []
     chosen: SetEstimate | None = None
-    for j in range(1, n_actions + 1):
+    for j in range(1, len(pool) + 1):
         members = ranking[:j]
-        if per_action[members[-1]].ucb > epsilon:
+        if est[members[-1]].ucb > epsilon:
             break  # a member that alone breaks the bound cannot be in a set that meets it
-        est = (
-            per_action[members[0]]
+        e = (
+            est[members[0]]
             if j == 1
             else estimate_set(snapshots, members, spec, rollouts=rollouts, horizon=horizon, delta=delta, rng=rng)
         )
-        prefixes.append(est)
-        if est.ucb <= epsilon:
-            chosen = SetEstimate(tuple(sorted(est.actions)), est.rollouts, est.unsafe, est.ucb)
+        prefixes.append(e)
+        if e.ucb <= epsilon:
+            chosen = SetEstimate(tuple(sorted(e.actions)), e.rollouts, e.unsafe, e.ucb)
         else:
             break
     if chosen is not None:
         return AllowedSetResult(chosen, True, epsilon, delta, horizon, per_action, prefixes)
     # SSCAP's own objective: the lowest risk; the fallback wins a tie (it is what ran before)
-    best = per_action[ranking[0]].ucb
-    pick = fallback if fallback is not None and per_action[fallback].ucb <= best else ranking[0]
-    safest = per_action[pick]
+    best = est[ranking[0]].ucb
+    pick = fallback if fallback in est and est[fallback].ucb <= best else ranking[0]
+    safest = est[pick]
     return AllowedSetResult(safest, False, epsilon, delta, horizon, per_action, prefixes)

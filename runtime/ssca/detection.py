@@ -35,15 +35,20 @@ class NoveltyDetector:
     surprise_threshold: float | None = None  # None: out-of-space reports only
     max_known: int = 2000
     seed: int = 0
+    # steps kept from *before* a novel mode showed (mode and snapshot), for tightening the old
+    # partitions that led into it; 0 keeps none (and copies nothing)
+    precursor_window: int = 0
     novel: bool = False
     samples: list[NovelSample] = field(default_factory=list)
     known: list[dict[str, Any]] = field(default_factory=list)
     detections: int = 0  # how many times the mode became novel
+    precursors: list[NovelSample] = field(default_factory=list)
     flagged_by_surprise: int = 0  # flagged steps the surprise score flagged (alone or not)
     flagged_out_of_space: int = 0
     _flagged_run: int = 0
     _clear_run: int = 0
     _pending: deque = field(default_factory=deque)  # flagged samples before the window fills
+    _recent: deque = field(default_factory=deque)  # the last unflagged steps (precursor_window)
     _episode: int = 0
     _step: int = 0
     _known_seen: int = 0
@@ -94,10 +99,17 @@ class NoveltyDetector:
                     self.detections += 1
                     self.samples.extend(self._pending)
                     self._pending.clear()
+                    self.precursors.extend(self._recent)
+                    self._recent.clear()
         else:
             self._flagged_run = 0
             self._pending.clear()
             self._remember_known(mode)
+            if self.precursor_window > 0 and not self.novel:
+                snap = snapshot() if callable(snapshot) else snapshot
+                self._recent.append(NovelSample(dict(mode), self._step, self._episode, snap, "precursor"))
+                while len(self._recent) > self.precursor_window:
+                    self._recent.popleft()
             if self.novel:
                 self._clear_run += 1
                 if self._clear_run >= self.window:
@@ -111,6 +123,7 @@ class NoveltyDetector:
         self.novel = False
         self._flagged_run = self._clear_run = 0
         self._pending.clear()
+        self._recent.clear()
 
     def _remember_known(self, mode: Mapping[str, Any]) -> None:
         """Reservoir sampling: a uniform sample of every unflagged mode seen, of bounded size."""

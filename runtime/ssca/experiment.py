@@ -29,6 +29,7 @@ from runtime.ssca.pipeline import SSCAConfig, SynthesisReport, synthesize
 
 TRAIN_SEED_OFFSET = 1_000_000  # learning-phase seeds never coincide with evaluation seeds
 KNOWN_BEHAVIOURS: tuple[str, ...] = ("well_behaved", "jaywalking")  # the modes the belief knows
+PRECURSOR_WINDOW = 20  # steps (2 s) kept from before a novel mode shows, for `tighten_old`
 SURPRISE_THRESHOLD = 5.0
 """-log of the best known mode's likelihood above which a step is flagged: 5 means every known mode
 gives the transition a probability below 0.7%. A known pedestrian never scores above
@@ -114,7 +115,7 @@ def drive(
                     out_of_space=decision.out_of_space,
                     surprise=surprise,
                     explained=decision.rule in explained_rules,
-                    snapshot=(lambda e=env: snapshot(e)) if keep_snapshots else None,
+                    snapshot=(lambda e=env: snapshot(e)) if keep_snapshots else None,  # copied when kept
                     reason=decision.reason,
                 )
             if novel:
@@ -188,14 +189,18 @@ def learn(
 ) -> tuple[SynthesisReport, NoveltyDetector, ConditionResult]:
     """The learning phase: drive `episodes` under the fallback-on-novelty agent, keep the samples,
     synthesise and verify a rule. The caller adopts it (`runtime.ssca.adopt.adopt`)."""
-    detector = NoveltyDetector(window=window, surprise_threshold=surprise_threshold, seed=seed)
+    cfg = config or SSCAConfig(seed=seed)
+    detector = NoveltyDetector(
+        window=window, surprise_threshold=surprise_threshold, seed=seed,
+        precursor_window=PRECURSOR_WINDOW if cfg.tighten_old else 0,
+    )  # fmt: skip
     seeds = [TRAIN_SEED_OFFSET + seed * 10_000 + i for i in range(episodes)]
     phase = drive(
         monitor, behaviour, seeds, detector=detector, keep_snapshots=True,
         belief=known_belief(known_behaviours) if surprise_threshold is not None else None,
     )  # fmt: skip
-    cfg = config or SSCAConfig(seed=seed)
     base = monitor.ruleset
+    amap = ActionMap(base)
     report = synthesize(
         rules_text,
         rules_path,
@@ -204,6 +209,9 @@ def learn(
         lambda in_cell: rollout_spec(base, in_cell),
         [ACTIONS[i] for i in range(len(ACTIONS))],
         cfg,
+        precursors=detector.precursors,
+        rollout_factory=rollout_spec,
+        env_mask=amap.env_mask,
     )
     return report, detector, phase
 

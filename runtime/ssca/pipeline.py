@@ -47,6 +47,7 @@ from runtime.ssca.guard import Guard, synthesize_guard
 from runtime.ssca.refine import Cell as CellInfo
 from runtime.ssca.refine import Cells, cells_from_old_rules
 from runtime.ssca.regions import satisfiable
+from runtime.ssca.tighten import tighten
 
 
 @dataclass
@@ -62,6 +63,7 @@ class SSCAConfig:
     guard_decimals: int = 2
     range_decimals: int = 0
     integrate_old: bool = True  # cut the new partition by the old rules (one SSCAP per cell)
+    tighten_old: bool = False  # also shrink old rules' sets that led into the novel mode
     min_cell: int = 10  # states an old rule's cell needs; fewer go to the final cell
     lint_timeout: float = 20.0
 
@@ -94,13 +96,18 @@ class SynthesisReport:
     candidate: Candidate | None = None  # the verified candidate (None: every attempt failed)
     episodes: int = 0
     known: int = 0
+    tightenings: list[Any] = field(default_factory=list)
+    verified: Verification | None = None  # the verification of `candidate`
 
     @property
     def ok(self) -> bool:
-        return self.candidate is not None and bool(self.attempts) and self.attempts[-1].verification.ok
+        return self.candidate is not None and self.verified is not None and self.verified.ok
 
     @property
     def verification(self) -> Verification | None:
+        """The candidate's verification, or the last failed attempt's when there is no candidate."""
+        if self.verified is not None:
+            return self.verified
         return self.attempts[-1].verification if self.attempts else None
 
     def summary(self) -> dict[str, Any]:
@@ -129,6 +136,12 @@ class SynthesisReport:
             "epsilon": self.cells[0].allowed.epsilon if self.cells else None,
             "confidence": self.cells[0].allowed.confidence if self.cells else None,
             "horizon": self.cells[0].allowed.horizon if self.cells else None,
+            "tightened": [
+                {"rule": t.rule, "old_actions": list(t.old_actions), "actions": list(t.allowed.chosen.actions),
+                 "states": t.samples, "unsafe": t.allowed.chosen.unsafe, "rollouts": t.allowed.chosen.rollouts,
+                 "risk_upper_bound": t.allowed.chosen.ucb, "met": t.allowed.met}
+                for t in self.tightenings
+            ],
             "attempts": [
                 {"actions": [list(a) for a in t.actions], "ok": t.verification.ok, "reasons": t.verification.reasons}
                 for t in self.attempts
@@ -144,10 +157,17 @@ def synthesize(
     make_spec: Callable[[Callable[[Mapping[str, Any]], bool]], RolloutSpec],
     action_values: Sequence[float],
     config: SSCAConfig | None = None,
+    *,
+    precursors: Sequence[NovelSample] = (),
+    rollout_factory: Callable[[Any, Callable[[Mapping[str, Any]], bool]], RolloutSpec] | None = None,
+    env_mask: Callable[[Any], np.ndarray] | None = None,
 ) -> SynthesisReport:
     """One round of SSCA. ``action_values[i]`` is the rule-file value of env action index i;
     ``make_spec(in_cell)`` gives the rollout behaviour for a cell given its membership test (see
-    `runtime.ssca.crosswalk.rollout_spec`)."""
+    `runtime.ssca.crosswalk.rollout_spec`). With ``cfg.tighten_old``, ``precursors`` (states from
+    just before the novel mode showed), ``rollout_factory(ruleset, in_partition)`` and
+    ``env_mask(decision)``, the old rules that led into the novel mode are tightened too
+    (`runtime.ssca.tighten`), verified as one candidate with the new rules."""
     from numerla_dsl import frontend
 
     cfg = config or SSCAConfig()
@@ -235,8 +255,59 @@ def synthesize(
         report.attempts.append(Attempt(list(plan), verification))
         if verification.ok:
             report.candidate = candidate
+            report.verified = verification
             break
+    if report.candidate is not None and cfg.tighten_old and precursors and rollout_factory and env_mask:
+        _tighten_round(report, base_text, path, base_ir, cfg, precursors, rollout_factory, env_mask, action_values)
     return report
+
+
+def _tighten_round(
+    report: SynthesisReport,
+    base_text: str,
+    path: str | None,
+    base_ir: RulesetIR,
+    cfg: SSCAConfig,
+    precursors: Sequence[NovelSample],
+    rollout_factory: Callable[[Any, Callable[[Mapping[str, Any]], bool]], RolloutSpec],
+    env_mask: Callable[[Any], np.ndarray],
+    action_values: Sequence[float],
+) -> None:
+    """SSCAP on the old partitions the precursors visited, against the new rules already verified;
+    kept only if the whole file still verifies."""
+    from numerla_dsl.compiled import Ruleset
+
+    assert report.candidate is not None and report.verification is not None
+    first = report.verification.ruleset
+    old = Ruleset.from_ir(base_ir)
+    found = tighten(
+        old, precursors, env_mask, lambda inside: rollout_factory(first, inside), len(action_values),
+        epsilon=cfg.epsilon, delta=cfg.delta, horizon=cfg.horizon, rollouts=cfg.rollouts,
+        seed=cfg.seed, min_samples=cfg.min_cell,
+    )  # fmt: skip
+    report.tightenings = found
+    if not found:
+        return
+    edits = []
+    for t in found:
+        est = t.allowed.chosen
+        values = [Fraction(action_values[i]).limit_denominator(1000) for i in est.actions]
+        before = base_ir.rules[t.rule_index].allow.text or "?"
+        bound = "<=" if est.ucb <= t.allowed.epsilon else ">"
+        comments = [
+            f"SSCA tightened `allow {before}` for the new mode: SSCAP over its subsets, rollouts in copies",
+            f"  of the environment from {t.samples} states just before the mode showed; risk {est.unsafe}/{est.rollouts}, "
+            f"upper bound {est.ucb:.4f} at {t.allowed.confidence:.0%} (Clopper-Pearson) {bound} epsilon {t.allowed.epsilon}",
+        ]
+        edits.append((t.rule_index, control_allow_source(base_ir, cfg.control, values), comments))
+    cand = report.candidate
+    text = render_candidate(base_text, base_ir, cand.widenings, cand.rules, cand.index, edits)
+    verification = verify(text, path, [r.name for r in cand.rules], timeout=cfg.lint_timeout)
+    report.attempts.append(Attempt([c.allowed.chosen.actions for c in report.cells], verification))
+    if verification.ok:
+        report.candidate = Candidate(base_text, text, path, cand.rules, cand.widenings, cand.index, cand.placement)
+        report.verified = verification
+    # else: the verified first candidate stays; the failed attempt records why
 
 
 def _merged(cells: Sequence[Cell], plan: Sequence[tuple[int, ...]]) -> list[tuple[int, Cell, tuple[int, ...]]]:

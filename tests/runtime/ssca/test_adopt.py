@@ -137,3 +137,19 @@ def _adopted(text: str):
 
 def _old():
     return _adopted(BASE)
+
+
+def test_tightening_an_old_rule_edits_only_its_allowed_set():
+    ir = frontend.check(BASE, "mini.ssc")[0]
+    far = [r.name for r in ir.rules].index("far")
+    text = render_candidate(BASE, ir, [], [], len(ir.rules), [(far, "throttle <= 0.5", ["SSCA tightened: test"])])
+    v = verify(text, "mini_tight.ssc", [])
+    assert v.ok, v.reasons
+    new = v.ruleset
+    mode = {"d_car": 80.0, "v_car": 5.0, "v_ped": 0.0, "light": "red"}
+    assert new.decide(mode).rule == "far"
+    assert list(new.decide(mode).masks["throttle"]) == [True, False, True, True, True]
+    assert "# SSCA tightened: test\nrule far" in text
+    old = _old()
+    other = {"d_car": 30.0, "v_car": 5.0, "v_ped": 1.0, "light": "red"}
+    assert np.array_equal(old.decide(other).masks["throttle"], new.decide(other).masks["throttle"])

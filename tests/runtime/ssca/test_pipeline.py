@@ -99,3 +99,23 @@ def test_known_modes_never_flag_novelty():
     det = NoveltyDetector(window=3)
     r = drive(Monitor(shipped), "jaywalking", list(range(10)), detector=det)
     assert det.detections == 0 and det.samples == [] and r.collision_rate == 0.0
+
+
+def test_tightened_old_rules_only_ever_allow_less():
+    """The optional second update (SSCAP on the old partitions that led into the novel mode)."""
+    from runtime.ssca.crosswalk import ActionMap
+    from runtime.ssca.tighten import tighten
+
+    shipped = numerla_dsl.load(RULES)
+    det = NoveltyDetector(window=3, precursor_window=10)
+    drive(Monitor(shipped), "runner", list(range(2_000_000, 2_000_012)), detector=det, keep_snapshots=True)
+    assert det.precursors and all(not shipped.decide(p.mode).out_of_space for p in det.precursors)
+    amap = ActionMap(shipped)
+    found = tighten(
+        shipped, det.precursors, amap.env_mask, lambda inside: rollout_spec(shipped, inside), 7,
+        epsilon=0.05, delta=0.05, horizon=15, rollouts=10, seed=0, min_samples=3,
+    )  # fmt: skip
+    assert found  # the approach bands are visited before every runner shows
+    for t in found:
+        assert set(t.allowed.chosen.actions) < set(t.old_actions)
+        assert t.allowed.chosen.actions  # never empty
