@@ -45,7 +45,9 @@ def parse_mode_args(ruleset_ir: I.RulesetIR, pairs: list[str]) -> tuple[dict[str
             errors.append(f"--mode {pair!r}: `{name}` is given twice")
             continue
         if isinstance(var, I.EnumVar):
-            mode[name] = raw  # an unknown member is out of the mode space: the fallback says so
+            # A member name, or its index (members are names, so digits can only be an index);
+            # an unknown member is out of the mode space: the fallback says so.
+            mode[name] = int(raw) if raw.isdigit() else raw
         else:
             try:
                 mode[name] = float(raw)
@@ -125,7 +127,13 @@ def run(path: str, pairs: list[str], fmt: str = "text") -> tuple[int, str, str]:
         }
         return 0, json.dumps(doc, indent=2) + "\n", ""
     out: list[str] = []
-    shown = ", ".join(f"{k}={v if isinstance(v, str) else _num(v)}" for k, v in mode.items())
+    def show(name: str, v: Any) -> str:
+        var = ruleset_ir.mode_var(name)
+        if isinstance(var, I.EnumVar) and isinstance(v, int):
+            return f"{var.members[v]} (index {v})" if 0 <= v < len(var.members) else f"index {v}"
+        return v if isinstance(v, str) else _num(v)
+
+    shown = ", ".join(f"{k}={show(k, v)}" for k, v in mode.items())
     out.append(f"mode: {shown or '(none given)'}")
     for f in explanation.failed:
         where = f" (line {rules[f.rule].span.line})" if rules[f.rule].span else ""
