@@ -192,7 +192,13 @@ class SafetyShield(gym.Wrapper, gym.utils.RecordConstructorArgs):
         if not self._discrete:
             return None, None
         n = int(self.env.action_space.n)
-        choices = self.monitor.choices()
+        try:
+            choices = self.monitor.choices()
+        except KeyError:
+            raise ValueError(
+                f"the env's actions are discrete but control {self.monitor.action!r} is an interval; "
+                "build the Monitor with action=<a discrete control>"
+            ) from None
         if len(choices) != n:
             raise ValueError(
                 f"the env has {n} actions but control {self.monitor.action!r} has {len(choices)} choices"

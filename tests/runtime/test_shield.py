@@ -247,3 +247,16 @@ def test_continuous_action_is_clipped_through_the_wrapper() -> None:
         else:
             assert applied == pytest.approx(float(proposal[0]))
     assert clipped > 10
+
+
+def test_discrete_env_needs_a_discrete_control() -> None:
+    rules = numerla_dsl.parse(
+        "ruleset r\nmode { x : real [0, 1] }\naction a : real [0, 1]\notherwise allow *\nfallback a = 0\n"
+    )
+    with pytest.raises(ValueError, match="interval"):
+        SafetyShield(gym.make("numerla/Crosswalk-v0"), Monitor(rules))
+    seven = numerla_dsl.parse(
+        "ruleset r\nmode { x : real [0, 1] }\naction a : {0, 1, 2}\notherwise allow *\nfallback a = 0\n"
+    )
+    with pytest.raises(ValueError, match="7 actions"):
+        SafetyShield(gym.make("numerla/Crosswalk-v0"), Monitor(seven))
