@@ -29,6 +29,7 @@ _CONTEXT_WORDS = {
 }
 _FLIP = {"<": ">", "<=": ">=", ">": "<", ">=": "<=", "==": "==", "!=": "!="}
 _NUMBER = re.compile(r"^[+-]?(?P<mant>\d*\.?\d*)(?:[eE](?P<exp>[+-]?\d+))?$")
+_COMMENT = re.compile(r"#[^\n]*")
 MAX_DIGITS = 50
 MAX_EXPONENT = 50
 
@@ -106,7 +107,12 @@ class Lowerer:
         )
 
     def _src(self, span: cst.Span) -> str:
-        return self.text[span.start : span.end]
+        """The source of a span on one line: comments dropped, whitespace runs collapsed (for
+        messages and the IR's `text`, which explain prints)."""
+        raw = self.text[span.start : span.end]
+        if "\n" not in raw and "  " not in raw and "\t" not in raw:
+            return raw
+        return " ".join(_COMMENT.sub("", raw).split())
 
     def _suggest(self, name: str, candidates: list[str]) -> list[str]:
         close = difflib.get_close_matches(name, candidates, n=1, cutoff=0.6)

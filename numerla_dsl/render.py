@@ -57,6 +57,10 @@ def _snippet(text: str | None, d: Diagnostic) -> list[str]:
         start = max(0, d.column - 80)
         shown = source[start : start + 160]
         col = d.column - start
+        if start > 0:
+            shown, col = "..." + shown, col + 3
+        if start + 160 < len(source):
+            shown += "..."
     else:
         shown, col = source, d.column
     if d.end_line == d.line:

@@ -55,6 +55,7 @@ def test_mutated_files_never_raise(text: str) -> None:
     assert all(d.code != "SSC000" or "internal" not in d.message for d in result.diagnostics), result.diagnostics
     for d in result.diagnostics:
         assert d.line >= 1 and d.column >= 1 and (d.end_line, d.end_column) > (d.line, d.column)
+        assert "\n" not in d.message  # `file:line:col: CODE message` stays one line
     render_text([result])
     json.loads(render_json([result]))
     json.loads(render_sarif([result]))
