@@ -38,14 +38,22 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--window", type=int, default=3, help="W, steps out of space before a mode is novel")
     p.add_argument("--figure", type=Path, default=None, help="also draw the comparison (PNG)")
     p.add_argument("--rules-out", type=Path, default=None, help="also write the synthesised rule file")
+    p.add_argument(
+        "--tighten-old", action="store_true",
+        help="also measure the optional second update: old rules that led into the novel mode tightened",
+    )  # fmt: skip
     args = p.parse_args(argv)
     if args.episodes < 1 or args.learn_episodes < 1:
         p.error("--episodes and --learn-episodes must be >= 1")
 
     from runtime.ssca.experiment import run
 
-    result = run(args.rules, episodes=args.episodes, seed=args.seed, train_episodes=args.learn_episodes, window=args.window)
+    result = run(
+        args.rules, episodes=args.episodes, seed=args.seed, train_episodes=args.learn_episodes,
+        window=args.window, tighten_old=args.tighten_old,
+    )  # fmt: skip
     candidate = result.pop("_candidate_text")
+    result.pop("_tightened_text", None)
     atomic_write_text(args.json, json.dumps(result, indent=2) + "\n")
     if args.rules_out is not None and candidate is not None:
         atomic_write_text(args.rules_out, candidate)
@@ -53,6 +61,9 @@ def main(argv: list[str] | None = None) -> int:
         draw(result, args.figure)
     rows = [("shipped", result["shipped"]), ("fallback", result["fallback"]), ("ssca", result["ssca"])]
     rows += [(f"known: {k}", v) for k, v in result["known"].items()]
+    if "ssca_tightened" in result:
+        rows.append(("ssca + tightened old", result["ssca_tightened"]))
+        rows += [(f"known after: {k}", v) for k, v in result["known_after_tightening"].items()]
     print(f"{'condition':24} {'collision':>9} {'arrival':>8} {'reward':>8} {'time s':>7}")
     for name, r in rows:
         print(f"{name:24} {r['collision_rate']:9.3f} {r['arrival_rate']:8.3f} {r['mean_reward']:8.3f} {r['mean_time_s']:7.2f}")

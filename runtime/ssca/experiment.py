@@ -227,6 +227,7 @@ def run(
     config: SSCAConfig | None = None,
     known_behaviours: Sequence[str] = KNOWN_BEHAVIOURS,
     surprise_threshold: float | None = SURPRISE_THRESHOLD,
+    tighten_old: bool = False,
 ) -> dict[str, Any]:
     """The three conditions on the novel behaviour, and the shipped rules on the known modes."""
     import numerla_dsl
@@ -286,6 +287,26 @@ def run(
     }
     out["fallback"]["collisions_lost_at_first_flag"] = lost
     out["fallback"]["collided_with_flag"] = flagged
+    if tighten_old:  # the optional second update, measured with what it costs the known modes
+        import dataclasses
+
+        cfg_t = dataclasses.replace(config or SSCAConfig(seed=seed), tighten_old=True)
+        m_t = Monitor(shipped)
+        rep_t, _, _ = learn(
+            m_t, text, path, behaviour, train_episodes, seed, window=window, config=cfg_t,
+            surprise_threshold=surprise_threshold, known_behaviours=known_behaviours,
+        )  # fmt: skip
+        ok_t = adopt(m_t, rep_t.verification) if rep_t.verification is not None else False
+        names_t = frozenset(r.name for r in rep_t.candidate.rules) if ok_t and rep_t.candidate else frozenset()
+        out["ssca_tightened"] = drive(
+            m_t, behaviour, seeds, detector=detector(), belief=belief(), explained_rules=names_t
+        ).to_dict()
+        out["known_after_tightening"] = {
+            b: drive(m_t, b, seeds, detector=detector(), belief=belief(), explained_rules=names_t).to_dict()
+            for b in known_behaviours
+        }
+        out["synthesis_tightened"] = {**rep_t.summary(), "adopted": ok_t}
+        out["_tightened_text"] = rep_t.candidate.text if rep_t.candidate else None
     out["config"] = {
         "behaviour": behaviour,
         "seed": seed,
