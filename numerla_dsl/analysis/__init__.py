@@ -32,7 +32,8 @@ def run_all(ir: "RulesetIR", options: object = None) -> list["Diagnostic"]:
     """Every analysis of one ruleset; `options.timeout` (seconds, per file) bounds the solver time."""
     from numerla_dsl.analysis import ordered_pass
 
-    timeout = float(getattr(options, "timeout", 10.0) or 10.0)
+    timeout = getattr(options, "timeout", None)
+    timeout = 10.0 if timeout is None else max(0.0, float(timeout))
     return ordered_pass.run(ir, timeout)
 
 

@@ -54,10 +54,10 @@ def check(p: "Pass") -> Gap:
         if shows(cex):
             return Gap("sat", [_diagnostic(p, Witness(cex, True, Fraction(0)))])
     if p.ir.otherwise is not None:
-        return Gap(p.session.query(p.none_holds(), check="SSC106", what=what).status)
+        return Gap(p.session.query(p.none_holds(), check="SSC106", what=what, span=p.ir.otherwise.span).status)
     status, w = p.session.find(
         p.none_holds_region, lambda m: counterexample(c.mode_of(m)), shows,
-        check="SSC101", what=what, rule=None, span=None,
+        check="SSC101", what=what, rule=None, span=p.ir.fallback.span,
     )
     if status != "sat" or w is None:
         return Gap(status)

@@ -105,10 +105,10 @@ class Pass:
         return out
 
     def assumes_text(self, margin: Fraction) -> list[str]:
-        """The assumptions strengthened by `margin` (they are already asserted exactly)."""
-        if margin == 0 or not self.ir.assumes:
+        """The ranges and assumptions strengthened by `margin` (they are already asserted exactly)."""
+        if margin == 0:
             return []
-        return [self.compiler.pred(a.pred, True, margin) for a in self.ir.assumes]
+        return self.compiler.ranges(margin) + [self.compiler.pred(a.pred, True, margin) for a in self.ir.assumes]
 
     def none_holds(self) -> list[str]:
         """Formulas for "no rule holds" (where `otherwise` or the fallback decides)."""

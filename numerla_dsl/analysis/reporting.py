@@ -48,10 +48,13 @@ def _value(v: float | str) -> str:
     return str(int(f)) if f.is_integer() and abs(f) < 1e16 else repr(f)
 
 
+NOT_REPLAYED = (
+    "no float mode near this witness reproduces the problem in the compiled function (it lies on an "
+    "exact boundary such as `x == 0.99`, which no float satisfies); the exact witness is in `exact`"
+)
+
+
 def replay_note(replayed: bool, margin) -> list[str]:
     if not replayed:
-        return [
-            "the exact witness (see `exact`) sits on a boundary that float rounding moves; the float "
-            "mode may not reproduce the problem in the compiled function"
-        ]
+        return [NOT_REPLAYED]
     return []

@@ -127,6 +127,9 @@ def control_box(p: "Pass", box: bounds.Box, names: list[str]) -> tuple[bounds.Bo
 
 def _check(p: "Pass", req: Require, index: int | None, name: str | None, allow: AllowSet | None,
            decides, region: Callable, box: bounds.Box, who: str) -> list[Diagnostic]:
+    if bounds.truth(req.pred, box) is False:  # the premise fails on the whole box
+        p.session.stats.decided_by_bounds += 1
+        return []
     names = controls_in(req.constraint)
     broken_pred = violation(p, req, allow)
     ext, choices = control_box(p, box, names)
@@ -137,7 +140,7 @@ def _check(p: "Pass", req: Require, index: int | None, name: str | None, allow: 
     what = f"whether requirement `{req.name}` holds where {who} decides"
 
     def shows(cex) -> bool:
-        if not assumptions_hold(p.ir, cex) or not requirement_broken(req.pred, req.constraint, cex):
+        if not assumptions_hold(p.ir, cex) or not requirement_broken(p.ir, req.pred, req.constraint, cex):
             return False
         d = decide(p.compiled(), cex)
         if allow is None:
@@ -145,7 +148,7 @@ def _check(p: "Pass", req: Require, index: int | None, name: str | None, allow: 
                 return False
         elif not decided_by(d, index):
             return False
-        return action_allowed(p.compiled(), d, float_action(cex))
+        return action_allowed(p.compiled(), d, float_action(cex, p.ir))
 
     def report(w: Witness) -> list[Diagnostic]:
         cex = w.counterexample

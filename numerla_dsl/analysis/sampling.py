@@ -114,6 +114,16 @@ class _Evaluator:
         return np.zeros(self.M, bool), np.zeros(self.M, bool)  # control atoms: never certain
 
 
+def _float_up(q: Fraction) -> float:
+    f = float(q)
+    return f if Fraction(f) >= q else float(np.nextafter(f, np.inf))
+
+
+def _float_down(q: Fraction) -> float:
+    f = float(q)
+    return f if Fraction(f) <= q else float(np.nextafter(f, -np.inf))
+
+
 def _apply(sgn: np.ndarray, op: str) -> np.ndarray:
     if op == "<":
         return sgn < 0
@@ -138,8 +148,11 @@ def sample(ir: RulesetIR, boxes: Sequence[bounds.Box], space: bounds.Box, per_ru
     es: list[np.ndarray] = []
 
     def draw(box: bounds.Box, count: int, with_center: bool) -> None:
-        lo = np.array([float(box.reals[n][0]) for n in reals])
-        hi = np.array([float(box.reals[n][2]) for n in reals])
+        # The floats inside each exact range [lo, hi] (float(lo) may lie just below lo).
+        lo = np.array([_float_up(box.reals[n][0]) for n in reals])
+        hi = np.array([_float_down(box.reals[n][2]) for n in reals])
+        if np.any(lo > hi):
+            return  # an interval with no float inside: nothing to sample
         X = lo + (hi - lo) * rng.random((count, len(reals)))
         if with_center:
             X[0] = (lo + hi) / 2

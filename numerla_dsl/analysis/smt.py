@@ -163,8 +163,11 @@ class SymbolicCompiler:
 
     def control_cmp(self, control: str, op: str, bound: Linear, margin: Fraction) -> str:
         """`control OP bound(mode)` on the control's value variable."""
-        if isinstance(self.controls[control], SymbolicChoice):
+        c = self.controls[control]
+        if isinstance(c, SymbolicChoice):
             raise TypeError(f"a comparison on the symbolic control {control!r}")
+        if isinstance(c, NumericChoice) and not any(bound.coeffs.values()):
+            margin = Fraction(0)  # a choice against a constant is exact: no interior to ask for
         expr = f"(- {control_sym(control)} {self.linear(bound)})"
         return self.atom(expr, self._norm(bound) + 1, op, margin)
 
@@ -192,6 +195,17 @@ class SymbolicCompiler:
     def empty(self, allow: AllowSet, margin: Fraction = Fraction(0)) -> str:
         """At the mode, some control's allowed set is empty (so the rule allows nothing)."""
         return self.pred(empty_pred(self.ir, allow), True, margin)
+
+    def ranges(self, margin: Fraction) -> list[str]:
+        """The real variables' ranges shrunk by `margin * (1 + |bound|)` (interior witnesses: the float
+        of a decimal endpoint may fall outside the exact range)."""
+        out = []
+        for v in self.ir.mode:
+            if isinstance(v, RealVar):
+                x = sym(v.name)
+                out.append(f"(>= {x} {num(v.lo + margin * (1 + abs(v.lo)))})")
+                out.append(f"(<= {x} {num(v.hi - margin * (1 + abs(v.hi)))})")
+        return out
 
     def script(self, formulas: Iterable[str]) -> str:
         """An SMT-LIB script asserting `formulas` (with the declarations it needs)."""

@@ -13,7 +13,7 @@ from typing import Mapping
 
 from numerla_dsl.analysis.exact_eval import holds
 from numerla_dsl.diagnostics import Counterexample
-from numerla_dsl.ir import Pred, RulesetIR
+from numerla_dsl.ir import NumericChoice, Pred, RulesetIR
 
 
 def _exact_text(q: Fraction) -> str:
@@ -40,8 +40,20 @@ def float_point(cex: Counterexample) -> dict[str, Fraction | str]:
     return {n: (v if isinstance(v, str) else Fraction(v)) for n, v in cex.mode.items()}
 
 
-def float_action(cex: Counterexample) -> dict[str, Fraction | str]:
-    return {n: (v if isinstance(v, str) else Fraction(v)) for n, v in (cex.action or {}).items()}
+def float_action(cex: Counterexample, ir: RulesetIR | None = None) -> dict[str, Fraction | str]:
+    """The action's exact values: a discrete numeric choice is the choice whose float was written
+    (0.1 stands for the choice 1/10), a continuous value the exact rational of its float."""
+    out: dict[str, Fraction | str] = {}
+    for n, v in (cex.action or {}).items():
+        if isinstance(v, str):
+            out[n] = v
+            continue
+        out[n] = Fraction(v)
+        if ir is not None:
+            c = ir.control(n)
+            if isinstance(c, NumericChoice):
+                out[n] = next((q for q in c.choices if float(q) == v), Fraction(v))
+    return out
 
 
 def assumptions_hold(ir: RulesetIR, cex: Counterexample) -> bool:
@@ -87,12 +99,12 @@ def shows_empty_set(ruleset, ir: RulesetIR, cex: Counterexample, index: int | No
 def action_allowed(ruleset, decision, action: Mapping[str, Fraction | str]) -> bool:
     """Every control value given lies in the decision's allowed set (masks, intervals with open ends)."""
     for name, v in action.items():
-        if not ruleset.allows(decision, name, v if isinstance(v, str) else float(v)):
+        if not ruleset.allows(decision, name, v):
             return False
     return True
 
 
-def requirement_broken(pred: Pred, constraint: Pred, cex: Counterexample) -> bool:
+def requirement_broken(ir: RulesetIR, pred: Pred, constraint: Pred, cex: Counterexample) -> bool:
     """At the float point, the requirement's premise holds and the offending action breaks it."""
     point = float_point(cex)
-    return holds(pred, point) and not holds(constraint, point, float_action(cex))
+    return holds(pred, point) and not holds(constraint, point, float_action(cex, ir))

@@ -1,0 +1,86 @@
+"""Rule files that show each analysis code: the exact diagnostics (code, line, rule) are asserted."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from numerla_dsl.frontend import check
+from numerla_dsl.lint import SKIPPED_NOTE, LintOptions, lint_text_result, load_analyses, ANALYSES
+
+CASES = Path(__file__).parent / "cases"
+
+EXPECTED = {
+    "ssc101_gap.ssc": [("SSC101", 19, None)],
+    "ssc102_shadowed.ssc": [("SSC102", 23, "middle")],
+    "ssc103_vacuous.ssc": [("SSC103", 14, "never"), ("SSC103", 18, "unseen_moving")],
+    "ssc104_empty.ssc": [("SSC104", 13, "creep"), ("SSC104", 17, "stop")],
+    "ssc105_violated.ssc": [("SSC105", 21, "go")],
+    "ssc106_unreachable.ssc": [("SSC106", 18, None)],
+    "ssc107_timeout.ssc": [("SSC107", 19, None)],
+    "ssc108_no_mode.ssc": [("SSC108", 11, None)],
+    "clean.ssc": [],
+}
+TIMEOUTS = {"ssc107_timeout.ssc": 1e-9}
+
+
+def lint_case(name: str) -> list:
+    text = (CASES / name).read_text()
+    result = lint_text_result(text, str(CASES / name), LintOptions(timeout=TIMEOUTS.get(name, 10.0)))
+    return result.diagnostics
+
+
+@pytest.mark.parametrize("name", sorted(EXPECTED))
+def test_case_gives_exactly_its_diagnostics(name: str) -> None:
+    found = [(d.code, d.line, d.rule) for d in lint_case(name)]
+    assert found == EXPECTED[name]
+
+
+def test_every_case_file_is_listed() -> None:
+    assert sorted(p.name for p in CASES.glob("*.ssc")) == sorted(EXPECTED)
+
+
+def test_every_analysis_code_has_a_case() -> None:
+    codes = {c for exp in EXPECTED.values() for c, _, _ in exp}
+    assert codes == {f"SSC10{k}" for k in range(1, 9)}
+
+
+def test_messages_name_the_culprits() -> None:
+    (shadow,) = lint_case("ssc102_shadowed.ssc")
+    assert "`left`" in shadow.message and "`right`" in shadow.message
+    assert "unrelated" not in shadow.message  # a minimal set: `unrelated` is not needed
+    (no_mode,) = lint_case("ssc108_no_mode.ssc")
+    assert len(no_mode.notes) == 2  # both assumptions are needed for the contradiction
+    (gap,) = lint_case("ssc101_gap.ssc")
+    x = gap.counterexample.mode["x"]
+    assert 5 < x <= 7 and gap.counterexample.mode["light"] == "green"
+    (violated,) = lint_case("ssc105_violated.ssc")
+    cex = violated.counterexample
+    assert cex.mode["light"] == "green" and cex.mode["d"] < 10 and cex.action == {"throttle": 1.0}
+
+
+def test_empty_set_with_a_moving_bound_is_only_where_it_is_empty() -> None:
+    creep = next(d for d in lint_case("ssc104_empty.ssc") if d.rule == "creep")
+    assert creep.counterexample.mode["x"] < 4  # speed <= x - 4 is empty only below 4
+
+
+def test_front_end_errors_skip_the_analyses_and_say_so() -> None:
+    text = (CASES / "ssc101_gap.ssc").read_text().replace("when x <= 5", "when x <= ")
+    result = lint_text_result(text, "broken.ssc", LintOptions())
+    assert any(d.code == "SSC001" for d in result.diagnostics)
+    assert not any(d.code.startswith("SSC1") for d in result.diagnostics)
+    assert SKIPPED_NOTE in result.notes
+
+
+def test_run_all_is_registered_in_the_lint_pipeline() -> None:
+    from numerla_dsl.analysis import run_all
+
+    load_analyses()
+    assert ANALYSES.count(run_all) == 1
+
+
+def test_cases_parse_without_front_end_diagnostics() -> None:
+    for name in EXPECTED:
+        ir, diags = check((CASES / name).read_text(), name)
+        assert ir is not None and not diags, (name, diags)

@@ -1,0 +1,108 @@
+"""Differential tests: the analyses' verdicts against dense random sampling of the mode space.
+
+For random rule files (`tests.strategies.rulesets`: 2-6 real and enumerated variables), thousands of
+modes (uniform, plus every guard threshold and the floats either side of it, plus every enumeration
+member) are decided by the compiled function, the assumptions evaluated exactly by the reference
+interpreter. Then:
+* a gap or an empty set that sampling finds must be reported (SSC101 / SSC104 for that decider);
+* a rule reported shadowed or vacuous (SSC102 / SSC103) never decides on any sample, an `otherwise`
+  reported unreachable (SSC106) never decides, and SSC108 means no sample satisfies the assumptions;
+* a requirement reported violated (SSC105) is shown violated by its own counterexample;
+* these small files never leave the solver undecided (no SSC107).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from numerla_dsl import ir as I
+from numerla_dsl.analysis import run_all
+from numerla_dsl.compiled import REASON_CODES, Ruleset
+from numerla_dsl.interpreter import Interpreter
+from numerla_dsl.lint import LintOptions
+from tests.numerla_dsl.analysis.replay_oracle import replay_problem
+from tests.strategies import rulesets
+
+N_UNIFORM = 3000
+
+
+def sample_modes(gen, seed: int) -> np.ndarray:
+    ir = gen.ir
+    rng = np.random.default_rng(seed)
+    cols = []
+    for v in ir.mode:
+        if isinstance(v, I.RealVar):
+            lo, hi = float(v.lo), float(v.hi)
+            special = [lo, hi]
+            for t in gen.thresholds.get(v.name, []):
+                f = float(t)
+                special += [f, math.nextafter(f, math.inf), math.nextafter(f, -math.inf)]
+            special = [x for x in special if v.lo <= x <= v.hi]
+            col = rng.uniform(lo, hi, N_UNIFORM)
+            col[: len(special) * 40] = np.resize(special, min(N_UNIFORM, len(special) * 40))
+            cols.append(rng.permutation(col))
+        else:
+            cols.append(rng.integers(0, len(v.members), N_UNIFORM).astype(float))
+    return np.column_stack(cols)
+
+
+def assumed(ir: I.RulesetIR, modes: np.ndarray) -> np.ndarray:
+    if not ir.assumes:
+        return np.ones(len(modes), bool)
+    interp = Interpreter(ir)
+    ok = np.zeros(len(modes), bool)
+    for k, row in enumerate(modes):
+        values = interp.read(row)
+        ok[k] = isinstance(values, dict) and all(interp.holds(a.pred, values) for a in ir.assumes)
+    return ok
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@given(gen=rulesets(max_rules=6), seed=st.integers(0, 2**16))
+def test_verdicts_agree_with_dense_sampling(gen, seed: int) -> None:
+    ir = gen.ir
+    found = run_all(ir, LintOptions(timeout=20.0))
+    codes = [d.code for d in found]
+    assert "SSC107" not in codes, [d.message for d in found]
+    rs = Ruleset.from_ir(ir)
+    modes = sample_modes(gen, seed)
+    batch = rs.decide_batch(modes)
+    ok = assumed(ir, modes)
+    reasons = np.array(REASON_CODES)[batch.reason_index]
+    names = [r.name for r in ir.rules]
+
+    if "SSC108" in codes:
+        assert not ok.any(), "SSC108 reported, but a sampled mode satisfies the assumptions"
+        return
+    # A gap that sampling finds is reported.
+    if ir.otherwise is None and (ok & (reasons == "no_rule")).any():
+        assert "SSC101" in codes
+    # An empty set that sampling finds is reported, for the rule (or otherwise) that decides there.
+    empty = np.flatnonzero(ok & (reasons == "empty_set"))
+    if empty.size:
+        interp = Interpreter(ir)
+        reported = {d.rule for d in found if d.code == "SSC104"}
+        for k in empty[:20]:
+            idx = interp.deciding_index(interp.read(modes[k]))
+            assert (None if idx is None else names[idx]) in reported, (modes[k], reported)
+    # A shadowed or vacuous rule never decides; an unreachable otherwise never decides.
+    for d in found:
+        if d.code in ("SSC102", "SSC103"):
+            assert not (ok & (batch.rule_index == names.index(d.rule))).any(), d.message
+        if d.code == "SSC106":
+            assert not (ok & (batch.rule_index == -1)).any(), d.message
+    # Every counterexample shows its problem.
+    for d in found:
+        if d.code in ("SSC101", "SSC104", "SSC105"):
+            assert replay_problem(ir, d, rs) is None, (d.message, replay_problem(ir, d, rs))
+    # The parsed text gives the same verdicts as the IR built directly.
+    from numerla_dsl.frontend import check
+
+    parsed, diags = check(gen.text, "gen.ssc")
+    if parsed is not None:
+        again = run_all(parsed, LintOptions(timeout=20.0))
+        assert sorted((d.code, d.rule or "") for d in again) == sorted((d.code, d.rule or "") for d in found)
