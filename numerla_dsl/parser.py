@@ -18,9 +18,8 @@ from functools import lru_cache
 from importlib import resources
 
 from lark import Lark, Token, Tree
-from lark.exceptions import UnexpectedCharacters, UnexpectedInput, UnexpectedToken, VisitError
+from lark.exceptions import UnexpectedCharacters, UnexpectedInput, UnexpectedToken
 from lark.lexer import PatternStr
-from lark.visitors import Transformer_NonRecursive, v_args
 
 from numerla_dsl import cst
 from numerla_dsl.diagnostics import Diagnostic
@@ -433,17 +432,13 @@ def _parse_chunk(
         diags.append(_diag(path, _tok_span(head), f"syntax error: {e}"))
         return None, False
     try:
-        builder.depth.clear()
-        return builder.transform(tree).children[0], False
-    except VisitError as e:
-        if isinstance(e.orig_exc, _TooDeep):
-            diags.append(
-                _diag(path, e.orig_exc.span,
-                      f"expression nested too deeply (more than {MAX_DEPTH} levels)",
-                      ["split it with `let` or remove redundant parentheses"])
-            )
-            return None, False
-        raise
+        return builder.build(tree), False
+    except _TooDeep as e:
+        diags.append(
+            _diag(path, e.span, f"expression nested too deeply (more than {MAX_DEPTH} levels)",
+                  ["split it with `let` or remove redundant parentheses"])
+        )
+        return None, False
 
 
 # ---------------------------------------------------------------------------------------------
@@ -451,13 +446,35 @@ def _parse_chunk(
 # ---------------------------------------------------------------------------------------------
 
 
-@v_args(meta=True)
-class _CstBuilder(Transformer_NonRecursive):
+class _CstBuilder:
+    """Builds the CST bottom-up with an explicit stack: each rule `name` of the grammar has a
+    method `name(meta, children)` (cheaper than Lark's Transformer, and no recursion)."""
+
     def __init__(self, text: str, lines: _Lines):
-        super().__init__(visit_tokens=False)
         self.text = text
         self.lines = lines
         self.depth: dict[int, tuple[object, int]] = {}
+
+    def build(self, tree: Tree) -> cst.Item:
+        self.depth.clear()
+        results: list[object] = []
+        stack: list[tuple[object, bool]] = [(tree, False)]
+        while stack:
+            node, done = stack.pop()
+            if not isinstance(node, Tree):
+                results.append(node)
+            elif not done:
+                stack.append((node, True))
+                stack.extend((child, False) for child in reversed(node.children))
+            else:
+                n = len(node.children)
+                args = results[len(results) - n :] if n else []
+                del results[len(results) - n :]
+                results.append(getattr(self, str(node.data))(node.meta, args))
+        return results[0]  # type: ignore[return-value]
+
+    def start(self, meta, ch):
+        return ch[0]
 
     @staticmethod
     def _span(meta) -> cst.Span:
