@@ -118,7 +118,9 @@ def register(app: typer.Typer) -> None:
                 typer.echo(render_text([FileResult(str(target), None, attempt.verification.diagnostics)]), err=True, nl=False)
             raise typer.Exit(1)
 
-        sys.stdout.write(report.candidate.diff())
+        from runtime.ssca.adopt import unified_diff
+
+        sys.stdout.write(unified_diff(text, report.candidate.text, str(rules), str(target)))
         cells = summary["cells"]
         err.print(
             f"verified: {len(report.candidate.rules)} new rule(s) from {summary['novel_samples']} novel samples "
@@ -127,7 +129,14 @@ def register(app: typer.Typer) -> None:
             markup=False,
         )
         if write:
+            existed = target.exists()
             atomic_write_text(target, report.candidate.text)
+            if not existed:  # a new file gets the usual permissions, not the temporary file's 0600
+                import os
+
+                umask = os.umask(0)
+                os.umask(umask)
+                os.chmod(target, 0o666 & ~umask)
             err.print(f"wrote {target}", markup=False)
         else:
             err.print(f"not written: pass --write to write {target}", markup=False)

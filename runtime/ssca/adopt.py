@@ -284,10 +284,10 @@ def _formatted(text: str) -> str:
     return out if isinstance(out, str) else text
 
 
-def unified_diff(old: str, new: str, path: str) -> str:
+def unified_diff(old: str, new: str, path: str, new_path: str | None = None) -> str:
     return "".join(
         difflib.unified_diff(
-            old.splitlines(keepends=True), new.splitlines(keepends=True), f"a/{path}", f"b/{path}"
+            old.splitlines(keepends=True), new.splitlines(keepends=True), f"a/{path}", f"b/{new_path or path}"
         )
     )
 
