@@ -136,8 +136,15 @@ def lint_paths(paths: list[str], options: LintOptions | None = None) -> list[Fil
     jobs = options.jobs or (os.cpu_count() or 1)
     if len(paths) < 2 or jobs < 2 or not ANALYSES:
         return [lint_file(p, options) for p in paths]
+    results: list[FileResult] = []
     with ProcessPoolExecutor(max_workers=min(jobs, len(paths))) as pool:
-        return list(pool.map(lint_file, paths, [options] * len(paths)))
+        futures = [pool.submit(lint_file, p, options) for p in paths]
+        for path, future in zip(paths, futures):
+            try:
+                results.append(future.result())
+            except Exception as e:  # a crashed worker (e.g. the solver aborted): exit 2, no traceback
+                results.append(FileResult(path, None, [_internal(path, f"internal error while linting: {type(e).__name__}: {e}")]))
+    return results
 
 
 def exit_code(results: list[FileResult], strict: bool = False, usage_errors: int = 0) -> int:
