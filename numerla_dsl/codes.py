@@ -148,6 +148,143 @@ vacuous.
 Fix: swap the ends (`real [1, 5]`, the note shows it) or list the values.
 """
 
+# -- the Z3 analyses (numerla_dsl.analysis) ----------------------------------------------------
+
+_SSC101 = """
+What it finds: with no `otherwise`, a mode in the mode space (satisfying every `assume`) where no
+rule's `when` holds. The diagnostic gives one such mode; `counterexample.exact` holds it as exact
+rationals, `counterexample.mode` as floats that reproduce it in the compiled function.
+
+Why it matters: in that mode the monitor falls back (reason "no_rule"): the car gets the fallback
+action, usually a hard brake, in a situation the rule author meant to handle. A gap is found by
+the solver, not by testing, so it is there even if no test ever drove into it.
+
+Example:
+    rule low:  when x <= 5 allow *
+    rule high: when x > 7  allow throttle <= 0
+    fallback throttle = -1.0          # SSC101: no rule matches x=6
+
+Fix: add a rule for the modes of the counterexample, widen a neighbouring rule (`x <= 7`), or end
+the rules with `otherwise allow ...`. Check with `numerla explain FILE --mode x=6`.
+"""
+
+_SSC102 = """
+What it finds: a rule that never decides, because for every mode it matches an earlier rule
+matches too. The message names a minimal set of earlier rules that together catch it (from an
+unsat core, shrunk so that no named rule can be left out); it may be one rule or several.
+
+Why it matters: the rule is dead code: its allowed set is never applied, which usually means the
+rules are in the wrong order (a general rule above a specific one) or the rule duplicates another.
+
+Example:
+    rule left:   when x <= 5 allow *
+    rule right:  when x >= 5 allow throttle <= 0
+    rule middle: when 4 <= x <= 6 allow throttle == -1.0   # SSC102: `left` and `right` catch it
+
+Fix: move the rule above the rules that catch it (specific before general), narrow those rules,
+or delete it if it is redundant.
+"""
+
+_SSC103 = """
+What it finds: a rule whose `when` holds for no mode of the mode space at all (within the declared
+ranges and under every `assume`): contradictory bounds, a bound outside the variable's range, or a
+condition the assumptions rule out.
+
+Why it matters: the rule never applies; almost always a typo (`>` for `<`, a wrong constant, a
+wrong unit) or a misunderstanding of an assumption.
+
+Example:
+    assume light == unseen => v_ped == -1
+    rule r: when light == unseen and v_ped > 0 allow *   # SSC103: the assumption forbids it
+    rule s: when x > 8 and x < 3 allow *                 # SSC103: contradictory bounds
+
+Fix: correct the condition, or delete the rule.
+"""
+
+_SSC104 = """
+What it finds: a rule (or `otherwise`) that, in some mode where it decides, allows nothing for some
+action or param: every choice of a discrete action is filtered out, or an interval's lower bound
+passes its upper bound. Bounds that move with the mode are checked exactly, so a set that is empty
+in only part of the rule's region is found; the diagnostic gives such a mode.
+
+Why it matters: there is no action the shield could allow; the compiled function falls back
+(reason "empty_set"), so the rule silently does not do what it says.
+
+Example:
+    param speed : real [0, 20]
+    rule creep: when x < 6 allow speed <= x - 4      # SSC104: empty for x < 4
+    rule stop:  when x >= 6 allow throttle < v - 3   # SSC104: no choice is below v - 3 when v <= 3
+
+Fix: split the rule where the set becomes empty (give `x < 4` its own rule and allowed set),
+loosen the bound, or narrow the `when`. `numerla explain FILE --mode ...` shows the set at the mode.
+"""
+
+_SSC105 = """
+What it finds: a `require NAME: PRED => CONSTRAINT` that does not hold: a mode satisfying PRED (and
+the assumptions), the rule that decides there (or `otherwise`, or the fallback where nothing does),
+and an action that rule allows which breaks CONSTRAINT. The counterexample carries the mode and the
+offending action; the `rule` field names the deciding rule.
+
+Why it matters: requirements are the safety properties the rule file promises (for instance "never
+accelerate towards a green pedestrian light"). A violation means the shield would allow an unsafe
+action.
+
+Example:
+    rule go: when light == green allow *
+    require slow_near_green: light == green and d < 10 => throttle <= 0
+    # SSC105: at d=5, light=green rule `go` decides and allows throttle=1.0
+
+Fix: restrict the allowed set of the deciding rule (`allow throttle <= 0`), add a more specific
+rule above it for the modes of PRED, or correct the requirement if it is too strong.
+"""
+
+_SSC106 = """
+What it finds: an `otherwise` that never decides, because the rules above it already match every
+mode of the mode space (under the assumptions).
+
+Why it matters: the `otherwise` is dead code; a reader may believe it handles cases it never sees.
+It is a warning: some authors keep it as a guard against future edits.
+
+Example:
+    rule low:  when x < 5  allow *
+    rule high: when x >= 5 allow *
+    otherwise allow throttle == 0.0     # SSC106: x < 5 or x >= 5 covers [0, 10]
+
+Fix: delete the `otherwise`, or narrow the rules if it was meant to apply somewhere.
+"""
+
+_SSC107 = """
+What it finds: a check the solver could not decide: it answered "unknown", or the file's time-out
+(`numerla lint --timeout SECONDS`, 10 s by default) ran out before the check was done. The message
+names the check (and the rule) that stayed undecided; checks cut off by the time-out are grouped
+into one diagnostic.
+
+Why it matters: an undecided check is never reported as a pass: a file with SSC107 has not been
+shown free of gaps, shadowed rules, empty sets or violated requirements.
+
+Example:
+    numerla lint --timeout 0.001 big.ssc
+    big.ssc:1:1: SSC107 analysis inconclusive: the time-out of 0.001 s ran out; 212 checks undecided
+
+Fix: raise `--timeout`; split very large files; simplify conditions with many multi-variable
+comparisons. With `--strict`, SSC107 fails the lint like an error.
+"""
+
+_SSC108 = """
+What it finds: the `assume` declarations contradict each other (or the declared ranges), so no
+mode satisfies them all. The notes list a minimal set of assumptions that conflict.
+
+Why it matters: every analysis considers only modes satisfying the assumptions; with none, every
+rule is vacuous and every property holds trivially, so nothing has really been checked.
+
+Example:
+    mode { x : real [0, 10]  y : real [0, 10] }
+    assume y < 5
+    assume y < 5 => x > 20          # SSC108: x cannot exceed 10
+
+Fix: correct the assumption (a wrong constant or direction), or widen the declared range.
+"""
+
 
 _ENTRIES = [
     Code("SSC000", "error", "file cannot be read", _SSC000),
@@ -159,14 +296,14 @@ _ENTRIES = [
     Code("SSC006", "error", "value outside its declared domain", _SSC006),
     Code("SSC007", "error", "fallback missing, incomplete, or outside the declared domain", _SSC007),
     Code("SSC008", "error", "empty or inverted domain", _SSC008),
-    Code("SSC101", "error", "coverage gap"),
-    Code("SSC102", "warning", "shadowed rule"),
-    Code("SSC103", "warning", "vacuous rule"),
-    Code("SSC104", "error", "empty allowed set"),
-    Code("SSC105", "error", "requirement violated"),
-    Code("SSC106", "warning", "otherwise never decides"),
-    Code("SSC107", "warning", "analysis inconclusive"),
-    Code("SSC108", "error", "the assumptions leave no mode at all"),
+    Code("SSC101", "error", "coverage gap", _SSC101),
+    Code("SSC102", "warning", "shadowed rule", _SSC102),
+    Code("SSC103", "warning", "vacuous rule", _SSC103),
+    Code("SSC104", "error", "empty allowed set", _SSC104),
+    Code("SSC105", "error", "requirement violated", _SSC105),
+    Code("SSC106", "warning", "otherwise never decides", _SSC106),
+    Code("SSC107", "warning", "analysis inconclusive", _SSC107),
+    Code("SSC108", "error", "the assumptions leave no mode at all", _SSC108),
 ]
 
 CODES: dict[str, Code] = {c.code: c for c in _ENTRIES}
