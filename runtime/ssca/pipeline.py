@@ -402,7 +402,7 @@ def _provenance(
         bound = "<=" if est.ucb <= a.epsilon else ">"
         lines += [
             f"  allowed set by SSCAP: {a.horizon}-step lookahead rollouts in copies of the environment "
-            f"from {cell.snapshots} states",
+            f"from {est.rollouts} of the cell's {cell.snapshots} states",
             f"  estimated risk {est.unsafe}/{est.rollouts} = {est.mean_unsafe:.3f} (start states colliding within K); "
             f"upper bound {est.ucb:.4f} at {a.confidence:.0%} confidence (Clopper-Pearson) {bound} epsilon {a.epsilon}",
         ]
