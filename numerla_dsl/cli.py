@@ -6,10 +6,28 @@ unreadable file or internal failure. No input produces a traceback.
 
 from __future__ import annotations
 
+import functools
 import sys
-from typing import Optional
+from typing import Any, Callable, Optional
 
+import click
 import typer
+
+
+def _no_traceback(fn: Callable[..., Any]) -> Callable[..., Any]:
+    """A bug in a command ends in a one-line message and exit 2, never a Python traceback."""
+
+    @functools.wraps(fn)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return fn(*args, **kwargs)
+        except (typer.Exit, typer.Abort, click.exceptions.Exit, click.exceptions.Abort, click.ClickException, KeyboardInterrupt):
+            raise
+        except Exception as e:
+            typer.echo(f"internal error: {type(e).__name__}: {e} (please report this)", err=True)
+            raise typer.Exit(2) from None
+
+    return wrapper
 
 
 def _print(text: str) -> None:
@@ -25,6 +43,7 @@ def _print(text: str) -> None:
 
 def register(app: typer.Typer) -> None:
     @app.command("lint")
+    @_no_traceback
     def lint_command(
         paths: Optional[list[str]] = typer.Argument(None, help="Rule files or folders (every .ssc under a folder)."),
         fmt: str = typer.Option("text", "--format", help="Output format: text, json, sarif or github."),
@@ -66,6 +85,7 @@ def register(app: typer.Typer) -> None:
         raise typer.Exit(exit_code(results, strict, len(problems)))
 
     @app.command("fmt")
+    @_no_traceback
     def fmt_command(
         paths: Optional[list[str]] = typer.Argument(None, help="Rule files or folders (every .ssc under a folder)."),
         check: bool = typer.Option(False, "--check", help="Only report files that would change (exit 1 if any)."),
@@ -115,6 +135,7 @@ def register(app: typer.Typer) -> None:
         raise typer.Exit(1 if check and changed else 0)
 
     @app.command("explain")
+    @_no_traceback
     def explain_command(
         file: str = typer.Argument(..., help="The rule file."),
         mode: Optional[list[str]] = typer.Option(None, "--mode", help="NAME=VALUE for a mode variable (repeat)."),
@@ -134,6 +155,7 @@ def register(app: typer.Typer) -> None:
         raise typer.Exit(code)
 
     @app.command("compile")
+    @_no_traceback
     def compile_command(
         file: str = typer.Argument(..., help="The rule file."),
         output: Optional[str] = typer.Option(None, "-o", "--output", help="Write the JSON here (atomically) instead of stdout."),

@@ -226,3 +226,15 @@ def test_counterexample_reproduce_line_replays_with_explain(tmp_path: Path) -> N
     replay = runner.invoke(app, argv[1:])
     assert replay.exit_code == 0
     assert "the fallback applies: no rule matches" in replay.output
+
+
+def test_an_internal_bug_is_exit_2_without_traceback(monkeypatch: pytest.MonkeyPatch) -> None:
+    import numerla_dsl.render
+
+    def broken(results, fmt):
+        raise KeyError("boom")
+
+    monkeypatch.setattr(numerla_dsl.render, "render", broken)
+    r = runner.invoke(app, ["lint", str(EXAMPLE)])
+    assert r.exit_code == 2 and "internal error: KeyError" in r.output
+    assert "Traceback" not in r.output and not isinstance(r.exception, KeyError)
