@@ -26,7 +26,7 @@ import z3
 
 from numerla_dsl.analysis import bounds, sampling
 from numerla_dsl.analysis.exact_eval import holds
-from numerla_dsl.analysis.session import Session
+from numerla_dsl.analysis.session import Inconclusive, Session
 from numerla_dsl.analysis.smt import SymbolicCompiler
 from numerla_dsl.diagnostics import Diagnostic
 from numerla_dsl.ir import And, EnumVar, Pred, RulesetIR, SymbolicChoice
@@ -266,7 +266,15 @@ def run(ir: RulesetIR, timeout: float) -> list[Diagnostic]:
         p.build_boxes(assumed)
         p.sample = sampling.sample(ir, p.boxes, assumed)
         p.status = ["live"] * len(ir.rules)
+        stopped = False
         for i in range(len(ir.rules)):
+            if p.session.time_left() <= 0:  # the time-out also bounds the prefilters' work
+                rest = ir.rules[i:]
+                p.session.inconclusive.append(Inconclusive(
+                    "SSC102", f"rules `{rest[0].name}` to `{rest[-1].name}` ({len(rest)} rules, not analysed)",
+                    rest[0].name, rest[0].span, "timeout"))
+                stopped = True
+                break
             found = vacuous.check(p, i)
             if found is None:
                 found = shadowed.check(p, i)
@@ -276,6 +284,9 @@ def run(ir: RulesetIR, timeout: float) -> list[Diagnostic]:
             p.live.append(i)
             out += empty_set.check_rule(p, i)
             out += requirements.check_rule(p, i)
+        if stopped:
+            out += inconclusive.report(p)
+            return sorted(out, key=Diagnostic.sort_key)
         gap = coverage_gap.check(p)
         out += gap.diagnostics
         out += unreachable_otherwise.check(p, gap)
