@@ -186,6 +186,18 @@ class Monitor:
 
         return cls(numerla_dsl.load(path), features=features, audit=audit, action=action)
 
+    def close(self) -> None:
+        """Close the audit log, if any (the monitor keeps working without one)."""
+        audit, self.audit = self.audit, None
+        if audit is not None and hasattr(audit, "close"):
+            audit.close()
+
+    def __enter__(self) -> "Monitor":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
     # ------------------------------------------------------------------ properties
 
     @property

@@ -52,7 +52,7 @@ def record(tmp_path: Path) -> Path:
     for mode in MODES:
         m.filter(mode, 0)
     m.decide(MODES[1])
-    m.audit.close()
+    m.close()
     return log
 
 
