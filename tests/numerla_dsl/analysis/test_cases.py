@@ -18,7 +18,7 @@ EXPECTED = {
     "ssc104_empty.ssc": [("SSC104", 13, "creep"), ("SSC104", 17, "stop")],
     "ssc105_violated.ssc": [("SSC105", 21, "go")],
     "ssc106_unreachable.ssc": [("SSC106", 18, None)],
-    "ssc107_timeout.ssc": [("SSC107", 19, None)],
+    "ssc107_timeout.ssc": [("SSC107", 11, "low")],
     "ssc108_no_mode.ssc": [("SSC108", 11, None)],
     "clean.ssc": [],
 }
