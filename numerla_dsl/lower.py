@@ -330,8 +330,8 @@ class Lowerer:
                 self.error(
                     "SSC005",
                     item.span,
-                    f"duplicate member `{_show(item)}`",
-                    [f"`{_show(seen[value])}` is already in the set"],
+                    f"duplicate member `{item.text}`",
+                    [f"`{seen[value].text}` is already in the set"],
                 )
                 ok = False
                 continue
@@ -378,7 +378,7 @@ class Lowerer:
                 "SSC003",
                 decl.domain.span,
                 f"the choices of `{decl.name.text}` mix names and numbers",
-                [f"`{_show(names[0])}` is a name, `{_show(number)}` a number; use one kind"],
+                [f"`{names[0].text}` is a name, `{number.text}` a number; use one kind"],
             )
             return None
         if names:
@@ -408,10 +408,10 @@ class Lowerer:
             return total
         if isinstance(expr, cst.Product):
             acc = self.linear(expr.first, ctx)
-            acc_span = _expr_span(expr.first)
+            acc_span = expr.first.span
             for op, factor in expr.rest:
                 lin = self.linear(factor, ctx)
-                fspan = _expr_span(factor)
+                fspan = factor.span
                 whole = acc_span.cover(fspan)
                 if acc is None or lin is None:
                     acc = None
@@ -530,7 +530,7 @@ class Lowerer:
             parts: list[ir.Pred | None] = []
             for i, op in enumerate(p.ops):
                 left, right = p.operands[i], p.operands[i + 1]
-                pspan = _expr_span(left).cover(_expr_span(right))
+                pspan = left.span.cover(right.span)
                 parts.append(self.compare(left, op, right, ctx, pspan))
             if any(x is None for x in parts):
                 return None
@@ -576,8 +576,8 @@ class Lowerer:
                 if isinstance(v, ir.RealVar) and not (v.lo <= const.const <= v.hi):
                     self.error(
                         "SSC006",
-                        _expr_span(const_expr),
-                        f"`{self._src(_expr_span(const_expr))}` is outside the range of `{v.name}`",
+                        const_expr.span,
+                        f"`{self._src(const_expr.span)}` is outside the range of `{v.name}`",
                         [f"`{v.name}` is declared `real [{_q(v.lo)}, {_q(v.hi)}]`"],
                     )
 
@@ -596,7 +596,7 @@ class Lowerer:
         if not isinstance(other, cst.Ref):
             self.error(
                 "SSC003",
-                _expr_span(other),
+                other.span,
                 f"the enumeration `{var.name}` is compared with a number",
                 [f"its members are {_members(node.members)}"],
             )
@@ -673,14 +673,14 @@ class Lowerer:
         parts: list[ir.Pred] = []
         for item in p.items.items:
             if isinstance(item, cst.Name):
-                self.error("SSC003", item.span, f"`{self._src(_expr_span(p.subject))}` is a number; `{item.text}` is a name",
+                self.error("SSC003", item.span, f"`{self._src(p.subject.span)}` is a number; `{item.text}` is a name",
                            ["`in {A, B}` with names is for enumerated variables"])
                 return None
             value = self.number(item.text, item.span)
             if value is None:
                 return None
             parts.append(ir.Cmp(expr=lin.plus(_Lin(const=value), -1).to_ir(), op="!=" if p.negated else "==",
-                                span=item.span.to_ir(), text=f"{self._src(_expr_span(p.subject))} {'!=' if p.negated else '=='} {item.text}"))
+                                span=item.span.to_ir(), text=f"{self._src(p.subject.span)} {'!=' if p.negated else '=='} {item.text}"))
         cls = ir.And if p.negated else ir.Or
         return cls(args=parts, span=span, text=text)
 
@@ -744,7 +744,7 @@ class Lowerer:
         ispan, text = span.to_ir(), self._src(span)
         if isinstance(ctl, ir.SymbolicChoice):
             if op not in ("==", "!=") or not isinstance(other, cst.Ref):
-                self.error("SSC003", op_tok.span if op not in ("==", "!=") else _expr_span(other),
+                self.error("SSC003", op_tok.span if op not in ("==", "!=") else other.span,
                            f"`{ctl.name}` takes names; compare it with `==`, `!=` or `in {{...}}`",
                            [f"its choices are {_choices(ctl)}"])
                 return None
@@ -774,13 +774,13 @@ class Lowerer:
 
     def _not_a_control(self, expr: cst.Expr, span: cst.Span) -> None:
         kind = self._kind_of(expr)
-        shown = self._src(_expr_span(expr))
+        shown = self._src(expr.span)
         if kind in ("real", "enum"):
-            self.error("SSC003", _expr_span(expr),
+            self.error("SSC003", expr.span,
                        f"the mode variable `{shown}` cannot be constrained in an allowed set",
                        ["an allowed set constrains actions and params; put conditions on the mode in `when`"])
         elif kind == "let":
-            self.error("SSC003", _expr_span(expr), f"the let `{shown}` cannot be constrained in an allowed set",
+            self.error("SSC003", expr.span, f"the let `{shown}` cannot be constrained in an allowed set",
                        ["an allowed set constrains actions and params"])
         elif kind == "broken" or (isinstance(expr, cst.Ref) and expr.name in self.broken_names):
             pass  # already reported
@@ -812,7 +812,7 @@ class Lowerer:
         out: list[ir.Member | ir.Bound] = []
         for i, op_tok in enumerate(c.ops):
             left, right = c.operands[i], c.operands[i + 1]
-            pspan = _expr_span(left).cover(_expr_span(right))
+            pspan = left.span.cover(right.span)
             if "broken" in (self._kind_of(left), self._kind_of(right)):
                 return None
             if self._kind_of(left) == "control":
@@ -834,7 +834,7 @@ class Lowerer:
             return None
         ispan, text = span.to_ir(), self._src(span)
         if self._kind_of(other) == "control":
-            self.error("SSC003", _expr_span(other), f"`{ctl.name}` is compared with another control `{self._src(_expr_span(other))}`",
+            self.error("SSC003", other.span, f"`{ctl.name}` is compared with another control `{self._src(other.span)}`",
                        ["a bound may use mode variables and numbers only"])
             return None
         if isinstance(ctl, ir.SymbolicChoice):
@@ -843,7 +843,7 @@ class Lowerer:
                            [f"use `==`, `!=`, `in {{...}}` or `not in {{...}}`; its choices are {_choices(ctl)}"])
                 return None
             if not isinstance(other, cst.Ref):
-                self.error("SSC003", _expr_span(other), f"`{ctl.name}` takes names, not numbers", [f"its choices are {_choices(ctl)}"])
+                self.error("SSC003", other.span, f"`{ctl.name}` takes names, not numbers", [f"its choices are {_choices(ctl)}"])
                 return None
             value = self.check_value(ctl, other.name, other.name, other.span)
             if value is None:
@@ -855,7 +855,7 @@ class Lowerer:
             return None
         if op == "!=":
             if isinstance(ctl, ir.NumericChoice) and bound.is_const:
-                value = self.check_value(ctl, bound.const, self._src(_expr_span(other)), _expr_span(other))
+                value = self.check_value(ctl, bound.const, self._src(other.span), other.span)
                 if value is None:
                     return None
                 return ir.Member(control=ctl.name, values=[v for v in ctl.choices if v != value], span=ispan, text=text)
@@ -864,7 +864,7 @@ class Lowerer:
                        ["use `<` / `>` bounds" if isinstance(ctl, ir.Interval) else "use `not in {...}` with numbers"])
             return None
         if op == "==" and bound.is_const:
-            value = self.check_value(ctl, bound.const, self._src(_expr_span(other)), _expr_span(other))
+            value = self.check_value(ctl, bound.const, self._src(other.span), other.span)
             if value is None:
                 return None
             if isinstance(ctl, ir.NumericChoice):
@@ -935,14 +935,6 @@ class Lowerer:
 
 
 # ---------------------------------------------------------------------------------------------
-
-
-def _expr_span(expr: cst.Expr) -> cst.Span:
-    return expr.span
-
-
-def _show(item: cst.SetItem) -> str:
-    return item.text
 
 
 def _q(value: Fraction) -> str:
