@@ -193,3 +193,20 @@ def test_parse_raises_one_exception_with_all_diagnostics() -> None:
     with pytest.raises(RulesetError) as info:
         parse_ir(HEAD + "rule a: when dd > 1 allow *\nrule b: when d * v > 0 allow *\nrule c: when (d > allow *\n" + TAIL)
     assert [d.code for d in info.value.diagnostics] == ["SSC002", "SSC004", "SSC001"]
+
+
+def test_documented_choices_where_the_contract_is_silent() -> None:
+    r = parse_ir(
+        "ruleset t\nmode { a : real [0, 1] }\nparam gain : {1, 2, 4}\nmode { b : {p, q} }\n"
+        "rule r: when a > 0.5 and b == p allow gain in {2, 4}\nfallback gain = 1\n"
+        "let late = a * 2\n"  # a let may come after the rules that do not use it
+    )
+    assert [v.name for v in r.mode] == ["a", "b"]  # mode blocks merge in order
+    gain = r.control("gain")
+    assert isinstance(gain, ir.NumericChoice) and gain.role == "param"
+    assert r.rules[0].allow.constraints[0].values == [Fraction(2), Fraction(4)]
+    # a real expression in a set of numbers is a disjunction of equalities
+    r = lower("rule a: when d in {1, 2} and v not in {0} allow *\n")
+    in_set, not_in = r.rules[0].when.args
+    assert isinstance(in_set, ir.Or) and [c.op for c in in_set.args] == ["==", "=="]
+    assert isinstance(not_in, ir.And) and [c.op for c in not_in.args] == ["!="]
