@@ -845,6 +845,10 @@ class Lowerer:
             if not isinstance(other, cst.Ref):
                 self.error("SSC003", other.span, f"`{ctl.name}` takes names, not numbers", [f"its choices are {_choices(ctl)}"])
                 return None
+            if other.name in self.names and other.name not in ctl.choices:
+                self.error("SSC003", other.span, f"`{ctl.name}` is compared with `{other.name}`, which is not one of its choices but a declared name",
+                           [f"its choices are {_choices(ctl)}"])
+                return None
             value = self.check_value(ctl, other.name, other.name, other.span)
             if value is None:
                 return None
