@@ -176,6 +176,7 @@ class Lowerer:
         fallback_decl: cst.FallbackDecl | None = None
         fallback: ir.Fallback | None = None
         rule_names: dict[str, cst.Span] = {}
+        late_rule_reported = False
         require_names: dict[str, cst.Span] = {}
         for index, item in enumerate(items):
             self.item_index = index
@@ -204,7 +205,8 @@ class Lowerer:
                     )
                 else:
                     rule_names[item.name.text] = item.name.span
-                if otherwise_decl is not None:
+                if otherwise_decl is not None and not late_rule_reported:
+                    late_rule_reported = True  # once: the fix (move `otherwise` down) is one edit
                     self.error(
                         "SSC001",
                         item.name.span,
@@ -218,7 +220,8 @@ class Lowerer:
                         ir.Rule(name=item.name.text, description=item.description, when=when, allow=allow, span=item.span.to_ir())
                     )
             elif isinstance(item, cst.OtherwiseDecl):
-                if otherwise_decl is not None:
+                if otherwise_decl is not None and not late_rule_reported:
+                    late_rule_reported = True  # once: the fix (move `otherwise` down) is one edit
                     self.error(
                         "SSC005", item.span, "a second `otherwise`", [f"the first is at line {otherwise_decl.span.line}"]
                     )
