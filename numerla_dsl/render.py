@@ -199,6 +199,7 @@ def render_sarif(results: list[FileResult]) -> str:
                         "rules": rules,
                     }
                 },
+                "columnKind": "unicodeCodePoints",  # our columns count characters, not UTF-16 units
                 "results": sarif_results,
             }
         ],
