@@ -28,7 +28,7 @@ mean-return baseline stays an unbiased control variate.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Callable, Protocol
+from typing import Callable, Literal, Protocol
 
 import numpy as np
 
@@ -49,7 +49,8 @@ class CLOConfig:
     damping: float = 0.1
     backtracks: int = 10
     backtrack_ratio: float = 0.5
-    baseline: bool = True  # subtract the mean fragment return (control variate; E_mu[ratio] = 1)
+    baseline: bool = True  # subtract the mean return / step reward (control variate; E_mu[ratio] = 1)
+    estimator: Literal["per_decision", "trajectory"] = "per_decision"
 
     def __post_init__(self) -> None:
         if not self.delta > 0:
@@ -58,6 +59,8 @@ class CLOConfig:
             raise ValueError(f"cg_iters must be >= 1, got {self.cg_iters}")
         if self.damping < 0:
             raise ValueError(f"damping must be >= 0, got {self.damping}")
+        if self.estimator not in ("per_decision", "trajectory"):
+            raise ValueError(f"estimator must be 'per_decision' or 'trajectory', got {self.estimator!r}")
         if not 0 < self.backtrack_ratio < 1:
             raise ValueError(f"backtrack_ratio must be in (0, 1), got {self.backtrack_ratio}")
 
@@ -76,6 +79,7 @@ class Fragments:
     rewards: np.ndarray  # (M, K)
     valid: np.ndarray  # (M, K) bool
     masks: np.ndarray | None = None  # (M, K, A) bool
+    rows: np.ndarray | None = None  # (M, K) the D_z rows the steps came from (for inspection)
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -157,31 +161,83 @@ def log_ratios(model: PolicyModel, params: np.ndarray, frag: Fragments) -> np.nd
     return _taken_log_ratios(_step_logp(model, params, frag), frag)
 
 
-def _surrogate_from(logp: np.ndarray, frag: Fragments, baseline: float) -> float:
-    w = np.exp(_taken_log_ratios(logp, frag))
-    return float(np.mean(w * (frag.returns - baseline)))
+Estimator = Literal["per_decision", "trajectory"]
 
 
-def surrogate(model: PolicyModel, params: np.ndarray, frag: Fragments, baseline: float = 0.0) -> float:
-    """The IS estimate (1/M) sum_i w_i (R_i - baseline); with baseline 0 it is the CLO objective."""
-    return _surrogate_from(_step_logp(model, params, frag), frag, baseline)
+def _step_weights(logp: np.ndarray, frag: Fragments) -> np.ndarray:
+    """(M, K) per-decision weights prod_{j<=k} pi'/mu (0 past a forbidden step and on invalid steps)."""
+    m, k = frag.shape
+    taken = logp[np.arange(m * k), frag.actions.ravel()].reshape(m, k)
+    with np.errstate(invalid="ignore"):
+        terms = np.where(frag.valid, taken - frag.behaviour_logp, 0.0)
+    return np.exp(np.cumsum(terms, axis=1)) * frag.valid
 
 
-def _grad_from(model: PolicyModel, params: np.ndarray, logp: np.ndarray, frag: Fragments, baseline: float) -> np.ndarray:
+def _baseline(frag: Fragments, estimator: Estimator) -> np.ndarray | float:
+    """The control variate: the mean return (trajectory) or the mean reward of each step k."""
+    if estimator == "trajectory":
+        return float(frag.returns.mean())
+    r = np.where(frag.valid, frag.rewards, 0.0)
+    n = np.maximum(frag.valid.sum(axis=0), 1)
+    return r.sum(axis=0) / n
+
+
+def _surrogate_from(logp: np.ndarray, frag: Fragments, baseline: np.ndarray | float, estimator: Estimator) -> float:
+    if estimator == "trajectory":
+        w = np.exp(_taken_log_ratios(logp, frag))
+        return float(np.mean(w * (frag.returns - baseline)))
+    w = _step_weights(logp, frag)
+    return float(np.sum(w * (frag.rewards - baseline)) / frag.shape[0])
+
+
+def surrogate(
+    model: PolicyModel,
+    params: np.ndarray,
+    frag: Fragments,
+    baseline: np.ndarray | float = 0.0,
+    estimator: Estimator = "trajectory",
+) -> float:
+    """The IS estimate of the K-step return of pi_params, minus the baseline's.
+
+    trajectory (the paper's (CLO) literally): (1/M) sum_i [prod_k pi'/mu] (R_i - b);
+    per_decision: (1/M) sum_i sum_k [prod_{j<=k} pi'/mu] (r_ik - b_k). Both are unbiased for the
+    same objective (a reward cannot depend on later actions); the second has far lower variance.
+    """
+    return _surrogate_from(_step_logp(model, params, frag), frag, baseline, estimator)
+
+
+def _grad_from(
+    model: PolicyModel,
+    params: np.ndarray,
+    logp: np.ndarray,
+    frag: Fragments,
+    baseline: np.ndarray | float,
+    estimator: Estimator,
+) -> np.ndarray:
     m, k = frag.shape
     p = np.exp(logp)
-    w = np.exp(_taken_log_ratios(logp, frag))
-    coef = w * (frag.returns - baseline) / m  # (M,)
+    if estimator == "trajectory":
+        w = np.exp(_taken_log_ratios(logp, frag))
+        credit = np.broadcast_to((w * (frag.returns - baseline))[:, None], (m, k))  # every step: R_i
+    else:
+        wc = _step_weights(logp, frag) * (frag.rewards - baseline)
+        credit = np.cumsum(wc[:, ::-1], axis=1)[:, ::-1]  # step j: sum_{k>=j} w_ik (r_ik - b_k)
     # d log softmax(a) / d logits = onehot(a) - p; masked entries have p = 0 and no gradient.
     u = -p
     u[np.arange(m * k), frag.actions.ravel()] += 1.0
-    u *= (coef[:, None] * frag.valid).reshape(-1, 1)
+    u *= (credit * frag.valid / m).reshape(-1, 1)
     return model.vjp(params, u)
 
 
-def surrogate_grad(model: PolicyModel, params: np.ndarray, frag: Fragments, baseline: float = 0.0) -> np.ndarray:
-    """d/dparams of `surrogate`: (1/M) sum_i w_i (R_i - b) sum_k grad log pi'(a_ik|s_ik)."""
-    return _grad_from(model, params, _step_logp(model, params, frag), frag, baseline)
+def surrogate_grad(
+    model: PolicyModel,
+    params: np.ndarray,
+    frag: Fragments,
+    baseline: np.ndarray | float = 0.0,
+    estimator: Estimator = "trajectory",
+) -> np.ndarray:
+    """d/dparams of `surrogate` (same estimator and baseline)."""
+    return _grad_from(model, params, _step_logp(model, params, frag), frag, baseline, estimator)
 
 
 def _kl_from(lp_ref: np.ndarray, lp: np.ndarray, frag: Fragments) -> float:
@@ -253,10 +309,11 @@ def clo_step(
     """One trust-region step of CLO from `params` (the policy that the KL bound is measured from).
 
     Computes in the dtype of `params` (the agent uses float32, the tests float64)."""
-    b = float(frag.returns.mean()) if config.baseline else 0.0
+    est = config.estimator
+    b = _baseline(frag, est) if config.baseline else 0.0
     logp0 = _step_logp(model, params, frag)
-    before = _surrogate_from(logp0, frag, b)
-    g = _grad_from(model, params, logp0, frag, b)
+    before = _surrogate_from(logp0, frag, b, est)
+    g = _grad_from(model, params, logp0, frag, b, est)
     gnorm = float(np.linalg.norm(g))
     if not np.isfinite(gnorm) or gnorm < 1e-12:
         return CLOResult(params, False, before, before, 0.0, 0.0, gnorm)
@@ -271,7 +328,7 @@ def clo_step(
         cand = params + frac * full
         logp = _step_logp(model, cand, frag)
         kl = _kl_from(logp0, logp, frag)
-        after = _surrogate_from(logp, frag, b)
+        after = _surrogate_from(logp, frag, b, est)
         if kl <= config.delta and after > before and np.isfinite(after):
             return CLOResult(cand, True, before, after, kl, frac, gnorm)
         frac *= config.backtrack_ratio

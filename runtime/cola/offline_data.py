@@ -108,15 +108,27 @@ def collect(
     gaps: Sequence[int] = (15, 25, 35),
     seed: int = 0,
     progress: Callable[[int], None] | None = None,
+    exploration: float = 0.0,
 ) -> OfflineData:
-    """Run the meta-policy (a `NumpyPolicy`, sampling) on every (mode, gap) task and record D_z."""
+    """Run the meta-policy (a `NumpyPolicy`, sampling) on every (mode, gap) task and record D_z.
+
+    `exploration` > 0 tilts each episode's policy by a random per-episode bias
+    `beta * throttle(a)`, `beta ~ U(-exploration, exploration)`: some episodes brake more, some
+    speed more, each consistently over the whole episode. The stored log-probabilities are those of
+    the tilted policy actually used, so importance sampling stays exact; the tilt only widens what
+    D_z covers (a meta-policy that brakes hard 2% of the time almost never shows a full stop,
+    which is exactly what CLO has to be able to evaluate).
+    """
     import gymnasium as gym
 
     import runtime  # noqa: F401  (registers numerla/Crosswalk-v0)
     from runtime.cola.policy import log_softmax
     from runtime.crosswalk.behaviours import BEHAVIOURS
 
+    from runtime.crosswalk.env import ACTIONS
+
     names = tuple(BEHAVIOURS) if modes is None else tuple(modes)
+    throttle = np.asarray(ACTIONS, dtype=np.float64)
     rng = np.random.default_rng(seed)
     cols: dict[str, list[Any]] = {k: [] for k in _ARRAYS}
     episode = 0
@@ -125,8 +137,9 @@ def collect(
             env = gym.make("numerla/Crosswalk-v0", config={"gap": int(gap), "behaviour": mode})
             for _ in range(episodes_per_task):
                 obs, info = env.reset(seed=int(rng.integers(2**31)))
+                tilt = float(rng.uniform(-exploration, exploration)) * throttle if exploration > 0 else 0.0
                 while True:
-                    logp = log_softmax(policy.logits(obs))
+                    logp = log_softmax(policy.logits(obs) + tilt)
                     a = int(rng.choice(len(logp), p=np.exp(logp)))
                     nxt, r, term, trunc, nxt_info = env.step(a)
                     cols["obs"].append(obs)
@@ -161,5 +174,6 @@ def collect(
         "episodes_per_task": episodes_per_task,
         "gaps": list(gaps),
         "policy": policy_fingerprint(policy),
+        "exploration": exploration,
     }
     return OfflineData(names, MODE_COLUMNS, meta=meta, **arrays)

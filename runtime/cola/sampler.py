@@ -87,4 +87,5 @@ class FragmentSampler:
             rewards=d.rewards[rows],
             valid=self.valid[start],
             masks=None if self.masks is None else self.masks[rows],
+            rows=rows,
         )

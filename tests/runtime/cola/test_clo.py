@@ -11,6 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from runtime.cola.clo import (
+    _baseline,
     CLOConfig,
     Fragments,
     LinearHeadModel,
@@ -80,6 +81,7 @@ def _sample(rng, trans, reward, start, mu, n, state_mask=None) -> Fragments:
 
 @pytest.mark.parametrize("masked", [False, True])
 def test_is_estimator_is_unbiased(masked: bool) -> None:
+    """Trajectory IS (the paper's form) and per-decision IS both estimate the exact K-step value."""
     rng = np.random.default_rng(0)
     trans, reward, start = _mdp(rng)
     w_mu = rng.normal(scale=0.5, size=(N_ACT, N_STATES + 1))
@@ -96,7 +98,17 @@ def test_is_estimator_is_unbiased(masked: bool) -> None:
     est = w * frag.returns
     se = est.std() / np.sqrt(len(est))
     assert abs(est.mean() - target) < 4 * se, (est.mean(), target, se)
-    assert abs(surrogate(model, w_new.ravel(), frag) - est.mean()) < 1e-12
+    assert abs(surrogate(model, w_new.ravel(), frag, estimator="trajectory") - est.mean()) < 1e-12
+    # per-decision: one estimate per fragment, sum_k prod_{j<=k} ratio_j r_k
+    pi_new = _policy(w_new, state_mask)
+    states = frag.features[..., :N_STATES].argmax(axis=-1)  # features are one-hot states
+    with np.errstate(divide="ignore"):
+        step_logr = np.log(pi_new[states, frag.actions]) - frag.behaviour_logp
+    ratios = np.exp(np.cumsum(step_logr, axis=1))
+    pd = (ratios * frag.rewards).sum(axis=1)
+    assert abs(pd.mean() - target) < 4 * pd.std() / np.sqrt(len(pd)), (pd.mean(), target)
+    assert abs(surrogate(model, w_new.ravel(), frag, estimator="per_decision") - pd.mean()) < 1e-9
+    assert pd.std() < est.std()  # the reason it is CLO's default
     # E_mu[ratio] = 1, masked or not: the mean-return baseline does not bias the objective.
     assert abs(w.mean() - 1.0) < 4 * w.std() / np.sqrt(len(w))
     # and the behaviour policy's own value is estimated by the plain mean return
@@ -122,19 +134,21 @@ def _random_fragments(rng, m=16, k=5, f=6, a=7, masked=False, with_invalid=True)
     return Fragments(feats, acts, blogp, rng.normal(size=(m, k)), valid, masks), mu_w
 
 
+@pytest.mark.parametrize("estimator", ["trajectory", "per_decision"])
 @pytest.mark.parametrize("masked", [False, True])
-def test_surrogate_gradient_matches_finite_differences(masked: bool) -> None:
+def test_surrogate_gradient_matches_finite_differences(masked: bool, estimator: str) -> None:
     rng = np.random.default_rng(1)
     frag, mu_w = _random_fragments(rng, masked=masked)
     model = LinearHeadModel(frag.features.reshape(-1, frag.features.shape[-1]), 7)
     params = (mu_w + rng.normal(scale=0.1, size=mu_w.shape)).ravel()
-    g = surrogate_grad(model, params, frag, baseline=0.3)
+    b = 0.3 if estimator == "trajectory" else np.linspace(0.1, 0.5, frag.shape[1])
+    g = surrogate_grad(model, params, frag, b, estimator)
     eps = 1e-6
     num = np.zeros_like(params)
     for i in range(len(params)):
         e = np.zeros_like(params)
         e[i] = eps
-        num[i] = (surrogate(model, params + e, frag, 0.3) - surrogate(model, params - e, frag, 0.3)) / (2 * eps)
+        num[i] = (surrogate(model, params + e, frag, b, estimator) - surrogate(model, params - e, frag, b, estimator)) / (2 * eps)
     np.testing.assert_allclose(g, num, rtol=1e-5, atol=1e-8)
 
 
@@ -193,21 +207,26 @@ def test_conjugate_gradient_solves_spd_system() -> None:
 
 
 @settings(max_examples=25, deadline=None)
-@given(seed=st.integers(0, 10_000), masked=st.booleans(), delta=st.sampled_from([1e-3, 1e-2, 5e-2]))
-def test_clo_step_raises_surrogate_within_trust_region(seed: int, masked: bool, delta: float) -> None:
+@given(
+    seed=st.integers(0, 10_000),
+    masked=st.booleans(),
+    delta=st.sampled_from([1e-3, 1e-2, 5e-2]),
+    estimator=st.sampled_from(["trajectory", "per_decision"]),
+)
+def test_clo_step_raises_surrogate_within_trust_region(seed: int, masked: bool, delta: float, estimator: str) -> None:
     rng = np.random.default_rng(seed)
     frag, mu_w = _random_fragments(rng, m=64, k=10, masked=masked)
     # Reward the first action, so that there is something to gain.
     frag.rewards = (frag.actions == 0).astype(float) + 0.1 * rng.normal(size=frag.actions.shape)
     model = LinearHeadModel(frag.features.reshape(-1, frag.features.shape[-1]), 7)
     params = mu_w.ravel()
-    cfg = CLOConfig(delta=delta)
+    cfg = CLOConfig(delta=delta, estimator=estimator)
     res = clo_step(model, params, frag, cfg)
-    b = frag.returns.mean()
+    b = _baseline(frag, estimator)
     assert res.accepted
     assert res.kl <= delta
     assert mean_kl(model, params, res.params, frag) <= delta
-    assert surrogate(model, res.params, frag, b) > surrogate(model, params, frag, b)
+    assert surrogate(model, res.params, frag, b, estimator) > surrogate(model, params, frag, b, estimator)
     assert res.surrogate_after > res.surrogate_before
 
 
@@ -221,7 +240,7 @@ def test_clo_step_rejects_when_nothing_to_gain() -> None:
     np.testing.assert_array_equal(res.params, mu_w.ravel())
 
 
-@pytest.mark.parametrize("kwargs", [{"delta": 0}, {"cg_iters": 0}, {"damping": -1}, {"backtrack_ratio": 1.0}])
+@pytest.mark.parametrize("kwargs", [{"delta": 0}, {"cg_iters": 0}, {"damping": -1}, {"backtrack_ratio": 1.0}, {"estimator": "x"}])
 def test_config_rejects_bad_knobs(kwargs) -> None:
     with pytest.raises(ValueError):
         CLOConfig(**kwargs)
