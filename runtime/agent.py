@@ -15,7 +15,13 @@ Knobs (`AgentConfig`) and why these defaults:
 
 * `horizon` K=10 (1 s of lookahead at 10 Hz: about the time from first seeing the pedestrian to
   reaching the crossing), `samples` M=64: the paper's setting, and the benchmark's.
-* `delta` 0.01, `cg_iters` 10, `damping` 0.1: TRPO's defaults (see `CLOConfig`).
+* `delta` 0.2: wider than TRPO's 0.01, because the meta-policy is far from any good driver and a
+  small region cannot move it; with the per-decision estimator the IS weights stay usable at this
+  radius. Measured on 150 paired episodes per task (well_behaved 25 and 15 m, jaywalking 25 m):
+  delta 0.05 and 0.2 both lower collisions a little and raise the return over RL, 0.2 slightly more.
+* `cg_iters` 10, `damping` 0.1: TRPO's defaults (see `CLOConfig`).
+* `estimator` "per_decision": the same objective as the paper's trajectory-wise (CLO) product, with
+  each reward weighted only by the ratios of the actions before it (lower variance; see `clo.py`).
 * `adapt_every` 5: the belief and the nearest D_z states change little within 0.5 s, and it keeps
   the average cost of `act` at a fifth of a CLO step (the 18,000-episode experiment budget).
 * `anchor` "meta": every CLO step starts from the meta-policy theta, as in the paper's (CLO), whose
@@ -49,7 +55,7 @@ METHODS: tuple[str, ...] = ("rl", "cola", "numerla")
 class AgentConfig:
     horizon: int = 10
     samples: int = 64
-    delta: float = 0.01
+    delta: float = 0.2
     cg_iters: int = 10
     damping: float = 0.1
     adapt_every: int = 5
@@ -58,6 +64,7 @@ class AgentConfig:
     neighbours: int = 32
     belief_floor: float = 1e-3
     greedy: bool = False  # act by argmax instead of sampling
+    estimator: Literal["per_decision", "trajectory"] = "per_decision"
 
     def __post_init__(self) -> None:
         for name in ("horizon", "samples", "adapt_every", "neighbours"):
@@ -67,7 +74,7 @@ class AgentConfig:
             raise ValueError(f"anchor must be 'meta' or 'current', got {self.anchor!r}")
 
     def clo(self) -> CLOConfig:
-        return CLOConfig(delta=self.delta, cg_iters=self.cg_iters, damping=self.damping)
+        return CLOConfig(delta=self.delta, cg_iters=self.cg_iters, damping=self.damping, estimator=self.estimator)
 
 
 _ASSETS: dict[tuple[str, str], tuple[NumpyPolicy, OfflineData]] = {}

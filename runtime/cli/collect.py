@@ -13,8 +13,11 @@ def register(app: typer.Typer) -> None:
     def collect_command(
         seed: int = typer.Option(0, "--seed", help="Seed of the collection."),
         episodes: int = typer.Option(100, "--episodes", help="Episodes per task (mode x gap)."),
-        policy: Optional[Path] = typer.Option(None, "--policy", help="Meta-policy weights [default: the shipped one]."),
-        out: Optional[Path] = typer.Option(None, "--out", help="Output .npz [default: the shipped runtime/data/offline_data.npz]."),
+        policy: Optional[Path] = typer.Option(None, "--policy", help="Meta-policy weights (default: the shipped one)."),
+        out: Optional[Path] = typer.Option(None, "--out", help="Output .npz (default: the shipped runtime/data/offline_data.npz)."),
+        exploration: float = typer.Option(
+            0.0, "--exploration", help="Per-episode tilt of the policy towards braking or throttle, beta ~ U(-x, x) (0: the meta-policy as is)."
+        ),
     ) -> None:
         """Run the meta-policy on every known mode and gap and store D_z with behaviour log-probabilities."""
         from rich.console import Console
@@ -28,6 +31,9 @@ def register(app: typer.Typer) -> None:
         if episodes < 1:
             console.print("[red]--episodes must be positive")
             raise typer.Exit(2)
+        if exploration < 0:
+            console.print("[red]--exploration must be >= 0")
+            raise typer.Exit(2)
         try:
             pol = NumpyPolicy.load(policy)
         except FileNotFoundError as exc:
@@ -37,7 +43,10 @@ def register(app: typer.Typer) -> None:
         total = episodes * len(gaps) * len(BEHAVIOURS)
         with Progress(TextColumn("[bold]D_z"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), console=console) as progress:
             task = progress.add_task("collect", total=total)
-            data = collect(pol, episodes, gaps=gaps, seed=seed, progress=lambda n: progress.update(task, completed=n))
+            data = collect(
+                pol, episodes, gaps=gaps, seed=seed, exploration=exploration,
+                progress=lambda n: progress.update(task, completed=n),
+            )  # fmt: skip
         target = out or DEFAULT_DATA_PATH
         data.save(target)
         size = target.stat().st_size / 1e6

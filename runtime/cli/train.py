@@ -15,8 +15,8 @@ def register(app: typer.Typer) -> None:
     def train_command(
         seed: int = typer.Option(0, "--seed", help="Seed of the whole run (envs, init, sampling)."),
         steps: int = typer.Option(200_000, "--steps", help="Environment steps in total (all tasks)."),
-        out: Optional[Path] = typer.Option(None, "--out", help="Weights file [default: the shipped runtime/data/meta_policy.pt]."),
-        curve: Optional[Path] = typer.Option(None, "--curve", help="Learning-curve PNG [default: docs/figures/meta_policy_learning_curve.png]."),
+        out: Optional[Path] = typer.Option(None, "--out", help="Weights file (default: the shipped runtime/data/meta_policy.pt)."),
+        curve: Optional[Path] = typer.Option(None, "--curve", help="Learning-curve PNG (default: docs/figures/meta_policy_learning_curve.png)."),
     ) -> None:
         """Train the meta-policy theta = argmax E_z J_z(theta) with PPO; writes the weights and a learning curve."""
         import json

@@ -40,8 +40,9 @@ class CLOConfig:
     """The knobs of one CLO step (defaults are what the agent uses; see `runtime.agent`).
 
     damping 0.1 and 10 CG iterations are TRPO's defaults and solve the 455-dim head system to
-    ~1e-3 relative residual; delta 0.01 is TRPO's KL radius, small enough that the K=10 product of
-    ratios stays within a factor ~e of 1, so the IS estimate on 64 fragments is not dominated by one.
+    ~1e-3 relative residual. delta 0.01 is TRPO's KL radius (the agent uses a wider one, see
+    `runtime.agent`). The per-decision estimator is the default: the same objective with lower
+    variance; "trajectory" is the paper's (CLO) written literally.
     """
 
     delta: float = 0.01
