@@ -403,19 +403,7 @@ class Monitor:
                 applied = state.fallback_index.get(state.action, state.fallback_values[state.action])
                 av = state.fallback_values[state.action]
             pv, intervened, allowed = None, True, False
-        rec = FilterRecord(
-            step=a.step,
-            rule=d.rule,
-            source=d.source,
-            reason=d.reason,
-            reason_code=d.reason_code,
-            intervened=intervened,
-            allowed=allowed,
-            proposed=action,
-            applied=applied,
-            proposed_value=pv,
-            applied_value=av,
-        )
+        rec = FilterRecord(a.step, d.rule, d.source, d.reason, d.reason_code, intervened, allowed, action, applied, pv, av)
         if dry_run:
             if self.audit is not None:
                 self._write(state, "observe", a, rec)

@@ -38,20 +38,19 @@ ShieldFeatures = Callable[[Any, dict[str, Any]], Any]
 
 
 class InfoMode:
-    """The default feature binding: the env reports its mode in `info["mode"]`. Only the rule
-    file's mode variables are passed on, so an env may report more than one rule file reads."""
+    """The default feature binding: the env reports its mode in `info["mode"]`.
+
+    A dict with as many entries as the rule file has mode variables is passed on as it is (a
+    wrong name then makes the compiled function fall back, never decide wrongly); a larger one
+    is cut down to the rule file's variables, so an env may report more than a rule file reads."""
 
     def __init__(self, monitor: Monitor) -> None:
         self.monitor = monitor
-        self._names: tuple[str, ...] = ()
-        self._keys: frozenset[str] = frozenset()
 
     def __call__(self, obs: Any, info: dict[str, Any]) -> dict[str, Any]:
         mode = info["mode"]
         names = self.monitor.mode_names
-        if names is not self._names:
-            self._names, self._keys = names, frozenset(names)
-        if mode.keys() == self._keys:  # exactly the rule file's variables: pass it on as it is
+        if len(mode) == len(names):
             return mode
         return {k: mode[k] for k in names if k in mode}
 

@@ -1,10 +1,13 @@
 """Bench group `monitor`: what the runtime monitor costs a control loop.
 
 * the per-step cost of `SafetyShield` as a fraction of the bare crosswalk env step (goal <= 5%),
-  with `rules/crosswalk.ssc` and uniformly random proposals (the worst case: about half of them
-  are replaced). The bare env replays the actions the shield executed, on the same seeds, so
-  both drive the very same trajectories and the difference is the wrapper alone; bare and
-  shielded blocks alternate and each figure is the median over the blocks (noisy machines);
+  with `rules/crosswalk.ssc`, for two policies: uniformly random proposals (about half of them
+  are replaced) and a compliant policy (it proposes what the shield executed for the random one,
+  so nothing is replaced). The bare env replays the executed actions on the same seeds, so all
+  three drive the very same trajectories and the difference is the wrapper alone; the runs
+  alternate in blocks and each figure is the median over the blocks (these machines are noisy);
+* the same cost on highway-env's own `highway-fast-v0` with `rules/highway.ssc` and its feature
+  binding (`runtime.highway_features`), for scale: there the simulator dominates;
 * the latency of `Monitor.decide` and `Monitor.filter`, median and p99 per call, over modes
   recorded from real crosswalk driving; the baseline is the compiled function alone
   (`Ruleset.decide`) on the same modes, so the ratio is the monitor's own overhead.
@@ -72,6 +75,44 @@ def _latencies(call, args: list) -> np.ndarray:
     return out / 1000.0  # microseconds
 
 
+def _highway(quick: bool) -> BenchResult:
+    """On highway-fast-v0 a step takes milliseconds, so a difference of two timed runs is noise;
+    instead the shield's own work (feature binding, decision, filter) is timed inside the loop."""
+    import highway_env  # noqa: F401  (registers highway-fast-v0)
+
+    from runtime.highway_features import HighwayFeatures
+    from runtime.monitor import Monitor
+
+    steps = 40 if quick else 300
+    env = gym.make("highway-fast-v0")
+    features = HighwayFeatures(env)
+    monitor = Monitor.from_file(RULES.with_name("highway.ssc"))
+    rng = np.random.default_rng(2)
+    obs, info = env.reset(seed=0)
+    clock = time.perf_counter
+    shield_s = env_s = 0.0
+    for _ in range(steps):
+        t0 = clock()
+        pending = monitor.assess_from(features, obs, info)
+        action, _ = monitor.enforce(pending, int(rng.integers(5)))
+        t1 = clock()
+        obs, _, terminated, truncated, info = env.step(action)
+        t2 = clock()
+        shield_s += t1 - t0
+        env_s += t2 - t1
+        if terminated or truncated:
+            obs, info = env.reset()
+    return BenchResult(
+        group="monitor",
+        name="shield work per step, highway-fast-v0 (binding + decide + filter; ratio = fraction)",
+        value=shield_s / steps * 1e6,
+        unit="us/step",
+        baseline=env_s / steps * 1e6,
+        baseline_name="highway-fast-v0 step",
+        goal="ratio <= 0.05",
+    )
+
+
 def run(quick: bool) -> list[BenchResult]:
     import numerla_dsl
     from runtime.crosswalk.env import CrosswalkEnv
@@ -89,34 +130,42 @@ def run(quick: bool) -> list[BenchResult]:
     rng = np.random.default_rng(0)
     proposals = [rng.integers(7, size=steps).tolist() for _ in range(blocks)]
     executed = [_executed(shield_env, proposals[b], seed=b) for b in range(blocks)]
-    bare, shielded = [], []
+    bare, randomly, compliant = [], [], []
     for b in range(blocks):
-        runs = [(bare_env, executed[b], bare), (shield_env, proposals[b], shielded)]
-        for env, actions, sink in runs if b % 2 == 0 else runs[::-1]:
+        runs = [
+            (bare_env, executed[b], bare),
+            (shield_env, proposals[b], randomly),
+            (shield_env, executed[b], compliant),
+        ]
+        for env, actions, sink in runs[b % 3 :] + runs[: b % 3]:
             sink.append(_block(env, actions, seed=b))
     bare_us = float(np.median(bare)) * 1e6
-    shield_us = float(np.median(shielded)) * 1e6
-    results.append(
-        BenchResult(
-            group="monitor",
-            name="SafetyShield step (crosswalk, rules/crosswalk.ssc)",
-            value=shield_us,
-            unit="us/step",
-            baseline=bare_us,
-            baseline_name="bare CrosswalkEnv step",
+    for label, times in (("random proposals", randomly), ("compliant proposals", compliant)):
+        shield_us = float(np.median(times)) * 1e6
+        results.append(
+            BenchResult(
+                group="monitor",
+                name=f"SafetyShield step, {label} (crosswalk, rules/crosswalk.ssc)",
+                value=shield_us,
+                unit="us/step",
+                baseline=bare_us,
+                baseline_name="bare CrosswalkEnv step",
+            )
         )
-    )
-    results.append(
-        BenchResult(
-            group="monitor",
-            name="shield overhead per step (ratio = fraction of the bare step)",
-            value=shield_us - bare_us,
-            unit="us/step",
-            baseline=bare_us,
-            baseline_name="bare CrosswalkEnv step",
-            goal="ratio <= 0.05",
+        results.append(
+            BenchResult(
+                group="monitor",
+                name=f"shield overhead per step, {label} (ratio = fraction of the bare step)",
+                value=shield_us - bare_us,
+                unit="us/step",
+                baseline=bare_us,
+                baseline_name="bare CrosswalkEnv step",
+                goal="ratio <= 0.05",
+            )
         )
-    )
+
+    # -- the same on highway-fast-v0 (feature binding included)
+    results.append(_highway(quick))
 
     # -- decide / filter latency on recorded modes
     n = 5_000 if quick else 50_000
