@@ -30,7 +30,7 @@ if TYPE_CHECKING:
 
 
 def _report(p: "Pass", index: int | None, allow: AllowSet, span: Span | None, name: str | None,
-            decides, region, box: bounds.Box) -> list[Diagnostic]:
+            region, box: bounds.Box) -> list[Diagnostic]:
     emp = empty_pred(p.ir, allow)
     if isinstance(emp, Const) and not emp.value:
         return []
@@ -74,7 +74,7 @@ def _report(p: "Pass", index: int | None, allow: AllowSet, span: Span | None, na
 
 def check_rule(p: "Pass", i: int) -> list[Diagnostic]:
     rule = p.ir.rules[i]
-    return _report(p, i, rule.allow, rule.span, rule.name, p.decides(i),
+    return _report(p, i, rule.allow, rule.span, rule.name,
                    lambda m: p.decides_region(i, m), p.boxes[i])
 
 
@@ -83,4 +83,4 @@ def check_otherwise(p: "Pass") -> list[Diagnostic]:
     if p.ir.otherwise is None:
         return []
     o = p.ir.otherwise
-    return _report(p, None, o.allow, o.span, None, p.none_holds(), p.none_holds_region, p.space)
+    return _report(p, None, o.allow, o.span, None, p.none_holds_region, p.space)

@@ -126,7 +126,7 @@ def control_box(p: "Pass", box: bounds.Box, names: list[str]) -> tuple[bounds.Bo
 
 
 def _check(p: "Pass", req: Require, index: int | None, name: str | None, allow: AllowSet | None,
-           decides, region: Callable, box: bounds.Box, who: str) -> list[Diagnostic]:
+           region: Callable, box: bounds.Box, who: str) -> list[Diagnostic]:
     if bounds.truth(req.pred, box) is False:  # the premise fails on the whole box
         p.session.stats.decided_by_bounds += 1
         return []
@@ -197,9 +197,8 @@ def check_rule(p: "Pass", i: int) -> list[Diagnostic]:
     out: list[Diagnostic] = []
     if not p.ir.requires:
         return out
-    decides = p.decides(i)
     for req in p.ir.requires:
-        out += _check(p, req, i, rule.name, rule.allow, decides, lambda m: p.decides_region(i, m),
+        out += _check(p, req, i, rule.name, rule.allow, lambda m: p.decides_region(i, m),
                       p.boxes[i], f"rule `{rule.name}`")
     return out
 
@@ -212,5 +211,5 @@ def check_rest(p: "Pass") -> list[Diagnostic]:
     else:
         allow, who = None, "the fallback"
     for req in p.ir.requires:
-        out += _check(p, req, None, None, allow, p.none_holds(), p.none_holds_region, p.space, who)
+        out += _check(p, req, None, None, allow, p.none_holds_region, p.space, who)
     return out

@@ -138,7 +138,7 @@ def _apply(sgn: np.ndarray, op: str) -> np.ndarray:
     return sgn != 0
 
 
-def sample(ir: RulesetIR, boxes: Sequence[bounds.Box], space: bounds.Box, per_rule: int = 6,
+def sample(ir: RulesetIR, boxes: Sequence[bounds.Box], space: bounds.Box, per_rule: int = 16,
            uniform: int = 512, seed: int = 0) -> Sample:
     rng = np.random.default_rng(seed)
     reals = [v.name for v in ir.mode if isinstance(v, RealVar)]
@@ -182,15 +182,16 @@ def sample(ir: RulesetIR, boxes: Sequence[bounds.Box], space: bounds.Box, per_ru
         v, c = ev.eval(a.pred)
         ok &= v & c
     decider = np.full(M, -2, dtype=np.int64)
-    open_ = ok.copy()  # still looking for the first rule, with every earlier one certainly false
-    for i, rule in enumerate(ir.rules):
-        if not open_.any():
-            break
-        v, c = ev.eval(rule.when)
-        hit = open_ & v & c
-        decider[hit] = i
-        unsure = open_ & ~c
-        decider[unsure] = -1
-        open_ &= ~hit & ~unsure
     decider[~ok] = -1
+    # The points still looking for their first rule, every earlier rule certainly false there: each
+    # rule is evaluated only on those (a rule's own points close at the latest at that rule).
+    idx = np.flatnonzero(ok)
+    for i, rule in enumerate(ir.rules):
+        if idx.size == 0:
+            break
+        sub = _Evaluator(reals, enums, X[idx], E[idx], members)
+        v, c = sub.eval(rule.when)
+        decider[idx[v & c]] = i
+        decider[idx[~c]] = -1
+        idx = idx[~v & c]
     return Sample(reals, enums, X, E, decider)

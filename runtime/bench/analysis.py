@@ -2,9 +2,10 @@
 
 Files of 10, 100 and 1000 rules over 5 mode variables (4 real, 1 enumeration), one discrete action,
 one moving-bound param and two requirements, generated with a fixed seed (see `generate`).
-Each figure is the full `run_all` time; its baseline, measured in the same run, is the naive
-approach: a fresh solver (space, assumptions, query) for every rule query, without prefilters or
-overlap filtering. The growth with the rule count is reported as the exponent of a power law fitted to
+Each figure is the full `run_all` time (best of a few runs; it includes building the compiled
+function for the replays, reported separately too); its baseline, measured in the same run, is the
+naive approach: a fresh solver (space, assumptions, query) for every rule query, without prefilters
+or overlap filtering (for 1000 rules measured on every 10th rule and scaled, see `naive`). The growth with the rule count is reported as the exponent of a power law fitted to
 the three sizes.
 """
 
@@ -94,8 +95,11 @@ def generate(n_rules: int, seed: int = 0) -> str:
     return "\n".join(lines)
 
 
-def naive(ir) -> int:
-    """The baseline: every query on a fresh solver, no prefilters, every earlier rule in the prefix."""
+def naive(ir, stride: int = 1) -> float:
+    """The baseline, in seconds: every query on a fresh solver, no prefilters, every earlier rule in
+    the prefix. With `stride` k only every k-th rule's queries are run and their time is multiplied by
+    k (each rule's queries are independent fresh solvers, so the total is their sum): the full naive
+    pass over 1000 rules takes minutes."""
     import z3
 
     from numerla_dsl.analysis.emptiness import empty_pred
@@ -105,17 +109,19 @@ def naive(ir) -> int:
     base = [*c.domain, *c.control_domain, *(c.pred(a.pred) for a in ir.assumes)]
     guards = [c.pred(r.when) for r in ir.rules]
     negs = [c.pred(r.when, False) for r in ir.rules]
-    calls = 0
 
     def sat(*extra: str) -> bool:
-        nonlocal calls
-        calls += 1
         s = z3.Solver(ctx=c.ctx)
         s.from_string(c.script([*base, *extra]))
         return s.check() == z3.sat
 
+    start = time.perf_counter()
     sat()  # SSC108
-    for i, r in enumerate(ir.rules):
+    sat(*negs)  # SSC101 / SSC106
+    once = time.perf_counter() - start
+    start = time.perf_counter()
+    for i in range(0, len(ir.rules), stride):
+        r = ir.rules[i]
         if not sat(guards[i]):  # SSC103
             continue
         prefix = negs[:i]
@@ -124,8 +130,7 @@ def naive(ir) -> int:
         sat(guards[i], *prefix, c.pred(empty_pred(ir, r.allow)))  # SSC104
         for q in ir.requires:  # SSC105
             sat(guards[i], *prefix, c.pred(q.pred), c.allows(r.allow), c.pred(q.constraint, False))
-    sat(*negs)  # SSC101 / SSC106
-    return calls
+    return once + (time.perf_counter() - start) * stride
 
 
 def _time(fn, repeat: int) -> float:
@@ -152,11 +157,18 @@ def run(quick: bool) -> list[BenchResult]:
         repeat = 1 if quick or n >= 1000 else 3
         run_all(ir, options)  # warm-up: imports, first z3 context
         value = _time(lambda: run_all(ir, options), repeat)
-        base = _time(lambda: naive(ir), 1 if quick or n >= 100 else 2)
+        base = naive(ir, stride=1 if n < 1000 else (20 if quick else 10))
         goal = {100: "<= 0.2 s", 1000: "<= 1 s"}.get(n)
         results.append(
             BenchResult("analysis", f"run_all {n} rules", value, "s", baseline=base,
                         baseline_name="naive: fresh solver per query", goal=goal)
+        )
+        from numerla_dsl.compiled import Ruleset
+
+        compile_s = _time(lambda: Ruleset.from_ir(ir), 1)
+        results.append(
+            BenchResult("analysis", f"  of which Ruleset.from_ir {n} rules (replays)", compile_s, "s",
+                        baseline=value, baseline_name="run_all")
         )
         sizes.append(n)
         times.append(value)
