@@ -352,10 +352,24 @@ rule {name}_rule: when x >= 0
 fallback a = 1
 """
 
+# Same allowed set, different fallbacks: an invalid proposal is replaced by the version's own
+# fallback, so a decision of one version filtered with the other's tables would show.
+SWAP_FALLBACK = """
+ruleset {name}
+mode {{ x : real [0, 1] }}
+action a : {{0, 1, 2}}
+rule {name}_rule: when x >= 0
+  allow a in {{0, 2}}
+fallback a = {value}
+"""
+
 
 def test_swap_is_atomic_under_a_concurrent_thread() -> None:
-    a = numerla_dsl.parse(SWAP.format(name="alpha", value=0))
-    b = numerla_dsl.parse(SWAP.format(name="beta", value=2))
+    import sys
+    import time
+
+    a = numerla_dsl.parse(SWAP_FALLBACK.format(name="alpha", value=0))
+    b = numerla_dsl.parse(SWAP_FALLBACK.format(name="beta", value=2))
     m = Monitor(a)
     stop = threading.Event()
 
@@ -364,19 +378,26 @@ def test_swap_is_atomic_under_a_concurrent_thread() -> None:
             m.swap(b)
             m.swap(a)
 
+    switch = sys.getswitchinterval()
+    sys.setswitchinterval(1e-5)  # hand the GIL over often: many interleavings
     thread = threading.Thread(target=swapper)
     thread.start()
-    seen = set()
+    seen: dict[tuple, int] = {}
+    deadline = time.monotonic() + 20
     try:
-        for _ in range(20_000):
-            applied, rec = m.filter({"x": 0.5}, 1)
-            seen.add((rec.rule, applied, rec.applied_value))
+        steps = 0
+        while steps < 20_000 or (len(seen) < 2 and time.monotonic() < deadline):
+            applied, rec = m.filter({"x": 0.5}, 99)  # invalid: replaced by the fallback
+            key = (rec.rule, applied, rec.applied_value)
+            seen[key] = seen.get(key, 0) + 1
+            steps += 1
     finally:
         stop.set()
         thread.join()
+        sys.setswitchinterval(switch)
     # every step is wholly one version: alpha's rule with alpha's action, or beta's with beta's
-    assert seen <= {("alpha_rule", 0, 0.0), ("beta_rule", 2, 2.0)}
-    assert len(seen) == 2  # both versions were really in use
+    assert set(seen) <= {("alpha_rule", 0, 0.0), ("beta_rule", 2, 2.0)}, seen
+    assert len(seen) == 2, seen  # both versions were really in use
 
 
 def test_swap_refuses_a_different_action_space(monitor: Monitor) -> None:
