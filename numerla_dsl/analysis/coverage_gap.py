@@ -19,7 +19,7 @@ import numpy as np
 from numerla_dsl.analysis import bounds
 from numerla_dsl.analysis.reporting import diagnostic, mode_text, replay_note
 from numerla_dsl.analysis.session import Status, Witness
-from numerla_dsl.analysis.witness import assumptions_hold, counterexample, decide
+from numerla_dsl.analysis.witness import assumptions_hold, counterexample, decide, tidy
 from numerla_dsl.diagnostics import Diagnostic
 
 if TYPE_CHECKING:
@@ -52,7 +52,7 @@ def check(p: "Pass") -> Gap:
             return Gap("sat")
         cex = counterexample(p.sample.point(int(gaps[0]), p.members))
         if shows(cex):
-            return Gap("sat", [_diagnostic(p, Witness(cex, True, Fraction(0)))])
+            return Gap("sat", [_diagnostic(p, Witness(tidy(cex, shows), True, Fraction(0)))])
     if p.ir.otherwise is not None:
         return Gap(p.session.query(p.none_holds(), check="SSC106", what=what, span=p.ir.otherwise.span).status)
     status, w = p.session.find(

@@ -30,6 +30,7 @@ from numerla_dsl.analysis.witness import (
     decided_by,
     float_action,
     requirement_broken,
+    tidy,
 )
 from numerla_dsl.diagnostics import Diagnostic
 from numerla_dsl.ir import (
@@ -172,7 +173,7 @@ def _check(p: "Pass", req: Require, index: int | None, name: str | None, allow: 
         cex = counterexample(mode, {n: point[n] for n in names})
         if shows(cex):
             p.session.stats.decided_by_bounds += 1
-            return report(Witness(cex, True, Fraction(0)))
+            return report(Witness(tidy(cex, shows), True, Fraction(0)))
     allows = (lambda m: c.fallback_allows()) if allow is None else (lambda m: c.allows(allow, m))
 
     def broken(m: Fraction) -> list[str]:

@@ -31,6 +31,7 @@ from typing import Callable, Iterator, Literal, Optional, Sequence
 import z3
 
 from numerla_dsl.analysis.smt import SymbolicCompiler
+from numerla_dsl.analysis.witness import tidy
 from numerla_dsl.diagnostics import Counterexample
 from numerla_dsl.ir import Span
 
@@ -198,12 +199,15 @@ class Session:
                 elif out.status == "sat" and out.model is not None:
                     cex = build(out.model)
                     if shows(cex):
-                        return "sat", Witness(cex, True, MARGINS[0])
+                        return "sat", Witness(tidy(cex, shows), True, MARGINS[0])
         out = self.query(region(Fraction(0)), check=check, what=what, rule=rule, span=span, want_model=True)
         if out.status != "sat" or out.model is None:
             return out.status, None
-        return "sat", self.witness(out.model, region, build, shows, check=check, what=what, rule=rule,
-                                   span=span, margins=MARGINS[1:])
+        w = self.witness(out.model, region, build, shows, check=check, what=what, rule=rule, span=span,
+                         margins=MARGINS[1:])
+        if w.replayed:
+            w = Witness(tidy(w.counterexample, shows), True, w.margin)
+        return "sat", w
 
     def witness(
         self,

@@ -9,7 +9,7 @@ and the requirement are evaluated exactly at the very point the compiled functio
 from __future__ import annotations
 
 from fractions import Fraction
-from typing import Mapping
+from typing import Callable, Mapping
 
 from numerla_dsl.analysis.exact_eval import holds
 from numerla_dsl.diagnostics import Counterexample
@@ -108,3 +108,25 @@ def requirement_broken(ir: RulesetIR, pred: Pred, constraint: Pred, cex: Counter
     """At the float point, the requirement's premise holds and the offending action breaks it."""
     point = float_point(cex)
     return holds(pred, point) and not holds(constraint, point, float_action(cex, ir))
+
+
+TIDY_DECIMALS = (0, 1, 2, 3, 4, 6, 9)
+
+
+def tidy(cex: Counterexample, shows: Callable[[Counterexample], bool]) -> Counterexample:
+    """The counterexample with its real mode values rounded to as few decimals as still reproduce
+    the problem (`x=6` rather than `x=6.000000008` from an interior witness); `exact` then holds the
+    exact values of those floats. Unchanged if no rounding reproduces it."""
+    reals = {n: v for n, v in cex.mode.items() if not isinstance(v, str)}
+    if not reals:
+        return cex
+    for d in TIDY_DECIMALS:
+        mode = {n: (round(v, d) + 0.0 if not isinstance(v, str) else v) for n, v in cex.mode.items()}
+        if mode == cex.mode:
+            return cex
+        exact = dict(cex.exact or {})
+        exact.update({n: _exact_text(Fraction(v)) for n, v in mode.items() if not isinstance(v, str)})
+        candidate = Counterexample(mode=mode, action=cex.action, exact=exact)
+        if shows(candidate):
+            return candidate
+    return cex
