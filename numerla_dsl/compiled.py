@@ -896,19 +896,33 @@ class Ruleset:
                 break
             if iv.nonempty:
                 lines.append(f"    if not {self._tree_code(_and(list(iv.nonempty)), env)}: return {empty_name}")
-            for end, sides, better in (("lo", iv.lowers, ">"), ("hi", iv.uppers, "<")):
-                lines.append(f"    {end}_{j} = {float(getattr(iv, end))!r}; {end}o_{j} = {getattr(iv, end + '_open')}")
-                for sd in sides:
-                    lines.append(f"    v = {self._side_code(sd)}")
-                    lines.append(f"    if v {better} {end}_{j}: {end}_{j} = v; {end}o_{j} = {sd.strict}")
-                    if sd.strict:
-                        lines.append(f"    elif v == {end}_{j}: {end}o_{j} = True")
-            lines.append(f"    if lo_{j} > hi_{j}: lo_{j} = hi_{j} = (lo_{j} + hi_{j}) / 2")
+            if not (iv.lowers or iv.uppers):
+                lines.append(f"    lo_{j} = {float(iv.lo)!r}; loo_{j} = {iv.lo_open}; hi_{j} = {float(iv.hi)!r}; hio_{j} = {iv.hi_open}")
+                continue
+            # Float endpoints; where two candidate endpoints are within their error bounds of each
+            # other (a near-tie: which one wins, or whether the end is open, may differ from the
+            # exact answer) the interval is recomputed with Fractions.
+            lo_vals, hi_vals = [repr(float(iv.lo))], [repr(float(iv.hi))]
+            for end, sides, vals in (("l", iv.lowers, lo_vals), ("h", iv.uppers, hi_vals)):
+                for i, sd in enumerate(sides):
+                    lines.append(f"    v{end}{j}_{i} = {self._side_code(sd)}")
+                    vals.append(f"v{end}{j}_{i}")
+            tol = repr(self._tie_tolerance(iv))
+            pairs = [(a, b) for g in (lo_vals, hi_vals) for ia, a in enumerate(g) for b in g[ia + 1 :]]
+            pairs += [(a, b) for a in lo_vals for b in hi_vals if (a, b) != (lo_vals[0], hi_vals[0])]
+            env[f"_IV{tag}_{j}"] = iv
+            lines.append(f"    if {' or '.join(f'abs({a} - {b}) <= {tol}' for a, b in pairs)}:")
+            lines.append(f"        lo_{j}, hi_{j}, loo_{j}, hio_{j} = _exiv(_IV{tag}_{j}, ({args},))")
+            lines.append("    else:")
+            for end, sides, vals, better in (("lo", iv.lowers, lo_vals, ">"), ("hi", iv.uppers, hi_vals, "<")):
+                lines.append(f"        {end}_{j} = {vals[0]}; {end}o_{j} = {getattr(iv, end + '_open')}")
+                for sd, v in zip(sides, vals[1:]):
+                    lines.append(f"        if {v} {better} {end}_{j}: {end}_{j} = {v}; {end}o_{j} = {sd.strict}")
+            env["_exiv"] = self._exact_interval
         else:
             key = "(" + "".join(f"{b}, " for b in key_parts) + ")"
             env[f"_P{tag}"] = plan
-            env[f"_C{tag}"] = cache = {}
-            del cache
+            env[f"_C{tag}"] = {}
             rule = None if k is None else self.ir.rules[k].name
             source = "otherwise" if k is None else "rule"
             if not plan.intervals:
@@ -929,6 +943,34 @@ class Ruleset:
         env["_mk"] = self._from_key
         env["_Decision"] = Decision
         return "\n".join(lines)
+
+    def _side_err(self, sd: _Side) -> float:
+        """A bound on |float value - exact value| of a moving bound, for in-space modes."""
+        mag = sum(abs(float(c)) * self._comp.mag[p] for p, c in sd.coeffs.items()) + abs(float(sd.const))
+        return 2.0 * (len(sd.coeffs) + 4) * _U * mag * (1 + 1e-6) + _TINY
+
+    def _tie_tolerance(self, iv: _IntervalPlan) -> float:
+        """Two candidate endpoints closer than this may be ordered differently than exactly."""
+        errs = [self._side_err(sd) for sd in iv.lowers + iv.uppers]
+        errs += [_U * abs(float(iv.lo)), _U * abs(float(iv.hi))]
+        return 2.01 * max(errs) + _TINY
+
+    def _exact_interval(self, iv: _IntervalPlan, xs: Sequence[float]) -> tuple[float, float, bool, bool]:
+        """The interval with Fractions (as the interpreter computes it), at an in-space mode."""
+        lo, lo_open, hi, hi_open = iv.lo, iv.lo_open, iv.hi, iv.hi_open
+        for sd in iv.lowers:
+            b = sd.const + sum(c * Fraction(xs[p]) for p, c in sd.coeffs.items())
+            if b > lo:
+                lo, lo_open = b, sd.strict
+            elif b == lo:
+                lo_open = lo_open or sd.strict
+        for sd in iv.uppers:
+            b = sd.const + sum(c * Fraction(xs[p]) for p, c in sd.coeffs.items())
+            if b < hi:
+                hi, hi_open = b, sd.strict
+            elif b == hi:
+                hi_open = hi_open or sd.strict
+        return float(lo), float(hi), lo_open, hi_open
 
     def _from_key(self, plan: _AllowPlan, index: int | None, key: tuple[bool, ...], whole: bool) -> Any:
         """The masks (or, without intervals, the whole decision) for one combination of moving choices."""
@@ -1045,7 +1087,6 @@ class Ruleset:
             for iv in plan.intervals.values():
                 for a in iv.nonempty:
                     _walk_literals(a, lit)
-        self._lit = lit
         n = len(ir.mode)
         # One-variable rows are `x > f'` or `x < f'` for a float f' (x >= f is x > prev(f)), exact
         # for every float x: they are column comparisons, grouped by (variable, direction) so one
@@ -1164,7 +1205,6 @@ class Ruleset:
         self._lo_strict = np.array([t[0] == ">" for t in lo_t])
         self._hi_f = np.array([t[1] for t in hi_t])
         self._hi_strict = np.array([t[0] == "<" for t in hi_t])
-        self._ref_mode = np.array([float(v.lo) if isinstance(v, I.RealVar) else 0.0 for v in ir.mode])
 
     def _space_ok(self, X: np.ndarray) -> np.ndarray:
         """(N, n_mode_vars) bool: each value inside its range / a member index (NaN is never inside)."""
@@ -1286,22 +1326,35 @@ class Ruleset:
                     ok &= self._tree_batch(a, T, rows)
                 empty[rows] |= ~ok
                 Xk = X[rows]
-                lo = np.full(rows.size, float(iv.lo))
-                lo_open = np.full(rows.size, iv.lo_open)
-                for sd in iv.lowers:
-                    v = _side_values(sd, Xk)
-                    lo_open = np.where(v > lo, sd.strict, lo_open | ((v == lo) & sd.strict))
+                lows = [np.full(rows.size, float(iv.lo))] + [_side_values(sd, Xk) for sd in iv.lowers]
+                highs = [np.full(rows.size, float(iv.hi))] + [_side_values(sd, Xk) for sd in iv.uppers]
+                lo, lo_open = lows[0], np.full(rows.size, iv.lo_open)
+                for sd, v in zip(iv.lowers, lows[1:]):
+                    lo_open = np.where(v > lo, sd.strict, lo_open)
                     lo = np.maximum(lo, v)
-                hi = np.full(rows.size, float(iv.hi))
-                hi_open = np.full(rows.size, iv.hi_open)
-                for sd in iv.uppers:
-                    v = _side_values(sd, Xk)
-                    hi_open = np.where(v < hi, sd.strict, hi_open | ((v == hi) & sd.strict))
+                hi, hi_open = highs[0], np.full(rows.size, iv.hi_open)
+                for sd, v in zip(iv.uppers, highs[1:]):
+                    hi_open = np.where(v < hi, sd.strict, hi_open)
                     hi = np.minimum(hi, v)
-                crossed = lo > hi  # exactly non-empty, but the float endpoints crossed by an ulp
-                mid = (lo + hi) / 2
-                intervals[name][rows] = np.stack([np.where(crossed, mid, lo), np.where(crossed, mid, hi)], axis=1)
-                opens[name][rows] = np.stack([lo_open, hi_open], axis=1)
+                # near-ties (see _plan_code): recompute those modes with Fractions
+                tol = self._tie_tolerance(iv)
+                near = np.zeros(rows.size, dtype=bool)
+                for g in (lows, highs):
+                    for ia in range(len(g)):
+                        for b in g[ia + 1 :]:
+                            near |= np.abs(g[ia] - b) <= tol
+                for ia, a in enumerate(lows):
+                    for ib, b in enumerate(highs):
+                        if ia or ib:
+                            near |= np.abs(a - b) <= tol
+                out_iv = np.stack([lo, hi], axis=1)
+                out_open = np.stack([lo_open, hi_open], axis=1)
+                for r in np.nonzero(near & ~empty[rows])[0].tolist():
+                    l, h, lo_o, hi_o = self._exact_interval(iv, Xk[r].tolist())
+                    out_iv[r] = (l, h)
+                    out_open[r] = (lo_o, hi_o)
+                intervals[name][rows] = out_iv
+                opens[name][rows] = out_open
         if empty.any():
             reason[empty] = 7
             plan[empty] = n_rules + 1
@@ -1412,15 +1465,8 @@ class Ruleset:
         return logits.masked_fill(~allowed, float("-inf"))
 
 
-def _side_value(s: _Side, xs: Sequence[float]) -> float:
-    # the same operation order as `_side_values`, so single and batch endpoints agree bit for bit
-    v = float(s.const)
-    for p, c in s.coeffs.items():
-        v = float(c) * xs[p] + v
-    return v
-
-
 def _side_values(s: _Side, X: np.ndarray) -> np.ndarray:
+    # the same operation order as the generated single-mode code (`_side_code`): bit-identical
     v = np.full(X.shape[0], float(s.const))
     for p, c in s.coeffs.items():
         v = float(c) * X[:, p] + v

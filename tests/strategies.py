@@ -508,7 +508,8 @@ def assert_same_decision(a: Any, b: Any, where: str = "") -> None:
     """Two `Decision`s agree: the same rule, source, reason and masks; intervals to a few ulps.
 
     Interval endpoints that move with the mode are floats near an exact rational (see
-    numerla_dsl.compiled), so they are compared with a tolerance; everything else exactly.
+    numerla_dsl.compiled), so they are compared with a tolerance; everything else (including
+    which ends are open) exactly.
     """
     import numpy as np
 
@@ -528,5 +529,4 @@ def assert_same_decision(a: Any, b: Any, where: str = "") -> None:
     for k in a.intervals:
         for x, y in zip(a.intervals[k], b.intervals[k]):
             assert math.isclose(x, y, rel_tol=1e-12, abs_tol=1e-12), f"interval {k}: {a.intervals[k]} != {b.intervals[k]}{ctx}"
-        if a.intervals[k] == b.intervals[k]:
-            assert a.interval_open.get(k) == b.interval_open.get(k), f"open ends {k}{ctx}"
+        assert a.interval_open.get(k) == b.interval_open.get(k), f"open ends {k}: {a.interval_open.get(k)} != {b.interval_open.get(k)}{ctx}"
