@@ -186,6 +186,9 @@ class Explanation:
 # ----------------------------------------------------------------------------------------------
 
 _MISSING = object()
+# Exact-valued scalar types a real mode value may come as (converted to float64 first; huge ints
+# overflow and go to the full check).
+_NUMBER_TYPES = frozenset({int, np.float64, np.float32, np.float16, np.int64, np.int32, np.int16, np.int8})
 
 
 def _fmt_q(q: Fraction) -> str:
@@ -736,6 +739,8 @@ class Ruleset:
     # -- compilation ----------------------------------------------------------------------------
     def _compile(self) -> None:
         ir = self.ir
+        self._is_real = [isinstance(v, I.RealVar) for v in ir.mode]
+        self._real_names = frozenset(v.name for v in ir.mode if isinstance(v, I.RealVar))
         comp = _Compiler(ir)
         self._comp = comp
         self._controls = {c.name: c for c in ir.controls}
@@ -1056,6 +1061,19 @@ class Ruleset:
 
     def _slow(self, mode: Any) -> Decision:
         """Full checking of one mode: fallback with the reason, or ValueError for a programmer error."""
+        # Python ints (and numpy scalars) for real variables are common: convert, take the fast path.
+        t = type(mode)
+        try:
+            if t is dict and len(mode) == len(self.mode_names):
+                conv = {k: (float(v) if type(v) in _NUMBER_TYPES and k in self._real_names else v) for k, v in mode.items()}
+                if any(type(v) is not type(conv[k]) for k, v in mode.items()):
+                    return self._fast_map(conv)
+            elif (t is list or t is tuple) and len(mode) == len(self.mode_names):
+                conv_v = [float(v) if type(v) in _NUMBER_TYPES and real else v for v, real in zip(mode, self._is_real)]
+                if any(type(a) is not type(b) for a, b in zip(mode, conv_v)):
+                    return self._fast_vec(conv_v)
+        except OverflowError:  # an int beyond float64: the full check says out of range
+            pass
         raws = raw_values(self.ir.mode, mode)
         vals: list[float | int] = []
         for var, raw in zip(self.ir.mode, raws):
