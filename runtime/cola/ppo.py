@@ -225,17 +225,33 @@ def plot_learning_curve(log: TrainingLog, path: Any, title: str = "meta-policy t
 
     from numerla_dsl.atomic_write import atomic_write_bytes
 
+    def smooth(values: list[float], window: int = 10) -> np.ndarray:
+        v = np.asarray(values, dtype=np.float64)
+        out = np.empty_like(v)
+        for i in range(len(v)):
+            chunk = v[max(0, i - window + 1) : i + 1]
+            chunk = chunk[np.isfinite(chunk)]
+            out[i] = chunk.mean() if len(chunk) else np.nan
+        return out
+
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 3.6))
-    ax1.plot(log.steps, log.mean_return, color="tab:blue")
+    ax1.plot(log.steps, log.mean_return, color="tab:blue", alpha=0.3, lw=0.8)
+    ax1.plot(log.steps, smooth(log.mean_return), color="tab:blue", label="mean episode return (10-update mean)")
     ax1.set_xlabel("environment steps")
     ax1.set_ylabel("mean episode return")
+    ax1.legend(fontsize=8)
     ax1.grid(alpha=0.3)
-    ax2.plot(log.steps, log.collision_rate, label="collision rate", color="tab:red")
-    ax2.plot(log.steps, log.arrival_rate, label="arrival rate", color="tab:green")
+    for values, name, color in ((log.collision_rate, "collision rate", "tab:red"), (log.arrival_rate, "arrival rate", "tab:green")):
+        ax2.plot(log.steps, values, color=color, alpha=0.3, lw=0.8)
+        ax2.plot(log.steps, smooth(values), color=color, label=name)
     ax2.set_xlabel("environment steps")
     ax2.set_ylim(-0.02, 1.02)
-    ax2.legend()
+    ax2.legend(fontsize=8)
     ax2.grid(alpha=0.3)
+    from matplotlib.ticker import FuncFormatter
+
+    for ax in (ax1, ax2):
+        ax.xaxis.set_major_formatter(FuncFormatter(lambda x, _: f"{x / 1000:.0f}k"))
     fig.suptitle(title)
     fig.tight_layout()
     buf = io.BytesIO()
