@@ -220,13 +220,13 @@ class SafetyShield(gym.Wrapper, gym.utils.RecordConstructorArgs):
             return action
         if not self._discrete:
             return action
-        try:
-            i = int(np.asarray(action).reshape(-1)[0])
-        except Exception:
-            return action  # the monitor replaces an unreadable proposal
-        if self._to_rule_list is None or not 0 <= i < len(self._to_rule_list):
-            return i
-        return self._to_rule_list[i]
+        from runtime.monitor import _as_index
+
+        n = int(self.env.action_space.n)
+        i = _as_index(action, n)
+        if i is None:
+            return -1  # not an env action (1.5, "x", [1, 2]): the monitor replaces it
+        return i if self._to_rule_list is None else self._to_rule_list[i]
 
     def _env_action(self, rule_action: Any, like: Any) -> Any:
         if type(rule_action) is int and self._discrete:

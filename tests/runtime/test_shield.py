@@ -260,3 +260,23 @@ def test_discrete_env_needs_a_discrete_control() -> None:
     )
     with pytest.raises(ValueError, match="7 actions"):
         SafetyShield(gym.make("numerla/Crosswalk-v0"), Monitor(seven))
+
+
+@pytest.mark.parametrize("proposal", [np.int64(1), np.array([1]), np.array(1), 1.0])
+def test_numpy_and_float_proposals_are_read_as_indices(ruleset, proposal) -> None:
+    shield = crosswalk(ruleset)
+    _, info = shield.reset(seed=0)
+    allowed = env_mask(ruleset, info["mode"])
+    _, _, _, _, info = shield.step(proposal)
+    assert info["shield"]["proposed"] == 1
+    assert allowed[info["shield"]["applied"]]
+    assert info["shield"]["intervened"] == (not allowed[1])
+
+
+@pytest.mark.parametrize("proposal", [-1, 7, 99, None, "brake", np.array([1, 2]), 1.5, float("nan")])
+def test_invalid_proposals_execute_an_allowed_action(ruleset, proposal) -> None:
+    shield = crosswalk(ruleset)
+    _, info = shield.reset(seed=0)
+    allowed = env_mask(ruleset, info["mode"])
+    _, _, _, _, info = shield.step(proposal)
+    assert allowed[info["shield"]["applied"]] and info["shield"]["intervened"]
