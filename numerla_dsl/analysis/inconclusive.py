@@ -34,13 +34,14 @@ def report(p: "Pass") -> list[Diagnostic]:
             )
     if timed_out:
         first = timed_out[0]
-        listed = [f"{x.what} ({x.check})" for x in timed_out[:MAX_LISTED]]
-        more = len(timed_out) - len(listed)
+        rest = len(timed_out) - 1
+        listed = [f"undecided: {x.what} ({x.check})" for x in timed_out[1:MAX_LISTED]]
+        more = rest - len(listed)
         out.append(
             diagnostic(
                 "SSC107",
-                f"analysis inconclusive: the time-out of {p.session.timeout:g} s ran out; "
-                f"{len(timed_out)} check{'s' if len(timed_out) != 1 else ''} undecided, first: {first.what}",
+                f"analysis inconclusive: the time-out of {p.session.timeout:g} s ran out; undecided: {first.what}"
+                + (f" and {rest} more check{'s' if rest != 1 else ''}" if rest else ""),
                 first.span,
                 path=p.path,
                 rule=first.rule,

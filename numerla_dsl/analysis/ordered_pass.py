@@ -187,7 +187,7 @@ class Pass:
                 if tried > 64:
                     return None
                 point = {**base, **dict(zip(names, combo))}
-                if self.decides_at(i, point) and holds(extra, point):
+                if holds(extra, point) and self.decides_at(i, point):
                     return point
         return None
 
@@ -271,7 +271,7 @@ def run(ir: RulesetIR, timeout: float) -> list[Diagnostic]:
             if p.session.time_left() <= 0:  # the time-out also bounds the prefilters' work
                 rest = ir.rules[i:]
                 p.session.inconclusive.append(Inconclusive(
-                    "SSC102", f"rules `{rest[0].name}` to `{rest[-1].name}` ({len(rest)} rules, not analysed)",
+                    "SSC102", f"every check of rules `{rest[0].name}` to `{rest[-1].name}` ({len(rest)} rules)",
                     rest[0].name, rest[0].span, "timeout"))
                 stopped = True
                 break

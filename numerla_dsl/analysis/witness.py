@@ -110,7 +110,7 @@ def requirement_broken(ir: RulesetIR, pred: Pred, constraint: Pred, cex: Counter
     return holds(pred, point) and not holds(constraint, point, float_action(cex, ir))
 
 
-TIDY_DECIMALS = (0, 1, 2, 3, 4, 6, 9)
+TIDY_DECIMALS = (0, 2, 6)
 
 
 def tidy(cex: Counterexample, shows: Callable[[Counterexample], bool]) -> Counterexample:
