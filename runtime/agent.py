@@ -174,12 +174,14 @@ class Agent:
         self.last_result = result
         return result
 
-    def allowed(self, info: Mapping[str, Any]) -> np.ndarray | None:
-        """The current mode's allowed env actions (NUMERLA), else None."""
+    def allowed(self, info: Mapping[str, Any] | None) -> np.ndarray | None:
+        """The current mode's allowed env actions (NUMERLA), else None. A missing mode goes to the
+        monitor as None, which answers with the fallback (it never raises)."""
         if self.monitor is None:
             return None
         assert self._order is not None
-        return to_env_mask(self.monitor.mask(info["mode"]), self._order)
+        mode = info.get("mode") if info is not None else None
+        return to_env_mask(self.monitor.mask(mode), self._order)
 
     def action_probs(self, obs: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:
         feats = self.policy.features(obs)
@@ -187,17 +189,24 @@ class Agent:
 
     def act(self, obs: np.ndarray, info: Mapping[str, Any] | None = None) -> int:
         obs = np.asarray(obs, dtype=np.float64)
-        if self._t > 0:  # after reset the "previous" half repeats the current values: no transition
+        finite = bool(np.isfinite(obs).all())
+        if not finite:
+            # A broken sensor reading: the policy sees the training mean there, CLO and the belief
+            # skip the step (a KD-tree cannot search for NaN); NUMERLA's monitor still decides on
+            # info["mode"] and falls back if that is broken too.
+            obs = np.where(np.isfinite(obs), obs, self.policy.obs_mean)
+        elif self._t > 0:  # after reset the "previous" half repeats the current values: no transition
             self.belief.update(obs)
-        if self.sampler is not None and self._t % self.config.adapt_every == 0:
+        if finite and self.sampler is not None and self._t % self.config.adapt_every == 0:
             self.adapt(obs)
         self._t += 1
-        mask = self.allowed(info or {}) if self.monitor is not None else None
+        mask = self.allowed(info)
         probs = self.action_probs(obs)
         action = self._pick(probs)
         self.last_intervened = False
         if mask is not None and not mask[action]:
             if not mask.any():  # cannot happen with a monitor (its fallback is never empty)
+                assert self.monitor is not None
                 return int(self.monitor.fallback_action())
             # Resample inside the allowed set: overall this is exactly the masked policy.
             masked = np.where(mask, probs, 0.0)

@@ -128,3 +128,15 @@ def test_agent_arguments_are_checked() -> None:
         AgentConfig(adapt_every=0)
     with pytest.raises(ValueError, match="anchor"):
         Agent("cola", anchor="somewhere")
+
+
+@pytest.mark.parametrize("method", ["rl", "cola", "numerla"])
+def test_broken_readings_do_not_crash_the_agent(method: str) -> None:
+    agent = Agent(method, rules=RULES if method == "numerla" else None)
+    agent.reset(0)
+    bad = np.full(10, np.nan)
+    for info in ({"mode": {"d_car": float("nan"), "v_car": 5.0, "d_ped": -1.0, "v_ped": -1.0, "light": "unseen"}}, {}, None):
+        a = agent.act(bad, info)
+        assert 0 <= a < 7
+        if method == "numerla":  # a broken mode gets the rule file's fallback: full brake
+            assert ACTIONS[a] == -1.0
