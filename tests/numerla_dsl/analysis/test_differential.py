@@ -106,3 +106,16 @@ def test_verdicts_agree_with_dense_sampling(gen, seed: int) -> None:
     if parsed is not None:
         again = run_all(parsed, LintOptions(timeout=20.0))
         assert sorted((d.code, d.rule or "") for d in again) == sorted((d.code, d.rule or "") for d in found)
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@given(gen=rulesets(max_rules=20, depth=3))
+def test_larger_random_files_analyse_without_errors_and_replay(gen) -> None:
+    ir = gen.ir
+    found = run_all(ir, LintOptions(timeout=20.0))
+    assert all(d.code.startswith("SSC10") for d in found)
+    assert "SSC107" not in {d.code for d in found}
+    rs = Ruleset.from_ir(ir)
+    for d in found:
+        if d.code in ("SSC101", "SSC104", "SSC105"):
+            assert replay_problem(ir, d, rs) is None, (d.message, replay_problem(ir, d, rs))
