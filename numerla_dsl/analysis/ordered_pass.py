@@ -179,6 +179,19 @@ class Pass:
         if narrowed.is_empty():
             return None
         names = list(choices or {})
+        mode_names = {v.name for v in self.ir.mode}
+        # First the sample points where the decider is already certain (no prefix to evaluate),
+        # completed with the narrowed box's center for the controls.
+        if self.sample is not None:
+            center = next(self.candidates(narrowed, limit=1), None)
+            controls = {k: v for k, v in (center or {}).items() if k not in mode_names}
+            for m in np.flatnonzero(self.sample.decider == (-2 if i is None else i))[:8]:
+                base = {**self.sample.point(int(m), self.members), **controls}
+                combos = itertools.product(*(choices[n] for n in names)) if names else [()]
+                for combo in itertools.islice(combos, 16):
+                    point = {**base, **dict(zip(names, combo))}
+                    if holds(extra, point):
+                        return point
         tried = 0
         for base in self.candidates(narrowed):
             combos = itertools.product(*(choices[n] for n in names)) if names else [()]
