@@ -177,7 +177,9 @@ def run(quick: bool) -> list[BenchResult]:
     ys = [math.log(t) for t in times]
     mx, my = sum(xs) / len(xs), sum(ys) / len(ys)
     slope = sum((x - mx) * (y - my) for x, y in zip(xs, ys)) / sum((x - mx) ** 2 for x in xs)
-    results.append(BenchResult("analysis", "growth exponent (time ~ rules^k)", slope, "k"))
+    results.append(BenchResult("analysis", "growth exponent (time ~ rules^k), fit 10-1000", slope, "k"))
+    last = math.log(times[-1] / times[-2]) / math.log(sizes[-1] / sizes[-2])
+    results.append(BenchResult("analysis", "growth exponent, 100 -> 1000 rules", last, "k"))
     return results
 
 
