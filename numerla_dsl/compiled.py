@@ -732,7 +732,16 @@ class Ruleset:
         if ctl is None or isinstance(ctl, I.Interval):
             raise ValueError(f"{control!r} is not a discrete control")
         for k, c in enumerate(ctl.choices):
-            if (c == value) if isinstance(ctl, I.SymbolicChoice) else (not isinstance(value, str) and c == Fraction(value)):
+            if isinstance(ctl, I.SymbolicChoice):
+                hit = c == value
+            elif isinstance(value, str):
+                hit = False
+            elif isinstance(value, float):
+                # A float stands for the decimal it was written as: 0.1 is the choice 1/10.
+                hit = float(c) == value
+            else:
+                hit = c == Fraction(value)
+            if hit:
                 return k
         raise ValueError(f"{value!r} is not a choice of {control!r}")
 

@@ -270,3 +270,16 @@ def test_the_fallback_of_an_empty_moving_set_names_the_rule_and_control(rs: Rule
     bd = tight.decide_batch(np.array([[1.0, 5.0, 0.0], [1.0, 4.0, 0.0]]))
     assert bd.reason_code.tolist() == ["empty_set", ""] and bd.rule_index.tolist() == [-2, 0]
     assert bd.intervals["s"][1].tolist() == [14.0, 15.0] and bd.interval_open["s"][1].tolist() == [True, False]
+
+
+def test_float_values_match_the_decimal_choice_they_stand_for():
+    from numerla_dsl.frontend import parse
+
+    rs = parse(
+        "ruleset r\nmode { x : real [0, 1] }\naction a : {0.1, 0.25, -0.3}\n"
+        "rule low: when x < 0.5 allow a in {0.1, -0.3}\notherwise allow *\nfallback a = 0.1\n"
+    )
+    d = rs.decide({"x": 0.2})
+    assert rs.choice_index("a", 0.1) == 0 and rs.choice_index("a", -0.3) == 2
+    assert rs.allows(d, "a", 0.1) and rs.allows(d, "a", -0.3) and not rs.allows(d, "a", 0.25)
+    assert not rs.allows(d, "a", 0.1000001)
