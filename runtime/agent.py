@@ -19,7 +19,12 @@ Knobs (`AgentConfig`) and why these defaults:
   small region cannot move it; with the per-decision estimator the IS weights stay usable at this
   radius. Measured on 150 paired episodes per task (well_behaved 25 and 15 m, jaywalking 25 m):
   delta 0.05 and 0.2 both lower collisions a little and raise the return over RL, 0.2 slightly more.
-* `cg_iters` 10, `damping` 0.1: TRPO's defaults (see `CLOConfig`).
+* `damping` 0.001 (TRPO uses 0.1): the meta-policy gives full braking ~1% probability, so the
+  Fisher's eigenvalues along "brake more" are ~0.05; a damping of 0.1 would swamp exactly the
+  direction a near-collision needs. Measured with delta 0.2 on 100 paired episodes of
+  well_behaved 25 / jaywalking 25 / well_behaved 35 m: collisions 0.51 / 0.32 / 0.55 against RL's
+  0.53 / 0.34 / 0.55, mean return -2.59 / 0.43 / -3.05 against -2.96 / 0.06 / -3.13.
+* `cg_iters` 10: TRPO's default; enough for the 455-dimensional head system.
 * `estimator` "per_decision": the same objective as the paper's trajectory-wise (CLO) product, with
   each reward weighted only by the ratios of the actions before it (lower variance; see `clo.py`).
 * `adapt_every` 5: the belief and the nearest D_z states change little within 0.5 s, and it keeps
@@ -57,7 +62,7 @@ class AgentConfig:
     samples: int = 64
     delta: float = 0.2
     cg_iters: int = 10
-    damping: float = 0.1
+    damping: float = 0.001
     adapt_every: int = 5
     anchor: Literal["meta", "current"] = "meta"
     reset_each_episode: bool = True

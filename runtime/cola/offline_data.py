@@ -113,8 +113,9 @@ def collect(
     """Run the meta-policy (a `NumpyPolicy`, sampling) on every (mode, gap) task and record D_z.
 
     `exploration` > 0 tilts each episode's policy by a random per-episode bias
-    `beta * throttle(a)`, `beta ~ U(-exploration, exploration)`: some episodes brake more, some
-    speed more, each consistently over the whole episode. The stored log-probabilities are those of
+    `beta * throttle(a)`, `beta ~ U(-exploration, exploration)`, from a random onset step
+    (uniform in 0..39) on: some episodes brake more, some speed more, each consistently from the
+    onset, so D_z holds "drive as usual, then brake" from the same states the agent meets. The stored log-probabilities are those of
     the tilted policy actually used, so importance sampling stays exact; the tilt only widens what
     D_z covers (a meta-policy that brakes hard 2% of the time almost never shows a full stop,
     which is exactly what CLO has to be able to evaluate).
@@ -138,8 +139,11 @@ def collect(
             for _ in range(episodes_per_task):
                 obs, info = env.reset(seed=int(rng.integers(2**31)))
                 tilt = float(rng.uniform(-exploration, exploration)) * throttle if exploration > 0 else 0.0
+                onset = int(rng.integers(0, 40)) if exploration > 0 else 0
+                t = 0
                 while True:
-                    logp = log_softmax(policy.logits(obs) + tilt)
+                    logp = log_softmax(policy.logits(obs) + (tilt if t >= onset else 0.0))
+                    t += 1
                     a = int(rng.choice(len(logp), p=np.exp(logp)))
                     nxt, r, term, trunc, nxt_info = env.step(a)
                     cols["obs"].append(obs)

@@ -8,7 +8,7 @@ input normalisation, a linear head that CLO adapts, the numpy twin the agent run
 behaviour log-probabilities of that very network. SB3 would be a heavy extra dependency whose
 policy classes we would have to unwrap for both; the algorithm itself is ~150 lines.
 
-The budget is deliberately modest (the default 200k steps take about two minutes on one core): the
+The budget is deliberately modest (the default 200k steps take about a minute on one core: 48 s measured): the
 paper's RL baseline is a decent but imperfect driver (it collides in 25-72% of episodes), and the
 point of COLA and NUMERLA is what they add on top of it.
 """
