@@ -34,7 +34,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", type=Path, required=True, help="where to write the results")
     p.add_argument("--rules", type=Path, default=ROOT / "rules" / "crosswalk.ssc", help="the shipped rule file")
-    p.add_argument("--learn-episodes", type=int, default=60, help="episodes SSCA learns from (separate seeds)")
+    p.add_argument("--learn-episodes", type=int, default=200, help="episodes SSCA learns from (separate seeds)")
     p.add_argument("--window", type=int, default=3, help="W, steps out of space before a mode is novel")
     p.add_argument("--figure", type=Path, default=None, help="also draw the comparison (PNG)")
     p.add_argument("--rules-out", type=Path, default=None, help="also write the synthesised rule file")
@@ -94,7 +94,7 @@ def draw(result: dict, path: Path) -> None:
     fb = result["fallback"]
     top = max(d["collision_rate"] for d in data)
     axes[0].set_ylim(0, top * 1.9 if top > 0 else 1.0)  # room for the note above the bars
-    if "collisions_lost_at_first_flag" in fb:
+    if fb.get("collided_with_flag"):
         axes[0].text(
             0.98, 0.97,
             f"(b): {fb['collisions_lost_at_first_flag']} of {fb['collided_with_flag']} collisions are lost\n"

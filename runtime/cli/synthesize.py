@@ -27,7 +27,7 @@ def register(app: typer.Typer) -> None:
         behaviour: str = typer.Option(
             "runner", "--behaviour", help="Pedestrian behaviour to learn from (a registered crosswalk mode)."
         ),
-        episodes: int = typer.Option(60, "--episodes", min=1, help="Learning episodes to collect samples in."),
+        episodes: int = typer.Option(200, "--episodes", min=1, help="Learning episodes to collect samples in."),
         seed: int = typer.Option(0, "--seed", help="Seed of the episodes and of the rollouts."),
         window: int = typer.Option(3, "--window", min=1, help="W: flagged steps in a row before a mode is novel."),
         surprise: float = typer.Option(

@@ -9,7 +9,8 @@ the start is a Bernoulli draw per step with `start_probability(light)`.
 Once started, a pedestrian walks perpendicular to the road at `walking_speed` (reached at once)
 until it reaches the far kerb, whatever the light. `start_side` says which kerb it waits at:
 `"near"` is the kerb on the car's side of the road (the car's lane is the first one it enters),
-`"far"` the opposite kerb (it crosses the oncoming lane first).
+`"far"` the opposite kerb (it crosses the oncoming lane first). `kerb_offset` is how far behind
+that kerb it waits (default 1 m); it walks that far, the road and 1 m of the opposite sidewalk.
 
 Add a behaviour without touching the environment::
 
@@ -37,6 +38,13 @@ JAYWALK_START_PROBABILITY = 0.03
 """Per-step (0.1 s) hazard of a jaywalker starting, whatever the light: the start time is
 geometric with mean 1/0.03 = 33 steps (3.3 s); about 37% start within the first 1.5 s."""
 
+KERB_OFFSET = 1.0
+"""Default distance [m] behind the kerb at which a pedestrian waits (and beyond the far kerb at
+which it stops)."""
+
+MAX_KERB_OFFSET = 10.0
+"""[m] a pedestrian further back is not waiting to cross here."""
+
 YELLOW_START_PROBABILITY = 0.1
 """Per-step (0.1 s) probability that a well-behaved pedestrian starts on yellow (the paper's 0.1)."""
 
@@ -52,6 +60,7 @@ class Behaviour:
     walking_speed: float = WALKING_SPEED
     start_side: StartSide = "near"
     extra: Mapping[str, object] = field(default_factory=dict)  # free-form, for later modes
+    kerb_offset: float = KERB_OFFSET  # [m] behind its kerb while it waits
 
     def __post_init__(self) -> None:
         if not self.name.isidentifier():
@@ -68,6 +77,12 @@ class Behaviour:
             raise ValueError(f"behaviour {self.name!r}: walking_speed must be > 0, got {self.walking_speed}")
         if self.start_side not in ("near", "far"):
             raise ValueError(f"behaviour {self.name!r}: start_side must be 'near' or 'far'")
+        if not (isinstance(self.kerb_offset, (int, float)) and 0.0 <= self.kerb_offset <= MAX_KERB_OFFSET):
+            raise ValueError(
+                f"behaviour {self.name!r}: kerb_offset must be a number in [0, {MAX_KERB_OFFSET}] m, "
+                f"got {self.kerb_offset!r}"
+            )
+        object.__setattr__(self, "kerb_offset", float(self.kerb_offset))
         object.__setattr__(self, "start_probabilities", MappingProxyType(dict(self.start_probabilities)))
 
     def __deepcopy__(self, memo: dict) -> "Behaviour":

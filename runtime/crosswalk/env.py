@@ -13,7 +13,7 @@ Its initial speed is uniform in `initial_speed` (default [6, 10] m/s).
 
 Observation (float32, 10 values): `[d_car, d_ped, v_car, v_ped, light]` now and one step back.
 `d_car` is the car's distance to its destination (0 on arrival), `d_ped` the pedestrian's
-distance to the far sidewalk, `v_car`, `v_ped` their speeds, `light` 0 red, 1 yellow, 2 green.
+distance to the far sidewalk (10 m while waiting, more for a behaviour with a larger `kerb_offset`), `v_car`, `v_ped` their speeds, `light` 0 red, 1 yellow, 2 green.
 Pedestrian and light values read -1 until the car's centre is within 15 m of the crossing line.
 After reset the "one step back" half repeats the current values.
 
@@ -27,7 +27,8 @@ mode follows a Markov chain: the mode in force governs the step, then the next m
 from its row. `info["true_mode"]` is always the mode in force *now*, i.e. the one that will govern
 the next step (after reset: the initial `behaviour`). The mode is never in the observation.
 A switch changes the start probability of a waiting pedestrian and the pace of a walking one;
-the kerb it waits at (`start_side`) is that of the initial behaviour.
+the kerb it waits at (`start_side`) and how far back (`kerb_offset`) are those of the initial
+behaviour.
 
 Reward per step, with the weights in `config["reward"]`::
 
@@ -266,7 +267,7 @@ class CrosswalkEnv(AbstractEnv):
         self.road.vehicles.append(car)
         self.vehicle = car
         self.mode: Behaviour = self._behaviour
-        self.pedestrian = scene.Pedestrian(self.road, side=self.mode.start_side)
+        self.pedestrian = scene.Pedestrian(self.road, side=self.mode.start_side, kerb_offset=self.mode.kerb_offset)
         cycle = sum(self._light_steps.values())
         self.light = scene.SignalLight(self.road, self._light_steps, phase=int(rng.integers(cycle)))
         self.zebra = scene.ZebraCrossing(self.road)

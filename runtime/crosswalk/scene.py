@@ -31,14 +31,14 @@ from highway_env.road.road import Road, RoadNetwork
 from highway_env.vehicle.kinematics import Vehicle
 from highway_env.vehicle.objects import RoadObject
 
-from runtime.crosswalk.behaviours import LIGHTS
+from runtime.crosswalk.behaviours import KERB_OFFSET, LIGHTS
 
 LANE_WIDTH = 4.0
 EGO_LANE_Y = 0.0
 NEAR_KERB_Y = EGO_LANE_Y + LANE_WIDTH / 2  # +2
 FAR_KERB_Y = EGO_LANE_Y - 1.5 * LANE_WIDTH  # -6
-SIDEWALK_SETBACK = 1.0  # a waiting pedestrian stands this far behind the kerb [m]
-PATH_LENGTH = (NEAR_KERB_Y - FAR_KERB_Y) + 2 * SIDEWALK_SETBACK  # 10 m, sidewalk to sidewalk
+SIDEWALK_SETBACK = KERB_OFFSET  # a waiting pedestrian stands this far behind the kerb [m] (by default)
+PATH_LENGTH = (NEAR_KERB_Y - FAR_KERB_Y) + 2 * SIDEWALK_SETBACK  # 10 m, sidewalk to sidewalk (by default)
 
 CROSSING_X = 60.0
 DESTINATION_AFTER = 20.0  # the car's destination lies this far past the crossing line [m]
@@ -135,18 +135,22 @@ class Pedestrian(RoadObject):
     """A pedestrian who waits at a kerb, then walks straight across the road along x = CROSSING_X.
 
     `speed` is 0 while waiting and after arrival, `walking_speed` while crossing. `remaining` is the
-    distance left to the opposite sidewalk (the observation's d_ped).
+    distance left to the opposite sidewalk (the observation's d_ped). It waits `kerb_offset` metres
+    behind its kerb and stops SIDEWALK_SETBACK beyond the other one, so its path is
+    `8 + kerb_offset + 1` metres (PATH_LENGTH by default); the lane it enters first is reached
+    after the same `d_ped` (PED_LANE_ENTRY for a near-kerb one) whatever the offset.
     """
 
     LENGTH = PED_SIZE
     WIDTH = PED_SIZE
 
-    def __init__(self, road: Road, side: str = "near") -> None:
-        y0 = NEAR_KERB_Y + SIDEWALK_SETBACK if side == "near" else FAR_KERB_Y - SIDEWALK_SETBACK
+    def __init__(self, road: Road, side: str = "near", kerb_offset: float = SIDEWALK_SETBACK) -> None:
+        y0 = NEAR_KERB_Y + kerb_offset if side == "near" else FAR_KERB_Y - kerb_offset
         heading = -math.pi / 2 if side == "near" else math.pi / 2
         super().__init__(road, [CROSSING_X, y0], heading=heading, speed=0.0)
         self.side = side
         self.sign = -1.0 if side == "near" else 1.0  # direction of travel along y
+        self.path_length = (NEAR_KERB_Y - FAR_KERB_Y) + kerb_offset + SIDEWALK_SETBACK
         self.travelled = 0.0
         self.started = False
         self.arrived = False
@@ -156,7 +160,7 @@ class Pedestrian(RoadObject):
 
     @property
     def remaining(self) -> float:
-        return PATH_LENGTH - self.travelled
+        return self.path_length - self.travelled
 
     def start(self, walking_speed: float) -> None:
         self.started = True
@@ -167,11 +171,11 @@ class Pedestrian(RoadObject):
         if not self.started or self.arrived:
             return
         self.speed = self.walking_speed
-        step = min(self.speed * dt, PATH_LENGTH - self.travelled)
+        step = min(self.speed * dt, self.path_length - self.travelled)
         self.travelled += step
         self.position[1] += self.sign * step
-        if self.travelled >= PATH_LENGTH - 1e-9:
-            self.travelled = PATH_LENGTH
+        if self.travelled >= self.path_length - 1e-9:
+            self.travelled = self.path_length
             self.arrived = True
             self.speed = 0.0
 

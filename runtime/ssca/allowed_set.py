@@ -81,6 +81,8 @@ class RolloutSpec:
     preference: Sequence[int] | None = None
     # how to copy a snapshot for one rollout (an env may need help to be deep-copied)
     copy_env: Callable[[Any], Any] = copy.deepcopy
+    # called after every rollout step with (mode, env): how exploration keeps states it reaches
+    visit: Callable[[Mode, Any], None] | None = None
 
 
 def estimate_set(
@@ -145,6 +147,8 @@ def rollout_collides(
             a = _outside_action(spec, mode)
         _, _, terminated, truncated, info = env.step(a)
         mode, collided = spec.step_info(info)
+        if spec.visit is not None:
+            spec.visit(mode, env)
         if collided:
             return True
         if terminated or truncated:
@@ -183,12 +187,15 @@ def synthesize_allowed_set(
     seed: int = 0,
     fallback: int | None = None,
     candidates: Sequence[int] | None = None,
+    fallback_when_unmet: bool = False,
 ) -> AllowedSetResult:
     """The largest prefix of the risk ranking whose upper confidence bound is <= epsilon.
 
     When no set meets the bound: the single action with the lowest bound (SSCAP's objective),
-    ``fallback`` (the behaviour before SSCA) on a tie; `met` is False. ``candidates`` restricts the
-    sets to those actions (default: all)."""
+    ``fallback`` (the behaviour before SSCA) on a tie; `met` is False. With
+    ``fallback_when_unmet``, the fallback itself whenever it was estimated: a bound that cannot be
+    met licenses no change, and a noisy "least risk" from a few states would feed the rollouts of
+    the other cells. ``candidates`` restricts the sets to those actions (default: all)."""
     rng = np.random.default_rng(seed)
     pool = list(candidates) if candidates is not None else list(range(n_actions))
     if not pool:
@@ -221,6 +228,7 @@ def synthesize_allowed_set(
         return AllowedSetResult(chosen, True, epsilon, delta, horizon, per_action, prefixes)
     # SSCAP's own objective: the lowest risk; the fallback wins a tie (it is what ran before)
     best = est[ranking[0]].ucb
-    pick = fallback if fallback in est and est[fallback].ucb <= best else ranking[0]
+    keep = fallback in est and (fallback_when_unmet or est[fallback].ucb <= best)
+    pick = fallback if keep else ranking[0]
     safest = est[pick]
     return AllowedSetResult(safest, False, epsilon, delta, horizon, per_action, prefixes)

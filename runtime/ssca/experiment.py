@@ -222,7 +222,7 @@ def run(
     behaviour: str = "runner",
     episodes: int = 300,
     seed: int = 0,
-    train_episodes: int = 60,
+    train_episodes: int = 200,
     window: int = 3,
     config: SSCAConfig | None = None,
     known_behaviours: Sequence[str] = KNOWN_BEHAVIOURS,

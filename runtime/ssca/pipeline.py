@@ -64,8 +64,11 @@ class SSCAConfig:
     range_decimals: int = 0
     integrate_old: bool = True  # cut the new partition by the old rules (one SSCAP per cell)
     tighten_old: bool = False  # also shrink old rules' sets that led into the novel mode
-    min_cell: int = 10  # states an old rule's cell needs; fewer go to the final cell
+    min_cell: int = 10  # states an old rule's cell needs for SSCAP; with fewer it keeps the fallback
     lint_timeout: float = 20.0
+    explore: bool = True  # exploration rollouts where a cell's set is smaller than its old rule's
+    explore_cap: int = 600  # states kept from exploration, at most
+    max_sweeps: int = 5  # SSCAP sweeps over the cells towards a fixed point (see `synthesize`)
 
 
 @dataclass
@@ -78,6 +81,7 @@ class Cell:
     snapshots: int  # states the rollouts start from
     cells: Cells  # membership (first-match over the cells)
     position: int
+    explored: int = 0  # of the snapshots, states reached by exploration rollouts
 
 
 @dataclass
@@ -98,6 +102,9 @@ class SynthesisReport:
     known: int = 0
     tightenings: list[Any] = field(default_factory=list)
     verified: Verification | None = None  # the verification of `candidate`
+    explored: int = 0  # start states reached by exploration rollouts (`runtime.ssca.explore`)
+    sweeps: int = 0  # SSCAP sweeps run over the cells
+    fixed_point: bool = False  # the last sweep chose the sets its rollouts assumed for the other cells
 
     @property
     def ok(self) -> bool:
@@ -125,6 +132,7 @@ class SynthesisReport:
                     "when": c.when,
                     "actions": list(c.allowed.chosen.actions),
                     "snapshots": c.snapshots,
+                    "explored": c.explored,
                     "rollouts": c.allowed.chosen.rollouts,
                     "unsafe": c.allowed.chosen.unsafe,
                     "estimated_risk": c.allowed.chosen.mean_unsafe,
@@ -133,6 +141,9 @@ class SynthesisReport:
                 }
                 for c in self.cells
             ],
+            "explored_states": self.explored,
+            "sweeps": self.sweeps,
+            "fixed_point": self.fixed_point,
             "epsilon": self.cells[0].allowed.epsilon if self.cells else None,
             "confidence": self.cells[0].allowed.confidence if self.cells else None,
             "horizon": self.cells[0].allowed.horizon if self.cells else None,
@@ -199,24 +210,26 @@ def synthesize(
         cells = cells_from_old_rules(guard, wide, modes, min_samples=cfg.min_cell)
     else:
         cells = Cells(guard, [CellInfo(None, None, len(modes))], None)
-    results: list[Cell] = []
-    for k in range(len(cells)):
-        snaps = [Snapshot(s.snapshot, s.mode) for s in with_snap if cells.cell_of(s.mode) == k]
-        spec = _cell_spec(make_spec(lambda m, k=k: cells.contains(k, m)), results, n_actions)
-        if snaps:
-            allowed = synthesize_allowed_set(
-                snaps, n_actions, spec, epsilon=cfg.epsilon, delta=cfg.delta, horizon=cfg.horizon,
-                rollouts=cfg.rollouts, seed=cfg.seed + 7919 * (k + 1), fallback=fallback_action,
-            )  # fmt: skip
-        else:  # no samples: nothing can be claimed, keep the fallback
-            allowed = AllowedSetResult(
-                SetEstimate((fallback_action,), 0, 0, 1.0), False, cfg.epsilon, cfg.delta, cfg.horizon
-            )
-        results.append(Cell(cells.cells[k].old_rule, cells.when_source(k), allowed, len(snaps), cells, k))
+    starts = [Snapshot(s.snapshot, s.mode) for s in with_snap]
+    # Sweep 1 assumes the fallback in the cells not yet solved; later sweeps give every other cell
+    # the set it got last, until a sweep changes nothing (its rollouts then ran the policy adopted).
+    results = _sweep(cells, starts, 0, make_spec, {}, cfg, n_actions, fallback_action)
+    sweeps, fixed = 1, len(cells) == 1
+    explored: list[Snapshot] = []
+    if cfg.explore and cfg.integrate_old:
+        explored = _explore(cells, results, starts, make_spec, base_ir, cfg, action_values, fallback_action)
+        if explored:
+            cells = cells_from_old_rules(guard, wide, modes + [e.mode for e in explored], min_samples=cfg.min_cell)
+    while not fixed and sweeps < cfg.max_sweeps:
+        before = {c.old_rule: tuple(c.allowed.chosen.actions) for c in results}
+        results = _sweep(cells, starts + explored, len(starts), make_spec, before, cfg, n_actions, fallback_action)
+        sweeps += 1
+        fixed = {c.old_rule: tuple(c.allowed.chosen.actions) for c in results} == before
 
     report = SynthesisReport(
-        base_ir, widenings, guard, results, episodes=len({s.episode for s in novel}), known=len(known)
-    )
+        base_ir, widenings, guard, results, episodes=len({s.episode for s in novel}), known=len(known),
+        explored=len(explored), sweeps=sweeps, fixed_point=fixed,
+    )  # fmt: skip
     plans = [[c.allowed.chosen.actions for c in results], [(fallback_action,) for _ in results]]
     for plan in plans if plans[0] != plans[1] else plans[:1]:
         rules = []
@@ -332,7 +345,10 @@ def _merged(cells: Sequence[Cell], plan: Sequence[tuple[int, ...]]) -> list[tupl
                 whens = " or ".join(f"({c.cells.cells[c.position].old_when})" for c in run)
                 when, name = f"{guard} and ({whens})", "_".join(str(o) for o in (olds[0], olds[-1]))
             est = _pooled([c.allowed for c in run])
-            merged = Cell(name, when, est, sum(c.snapshots for c in run), head.cells, head.position)
+            merged = Cell(
+                name, when, est, sum(c.snapshots for c in run), head.cells, head.position,
+                explored=sum(c.explored for c in run),
+            )  # fmt: skip
             merged.merged_from = olds  # type: ignore[attr-defined]
             out.append((k, merged, plan[k]))
         k = j + 1
@@ -351,23 +367,110 @@ def _pooled(results: Sequence[AllowedSetResult]) -> AllowedSetResult:
     return AllowedSetResult(chosen, all(r.met for r in results), first.epsilon, first.delta, first.horizon)
 
 
-def _cell_spec(spec: RolloutSpec, done: Sequence["Cell"], n_actions: int) -> RolloutSpec:
-    """Rollouts for one cell: the cells certified before it act from their chosen sets, the rest of
-    the new partition (later cells) keeps the base behaviour, i.e. the fallback."""
-    if not done:
+def _sweep(
+    cells: Cells,
+    starts: Sequence[Snapshot],
+    observed: int,
+    make_spec: Callable[[Callable[[Mapping[str, Any]], bool]], RolloutSpec],
+    before: Mapping[str | None, tuple[int, ...]],
+    cfg: SSCAConfig,
+    n_actions: int,
+    fallback_action: int,
+) -> list[Cell]:
+    """SSCAP on every cell in order. Rollouts of cell k act, in another cell, from the set that
+    cell got earlier in this sweep, else from `before` (by old rule), else as the base rules.
+    `starts[observed:]` are the explored states (counted apart in the provenance)."""
+    sets: list[tuple[int, ...] | None] = [before.get(c.old_rule) for c in cells.cells]
+    results: list[Cell] = []
+    for k in range(len(cells)):
+        idx = [i for i, s in enumerate(starts) if cells.cell_of(s.mode) == k]
+        snaps = [starts[i] for i in idx]
+        spec = _cell_spec(make_spec(lambda m, k=k: cells.contains(k, m)), cells, sets, n_actions)
+        if snaps and (len(snaps) >= cfg.min_cell or cells.cells[k].old_rule is None):
+            allowed = synthesize_allowed_set(
+                snaps, n_actions, spec, epsilon=cfg.epsilon, delta=cfg.delta, horizon=cfg.horizon,
+                rollouts=cfg.rollouts, seed=cfg.seed + 7919 * (k + 1), fallback=fallback_action,
+                fallback_when_unmet=True,
+            )  # fmt: skip
+        else:  # (almost) no samples: nothing can be claimed, keep the fallback
+            allowed = AllowedSetResult(
+                SetEstimate((fallback_action,), 0, 0, 1.0), False, cfg.epsilon, cfg.delta, cfg.horizon
+            )
+        sets[k] = tuple(allowed.chosen.actions)
+        results.append(
+            Cell(cells.cells[k].old_rule, cells.when_source(k), allowed, len(snaps), cells, k,
+                 explored=sum(i >= observed for i in idx))
+        )  # fmt: skip
+    return results
+
+
+def _explore(
+    cells: Cells,
+    results: Sequence[Cell],
+    starts: Sequence[Snapshot],
+    make_spec: Callable[[Callable[[Mapping[str, Any]], bool]], RolloutSpec],
+    base_ir: RulesetIR,
+    cfg: SSCAConfig,
+    action_values: Sequence[float],
+    fallback_action: int,
+) -> list[Snapshot]:
+    """States in cells with too few samples for SSCAP, reached by following, in each cell whose
+    SSCAP set is smaller than its old rule's set, the old rule's set (`runtime.ssca.explore`)."""
+    from runtime.ssca.explore import reached_states
+
+    counts = [0] * len(cells)
+    for s in starts:
+        k = cells.cell_of(s.mode)
+        if k is not None:
+            counts[k] += 1
+    starved = {k for k, n in enumerate(counts) if n < cfg.min_cell}
+    if not starved:
+        return []
+    choices = [float(v) for v in base_ir.control(cfg.control).choices]
+    to_rule = [choices.index(float(v)) for v in action_values]
+    sets = [tuple(c.allowed.chosen.actions) for c in results]
+    rng = np.random.default_rng(cfg.seed + 104729)
+    found: list[Snapshot] = []
+    for k, cell in enumerate(results):
+        if cell.old_rule is None or len(found) >= cfg.explore_cap:
+            continue
+        snaps = [s for s in starts if cells.cell_of(s.mode) == k]
+        decision = cells.old_decision(snaps[0].mode) if snaps else None
+        if decision is None:
+            continue
+        mask = np.asarray(decision.masks[cfg.control], dtype=bool)
+        old = tuple(i for i in range(len(action_values)) if mask[to_rule[i]])
+        if not old or set(old) <= set(sets[k]):
+            continue  # SSCAP kept the old judgment: nothing held back here
+        spec = _cell_spec(make_spec(lambda m, k=k: cells.contains(k, m)), cells, list(sets), len(action_values))
+        found += reached_states(
+            snaps, old, spec, lambda m: cells.cell_of(m) in starved,
+            rollouts_per_state=3, horizon=cfg.horizon, cap=cfg.explore_cap - len(found), rng=rng,
+        )  # fmt: skip
+    return found
+
+
+def _cell_spec(
+    spec: RolloutSpec, cells: Cells, sets: Sequence[tuple[int, ...] | None], n_actions: int
+) -> RolloutSpec:
+    """Rollouts for one cell: in another cell of the new partition, act from `sets[j]` (None:
+    keep the base behaviour, i.e. the fallback)."""
+    masks: list[np.ndarray | None] = []
+    for chosen in sets:
+        if chosen is None:
+            masks.append(None)
+        else:
+            m = np.zeros(n_actions, dtype=bool)
+            m[list(chosen)] = True
+            masks.append(m)
+    if all(m is None for m in masks):
         return spec
-    masks = []
-    for c in done:
-        m = np.zeros(n_actions, dtype=bool)
-        m[list(c.allowed.chosen.actions)] = True
-        masks.append((c, m))
     base = spec.base_mask
 
     def base_mask(mode: Mapping[str, Any]) -> np.ndarray:
-        for c, m in masks:
-            if c.cells.contains(c.position, mode):
-                return m
-        return base(mode)
+        j = cells.cell_of(mode)
+        m = masks[j] if j is not None else None
+        return m if m is not None else base(mode)
 
     return replace(spec, base_mask=base_mask)
 
@@ -394,20 +497,27 @@ def _provenance(
     if len(report.cells) > 1:
         what = "the rest of the new mode" if None in olds else "the new mode integrated with old rule(s) " + ", ".join(str(o) for o in olds)
         lines.append(f"  cell: {what}")
+    if k == 0 and report.sweeps > 1:
+        how = "a fixed point" if report.fixed_point else "no fixed point (the last sweep still changed a set)"
+        lines.append(
+            f"  {report.sweeps} SSCAP sweeps over the cells, {report.explored} start states from exploration "
+            f"rollouts; {how}"
+        )
     if tuple(actions) != tuple(est.actions):
         lines.append("  allowed set: the fallback (the SSCAP choice did not pass verification)")
     elif est.rollouts == 0:
-        lines.append("  allowed set: the fallback (no samples in this cell)")
+        lines.append(f"  allowed set: the fallback ({cell.snapshots} samples in this cell, fewer than {cfg.min_cell})")
     else:
         bound = "<=" if est.ucb <= a.epsilon else ">"
         lines += [
             f"  allowed set by SSCAP: {a.horizon}-step lookahead rollouts in copies of the environment "
-            f"from {est.rollouts} of the cell's {cell.snapshots} states",
+            f"from {est.rollouts} of the cell's {cell.snapshots} states"
+            + (f" ({cell.explored} of them reached by exploration rollouts)" if cell.explored else ""),
             f"  estimated risk {est.unsafe}/{est.rollouts} = {est.mean_unsafe:.3f} (start states colliding within K); "
             f"upper bound {est.ucb:.4f} at {a.confidence:.0%} confidence (Clopper-Pearson) {bound} epsilon {a.epsilon}",
         ]
         if not a.met:
-            lines.append("  no set met the bound: the single action of least estimated risk")
+            lines.append("  no set met the bound: the fallback, as before SSCA")
     return tuple(lines)
 
 

@@ -9,8 +9,13 @@ semantics makes it `chi_{n+1} and chi_i and not` the cells before it), and each 
 own SSCAP. The cells come from the rule file's author, not from the data, so no confidence is
 spent on choosing them; a final cell, `chi_{n+1}` alone, takes the modes no visited rule matches.
 
-A sample belongs to the cell of the first visited old rule that holds at it, with the old rules
-evaluated in the *widened* mode space (the old judgments applied to the new values).
+A sample belongs to the cell of the first old rule that holds at it, with the old rules
+evaluated in the *widened* mode space (the old judgments applied to the new values). Every old rule
+whose condition meets the guard is a cell, visited or not: an old rule's judgment holds only where
+the rules before it do not, so dropping an unvisited one (say `brake_2`, a car that can still
+stop) would hand its states to a later cell whose judgment was never meant for them (say
+`walking_committed`, a car that can no longer stop: push through). A cell with fewer than
+`min_samples` samples keeps the fallback (the pipeline runs no SSCAP there).
 """
 
 from __future__ import annotations
@@ -54,6 +59,11 @@ class Cells:
         d = self._index.decide(mode)
         return d.index if d.source == "rule" and d.index is not None else len(self.cells) - 1
 
+    def old_decision(self, mode: Mapping[str, Any]) -> Any:
+        """The visited old rules' decision at `mode` (None without cells of old rules): the old
+        judgment a cell integrates with, e.g. for its old allowed set."""
+        return None if self._index is None else self._index.decide(mode)
+
     def contains(self, k: int, mode: Mapping[str, Any]) -> bool:
         return self.cell_of(mode) == k
 
@@ -76,8 +86,13 @@ def cells_from_old_rules(
         d = full.decide(m)
         if d.source == "rule" and d.index is not None:
             counts[d.index] = counts.get(d.index, 0) + 1
-    visited = [i for i in sorted(counts) if counts[i] >= min_samples and widened_old.rules[i].when.text]
-    if not visited:
+    from runtime.ssca.regions import satisfiable
+
+    visited = [
+        i for i, r in enumerate(widened_old.rules)
+        if r.when.text and (counts.get(i, 0) >= min_samples or satisfiable(widened_old, guard.to_pred(), r.when) is not False)
+    ]  # fmt: skip
+    if not any(counts.get(i, 0) >= min_samples for i in visited):
         return Cells(guard, [Cell(None, None, len(inside))], None)
     sub = widened_old.model_copy(update={"rules": [widened_old.rules[i] for i in visited], "otherwise": None})
     index = Ruleset.from_ir(sub)

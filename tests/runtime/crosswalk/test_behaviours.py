@@ -48,6 +48,43 @@ def test_a_new_behaviour_plugs_in_without_touching_the_env():
     assert info["mode"]["d_ped"] == pytest.approx(scene.PATH_LENGTH - 0.3)
 
 
+@pytest.mark.parametrize("offset", [-0.5, float("nan"), 10.5, "4"])
+def test_kerb_offset_validation(offset):
+    with pytest.raises(ValueError, match="kerb_offset"):
+        Behaviour("bad_offset", "", {"red": 0.0, "yellow": 0.0, "green": 0.0}, kerb_offset=offset)
+
+
+@pytest.mark.parametrize("side", ["near", "far"])
+def test_a_pedestrian_waiting_further_back_walks_further_and_enters_the_lane_at_the_same_d_ped(side):
+    back = register_behaviour(
+        Behaviour("test_back_runner", "waits 4 m back, runs at once", {"red": 1.0, "yellow": 1.0, "green": 1.0},
+                  walking_speed=4.0, start_side=side, kerb_offset=4.0),
+        replace=True,
+    )  # fmt: skip
+    assert back.kerb_offset == 4.0 and WELL_BEHAVED.kerb_offset == scene.SIDEWALK_SETBACK
+    env = CrosswalkEnv(config={"gap": 15, "behaviour": back.name})
+    _, info = env.reset(seed=0)
+    y0 = scene.NEAR_KERB_Y + 4.0 if side == "near" else scene.FAR_KERB_Y - 4.0
+    assert env.pedestrian.position[1] == y0
+    path = scene.NEAR_KERB_Y - scene.FAR_KERB_Y + 4.0 + scene.SIDEWALK_SETBACK  # 13 m
+    assert info["mode"]["d_ped"] == path and info["mode"]["v_ped"] == 0.0
+    # stopped car, pedestrian runs across: it ends SIDEWALK_SETBACK beyond the other kerb
+    end = scene.FAR_KERB_Y - scene.SIDEWALK_SETBACK if side == "near" else scene.NEAR_KERB_Y + scene.SIDEWALK_SETBACK
+    entered_at = None
+    for _ in range(60):
+        _, _, terminated, truncated, info = env.step(FULL_BRAKE)
+        ped = env.pedestrian
+        in_lane = abs(ped.position[1] - scene.EGO_LANE_Y) < (scene.CAR_WIDTH + scene.PED_SIZE) / 2
+        if side == "near" and in_lane and entered_at is None:
+            entered_at = info["mode"]["d_ped"]
+        if ped.arrived:
+            break
+    assert env.pedestrian.arrived and env.pedestrian.position[1] == pytest.approx(end)
+    assert info["mode"]["d_ped"] == 0.0 and info["mode"]["v_ped"] == 0.0
+    if side == "near":  # the first step in the lane: within one step (0.4 m) past PED_LANE_ENTRY
+        assert scene.PED_LANE_ENTRY - 0.4 <= entered_at < scene.PED_LANE_ENTRY
+
+
 def test_the_mode_chain_is_off_by_default():
     env = CrosswalkEnv(config={"gap": 35, "behaviour": "jaywalking"})
     env.reset(seed=0)

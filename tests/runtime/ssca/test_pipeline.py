@@ -18,7 +18,8 @@ from runtime.ssca.experiment import drive, learn
 from runtime.ssca.pipeline import SSCAConfig
 
 RULES = Path(__file__).resolve().parents[3] / "rules" / "crosswalk.ssc"
-RUNNER_MODE = {"d_car": 30.0, "v_car": 6.0, "d_ped": 9.0, "v_ped": 5.0, "light": "red"}
+RUNNER_MODE = {"d_car": 30.0, "v_car": 6.0, "d_ped": 9.0, "v_ped": 4.0, "light": "red"}  # running
+WAITING_RUNNER = {"d_car": 35.0, "v_car": 8.0, "d_ped": 13.0, "v_ped": 0.0, "light": "red"}  # 4 m back
 
 
 @pytest.fixture(scope="module")
@@ -37,8 +38,15 @@ def test_learning_phase_detects_the_runner_and_keeps_samples(learned):
     # both criteria fire on a runner: out of the mode space, and the known-mode belief's surprise
     assert detector.flagged_out_of_space > 0 and detector.flagged_by_surprise > 0
     assert detector.samples and all(s.snapshot is not None for s in detector.samples)
-    assert all(s.mode["v_ped"] > 1.4 for s in detector.samples)  # only out-of-space steps
-    assert report.guard.to_source() == "v_ped > 1.4"
+    # only out-of-space steps: waiting 4 m back (d_ped 13) or running (4 m/s)
+    assert all(s.mode["v_ped"] > 1.4 or s.mode["d_ped"] > 10 for s in detector.samples)
+    assert {s.mode["d_ped"] for s in detector.samples} >= {13.0}
+    # the runner is out of space from the first step the car senses it, 15 m before the crossing
+    first = {}
+    for s in detector.samples:
+        first.setdefault(s.episode, s)
+    assert first and all(s.mode["d_car"] - 20.0 > 13.0 for s in first.values())  # one step is < 1.3 m
+    assert report.guard.to_source() == "(d_ped > 10 or v_ped > 1.4)"
     assert all(report.guard.contains(s.mode) for s in detector.samples)
 
 
@@ -52,15 +60,17 @@ def test_synthesised_ruleset_passes_lint_or_is_rejected(learned):
     assert errors == []
     for rule in report.candidate.rules:  # provenance on every new rule
         assert f"rule {rule.name} " in report.candidate.text and rule.provenance
-    assert "SSCA widened v_ped from [-1, 1.4] to [-1, 5]" in report.candidate.text
+    assert "SSCA widened v_ped from [-1, 1.4] to [-1, 4]" in report.candidate.text
+    assert "SSCA widened d_ped from [-1, 10] to [-1, 13]" in report.candidate.text
 
 
 def test_adopted_rules_take_the_runner_into_the_mode_space(learned):
     shipped, monitor, report, _ = learned
-    assert monitor.decide(RUNNER_MODE).out_of_space
+    assert monitor.decide(RUNNER_MODE).out_of_space and monitor.decide(WAITING_RUNNER).out_of_space
     assert adopt(monitor, report.verification)
-    d = monitor.decide(RUNNER_MODE)
-    assert not d.out_of_space and d.rule is not None and d.rule.startswith("ssca_1")
+    for mode in (RUNNER_MODE, WAITING_RUNNER):
+        d = monitor.decide(mode)
+        assert not d.out_of_space and d.rule is not None and d.rule.startswith("ssca_1")
     # the known modes decide as before
     walker = {"d_car": 30.0, "v_car": 6.0, "d_ped": 9.0, "v_ped": 1.4, "light": "red"}
     a, b = shipped.decide(walker), monitor.decide(walker)
@@ -106,9 +116,17 @@ def test_tightened_old_rules_only_ever_allow_less():
     from runtime.ssca.crosswalk import ActionMap
     from runtime.ssca.tighten import tighten
 
+    from runtime.crosswalk.behaviours import LIGHTS, Behaviour, register_behaviour
+
+    # the mode tightening is for: a runner who waits *at* the kerb like a walker, so it only shows
+    # once it runs (the far-back `runner` shows at first sight, and leaves nothing to tighten)
+    register_behaviour(
+        Behaviour("test_kerb_runner", "waits at the kerb, runs at 5 m/s", dict.fromkeys(LIGHTS, 0.03), walking_speed=5.0),
+        replace=True,
+    )
     shipped = numerla_dsl.load(RULES)
     det = NoveltyDetector(window=3, precursor_window=10)
-    drive(Monitor(shipped), "runner", list(range(2_000_000, 2_000_012)), detector=det, keep_snapshots=True)
+    drive(Monitor(shipped), "test_kerb_runner", list(range(2_000_000, 2_000_012)), detector=det, keep_snapshots=True)
     assert det.precursors and all(not shipped.decide(p.mode).out_of_space for p in det.precursors)
     amap = ActionMap(shipped)
     found = tighten(
