@@ -40,9 +40,11 @@ def write_outputs(out: Path, doc: dict[str, Any], episodes: list[dict[str, Any]]
     atomic_write_text(written[1], _csv([c.as_json() for c in cells]))
     atomic_write_text(written[2], _csv(episodes))
     for scenario in dict.fromkeys(c.scenario for c in cells):
-        path = out / f"reward_{scenario}.png"
-        atomic_write_bytes(path, reward_figure(scenario, [c for c in cells if c.scenario == scenario]))
-        written.append(path)
+        mine = [c for c in cells if c.scenario == scenario]
+        for name, figure in (("reward", reward_figure), ("collision", collision_figure)):
+            path = out / f"{name}_{scenario}.png"
+            atomic_write_bytes(path, figure(scenario, mine))
+            written.append(path)
     return written
 
 
@@ -57,8 +59,8 @@ def _csv(rows: list[dict[str, Any]]) -> str:
     return buf.getvalue()
 
 
-def reward_figure(scenario: str, cells: list[CellSummary]) -> bytes:
-    """Bars of mean reward with std error bars per task and method, like the paper's figures."""
+def _grouped_bars(scenario: str, cells: list[CellSummary], value, error, ylabel: str, paper: bool) -> bytes:
+    """Bars per task and method; `value`/`error` read a cell; `paper` overlays the paper's rates."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -68,24 +70,44 @@ def reward_figure(scenario: str, cells: list[CellSummary]) -> bytes:
     tasks = sorted({c.task for c in cells})
     methods = [m for m in METHODS if any(c.method == m for c in cells)]
     width = 0.8 / max(1, len(methods))
-    fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=120)
+    fig, ax = plt.subplots(figsize=(7.6, 4.0), dpi=120)
     x = np.arange(len(tasks))
     for i, m in enumerate(methods):
         by_task = {c.task: c for c in cells if c.method == m}
-        means = [by_task[t].mean_reward if t in by_task else np.nan for t in tasks]
-        stds = [by_task[t].std_reward if t in by_task else 0.0 for t in tasks]
-        ax.bar(x + (i - (len(methods) - 1) / 2) * width, means, width, yerr=stds, capsize=4, label=METHOD_LABELS.get(m, m))
+        pos = x + (i - (len(methods) - 1) / 2) * width
+        heights = [value(by_task[t]) if t in by_task else np.nan for t in tasks]
+        errs = np.array([error(by_task[t]) if t in by_task else (0.0, 0.0) for t in tasks]).T
+        bars = ax.bar(pos, heights, width, yerr=errs, capsize=4, label=METHOD_LABELS.get(m, m))
+        if paper:
+            ref = [PAPER_COLLISION_RATES.get(scenario, {}).get(m, {}).get(t, np.nan) for t in tasks]
+            ax.scatter(pos, ref, marker="D", s=45, facecolors="white", edgecolors="black", linewidths=1.5,
+                       zorder=3, label="the paper (CARLA)" if i == 0 else None)
     ax.set_xticks(x, [f"{t} m" for t in tasks])
     ax.set_xlabel("task (initial gap to the crossing)")
-    ax.set_ylabel("mean episode reward (± std)")
+    ax.set_ylabel(ylabel)
     ax.set_title(f"{scenario.replace('_', '-')} pedestrian")
-    ax.legend()
+    ax.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0))
     ax.grid(axis="y", alpha=0.3)
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png")
     plt.close(fig)
     return buf.getvalue()
+
+
+def reward_figure(scenario: str, cells: list[CellSummary]) -> bytes:
+    """Bars of mean reward with std error bars per task and method, like the paper's figures."""
+    return _grouped_bars(scenario, cells, lambda c: c.mean_reward, lambda c: (c.std_reward, c.std_reward),
+                         "mean episode reward (± std)", paper=False)
+
+
+def collision_figure(scenario: str, cells: list[CellSummary]) -> bytes:
+    """Collision rates with their 95% Wilson intervals, the paper's rates overlaid as diamonds."""
+    return _grouped_bars(
+        scenario, cells, lambda c: c.collision_rate,
+        lambda c: (c.collision_rate - c.collision_ci95[0], c.collision_ci95[1] - c.collision_rate),
+        "collision rate (95% CI)", paper=True,
+    )
 
 
 def print_tables(console: Console, cells: list[CellSummary]) -> None:

@@ -27,8 +27,7 @@ def test_tiny_run_every_method_every_task_writes_all_outputs(tmp_path):
     assert doc["paper"]["well_behaved"]["rl"]["15"] == 0.718
     for name in ("summary.csv", "episodes.csv"):
         assert len((out / name).read_text().splitlines()) > 1
-    for scenario in ("well_behaved", "jaywalking"):
-        png = out / f"reward_{scenario}.png"
+    for png in (out / f"{kind}_{scenario}.png" for kind in ("reward", "collision") for scenario in ("well_behaved", "jaywalking")):
         assert png.stat().st_size > 0
         with Image.open(png) as im:
             assert im.format == "PNG" and im.size[0] > 100 and im.size[1] > 100
