@@ -35,10 +35,11 @@ def results_document(seed: int, elapsed_s: float, cells: list[CellSummary], meta
 
 def write_outputs(out: Path, doc: dict[str, Any], episodes: list[dict[str, Any]], cells: list[CellSummary]) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
-    written = [out / "results.json", out / "summary.csv", out / "episodes.csv"]
+    written = [out / "results.json", out / "summary.csv", out / "episodes.csv", out / "results.md"]
     atomic_write_text(written[0], json.dumps(doc, indent=2))
     atomic_write_text(written[1], _csv([c.as_json() for c in cells]))
     atomic_write_text(written[2], _csv(episodes))
+    atomic_write_text(written[3], markdown_tables(cells))
     for scenario in dict.fromkeys(c.scenario for c in cells):
         mine = [c for c in cells if c.scenario == scenario]
         for name, figure in (("reward", reward_figure), ("collision", collision_figure)):
@@ -108,6 +109,29 @@ def collision_figure(scenario: str, cells: list[CellSummary]) -> bytes:
         lambda c: (c.collision_rate - c.collision_ci95[0], c.collision_ci95[1] - c.collision_rate),
         "collision rate (95% CI)", paper=True,
     )
+
+
+def markdown_tables(cells: list[CellSummary]) -> str:
+    """The same tables as on screen, as Markdown (for a README or a report)."""
+    lines: list[str] = []
+    for scenario in dict.fromkeys(c.scenario for c in cells):
+        lines += [
+            f"**{scenario}**",
+            "",
+            "| method | task | episodes | mean reward ± std | collision rate [95% CI] | paper | arrival | mean time (s) |",
+            "|---|---|---|---|---|---|---|---|",
+        ]
+        for c in (c for c in cells if c.scenario == scenario):
+            paper = PAPER_COLLISION_RATES.get(scenario, {}).get(c.method, {}).get(c.task)
+            lo, hi = c.collision_ci95
+            lines.append(
+                f"| {METHOD_LABELS.get(c.method, c.method)} | {c.task} m | {c.episodes} | "
+                f"{c.mean_reward:.2f} ± {c.std_reward:.2f} | {c.collision_rate:.4f} [{lo:.4f}, {hi:.4f}] | "
+                f"{'' if paper is None else f'{paper:.4f}'} | {c.arrival_rate:.3f} | "
+                f"{'-' if c.mean_time is None else f'{c.mean_time:.2f}'} |"
+            )
+        lines.append("")
+    return "\n".join(lines)
 
 
 def print_tables(console: Console, cells: list[CellSummary]) -> None:

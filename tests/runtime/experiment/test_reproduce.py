@@ -25,7 +25,7 @@ def test_tiny_run_every_method_every_task_writes_all_outputs(tmp_path):
         assert 0 <= r["collision_rate"] <= 1 and 0 <= r["arrival_rate"] <= 1
         assert r["collisions"] == round(r["collision_rate"] * 3)
     assert doc["paper"]["well_behaved"]["rl"]["15"] == 0.718
-    for name in ("summary.csv", "episodes.csv"):
+    for name in ("summary.csv", "episodes.csv", "results.md"):
         assert len((out / name).read_text().splitlines()) > 1
     for png in (out / f"{kind}_{scenario}.png" for kind in ("reward", "collision") for scenario in ("well_behaved", "jaywalking")):
         assert png.stat().st_size > 0
