@@ -125,7 +125,9 @@ def register(app: typer.Typer) -> None:
         err.print(
             f"verified: {len(report.candidate.rules)} new rule(s) from {summary['novel_samples']} novel samples "
             f"({summary['novel_episodes']} episodes); {sum(c['met'] for c in cells)} of {len(cells)} cells met "
-            f"epsilon {epsilon} at {confidence:.0%} confidence",
+            f"epsilon {epsilon} at {confidence:.0%} confidence; {summary['sweeps']} SSCAP sweep(s), "
+            f"{'a fixed point' if summary['fixed_point'] else 'no fixed point'}, "
+            f"{summary['explored_states']} explored start state(s)",
             markup=False,
         )
         if write:

@@ -33,7 +33,7 @@ PRECURSOR_WINDOW = 20  # steps (2 s) kept from before a novel mode shows, for `t
 SURPRISE_THRESHOLD = 5.0
 """-log of the best known mode's likelihood above which a step is flagged: 5 means every known mode
 gives the transition a probability below 0.7%. A known pedestrian never scores above
--log(0.03) = 3.5 (a jaywalker's start), a 5 m/s runner scores the cap, -log(1e-9) = 20.7."""
+-log(0.03) = 3.5 (a jaywalker's start), a running runner (4 m/s) scores the cap, -log(1e-9) = 20.7."""
 
 
 def known_belief(modes: Sequence[str] = KNOWN_BEHAVIOURS) -> Any:

@@ -1,8 +1,10 @@
 """Tightening the old partitions that led into a novel mode (optional, off by default).
 
-A new mode can be dangerous *before* it shows: the crosswalk's runner waits at the kerb exactly like
-a walker, and the shipped rules let a car commit to the crossing on the bet that a pedestrian who
-starts now needs 1.2 s to reach the lane; a runner needs 0.3 s. No rule over the runner's own modes
+A new mode can be dangerous *before* it shows: a runner who waits at the kerb exactly like a walker
+(the first design of the crosswalk's `runner`, 5 m/s; the test uses it) lets the shipped rules
+commit a car to the crossing on the bet that a pedestrian who starts now needs 1.2 s to reach the
+lane; that runner needs 0.3 s. (The experiment's `runner` waits 4 m back, so it is out of space at
+first sight and leaves nothing to tighten before it shows.) No rule over the runner's own modes
 can undo that commitment. The paper's SSCA allows the other update too: "integrating the new mode
 with an existing earlier mode (solving SSCAP with g_i)". Here g_i is an old rule's partition, the
 samples are the states the detector kept from just before each novel episode showed (its

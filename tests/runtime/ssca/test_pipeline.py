@@ -137,3 +137,31 @@ def test_tightened_old_rules_only_ever_allow_less():
     for t in found:
         assert set(t.allowed.chosen.actions) < set(t.old_actions)
         assert t.allowed.chosen.actions  # never empty
+
+
+def test_exploration_keeps_only_wanted_states_as_real_snapshots(learned):
+    """States reached by following an old judgment: each kept one is what its own simulator copy shows."""
+    from runtime.ssca.crosswalk import FASTEST_FIRST
+    from runtime.ssca.explore import reached_states
+
+    shipped, _, report, detector = learned
+    waiting = [Snapshot(s.snapshot, s.mode) for s in detector.samples if s.mode["v_ped"] == 0][:15]
+    assert waiting
+    before = [(w.env.vehicle.position.copy(), w.env.decision_steps) for w in waiting]
+    spec = rollout_spec(shipped, lambda m: m["v_ped"] == 0)  # hold full throttle while it waits
+
+    def running(mode):
+        return mode["v_ped"] > 1.4
+
+    found = reached_states(waiting, [FASTEST_FIRST[0]], spec, running, rollouts_per_state=2, horizon=30,
+                           cap=5, rng=np.random.default_rng(0))  # fmt: skip
+    assert 0 < len(found) <= 5
+    for f in found:
+        assert running(f.mode)
+        env = f.env
+        assert f.mode["v_ped"] == env.pedestrian.speed and f.mode["d_ped"] == env.pedestrian.remaining
+    for w, (pos, steps) in zip(waiting, before):  # the starts are never stepped
+        assert np.array_equal(w.env.vehicle.position, pos) and w.env.decision_steps == steps
+    # the synthesis ran its sweeps and says whether they reached a fixed point
+    assert report.sweeps >= 1 and isinstance(report.fixed_point, bool)
+    assert any(c.old_rule == "walking_committed" for c in report.cells)
