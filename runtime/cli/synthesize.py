@@ -45,7 +45,7 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Synthesise, verify and (with --write) write a rule for a novel pedestrian mode.
 
-        Drives the episodes behind RULES (under the fallback while the mode is novel), synthesises a guard (bounding box, then an LP half-space) and an allowed set per cell (SSCAP: lookahead rollouts in copies of the environment, Clopper-Pearson bound <= epsilon), and runs the full lint (front end, Z3 analyses, every require) on the candidate.
+        Drives the episodes behind RULES (under the fallback while the mode is novel), synthesises a guard (bounding box, then an LP half-space) and an allowed set per cell of the old rules (SSCAP: lookahead rollouts in copies of the environment, from the samples and from states reached by exploration rollouts, Clopper-Pearson bound <= epsilon, swept over the cells to a fixed point), and runs the full lint (front end, Z3 analyses, every require) on the candidate.
 
         Prints the unified diff against RULES. Every new rule carries a comment with its samples, estimated risk and confidence. Nothing is written without --write, and the write is atomic. Exit 0 verified, 1 rejected (diagnostics printed, nothing written), 2 usage or input error.
         """
