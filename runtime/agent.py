@@ -13,25 +13,31 @@
 
 Knobs (`AgentConfig`) and why these defaults:
 
-* `horizon` K=10 (1 s of lookahead at 10 Hz: about the time from first seeing the pedestrian to
-  reaching the crossing), `samples` M=64: the paper's setting, and the benchmark's.
-* `delta` 0.2: wider than TRPO's 0.01, because the meta-policy is far from any good driver and a
-  small region cannot move it; with the per-decision estimator the IS weights stay usable at this
-  radius. Measured on 150 paired episodes per task (well_behaved 25 and 15 m, jaywalking 25 m):
-  delta 0.05 and 0.2 both lower collisions a little and raise the return over RL, 0.2 slightly more.
-* `damping` 0.001 (TRPO uses 0.1): the meta-policy gives full braking ~1% probability, so the
-  Fisher's eigenvalues along "brake more" are ~0.05; a damping of 0.1 would swamp exactly the
-  direction a near-collision needs. Measured with delta 0.2 on 100 paired episodes of
-  well_behaved 25 / jaywalking 25 / well_behaved 35 m: collisions 0.51 / 0.32 / 0.55 against RL's
-  0.53 / 0.34 / 0.55, mean return -2.59 / 0.43 / -3.05 against -2.96 / 0.06 / -3.13.
+* `horizon` K=15 (1.5 s at 10 Hz): long enough to contain both the start of a braking stretch and
+  the collision it avoids; `samples` M=64 (the paper's setting, and the benchmark's).
+* `delta` 3.0 and `direction` "return_weighted" (see `runtime.cola.clo.clo_step`), with D_z
+  collected with the "brake for a while" option (`numerla collect --brake-hold 0.08`): the
+  meta-policy brakes fully ~0.1% of the time and throttles ~68%, so a policy that actually stops
+  for a walking pedestrian (full brake >~0.7 per step for ~1 s) lies ~1-3 nats of KL away, and the
+  IS gradient at theta cannot see multi-step braking at all. Measured on 100 paired episodes per
+  task (env seed 5000+i, agent seed 5000+7919i+1, the same for every method): RL 0.45/0.50/0.51/0.14/0.30/0.37
+  collisions (wb15/25/35, jw15/25/35); the previous defaults (delta 0.2, K=10, IS gradient, D_z
+  without holds) 0.45/0.49/0.51/0.12/0.28/0.37; these defaults 0.10/0.13/0.13/0.14/0.21/0.28.
+  delta 1.0 with the return-weighted direction helped only wb15 (0.34).
+* `damping` 0.001 (TRPO uses 0.1): the meta-policy gives full braking ~0.1% probability, so the
+  Fisher's eigenvalues along "brake more" are tiny; a damping of 0.1 would swamp exactly the
+  direction a near-collision needs.
 * `cg_iters` 10: TRPO's default; enough for the 455-dimensional head system.
 * `estimator` "per_decision": the same objective as the paper's trajectory-wise (CLO) product, with
   each reward weighted only by the ratios of the actions before it (lower variance; see `clo.py`).
-* `adapt_every` 5: the belief and the nearest D_z states change little within 0.5 s, and it keeps
-  the average cost of `act` at a fifth of a CLO step (the 18,000-episode experiment budget).
+* `adapt_every` 5 while nothing is sensed (the belief and the nearest D_z states change little
+  within 0.5 s there), `adapt_every_seen` 2 once the pedestrian / light is within sensing range:
+  that is where a pedestrian's start must be answered by braking. Measured (100 paired episodes per
+  task, the six tasks): every step 0.163 mean collision rate in 85 s, every 2nd step 0.165 in 59 s;
+  2 keeps the 18,000-episode experiment inside its 15-minute budget.
 * `anchor` "meta": every CLO step starts from the meta-policy theta, as in the paper's (CLO), whose
-  ratio and KL are taken against pi_theta, the policy that collected D_z. The adapted policy thus
-  stays within delta of theta and the importance weights stay well conditioned. "current" chains
+  KL is taken against pi_theta (the ratio against mu, D_z's stored behaviour). The adapted policy
+  thus stays within delta of theta. "current" chains
   the steps (trust region around theta_t); `reset_each_episode` then restores theta at `reset`.
 * `neighbours` 32: fragment starts are drawn among the 32 nearest D_z states of the drawn mode.
 """
@@ -58,12 +64,14 @@ METHODS: tuple[str, ...] = ("rl", "cola", "numerla")
 
 @dataclass(frozen=True)
 class AgentConfig:
-    horizon: int = 10
+    horizon: int = 15
     samples: int = 64
-    delta: float = 0.2
+    delta: float = 3.0
     cg_iters: int = 10
     damping: float = 0.001
     adapt_every: int = 5
+    adapt_every_seen: int = 2  # while the pedestrian / light is sensed
+    direction: Literal["gradient", "return_weighted"] = "return_weighted"
     anchor: Literal["meta", "current"] = "meta"
     reset_each_episode: bool = True
     neighbours: int = 32
@@ -72,14 +80,17 @@ class AgentConfig:
     estimator: Literal["per_decision", "trajectory"] = "per_decision"
 
     def __post_init__(self) -> None:
-        for name in ("horizon", "samples", "adapt_every", "neighbours"):
+        for name in ("horizon", "samples", "adapt_every", "adapt_every_seen", "neighbours"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         if self.anchor not in ("meta", "current"):
             raise ValueError(f"anchor must be 'meta' or 'current', got {self.anchor!r}")
 
     def clo(self) -> CLOConfig:
-        return CLOConfig(delta=self.delta, cg_iters=self.cg_iters, damping=self.damping, estimator=self.estimator)
+        return CLOConfig(
+            delta=self.delta, cg_iters=self.cg_iters, damping=self.damping, estimator=self.estimator,
+            direction=self.direction,
+        )  # fmt: skip
 
 
 _ASSETS: dict[tuple[str, str], tuple[NumpyPolicy, OfflineData]] = {}
@@ -202,7 +213,9 @@ class Agent:
             obs = np.where(np.isfinite(obs), obs, self.policy.obs_mean)
         elif self._t > 0:  # after reset the "previous" half repeats the current values: no transition
             self.belief.update(obs)
-        if finite and self.sampler is not None and self._t % self.config.adapt_every == 0:
+        seen = obs[1] >= 0 or obs[4] >= 0  # pedestrian / light within sensing range
+        every = self.config.adapt_every_seen if seen else self.config.adapt_every
+        if finite and self.sampler is not None and self._t % every == 0:
             self.adapt(obs)
         self._t += 1
         mask = self.allowed(info)

@@ -18,6 +18,9 @@ def register(app: typer.Typer) -> None:
         exploration: float = typer.Option(
             0.0, "--exploration", help="Per-episode tilt of the policy towards braking or throttle, beta ~ U(-x, x) (0: the meta-policy as is)."
         ),
+        brake_hold: float = typer.Option(
+            0.08, "--brake-hold", help="Per-step chance, within 25 m of the crossing, of holding full braking for 5-15 steps (0: the meta-policy as is)."
+        ),
     ) -> None:
         """Run the meta-policy on every known mode and gap and store D_z with behaviour log-probabilities."""
         from rich.console import Console
@@ -34,6 +37,9 @@ def register(app: typer.Typer) -> None:
         if exploration < 0:
             console.print("[red]--exploration must be >= 0")
             raise typer.Exit(2)
+        if not 0 <= brake_hold <= 1:
+            console.print("[red]--brake-hold must be in [0, 1]")
+            raise typer.Exit(2)
         try:
             pol = NumpyPolicy.load(policy)
         except FileNotFoundError as exc:
@@ -44,7 +50,7 @@ def register(app: typer.Typer) -> None:
         with Progress(TextColumn("[bold]D_z"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), console=console) as progress:
             task = progress.add_task("collect", total=total)
             data = collect(
-                pol, episodes, gaps=gaps, seed=seed, exploration=exploration,
+                pol, episodes, gaps=gaps, seed=seed, exploration=exploration, brake_hold=brake_hold,
                 progress=lambda n: progress.update(task, completed=n),
             )  # fmt: skip
         target = out or DEFAULT_DATA_PATH

@@ -52,6 +52,9 @@ class CLOConfig:
     backtrack_ratio: float = 0.5
     baseline: bool = True  # subtract the mean return / step reward (control variate; E_mu[ratio] = 1)
     estimator: Literal["per_decision", "trajectory"] = "per_decision"
+    # The search direction (see `clo_step`): "gradient" is TRPO's F^-1 grad of the IS surrogate;
+    # "return_weighted" is F^-1 of the D_z actions' score weighted by their reward-to-go.
+    direction: Literal["gradient", "return_weighted"] = "gradient"
 
     def __post_init__(self) -> None:
         if not self.delta > 0:
@@ -62,6 +65,8 @@ class CLOConfig:
             raise ValueError(f"damping must be >= 0, got {self.damping}")
         if self.estimator not in ("per_decision", "trajectory"):
             raise ValueError(f"estimator must be 'per_decision' or 'trajectory', got {self.estimator!r}")
+        if self.direction not in ("gradient", "return_weighted"):
+            raise ValueError(f"direction must be 'gradient' or 'return_weighted', got {self.direction!r}")
         if not 0 < self.backtrack_ratio < 1:
             raise ValueError(f"backtrack_ratio must be in (0, 1), got {self.backtrack_ratio}")
 
@@ -301,6 +306,22 @@ def conjugate_gradient(
     return x
 
 
+def return_weighted_score(
+    model: PolicyModel, params: np.ndarray, logp: np.ndarray, frag: Fragments, baseline: np.ndarray | float
+) -> np.ndarray:
+    """sum_ik (sum_{k'>=k} r_ik' - b_k') grad log pi(a_ik|s_ik) / M: the surrogate's gradient with every
+    importance weight set to 1, i.e. "make the D_z actions that were followed by a better K-step
+    return more likely". Only a search direction: CLO still accepts a step by the exact IS surrogate.
+    """
+    m, k = frag.shape
+    r = np.where(frag.valid, frag.rewards - baseline, 0.0)
+    credit = np.cumsum(r[:, ::-1], axis=1)[:, ::-1]
+    u = -np.exp(logp)
+    u[np.arange(m * k), frag.actions.ravel()] += 1.0
+    u *= (credit * frag.valid / m).reshape(-1, 1)
+    return model.vjp(params, u.astype(params.dtype, copy=False))
+
+
 def clo_step(
     model: PolicyModel,
     params: np.ndarray,
@@ -309,12 +330,24 @@ def clo_step(
 ) -> CLOResult:
     """One trust-region step of CLO from `params` (the policy that the KL bound is measured from).
 
-    Computes in the dtype of `params` (the agent uses float32, the tests float64)."""
+    Computes in the dtype of `params` (the agent uses float32, the tests float64).
+
+    `config.direction` "return_weighted" searches along F^-1 of `return_weighted_score` instead of
+    the IS gradient. Why: at theta the IS gradient weighs a D_z stretch by prod pi_theta/mu, which is
+    ~0 for a stretch of braking (pi_theta(brake) ~ 0.001 per step), so it only sees one-step
+    advantages under the meta-policy's continuation and cannot find "brake for 1 s"; the
+    return-weighted score does see it. The step is still scaled to the KL radius and accepted only
+    where the exact mean KL <= delta and the exact IS surrogate (ratios pi'/mu) improves, so the
+    result is a feasible, improving point of the same CLO problem.
+    """
     est = config.estimator
     b = _baseline(frag, est) if config.baseline else 0.0
     logp0 = _step_logp(model, params, frag)
     before = _surrogate_from(logp0, frag, b, est)
-    g = _grad_from(model, params, logp0, frag, b, est)
+    if config.direction == "return_weighted":
+        g = return_weighted_score(model, params, logp0, frag, b if est == "per_decision" else 0.0)
+    else:
+        g = _grad_from(model, params, logp0, frag, b, est)
     gnorm = float(np.linalg.norm(g))
     if not np.isfinite(gnorm) or gnorm < 1e-12:
         return CLOResult(params, False, before, before, 0.0, 0.0, gnorm)

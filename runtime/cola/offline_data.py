@@ -1,7 +1,8 @@
-"""D_z: per known mode, transitions of the meta-policy with its behaviour log-probabilities.
+"""D_z: per known mode, transitions of the behaviour policy with its log-probabilities.
 
-This is the off-policy data that CLO reuses (the paper's {D_z}). Each transition stores the state,
-the action, log mu(a|s) of the meta-policy that chose it, the reward, the next state, whether the
+This is the off-policy data that CLO reuses (the paper's {D_z}). The behaviour mu is the meta-policy,
+optionally widened by exploration options (the shipped copy: "brake for a while", see `collect`).
+Each transition stores the state, the action, log mu(a|s) of the behaviour that chose it, the reward, the next state, whether the
 episode ended, the rule-mode features (`info["mode"]`, light as its observation code) and the true
 mode in force. Transitions are stored episode after episode, so a K-step fragment starting at row i
 is rows i..i+K-1 up to the first episode end.
@@ -22,6 +23,13 @@ import numpy as np
 DEFAULT_DATA_PATH = Path(__file__).resolve().parent.parent / "data" / "offline_data.npz"
 MODE_COLUMNS = ("d_car", "v_car", "d_ped", "v_ped", "light")
 LIGHT_CODES = {"unseen": -1.0, "red": 0.0, "yellow": 1.0, "green": 2.0}
+
+# The "brake for a while" exploration option of `collect` (see its docstring).
+HOLD_RANGE = 25.0  # [m] to the crossing line: holds start only this close (sensing is at 15 m)
+HOLD_STEPS = (5, 15)  # hold length in steps (0.5-1.5 s: ~1 s of full braking stops the car)
+HOLD_COVER = 0.1  # the meta-policy's share during a hold (coverage for importance sampling)
+BRAKES = (4,)  # env action index of full braking (-1.0): the only one that stops in ~1 s
+DESTINATION_AFTER = 20.0  # = runtime.crosswalk.scene.DESTINATION_AFTER: d_car - 20 is the crossing distance
 
 _ARRAYS = (
     "obs", "actions", "behaviour_logp", "rewards", "next_obs", "done", "terminated",
@@ -109,6 +117,7 @@ def collect(
     seed: int = 0,
     progress: Callable[[int], None] | None = None,
     exploration: float = 0.0,
+    brake_hold: float = 0.0,
 ) -> OfflineData:
     """Run the meta-policy (a `NumpyPolicy`, sampling) on every (mode, gap) task and record D_z.
 
@@ -119,6 +128,16 @@ def collect(
     the tilted policy actually used, so importance sampling stays exact; the tilt only widens what
     D_z covers (a meta-policy that brakes hard 2% of the time almost never shows a full stop,
     which is exactly what CLO has to be able to evaluate).
+
+    `brake_hold` > 0 is the "brake for a while" option: at each step within `HOLD_RANGE` m of the
+    crossing line (and not already holding), an independent coin with this probability starts a
+    hold of `HOLD_STEPS` steps (uniform) on full braking; during a hold the behaviour is
+    `mu = (1 - HOLD_COVER) onehot(brake) + HOLD_COVER pi_theta`. The coin and the hold's length are
+    drawn before the action and independently of the environment, so `mu(a | s, hold state)` is the
+    true behaviour probability and the stored log-probabilities keep CLO's ratio pi'/mu exact; the
+    HOLD_COVER share of the meta-policy keeps mu > 0 wherever pi' > 0 (coverage). Why: whether a
+    moving car avoids a walking pedestrian is decided by ~1 s of steady braking, which the
+    meta-policy (full brake ~0.1% of steps) essentially never shows.
     """
     import gymnasium as gym
 
@@ -140,10 +159,20 @@ def collect(
                 obs, info = env.reset(seed=int(rng.integers(2**31)))
                 tilt = float(rng.uniform(-exploration, exploration)) * throttle if exploration > 0 else 0.0
                 onset = int(rng.integers(0, 40)) if exploration > 0 else 0
-                t = 0
+                t = hold = 0
+                held = BRAKES[0]
                 while True:
                     logp = log_softmax(policy.logits(obs) + (tilt if t >= onset else 0.0))
                     t += 1
+                    near = float(obs[0]) - DESTINATION_AFTER < HOLD_RANGE
+                    if brake_hold > 0 and hold == 0 and near and rng.random() < brake_hold:
+                        hold = int(rng.integers(HOLD_STEPS[0], HOLD_STEPS[1] + 1))
+                        held = int(rng.choice(BRAKES))
+                    if hold > 0:
+                        mu = HOLD_COVER * np.exp(logp)
+                        mu[held] += 1.0 - HOLD_COVER
+                        logp = np.log(mu / mu.sum())
+                        hold -= 1
                     a = int(rng.choice(len(logp), p=np.exp(logp)))
                     nxt, r, term, trunc, nxt_info = env.step(a)
                     cols["obs"].append(obs)
@@ -179,5 +208,6 @@ def collect(
         "gaps": list(gaps),
         "policy": policy_fingerprint(policy),
         "exploration": exploration,
+        "brake_hold": brake_hold,
     }
     return OfflineData(names, MODE_COLUMNS, meta=meta, **arrays)

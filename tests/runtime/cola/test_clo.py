@@ -230,6 +230,27 @@ def test_clo_step_raises_surrogate_within_trust_region(seed: int, masked: bool, 
     assert res.surrogate_after > res.surrogate_before
 
 
+@settings(max_examples=15, deadline=None)
+@given(seed=st.integers(0, 10_000), masked=st.booleans(), delta=st.sampled_from([1e-2, 0.5, 3.0]))
+def test_return_weighted_step_keeps_kl_and_raises_the_is_surrogate(seed: int, masked: bool, delta: float) -> None:
+    rng = np.random.default_rng(seed)
+    frag, mu_w = _random_fragments(rng, m=64, k=10, masked=masked)
+    frag.rewards = (frag.actions == 0).astype(float) + 0.1 * rng.normal(size=frag.actions.shape)
+    model = LinearHeadModel(frag.features.reshape(-1, frag.features.shape[-1]), 7)
+    start = mu_w.ravel() + 0.3 * rng.normal(size=mu_w.size)  # not the behaviour: ratios != 1
+    res = clo_step(model, start, frag, CLOConfig(delta=delta, direction="return_weighted"))
+    b = _baseline(frag, "per_decision")
+    before = surrogate(model, start, frag, b, "per_decision")
+    if res.accepted:  # a search direction only: acceptance is by the exact IS surrogate and KL
+        assert mean_kl(model, start, res.params, frag) <= delta
+        assert surrogate(model, res.params, frag, b, "per_decision") > before
+    else:
+        np.testing.assert_array_equal(res.params, start)
+    # From the behaviour policy itself the ratios are 1 and it is the IS gradient: it must gain.
+    at_mu = clo_step(model, mu_w.ravel(), frag, CLOConfig(delta=delta, direction="return_weighted"))
+    assert at_mu.accepted and at_mu.kl <= delta
+
+
 def test_clo_step_rejects_when_nothing_to_gain() -> None:
     rng = np.random.default_rng(4)
     frag, mu_w = _random_fragments(rng, m=8, k=4)
@@ -240,7 +261,7 @@ def test_clo_step_rejects_when_nothing_to_gain() -> None:
     np.testing.assert_array_equal(res.params, mu_w.ravel())
 
 
-@pytest.mark.parametrize("kwargs", [{"delta": 0}, {"cg_iters": 0}, {"damping": -1}, {"backtrack_ratio": 1.0}, {"estimator": "x"}])
+@pytest.mark.parametrize("kwargs", [{"delta": 0}, {"cg_iters": 0}, {"damping": -1}, {"backtrack_ratio": 1.0}, {"estimator": "x"}, {"direction": "x"}])
 def test_config_rejects_bad_knobs(kwargs) -> None:
     with pytest.raises(ValueError):
         CLOConfig(**kwargs)

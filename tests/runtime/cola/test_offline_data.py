@@ -43,6 +43,29 @@ def test_collect_records_every_mode_with_behaviour_logprobs(small: OfflineData, 
     np.testing.assert_array_equal(small.true_mode, small.data_mode)
 
 
+def test_brake_hold_stores_the_true_behaviour_logprobs(policy: NumpyPolicy) -> None:
+    from runtime.cola.offline_data import BRAKES, DESTINATION_AFTER, HOLD_COVER, HOLD_RANGE, HOLD_STEPS
+
+    data = collect(policy, episodes_per_task=3, gaps=(15, 35), seed=2, modes=("well_behaved",), brake_hold=0.3)
+    meta = np.exp(log_softmax(policy.logits(data.obs.astype(np.float64))))
+    rows = np.arange(len(data))
+    free = np.log(meta[rows, data.actions])
+    held = np.log(HOLD_COVER * meta[rows, data.actions] + (1 - HOLD_COVER) * (data.actions == BRAKES[0]))
+    # each step's stored log mu is the meta-policy's (no hold) or the hold mixture's, nothing else
+    in_hold = np.isclose(data.behaviour_logp, held, atol=1e-5) & ~np.isclose(held, free, atol=1e-5)
+    assert (np.isclose(data.behaviour_logp, free, atol=1e-5) | in_hold).all()
+    assert in_hold.sum() > 20  # holds happened, and they brake
+    assert (data.actions[in_hold] == BRAKES[0]).mean() > 0.8
+    # a hold starts only near the crossing and holds for at least HOLD_STEPS[0] steps (or to the end)
+    starts = np.flatnonzero(in_hold & ~np.r_[False, in_hold[:-1]])
+    assert (data.obs[starts, 0] - DESTINATION_AFTER < HOLD_RANGE).all()
+    for i in starts:
+        stretch = in_hold[i : i + HOLD_STEPS[0]]
+        cut = np.flatnonzero(data.done[i : i + HOLD_STEPS[0]])
+        assert stretch[: (cut[0] + 1 if len(cut) else HOLD_STEPS[0])].all()
+    assert data.meta["brake_hold"] == 0.3
+
+
 def test_save_load_round_trip(small: OfflineData, tmp_path: Path) -> None:
     path = tmp_path / "dz.npz"
     small.save(path)
