@@ -4,7 +4,9 @@
   fragments from the shipped D_z, CG with Fisher-vector products, line search) at states recorded
   from real crosswalk driving, with the shipped network. Goal <= 5 ms.
 * the same for NUMERLA (fragments carry the rules' masks);
-* `act_ms` per control step of the COLA agent with its default `adapt_every` (what an episode pays).
+* `adapt_step_default_ms`: one CLO step with the agent's own defaults (K=15, see `runtime.agent`);
+* `act_mean_ms` per control step of the COLA agent with its defaults (adapts every `adapt_every`
+  steps, every `adapt_every_seen` once the pedestrian / light is sensed: what an episode pays).
 
 The baseline is one forward pass of the shipped policy on a single state (torch, no_grad), timed in
 the same run on the same states.
@@ -56,11 +58,13 @@ def run(quick: bool) -> list[BenchResult]:
     policy = load_policy()
     cola = Agent("cola", samples=64, horizon=10)
     numerla = Agent("numerla", rules=RULES, samples=64, horizon=10)
+    default = Agent("cola")
     clock = time.perf_counter
 
     fwd: list[float] = []
     adapt: list[float] = []
     adapt_numerla: list[float] = []
+    adapt_default: list[float] = []
     with torch.no_grad():
         for obs, _ in states[:20]:  # warm-up
             policy(torch.as_tensor(obs, dtype=torch.float32)[None])
@@ -76,17 +80,21 @@ def run(quick: bool) -> list[BenchResult]:
             t = clock()
             numerla.adapt(obs)
             adapt_numerla.append(clock() - t)
+            t = clock()
+            default.adapt(obs)
+            adapt_default.append(clock() - t)
 
     act: list[float] = []
-    cola.reset(0)
+    default.reset(0)
     for obs, info in states:
         t = clock()
-        cola.act(obs, info)
+        default.act(obs, info)
         act.append(clock() - t)
 
     f_med, _ = _ms(fwd)
     a_med, a_p99 = _ms(adapt)
     n_med, n_p99 = _ms(adapt_numerla)
+    d_med, _ = _ms(adapt_default)
     act_med = float(np.mean(act) * 1e3)
     base = dict(group="cola", unit="ms", baseline=f_med, baseline_name="policy forward (torch, 1 state)")
     return [
@@ -94,6 +102,10 @@ def run(quick: bool) -> list[BenchResult]:
         BenchResult(name="adapt_step_ms_p99", value=a_p99, goal="<= 5 ms (M=64, K=10)", **base),
         BenchResult(name="adapt_step_numerla_ms", value=n_med, **base),
         BenchResult(name="adapt_step_numerla_ms_p99", value=n_p99, **base),
-        BenchResult(name="act_mean_ms", value=act_med, goal=f"mean over steps, adapt_every={cola.config.adapt_every}", **base),
+        BenchResult(name="adapt_step_default_ms", value=d_med, goal=f"agent defaults (M={default.config.samples}, K={default.config.horizon})", **base),
+        BenchResult(
+            name="act_mean_ms", value=act_med, **base,
+            goal=f"mean over steps, adapt_every={default.config.adapt_every}/{default.config.adapt_every_seen} (unsensed/sensed)",
+        ),  # fmt: skip
         BenchResult(name="policy_forward_ms", value=f_med, unit="ms", group="cola"),
     ]
