@@ -2,9 +2,9 @@
 
 * `rl`: sample from the meta-policy pi(.|s; theta).
 * `cola`: the paper's Algorithm 1. Each step updates the belief b_t over the known modes; every
-  `adapt_every` steps it draws M K-step fragments from D_z (modes by the forecast belief, starts
-  near s_t) and takes one CLO trust-region step (`runtime.cola.clo`) of the policy head; it acts
-  with the adapted policy.
+  `adapt_every` steps (`adapt_every_seen` once the pedestrian / light is sensed) it draws M K-step
+  fragments from D_z (modes by the forecast belief, starts near s_t) and takes one CLO
+  trust-region step (`runtime.cola.clo`) of the policy head; it acts with the adapted policy.
 * `numerla`: COLA kept inside the symbolic safety constraints. The executed policy is masked by the
   allowed set of the current mode (the monitor's `mask`), and CLO's objective and KL use, at each
   fragment step, the policy masked by the allowed set the rules impose in that D_z state
