@@ -131,14 +131,7 @@ def register(app: typer.Typer) -> None:
             markup=False,
         )
         if write:
-            existed = target.exists()
             atomic_write_text(target, report.candidate.text)
-            if not existed:  # a new file gets the usual permissions, not the temporary file's 0600
-                import os
-
-                umask = os.umask(0)
-                os.umask(umask)
-                os.chmod(target, 0o666 & ~umask)
             err.print(f"wrote {target}", markup=False)
         else:
             err.print(f"not written: pass --write to write {target}", markup=False)
