@@ -35,7 +35,8 @@ class BenchResult:
 
 
 def run_groups(only: list[str] | None, json_path: Path | None, quick: bool) -> int:
-    console = Console()
+    # Wide enough for the table when stdout is a pipe (rich then assumes 80 columns).
+    console = Console(width=None if Console().is_terminal else 200)
     wanted = list(only) if only else list(GROUPS)
     unknown = [g for g in wanted if g not in GROUPS]
     if unknown:
