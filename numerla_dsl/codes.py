@@ -1,6 +1,6 @@
 """The diagnostic codes: one entry per code, with its severity and its documentation.
 
-Codes are stable (see `docs/codes.md` and `../shared/spec/ssc-language.md`); messages may improve.
+Codes are stable (the contract: `../shared/spec/ssc-language.md`; SSC000 is ours); messages may improve.
 `numerla lint --explain CODE` prints `CODES[code].doc`. Each doc says what the check finds, why it
 matters, an example, and how to fix it, the way ruff documents its rules.
 """
