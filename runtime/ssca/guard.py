@@ -10,7 +10,7 @@ Two stages, as the issue asks:
 The LP is solved with Z3's ``Optimize`` over exact rationals rather than scipy's ``linprog``: the
 rule file's numbers are exact rationals inside the checker, and containment of the samples is a
 hard guarantee here, so the solution must satisfy it exactly; a floating-point LP solution can miss a
-sample by 1e-9 once it is printed. Z3 is already a dependency (scipy is not), and the LP is small
+sample by 1e-9 once it is printed. Z3 solves it exactly, and the LP is small
 (a handful of variables, a few hundred samples). Containment is re-checked exactly after the
 coefficients are rounded for printing.
 """
