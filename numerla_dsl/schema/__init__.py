@@ -19,7 +19,10 @@ def ruleset_schema() -> dict[str, Any]:
     """The schema as a dict: pydantic's, plus the JSON Schema dialect, an id and the IR version."""
     from numerla_dsl import ir
 
-    schema = ir.RulesetIR.model_json_schema()
+    # Serialisation mode: the schema of what `numerla compile` prints (rationals as "p/q" strings).
+    # It is also stable across pydantic releases, where the validation schema is not (2.14 added
+    # "or a number" to every Fraction, since validation accepts numbers too).
+    schema = ir.RulesetIR.model_json_schema(mode="serialization")
     return {
         "$schema": "https://json-schema.org/draft/2020-12/schema",
         "$id": SCHEMA_ID,
