@@ -28,7 +28,7 @@ def register(app: typer.Typer) -> None:
 
         from runtime.cola.offline_data import DEFAULT_DATA_PATH, collect
         from runtime.cola.policy import NumpyPolicy
-        from runtime.crosswalk.behaviours import BEHAVIOURS
+        from runtime.crosswalk.behaviours import KNOWN_MODES
 
         console = Console()
         if episodes < 1:
@@ -46,7 +46,7 @@ def register(app: typer.Typer) -> None:
             console.print(f"[red]{exc}")
             raise typer.Exit(2)
         gaps = (15, 25, 35)
-        total = episodes * len(gaps) * len(BEHAVIOURS)
+        total = episodes * len(gaps) * len(KNOWN_MODES)
         with Progress(TextColumn("[bold]D_z"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), console=console) as progress:
             task = progress.add_task("collect", total=total)
             data = collect(

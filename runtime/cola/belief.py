@@ -107,10 +107,10 @@ class Belief:
     def from_registry(
         cls, modes: Sequence[str] | None = None, transition: np.ndarray | None = None, **kwargs: float
     ) -> "Belief":
-        """A belief over registered behaviours (all of them by default), with their documented model."""
-        from runtime.crosswalk.behaviours import BEHAVIOURS, get_behaviour
+        """A belief over registered behaviours (the known modes by default), with their documented model."""
+        from runtime.crosswalk.behaviours import KNOWN_MODES, get_behaviour
 
-        names = list(BEHAVIOURS) if modes is None else list(modes)
+        names = list(KNOWN_MODES) if modes is None else list(modes)
         lik_keys = {"speed_tolerance", "light_index", "eps"}
         lik = BehaviourLikelihood.from_behaviours(
             [get_behaviour(m) for m in names], **{k: v for k, v in kwargs.items() if k in lik_keys}

@@ -143,11 +143,10 @@ def collect(
 
     import runtime  # noqa: F401  (registers numerla/Crosswalk-v0)
     from runtime.cola.policy import log_softmax
-    from runtime.crosswalk.behaviours import BEHAVIOURS
-
+    from runtime.crosswalk.behaviours import KNOWN_MODES
     from runtime.crosswalk.env import ACTIONS
 
-    names = tuple(BEHAVIOURS) if modes is None else tuple(modes)
+    names = KNOWN_MODES if modes is None else tuple(modes)
     throttle = np.asarray(ACTIONS, dtype=np.float64)
     rng = np.random.default_rng(seed)
     cols: dict[str, list[Any]] = {k: [] for k in _ARRAYS}

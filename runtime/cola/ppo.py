@@ -22,6 +22,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from runtime.cola.policy import N_ACTIONS, N_OBS, make_policy
+from runtime.crosswalk.behaviours import KNOWN_MODES
 
 
 @dataclass(frozen=True)
@@ -39,7 +40,7 @@ class PPOConfig:
     max_grad_norm: float = 0.5
     hidden: tuple[int, ...] = (64, 64)
     gaps: tuple[int, ...] = (15, 25, 35)
-    behaviours: tuple[str, ...] = ("well_behaved", "jaywalking")
+    behaviours: tuple[str, ...] = KNOWN_MODES
     norm_warmup_steps: int = 2_000  # random-policy steps that fix the input normalisation
 
 

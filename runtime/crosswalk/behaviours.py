@@ -108,6 +108,10 @@ JAYWALKING = Behaviour(
     {light: JAYWALK_START_PROBABILITY for light in LIGHTS},
 )
 
+KNOWN_MODES: tuple[str, ...] = ("well_behaved", "jaywalking")
+"""The paper's modes: the meta-policy is trained on them and D_z collected for them. A behaviour
+registered later (a test's, SSCA's runner) is new to those, so defaults never pick it up."""
+
 BEHAVIOURS: dict[str, Behaviour] = {}
 """name -> Behaviour, in registration order (the default order of a mode chain's matrix)."""
 
