@@ -22,7 +22,7 @@ def register(app: typer.Typer) -> None:
     @app.command("reproduce")
     def reproduce_command(
         episodes: Optional[int] = typer.Option(None, "--episodes", min=1, help="Episodes per task and method [default: 1000]."),
-        quick: bool = typer.Option(False, "--quick", help="A first look: 30 episodes per task and method (about a minute)."),
+        quick: bool = typer.Option(False, "--quick", help="A first look: 30 episodes per task and method (about 30 s on 2 cores)."),
         tasks: Optional[str] = typer.Option(None, "--tasks", help="Comma-separated gaps, from 15,25,35."),
         scenarios: Optional[str] = typer.Option(None, "--scenarios", help="Comma-separated, from well_behaved,jaywalking."),
         methods: Optional[str] = typer.Option(None, "--methods", help="Comma-separated, from rl,cola,numerla."),
