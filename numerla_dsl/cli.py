@@ -10,8 +10,11 @@ import functools
 import sys
 from typing import Any, Callable, Optional
 
-import click
 import typer
+
+# typer >= 0.2x vendors click (`typer._click`) and older typer uses click itself: take the base of
+# usage errors from typer's own BadParameter, so both kinds pass through untouched.
+_CLICK_EXCEPTION = next(c for c in typer.BadParameter.__mro__ if c.__name__ == "ClickException")
 
 
 def _no_traceback(fn: Callable[..., Any]) -> Callable[..., Any]:
@@ -21,7 +24,7 @@ def _no_traceback(fn: Callable[..., Any]) -> Callable[..., Any]:
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         try:
             return fn(*args, **kwargs)
-        except (typer.Exit, typer.Abort, click.exceptions.Exit, click.exceptions.Abort, click.ClickException, KeyboardInterrupt):
+        except (typer.Exit, typer.Abort, _CLICK_EXCEPTION, KeyboardInterrupt):
             raise
         except Exception as e:
             typer.echo(f"internal error: {type(e).__name__}: {e} (please report this)", err=True)
