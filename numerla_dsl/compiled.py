@@ -787,6 +787,26 @@ class Ruleset:
             raise ValueError(f"the fallback names unknown control {sorted(unknown)[0]!r}")
         return masks, intervals
 
+    def _decided(
+        self,
+        index: int | None,
+        masks: dict[str, np.ndarray],
+        intervals: dict[str, tuple[float, float]],
+        interval_open: dict[str, tuple[bool, bool]],
+    ) -> Decision:
+        """The decision of rule `index`, or of `otherwise` when `index` is None."""
+        return Decision(
+            rule=None if index is None else self.ir.rules[index].name,
+            index=index,
+            source="otherwise" if index is None else "rule",
+            reason=None,
+            reason_code=None,
+            out_of_space=False,
+            masks=masks,
+            intervals=intervals,
+            interval_open=interval_open,
+        )
+
     def _fallback(self, code: str, reason: str) -> Decision:
         return Decision(
             rule=None,
@@ -857,16 +877,11 @@ class Ruleset:
             m = d.static.copy()
             m.flags.writeable = False
             masks[name] = m
-        return Decision(
-            rule=None if index is None else self.ir.rules[index].name,
-            index=index,
-            source="otherwise" if index is None else "rule",
-            reason=None,
-            reason_code=None,
-            out_of_space=False,
-            masks=masks,
-            intervals={n: (float(iv.lo), float(iv.hi)) for n, iv in plan.intervals.items()},
-            interval_open={n: (iv.lo_open, iv.hi_open) for n, iv in plan.intervals.items()},
+        return self._decided(
+            index,
+            masks,
+            {n: (float(iv.lo), float(iv.hi)) for n, iv in plan.intervals.items()},
+            {n: (iv.lo_open, iv.hi_open) for n, iv in plan.intervals.items()},
         )
 
     def _side_code(self, side: _Side) -> str:
@@ -999,17 +1014,7 @@ class Ruleset:
             masks[name] = m
         if not whole:
             return masks
-        return Decision(
-            rule=None if index is None else self.ir.rules[index].name,
-            index=index,
-            source="otherwise" if index is None else "rule",
-            reason=None,
-            reason_code=None,
-            out_of_space=False,
-            masks=masks,
-            intervals={},
-            interval_open={},
-        )
+        return self._decided(index, masks, {}, {})
 
     def _build_single(self) -> None:
         """Generate the single-mode Python functions for this rule file (numbers only, via repr)."""
