@@ -52,6 +52,14 @@ class Box:
         enums = {n: s & other.enums[n] for n, s in self.enums.items()}
         return Box(reals, enums, self.void or other.void)
 
+    def within(self, other: "Box") -> bool:
+        """Every point of this (non-empty) box lies in `other`."""
+        for n, (lo, ls, hi, hs) in self.reals.items():
+            lo2, ls2, hi2, hs2 = other.reals[n]
+            if lo < lo2 or (lo == lo2 and ls2 and not ls) or hi > hi2 or (hi == hi2 and hs2 and not hs):
+                return False
+        return all(s <= other.enums[n] for n, s in self.enums.items())
+
     def hull(self, other: "Box") -> "Box":
         if self.is_empty():
             return other
@@ -190,6 +198,23 @@ def pred_box(p: Pred, box: Box, positive: bool = True) -> Box:
             hull = b if hull is None else hull.hull(b)
         return hull if hull is not None else _empty_like(box)
     return box  # control atoms do not restrict the mode
+
+
+def is_exact(p: Pred, positive: bool = True) -> bool:
+    """`pred_box(p, box)` is exactly the points of `box` where `p` holds: `p` is a conjunction of
+    one-variable comparisons (not `!=`) and enumeration tests."""
+    if isinstance(p, Const):
+        return True
+    if isinstance(p, Cmp):
+        op = p.op if positive else negate_op(p.op)
+        return op != "!=" and sum(1 for c in p.expr.coeffs.values() if c != 0) <= 1
+    if isinstance(p, EnumIn):
+        return True
+    if isinstance(p, Not):
+        return is_exact(p.arg, not positive)
+    if isinstance(p, (And, Or)):
+        return (isinstance(p, And) == positive) and all(is_exact(a, positive) for a in p.args)
+    return False
 
 
 def truth(p: Pred, box: Box, positive: bool = True) -> Optional[bool]:

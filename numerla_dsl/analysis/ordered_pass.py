@@ -43,14 +43,17 @@ class Pass:
     space: bounds.Box
     members: dict[str, list[str]]
     boxes: list[bounds.Box] = field(default_factory=list)
+    exact: list[bool] = field(default_factory=list)  # rule i's guard is exactly its box
     status: list[RuleStatus] = field(default_factory=list)
     live: list[int] = field(default_factory=list)  # earlier rules that may decide, in order
     choice_names: dict[str, list[str]] | None = None  # symbolic controls' choices (box centers)
     centers: dict[int, dict] = field(default_factory=dict)  # rule -> an exact mode where it decides
     _probes: dict[int, str] = field(default_factory=dict)
     sample: sampling.Sample | None = None
+    atoms: dict = field(default_factory=dict)  # comparisons planned for float evaluation (sampling)
     _when: dict[tuple[int, bool, Fraction], str] = field(default_factory=dict)
     _prefix: dict[int, tuple[int, list[int]]] = field(default_factory=dict)
+    reach: dict[str, bounds.Box] = field(default_factory=dict)  # requirement -> where it can break
     # The boxes as float arrays, rounded outwards, for a vectorised overlap test.
     _lo: np.ndarray | None = None
     _hi: np.ndarray | None = None
@@ -82,6 +85,23 @@ class Pass:
         if self._enum is not None and self._enum.shape[1]:
             ok &= np.all((self._enum[idx] & self._enum[i]) != 0, axis=1)
         return [int(j) for j in idx[ok]]
+
+    def container(self, i: int, candidates: list[int]) -> int | None:
+        """The first candidate whose guard is exactly its box and whose box contains rule i's box:
+        that rule holds wherever rule i does (a float test on the outward-rounded hulls first, then
+        the exact one)."""
+        if not candidates:
+            return None
+        idx = np.asarray([j for j in candidates if self.exact[j]], dtype=np.int64)
+        if not idx.size:
+            return None
+        ok = np.all(self._lo[idx] <= self._lo[i], axis=1) & np.all(self._hi[idx] >= self._hi[i], axis=1)
+        if self._enum is not None and self._enum.shape[1]:
+            ok &= np.all((self._enum[i] & ~self._enum[idx]) == 0, axis=1)
+        for j in idx[ok]:
+            if self.boxes[i].within(self.boxes[int(j)]):
+                return int(j)
+        return None
 
     def prefix(self, i: int) -> list[int]:
         """The earlier rules that may decide and whose boxes meet rule i's: the only ones that can
@@ -171,9 +191,9 @@ class Pass:
     ) -> dict | None:
         """An exact point where rule i decides (None: no rule holds) and `extra` holds, or None.
 
-        Tries the center of `extra`'s propagated box; dimensions listed in `choices` (discrete numeric
-        controls) are tried at each of their values instead. A cheap witness search: None proves
-        nothing, the solver is asked next.
+        Tries the sample points where rule i decides, then random points of `extra`'s propagated box
+        (`search`); dimensions listed in `choices` (discrete numeric controls) take their values. A
+        cheap witness search: None proves nothing, the solver is asked next.
         """
         narrowed = bounds.pred_box(extra, box)
         if narrowed.is_empty():
@@ -192,17 +212,19 @@ class Pass:
                     point = {**base, **dict(zip(names, combo))}
                     if holds(extra, point):
                         return point
-        tried = 0
-        for base in self.candidates(narrowed):
-            combos = itertools.product(*(choices[n] for n in names)) if names else [()]
-            for combo in combos:
-                tried += 1
-                if tried > 64:
-                    return None
-                point = {**base, **dict(zip(names, combo))}
-                if holds(extra, point) and self.decides_at(i, point):
-                    return point
-        return None
+        return self.search(i, [extra], narrowed, choices)
+
+    def search(self, i: int | None, extra: list[Pred], box: bounds.Box,
+               choices: dict[str, list] | None = None) -> dict | None:
+        """A seeded random point of `box` (vectorised, `sampling.search`) where the assumptions and
+        `extra` certainly hold and rule i certainly decides (None: no rule holds), or None."""
+        if i is None:
+            true, false = [a.pred for a in self.ir.assumes], [self.ir.rules[j].when for j in self.live]
+        else:
+            true = [a.pred for a in self.ir.assumes] + [self.ir.rules[i].when]
+            false = [self.ir.rules[j].when for j in self.prefix(i)]
+        return sampling.search(box, true + extra, false, {**self.members, **(self.choice_names or {})},
+                               choices, seed=len(self.ir.rules) if i is None else i, atoms=self.atoms)
 
     def decides_at(self, i: int | None, point: dict) -> bool:
         """Exactly: the assumptions hold at the point and rule i decides there (None: no rule holds)."""
@@ -226,6 +248,7 @@ class Pass:
 
     def build_boxes(self, assumed: bounds.Box) -> None:
         self.boxes = [bounds.pred_box(r.when, assumed) for r in self.ir.rules]
+        self.exact = [bounds.is_exact(r.when) for r in self.ir.rules]
         reals = [v.name for v in self.ir.mode if not isinstance(v, EnumVar)]
         enums = [v for v in self.ir.mode if isinstance(v, EnumVar)]
         n = len(self.boxes)
@@ -277,7 +300,7 @@ def run(ir: RulesetIR, timeout: float) -> list[Diagnostic]:
         if ir.assumes:
             assumed = bounds.pred_box(And(args=[a.pred for a in ir.assumes]), p.space)
         p.build_boxes(assumed)
-        p.sample = sampling.sample(ir, p.boxes, assumed)
+        p.sample = sampling.sample(ir, p.boxes, assumed, atoms=p.atoms)
         p.status = ["live"] * len(ir.rules)
         stopped = False
         for i in range(len(ir.rules)):

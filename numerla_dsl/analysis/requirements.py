@@ -126,9 +126,26 @@ def control_box(p: "Pass", box: bounds.Box, names: list[str]) -> tuple[bounds.Bo
     return bounds.Box(reals, enums, box.void), choices
 
 
+def reach(p: "Pass", req: Require) -> bounds.Box:
+    """A box of the modes where the requirement can be broken by *some* action of the controls'
+    domains (whatever the allowed set): the first prefilter, computed once per requirement. A rule
+    whose box misses it cannot break the requirement."""
+    box = p.reach.get(req.name)
+    if box is None:
+        names = controls_in(req.constraint)
+        ext, _ = control_box(p, p.space, names)
+        parts: list[Pred] = [req.pred, Not(arg=lift(p, req.constraint))]
+        parts += [_ctl_in(p, n, p.ir.control(n).choices) for n in names
+                  if isinstance(p.ir.control(n), NumericChoice)]
+        whole = bounds.pred_box(And(args=parts), ext)
+        box = p.reach[req.name] = bounds.Box({n: whole.reals[n] for n in p.space.reals},
+                                             {n: whole.enums[n] for n in p.space.enums}, whole.void)
+    return box
+
+
 def _check(p: "Pass", req: Require, index: int | None, name: str | None, allow: AllowSet | None,
            region: Callable, box: bounds.Box, who: str) -> list[Diagnostic]:
-    if bounds.truth(req.pred, box) is False:  # the premise fails on the whole box
+    if reach(p, req).intersect(box).is_empty():  # no action breaks it anywhere in the box
         p.session.stats.decided_by_bounds += 1
         return []
     names = controls_in(req.constraint)

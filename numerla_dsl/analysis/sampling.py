@@ -23,6 +23,7 @@ from typing import Sequence
 import numpy as np
 
 from numerla_dsl.analysis import bounds
+from numerla_dsl.analysis.exact_eval import compare
 from numerla_dsl.ir import And, Cmp, Const, EnumIn, EnumVar, Not, Or, Pred, RealVar, RulesetIR
 
 _REL = 1e-12
@@ -44,74 +45,120 @@ class Sample:
 
 
 class _Evaluator:
-    """Three-valued evaluation of predicates over the sample: (value, certain) boolean arrays."""
+    """Three-valued evaluation of predicates over the sample: (value, certain) boolean arrays.
 
-    def __init__(self, reals: list[str], enums: list[str], X: np.ndarray, E: np.ndarray, members):
+    Each comparison is planned once (`_plan`; `atoms` maps id(node) -> (node, plan) and keeps the
+    node alive, so an id is never reused while it is cached): the Fraction work happens there, the
+    evaluation itself is float comparisons and products only.
+    """
+
+    def __init__(self, reals: list[str], enums: list[str], X: np.ndarray, E: np.ndarray, members,
+                 atoms: dict | None = None):
         self.col = {n: k for k, n in enumerate(reals)}
         self.ecol = {n: k for k, n in enumerate(enums)}
         self.members = members
         self.X, self.E = X, E
         self.absX = np.abs(X)
         self.M = X.shape[0]
+        self.atoms = {} if atoms is None else atoms
+        self._true = np.ones(self.M, bool)
 
     def cmp(self, p: Cmp, positive: bool):
-        lin = p.expr
-        coeffs = {n: c for n, c in lin.coeffs.items() if c != 0}
-        if len(coeffs) == 1:
-            # c x + k OP 0 is sign(x - t) OP' 0 with t = -k/c: exact for every float x, since the sign of
-            # a float difference is exact and a tie with float(t) is resolved by comparing it with t.
-            (n, c), = coeffs.items()
-            t = -lin.const / c
-            ft = float(t)
-            sgn = np.sign(self.X[:, self.col[n]] - ft)
-            tie = Fraction(ft) - t
-            sgn = np.where(sgn == 0, (tie > 0) - (tie < 0), sgn)
-            if c < 0:
-                sgn = -sgn
-            val = _apply(sgn, p.op)
-            return (val if positive else ~val), np.ones(self.M, bool)
-        r = np.full(self.M, float(lin.const))
-        s = np.full(self.M, abs(float(lin.const)))
-        for n, c in coeffs.items():
-            k = self.col[n]
-            f = float(c)
+        hit = self.atoms.get(id(p))
+        if hit is None or hit[0] is not p:
+            hit = self.atoms[id(p)] = (p, _plan(p))
+        plan = hit[1]
+        kind = plan[0]
+        if kind == "const":
+            return np.full(self.M, plan[1] == positive), self._true
+        if kind == "one":  # x op' f, exact for every float x (see `float_threshold`)
+            _, name, op, f = plan
+            val = _against(self.X[:, self.col[name]], op, f) if f is not None else np.full(self.M, op == "!=")
+            return (val if positive else ~val), self._true
+        if kind == "unsure":
+            return np.zeros(self.M, bool), np.zeros(self.M, bool)
+        _, const, terms, op = plan
+        r = np.full(self.M, const)
+        s = np.full(self.M, abs(const))
+        for name, f in terms:
+            k = self.col[name]
             r = r + f * self.X[:, k]
             s = s + abs(f) * self.absX[:, k]
         cert = np.abs(r) > _REL * s + 1e-300
-        val = _apply(np.sign(r), p.op) & cert if p.op != "!=" else cert
-        if p.op in ("<=", ">=", "<", ">"):
-            val = _apply(np.sign(r), p.op)
+        val = _apply(np.sign(r), op) if op != "!=" else cert
         if not positive:
             val = ~val
         return val, cert
 
     def eval(self, p: Pred, positive: bool = True):
-        if isinstance(p, Const):
-            return np.full(self.M, p.value == positive), np.ones(self.M, bool)
+        """(value, certain) over the points; `certain` None means certain everywhere (the common
+        case of one-variable and enumeration tests), which spares the bookkeeping arrays."""
         if isinstance(p, Cmp):
-            return self.cmp(p, positive)
+            val, cert = self.cmp(p, positive)
+            return val, (None if cert is self._true else cert)
+        if isinstance(p, (And, Or)):
+            conj = isinstance(p, And) == positive
+            val = acc = unsure = None
+            # val: the plain and/or of the values; acc: the same with unsure arguments neutral (so
+            # ~acc, resp. acc, is where a certain dominating argument decides); unsure: some
+            # argument is not certain.
+            for a in p.args:
+                v, c = self.eval(a, positive)
+                val = v if val is None else (val & v) if conj else (val | v)
+                if c is None:
+                    acc = v if acc is None else (acc & v) if conj else (acc | v)
+                    if unsure is None and not (val.any() if conj else not val.all()):
+                        return val, None  # the arguments so far decide every point, certainly
+                else:
+                    w = (v | ~c) if conj else (v & c)
+                    acc = w if acc is None else (acc & w) if conj else (acc | w)
+                    unsure = ~c if unsure is None else unsure | ~c
+            if val is None:
+                return np.full(self.M, conj), None
+            if unsure is None:
+                return val, None
+            decided = ~acc if conj else acc
+            return np.where(decided, not conj, val), decided | ~unsure
         if isinstance(p, EnumIn):
             names = self.members[p.var]
             idx = [names.index(m) for m in p.members if m in names]
             val = np.isin(self.E[:, self.ecol[p.var]], idx)
-            return (val if positive else ~val), np.ones(self.M, bool)
+            return (val if positive else ~val), None
         if isinstance(p, Not):
             return self.eval(p.arg, not positive)
-        if isinstance(p, (And, Or)):
-            conj = isinstance(p, And) == positive
-            val = np.full(self.M, conj)
-            unsure = np.zeros(self.M, bool)
-            decided = np.zeros(self.M, bool)  # a certain dominating argument was met
-            for a in p.args:
-                v, c = self.eval(a, positive)
-                dom = c & (v != conj)  # certainly false in a conjunction / true in a disjunction
-                decided |= dom
-                unsure |= ~c
-                val = (val & v) if conj else (val | v)
-            cert = decided | ~unsure
-            val = np.where(decided, not conj, val)
-            return val, cert
+        if isinstance(p, Const):
+            return np.full(self.M, p.value == positive), None
         return np.zeros(self.M, bool), np.zeros(self.M, bool)  # control atoms: never certain
+
+
+def _plan(p: Cmp) -> tuple:
+    """A comparison ready for float evaluation: ("const", truth) | ("one", var, op, f) meaning
+    `x op f` (f None: an equality no float meets) | ("multi", const, [(var, coeff)], op)."""
+    from numerla_dsl.compiled import float_threshold
+
+    lin = p.expr
+    coeffs = {n: c for n, c in lin.coeffs.items() if c != 0}
+    if not coeffs:
+        return ("const", compare(lin.const, p.op))
+    if len(coeffs) == 1:
+        # c x + k OP 0 is x OP' t with t = -k/c (OP flipped for c < 0).
+        (n, c), = coeffs.items()
+        t = -lin.const / c
+        op = p.op if c > 0 else {"<": ">", "<=": ">=", ">": "<", ">=": "<=", "==": "==", "!=": "!="}[p.op]
+        if op in ("==", "!="):
+            try:
+                f = float(t)
+            except OverflowError:
+                return ("one", n, op, None)
+            return ("one", n, op, f if Fraction(f) == t else None)
+        th = float_threshold(t, op)
+        if isinstance(th, bool):
+            return ("const", th)
+        return ("one", n, th[0], th[1])
+    try:
+        return ("multi", float(lin.const), [(n, float(c)) for n, c in coeffs.items()], p.op)
+    except OverflowError:  # a number beyond float64: never certain here, the solver decides
+        return ("unsure",)
 
 
 def _float_up(q: Fraction) -> float:
@@ -122,6 +169,20 @@ def _float_up(q: Fraction) -> float:
 def _float_down(q: Fraction) -> float:
     f = float(q)
     return f if Fraction(f) <= q else float(np.nextafter(f, -np.inf))
+
+
+def _against(x: np.ndarray, op: str, f: float) -> np.ndarray:
+    if op == "<":
+        return x < f
+    if op == "<=":
+        return x <= f
+    if op == ">":
+        return x > f
+    if op == ">=":
+        return x >= f
+    if op == "==":
+        return x == f
+    return x != f
 
 
 def _apply(sgn: np.ndarray, op: str) -> np.ndarray:
@@ -139,7 +200,7 @@ def _apply(sgn: np.ndarray, op: str) -> np.ndarray:
 
 
 def sample(ir: RulesetIR, boxes: Sequence[bounds.Box], space: bounds.Box, per_rule: int = 16,
-           uniform: int = 512, seed: int = 0) -> Sample:
+           uniform: int = 512, seed: int = 0, atoms: dict | None = None) -> Sample:
     rng = np.random.default_rng(seed)
     reals = [v.name for v in ir.mode if isinstance(v, RealVar)]
     enums = [v.name for v in ir.mode if isinstance(v, EnumVar)]
@@ -175,12 +236,13 @@ def sample(ir: RulesetIR, boxes: Sequence[bounds.Box], space: bounds.Box, per_ru
         return Sample(reals, enums, empty, np.zeros((0, len(enums)), np.int64), np.zeros(0, np.int64))
     X = np.concatenate(xs)
     E = np.concatenate(es)
-    ev = _Evaluator(reals, enums, X, E, members)
+    atoms = {} if atoms is None else atoms
+    ev = _Evaluator(reals, enums, X, E, members, atoms)
     M = X.shape[0]
     ok = np.ones(M, bool)  # the assumptions certainly hold
     for a in ir.assumes:
         v, c = ev.eval(a.pred)
-        ok &= v & c
+        ok &= v if c is None else v & c
     decider = np.full(M, -2, dtype=np.int64)
     decider[~ok] = -1
     # The points still looking for their first rule, every earlier rule certainly false there: each
@@ -189,9 +251,77 @@ def sample(ir: RulesetIR, boxes: Sequence[bounds.Box], space: bounds.Box, per_ru
     for i, rule in enumerate(ir.rules):
         if idx.size == 0:
             break
-        sub = _Evaluator(reals, enums, X[idx], E[idx], members)
+        sub = _Evaluator(reals, enums, X[idx], E[idx], members, atoms)
         v, c = sub.eval(rule.when)
-        decider[idx[v & c]] = i
-        decider[idx[~c]] = -1
-        idx = idx[~v & c]
+        if c is None:
+            decider[idx[v]] = i
+            idx = idx[~v]
+        else:
+            decider[idx[v & c]] = i
+            decider[idx[~c]] = -1
+            idx = idx[~v & c]
     return Sample(reals, enums, X, E, decider)
+
+
+def search(
+    box: bounds.Box,
+    true: Sequence[Pred],
+    false: Sequence[Pred],
+    members: dict[str, list[str]],
+    choices: dict[str, list] | None = None,
+    count: int = 64,
+    seed: int = 0,
+    atoms: dict | None = None,
+) -> dict[str, Fraction | str] | None:
+    """An exact point of `box` where every `true` predicate certainly holds and every `false` one
+    certainly fails, among `count` seeded random points (the box's center first), or None.
+
+    The box's real dimensions may include controls lifted to plain variables (`requirements.lift`);
+    a dimension listed in `choices` (a discrete numeric control) is drawn from its values inside the
+    box instead. `members` names the members of every enumerated dimension. A certain verdict at a
+    float point is exact (see the module doc), so the point needs no exact re-check; None proves
+    nothing.
+    """
+    if box.is_empty():
+        return None
+    rng = np.random.default_rng(seed)
+    reals = list(box.reals)
+    enums = list(box.enums)
+    choices = choices or {}
+    lo = np.array([_float_up(box.reals[n][0]) for n in reals])
+    hi = np.array([_float_down(box.reals[n][2]) for n in reals])
+    if np.any(lo > hi):
+        return None
+    X = lo + (hi - lo) * rng.random((count, len(reals)))
+    X[0] = (lo + hi) / 2
+    X = np.clip(X, lo, hi)
+    for k, n in enumerate(reals):
+        if n in choices:
+            a, _, b, _ = box.reals[n]
+            inside = [float(c) for c in choices[n] if a <= c <= b]
+            if not inside:
+                return None
+            X[:, k] = rng.choice(inside, size=count)
+            X[0, k] = inside[len(inside) // 2]
+    E = np.zeros((count, len(enums)), dtype=np.int64)
+    for k, n in enumerate(enums):
+        allowed = [j for j, m in enumerate(members[n]) if m in box.enums[n]]
+        E[:, k] = rng.choice(allowed, size=count)
+        E[0, k] = allowed[0]
+    ev = _Evaluator(reals, enums, X, E, members, atoms)
+    ok = np.ones(count, bool)
+    for q in true:
+        v, c = ev.eval(q)
+        ok &= v if c is None else v & c
+        if not ok.any():
+            return None
+    for q in false:
+        v, c = ev.eval(q)
+        ok &= ~v if c is None else ~v & c
+        if not ok.any():
+            return None
+    m = int(np.flatnonzero(ok)[0])
+    point: dict[str, Fraction | str] = {n: Fraction(float(X[m, k])) for k, n in enumerate(reals)}
+    for k, n in enumerate(enums):
+        point[n] = members[n][int(E[m, k])]
+    return point

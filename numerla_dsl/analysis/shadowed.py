@@ -4,8 +4,10 @@ Contract: `space and assumes and when_i and not when_j (every earlier rule j tha
 unsat iff rule i is shadowed (it never decides: earlier rules catch every mode it matches).
 Each `not when_j` is an assumption literal, so the unsat core, shrunk by deletion, names a *minimal*
 set of earlier rules that together catch rule i. Only earlier rules whose boxes meet rule i's box are
-in the query (the others cannot hold where rule i does). Prefilter: rule i deciding exactly at the
-center of its box disproves shadowing without the solver. Called only for a rule that is not vacuous.
+in the query (the others cannot hold where rule i does). Prefilters: rule i deciding exactly at a
+sample point, the center of its box or a random point of it disproves shadowing without the solver; an earlier rule whose
+guard is exactly its box (one-variable bounds and enumeration tests) and whose box contains rule i's
+proves it, and that one rule is a minimal catching set (rule i is not vacuous). Called only for a rule that is not vacuous.
 """
 
 from __future__ import annotations
@@ -28,6 +30,13 @@ def check(p: "Pass", i: int) -> list[Diagnostic] | None:
     if p.probe(i) == "decides":  # it decides at its box's center
         p.session.stats.decided_by_bounds += 1
         return None
+    j = p.container(i, prefix)
+    if j is not None:  # one earlier rule holds on all of rule i's box: it alone catches rule i
+        p.session.stats.decided_by_bounds += 1
+        return _report(p, i, [j])
+    if p.search(i, [], p.boxes[i]) is not None:  # a random point of its box where it decides
+        p.session.stats.decided_by_bounds += 1
+        return None
     what = f"whether rule `{rule.name}` ever decides"
     lits = [p.fails_literal(j) for j in prefix]
     scope = [p.when_text(i), *(f"(=> |fails!{j}| {p.when_text(j, False)})" for j in prefix)]
@@ -38,11 +47,15 @@ def check(p: "Pass", i: int) -> list[Diagnostic] | None:
         out = p.session.check(lits, check="SSC102", what=what, rule=rule.name, span=rule.span, want_core=True)
         if out.status != "unsat":
             return None
-        core = p.session.minimal_core(
-            [], out.core, check="SSC102", what=what, rule=rule.name, span=rule.span
-        )
+        core = out.core
+        if len(core) > 1:  # one literal is already minimal: without it, rule i holds (not vacuous)
+            core = p.session.minimal_core([], core, check="SSC102", what=what, rule=rule.name, span=rule.span)
     ids = {b.get_id() for b in core}
-    catchers = [j for j, b in zip(prefix, lits) if b.get_id() in ids]
+    return _report(p, i, [j for j, b in zip(prefix, lits) if b.get_id() in ids])
+
+
+def _report(p: "Pass", i: int, catchers: list[int]) -> list[Diagnostic]:
+    rule = p.ir.rules[i]
     p.status[i] = "shadowed"
     names = ", ".join(f"`{p.ir.rules[j].name}`" for j in catchers)
     notes = [
