@@ -299,21 +299,24 @@ def float_threshold(t: Fraction, op: str) -> tuple[str, float] | bool:
     """(op', f) such that, for every finite float x, `x op t` (exact) equals `x op' f` (float).
 
     f = float(t) is correctly rounded, so no float lies strictly between f and t; only x == f needs
-    the exact comparison of f with t, which is decided here once. A t beyond the float range gives
-    a constant.
+    the exact comparison of f with t, which is decided here once (on integers: a Fraction comparison
+    with a float costs ten times more, and a 1000-rule file has tens of thousands of thresholds).
+    A t beyond the float range gives a constant.
     """
     try:
         f = float(t)
     except OverflowError:
         return (op in ("<", "<=")) == (t > 0)
+    n, d = f.as_integer_ratio()
+    a, b = n * t.denominator, t.numerator * d  # f - t has the sign of a - b
     if op == ">":
-        return (">=" if f > t else ">", f)
+        return (">=" if a > b else ">", f)
     if op == ">=":
-        return (">=" if f >= t else ">", f)
+        return (">=" if a >= b else ">", f)
     if op == "<":
-        return ("<=" if f < t else "<", f)
+        return ("<=" if a < b else "<", f)
     if op == "<=":
-        return ("<=" if f <= t else "<", f)
+        return ("<=" if a <= b else "<", f)
     raise AssertionError(op)
 
 

@@ -21,6 +21,7 @@ package does not import z3; `run_all` does.
 
 from __future__ import annotations
 
+import gc
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
@@ -34,7 +35,16 @@ def run_all(ir: "RulesetIR", options: object = None) -> list["Diagnostic"]:
 
     timeout = getattr(options, "timeout", None)
     timeout = 10.0 if timeout is None else max(0.0, float(timeout))
-    return ordered_pass.run(ir, timeout)
+    # The pass allocates hundreds of thousands of short-lived objects (Fractions, IR nodes, numpy
+    # arrays) next to a large live IR; the cyclic collector rescanning that IR cost ~12% of a
+    # 1000-rule analysis. Reference counting frees almost all of it; the collector runs after.
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        return ordered_pass.run(ir, timeout)
+    finally:
+        if was_enabled:
+            gc.enable()
 
 
 def register(analyses: list) -> None:

@@ -3,24 +3,28 @@
 Contract: `space and assumes and (rule i decides) and (some control's set is empty at the mode)` is
 unsat iff rule i never allows nothing; for `otherwise` "rule i decides" is "no rule holds".
 "Some control's set is empty" is the exact quantifier-free predicate of `emptiness.empty_pred`.
-Prefilter: if that predicate is false on the whole box of the rule's guard (`bounds.truth`), no solver
-call is made. A witness is replayed: the compiled function must decide by that rule (or `otherwise`)
+Prefilters: if that predicate is false on the whole box of the rule's guard (`bounds.truth`), no solver
+call is made; a point search (sample points, then random points of the narrowed box) may find a
+witness without the solver. A witness is replayed: the compiled function must decide by that rule (or `otherwise`)
 and show an empty set at the witness mode.
 """
 
 from __future__ import annotations
 
+from fractions import Fraction
 from typing import TYPE_CHECKING
 
 from numerla_dsl.analysis import bounds
 from numerla_dsl.analysis.emptiness import empty_controls, empty_pred
 from numerla_dsl.analysis.exact_eval import holds
 from numerla_dsl.analysis.reporting import diagnostic, mode_text, replay_note
+from numerla_dsl.analysis.session import Witness
 from numerla_dsl.analysis.witness import (
     assumptions_hold,
     counterexample,
     float_point,
     shows_empty_set,
+    tidy,
 )
 from numerla_dsl.diagnostics import Diagnostic
 from numerla_dsl.ir import AllowSet, Const, Span
@@ -29,9 +33,18 @@ if TYPE_CHECKING:
     from numerla_dsl.analysis.ordered_pass import Pass
 
 
+def _empty(p: "Pass", allow: AllowSet):
+    """`empty_pred` of an allowed set, built once per set (rules often share the same text)."""
+    key = allow.model_dump_json()
+    emp = p.empty_preds.get(key)
+    if emp is None:
+        emp = p.empty_preds[key] = empty_pred(p.ir, allow)
+    return emp
+
+
 def _report(p: "Pass", index: int | None, allow: AllowSet, span: Span | None, name: str | None,
             region, box: bounds.Box) -> list[Diagnostic]:
-    emp = empty_pred(p.ir, allow)
+    emp = _empty(p, allow)
     if isinstance(emp, Const) and not emp.value:
         return []
     if bounds.truth(emp, box) is False:
@@ -45,17 +58,25 @@ def _report(p: "Pass", index: int | None, allow: AllowSet, span: Span | None, na
             return False
         return shows_empty_set(p.compiled(), p.ir, cex, index)
 
-    status, w = p.session.find(
-        lambda m: [*region(m), c.pred(emp, True, m)],
-        lambda model: counterexample(c.mode_of(model)),
-        shows,
-        check="SSC104",
-        what=what,
-        rule=name,
-        span=span,
-    )
-    if status != "sat" or w is None:
-        return []
+    point = p.find_point(index, emp, box)
+    w = None
+    if point is not None:  # a witness without the solver, if its float replay shows the problem
+        cex = counterexample({v.name: point[v.name] for v in p.ir.mode})
+        if shows(cex):
+            p.session.stats.decided_by_bounds += 1
+            w = Witness(tidy(cex, shows), True, Fraction(0))
+    if w is None:
+        status, w = p.session.find(
+            lambda m: [*region(m), c.pred(emp, True, m)],
+            lambda model: counterexample(c.mode_of(model)),
+            shows,
+            check="SSC104",
+            what=what,
+            rule=name,
+            span=span,
+        )
+        if status != "sat" or w is None:
+            return []
     point = float_point(w.counterexample)
     empties = [ctl for ctl, q in empty_controls(p.ir, allow).items() if holds(q, point)]
     sets = ", ".join(f"`{e}`" for e in empties) or "a control"

@@ -54,6 +54,7 @@ class Pass:
     _when: dict[tuple[int, bool, Fraction], str] = field(default_factory=dict)
     _prefix: dict[int, tuple[int, list[int]]] = field(default_factory=dict)
     reach: dict[str, bounds.Box] = field(default_factory=dict)  # requirement -> where it can break
+    empty_preds: dict[str, Pred] = field(default_factory=dict)  # allowed set (JSON) -> "it is empty"
     # The boxes as float arrays, rounded outwards, for a vectorised overlap test.
     _lo: np.ndarray | None = None
     _hi: np.ndarray | None = None
