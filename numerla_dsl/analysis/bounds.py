@@ -110,9 +110,9 @@ def linear_range(lin: Linear, box: Box) -> tuple[Fraction, Fraction]:
 _FLIP = {"<": ">", "<=": ">=", ">": "<", ">=": "<=", "==": "==", "!=": "!="}
 
 
-def _restrict(box: Box, name: str, op: str, value: Fraction) -> Box:
-    """Intersect the box with `name OP value`."""
-    lo, ls, hi, hs = box.reals[name]
+def _restrict_span(span: Span1, op: str, value: Fraction) -> Span1:
+    """Intersect an interval with `x OP value` (`!=` leaves it as it is)."""
+    lo, ls, hi, hs = span
     if op in ("<", "<=", "=="):
         strict = op == "<"
         if value < hi or (value == hi and strict):
@@ -121,7 +121,33 @@ def _restrict(box: Box, name: str, op: str, value: Fraction) -> Box:
         strict = op == ">"
         if value > lo or (value == lo and strict):
             lo, ls = value, strict
-    return box.with_real(name, (lo, ls, hi, hs))
+    return (lo, ls, hi, hs)
+
+
+def _restrict(box: Box, name: str, op: str, value: Fraction) -> Box:
+    """Intersect the box with `name OP value`."""
+    return box.with_real(name, _restrict_span(box.reals[name], op, value))
+
+
+def _span_empty(span: Span1) -> bool:
+    lo, ls, hi, hs = span
+    return lo > hi or (lo == hi and (ls or hs))
+
+
+def _one_variable(args, positive: bool) -> list[tuple[str, str, Fraction]] | None:
+    """The arguments of a disjunction as `(var, op, value)` when each is a comparison of one and the
+    same variable with a constant (a control's choices, a member list of values), else None."""
+    out = []
+    for a in args:
+        if not isinstance(a, Cmp):
+            return None
+        coeffs = [(n, c) for n, c in a.expr.coeffs.items() if c != 0]
+        if len(coeffs) != 1 or (out and coeffs[0][0] != out[0][0]):
+            return None
+        (n, c), = coeffs
+        op = a.op if positive else negate_op(a.op)
+        out.append((n, op if c > 0 else _FLIP[op], -a.expr.const / c))
+    return out
 
 
 def _cmp_box(lin: Linear, op: str, box: Box) -> Box:
@@ -190,6 +216,16 @@ def pred_box(p: Pred, box: Box, positive: bool = True) -> Box:
                 if out.is_empty():
                     return out
             return out
+        values = _one_variable(p.args, positive) if len(p.args) > 1 else None
+        if values:  # a 1-D hull of intervals, without a box per argument
+            name = values[0][0]
+            spans = [_restrict_span(box.reals[name], op, v) for _, op, v in values]
+            spans = [sp for sp in spans if not _span_empty(sp)]
+            if not spans:
+                return _empty_like(box)
+            lo, ls = min((sp[0], sp[1]) for sp in spans)  # the lowest end, closed before open
+            hi, closed = max((sp[2], not sp[3]) for sp in spans)  # the highest end, closed before open
+            return box.with_real(name, (lo, ls, hi, not closed))
         hull: Optional[Box] = None
         for a in p.args:
             b = pred_box(a, box, positive)

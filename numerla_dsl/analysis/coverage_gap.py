@@ -33,7 +33,7 @@ class Gap:
 
 
 def check(p: "Pass") -> Gap:
-    if any(bounds.truth(p.ir.rules[j].when, p.space) is True for j in p.live):
+    if any(bounds.truth(p.ir.rules[j].when, p.space) is True for j in p.may_hold_everywhere(p.live)):
         p.session.stats.decided_by_bounds += 1
         return Gap("unsat")
     what = "whether every mode is matched by some rule"

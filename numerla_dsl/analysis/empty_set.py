@@ -23,11 +23,11 @@ from numerla_dsl.analysis.witness import (
     assumptions_hold,
     counterexample,
     float_point,
-    shows_empty_set,
+    decide,
     tidy,
 )
 from numerla_dsl.diagnostics import Diagnostic
-from numerla_dsl.ir import AllowSet, Const, Span
+from numerla_dsl.ir import AllowSet, Const, Member, Span
 
 if TYPE_CHECKING:
     from numerla_dsl.analysis.ordered_pass import Pass
@@ -35,7 +35,11 @@ if TYPE_CHECKING:
 
 def _empty(p: "Pass", allow: AllowSet):
     """`empty_pred` of an allowed set, built once per set (rules often share the same text)."""
-    key = allow.model_dump_json()
+    key = tuple(
+        (k.control, tuple(k.values)) if isinstance(k, Member) else
+        (k.control, k.op, tuple(k.bound.coeffs.items()), k.bound.const)
+        for k in allow.constraints
+    )
     emp = p.empty_preds.get(key)
     if emp is None:
         emp = p.empty_preds[key] = empty_pred(p.ir, allow)
@@ -56,7 +60,11 @@ def _report(p: "Pass", index: int | None, allow: AllowSet, span: Span | None, na
     def shows(cex) -> bool:
         if not assumptions_hold(p.ir, cex) or not holds(emp, float_point(cex)):
             return False
-        return shows_empty_set(p.compiled(), p.ir, cex, index)
+        d = decide(p.compiled(), cex)
+        # The compiled function answers an empty set with the fallback; the rule it was trying must
+        # be this one (exactly: the first rule holding at the float point, `Pass.decides_at`).
+        return d.source == "fallback" and d.reason_code == "empty_set" and p.decides_at(index, float_point(cex)) \
+            and (index is not None or p.ir.otherwise is not None)
 
     point = p.find_point(index, emp, box)
     w = None

@@ -47,14 +47,13 @@ class Pass:
     status: list[RuleStatus] = field(default_factory=list)
     live: list[int] = field(default_factory=list)  # earlier rules that may decide, in order
     choice_names: dict[str, list[str]] | None = None  # symbolic controls' choices (box centers)
-    centers: dict[int, dict] = field(default_factory=dict)  # rule -> an exact mode where it decides
     _probes: dict[int, str] = field(default_factory=dict)
     sample: sampling.Sample | None = None
     atoms: dict = field(default_factory=dict)  # comparisons planned for float evaluation (sampling)
     _when: dict[tuple[int, bool, Fraction], str] = field(default_factory=dict)
     _prefix: dict[int, tuple[int, list[int]]] = field(default_factory=dict)
     reach: dict[str, bounds.Box] = field(default_factory=dict)  # requirement -> where it can break
-    empty_preds: dict[str, Pred] = field(default_factory=dict)  # allowed set (JSON) -> "it is empty"
+    empty_preds: dict[tuple, Pred] = field(default_factory=dict)  # allowed set -> "it is empty"
     # The boxes as float arrays, rounded outwards, for a vectorised overlap test.
     _lo: np.ndarray | None = None
     _hi: np.ndarray | None = None
@@ -141,33 +140,26 @@ class Pass:
     # --- a cheap witness: the center of the rule's box --------------------------------------
 
     def probe(self, i: int) -> Literal["decides", "holds", "neither"]:
-        """Does rule i certainly decide at a sample point (`sampling`)? Else, evaluated exactly at the
-        center of its box: does rule i hold there, and decide there?
+        """Does rule i certainly decide at a sample point (`sampling`), or else at a random point of
+        its box (`search`)? If not, does it at least hold at one of those points?
 
         "decides" proves rule i is neither vacuous nor shadowed, "holds" that it is not vacuous, without
-        a solver call; "neither" proves nothing. The answer is cached per rule (the center is kept as
-        `centers[i]` for later witnesses).
+        a solver call; "neither" proves nothing. The answer is cached per rule.
         """
         if i in self._probes:
             return self._probes[i]
         if self.sample is not None:
             hits = np.flatnonzero(self.sample.decider == i)
             if hits.size:
-                self.centers[i] = self.sample.point(int(hits[0]), self.members)
                 self._probes[i] = "decides"
                 return "decides"
-        box = self.boxes[i]
+        holding: list = []
+        point = self.search(i, [], self.boxes[i], partial=holding)
         answer: Literal["decides", "holds", "neither"] = "neither"
-        if not box.is_empty():
-            when = self.ir.rules[i].when
-            for point in self.candidates(box):
-                if not (all(holds(a.pred, point) for a in self.ir.assumes) and holds(when, point)):
-                    continue
-                answer = "holds"
-                if not any(holds(self.ir.rules[j].when, point) for j in self.prefix(i)):
-                    answer = "decides"
-                    self.centers[i] = point
-                    break
+        if point is not None:
+            answer = "decides"
+        elif holding:
+            answer = "holds"
         self._probes[i] = answer
         return answer
 
@@ -216,7 +208,7 @@ class Pass:
         return self.search(i, [extra], narrowed, choices)
 
     def search(self, i: int | None, extra: list[Pred], box: bounds.Box,
-               choices: dict[str, list] | None = None) -> dict | None:
+               choices: dict[str, list] | None = None, partial: list | None = None) -> dict | None:
         """A seeded random point of `box` (vectorised, `sampling.search`) where the assumptions and
         `extra` certainly hold and rule i certainly decides (None: no rule holds), or None."""
         if i is None:
@@ -225,7 +217,8 @@ class Pass:
             true = [a.pred for a in self.ir.assumes] + [self.ir.rules[i].when]
             false = [self.ir.rules[j].when for j in self.prefix(i)]
         return sampling.search(box, true + extra, false, {**self.members, **(self.choice_names or {})},
-                               choices, seed=len(self.ir.rules) if i is None else i, atoms=self.atoms)
+                               choices, seed=len(self.ir.rules) if i is None else i, atoms=self.atoms,
+                               partial=partial)
 
     def decides_at(self, i: int | None, point: dict) -> bool:
         """Exactly: the assumptions hold at the point and rule i decides there (None: no rule holds)."""
@@ -250,25 +243,38 @@ class Pass:
     def build_boxes(self, assumed: bounds.Box) -> None:
         self.boxes = [bounds.pred_box(r.when, assumed) for r in self.ir.rules]
         self.exact = [bounds.is_exact(r.when) for r in self.ir.rules]
+        rows = [self._float_row(b) for b in [*self.boxes, assumed]]
+        lo, hi, enum = (np.array([r[k] for r in rows]) for k in range(3))
+        n_enums = sum(1 for v in self.ir.mode if isinstance(v, EnumVar))
+        enum = enum.reshape(len(rows), n_enums).astype(np.int64)
+        self._lo, self._hi, self._enum = lo[:-1], hi[:-1], enum[:-1]
+        self._assumed = (lo[-1], hi[-1], enum[-1])
+
+    def _float_row(self, b: bounds.Box) -> tuple[list[float], list[float], list[int]]:
+        """A box as float bounds rounded outwards and enumeration bit masks (an empty box: +inf /
+        -inf, which never overlaps anything)."""
         reals = [v.name for v in self.ir.mode if not isinstance(v, EnumVar)]
         enums = [v for v in self.ir.mode if isinstance(v, EnumVar)]
-        n = len(self.boxes)
-        lo = np.full((n, len(reals)), np.inf)
-        hi = np.full((n, len(reals)), -np.inf)
-        enum = np.zeros((n, len(enums)), dtype=np.int64)
-        for i, b in enumerate(self.boxes):
-            if b.is_empty():
-                continue  # +inf / -inf never overlaps anything
-            for k, name in enumerate(reals):
-                a, _, z, _ = b.reals[name]
-                lo[i, k] = np.nextafter(float(a), -np.inf)
-                hi[i, k] = np.nextafter(float(z), np.inf)
-            for k, v in enumerate(enums):
-                if len(v.members) > 62:
-                    enum[i, k] = -1  # every bit set: no filtering on huge enumerations
-                else:
-                    enum[i, k] = sum(1 << m for m, name in enumerate(v.members) if name in b.enums[v.name])
-        self._lo, self._hi, self._enum = lo, hi, enum
+        if b.is_empty():
+            return [np.inf] * len(reals), [-np.inf] * len(reals), [0] * len(enums)
+        lo = [float(np.nextafter(float(b.reals[n][0]), -np.inf)) for n in reals]
+        hi = [float(np.nextafter(float(b.reals[n][2]), np.inf)) for n in reals]
+        # every bit set: no filtering on huge enumerations
+        bits = [-1 if len(v.members) > 62 else sum(1 << m for m, name in enumerate(v.members) if name in b.enums[v.name])
+                for v in enums]
+        return lo, hi, bits
+
+    def may_hold_everywhere(self, candidates: list[int]) -> list[int]:
+        """The candidates whose boxes contain the assumed box: the only ones whose guard can hold on
+        the whole space (a float test on the outward-rounded hulls)."""
+        if not candidates:
+            return []
+        idx = np.asarray(candidates)
+        a_lo, a_hi, a_enum = self._assumed
+        ok = np.all(self._lo[idx] <= a_lo, axis=1) & np.all(self._hi[idx] >= a_hi, axis=1)
+        if self._enum.shape[1]:
+            ok &= np.all((a_enum & ~self._enum[idx]) == 0, axis=1)
+        return [int(j) for j in idx[ok]]
 
 
 def new_pass(ir: RulesetIR, ruleset: object, timeout: float) -> Pass:

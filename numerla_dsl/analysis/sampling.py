@@ -272,9 +272,11 @@ def search(
     count: int = 64,
     seed: int = 0,
     atoms: dict | None = None,
+    partial: list | None = None,
 ) -> dict[str, Fraction | str] | None:
     """An exact point of `box` where every `true` predicate certainly holds and every `false` one
     certainly fails, among `count` seeded random points (the box's center first), or None.
+    With `partial` (a list), a point where only the `true` ones certainly hold is appended to it.
 
     The box's real dimensions may include controls lifted to plain variables (`requirements.lift`);
     a dimension listed in `choices` (a discrete numeric control) is drawn from its values inside the
@@ -310,18 +312,22 @@ def search(
         E[0, k] = allowed[0]
     ev = _Evaluator(reals, enums, X, E, members, atoms)
     ok = np.ones(count, bool)
+    def point(m: int) -> dict[str, Fraction | str]:
+        out: dict[str, Fraction | str] = {n: Fraction(float(X[m, k])) for k, n in enumerate(reals)}
+        for k, n in enumerate(enums):
+            out[n] = members[n][int(E[m, k])]
+        return out
+
     for q in true:
         v, c = ev.eval(q)
         ok &= v if c is None else v & c
         if not ok.any():
             return None
+    if partial is not None:
+        partial.append(point(int(np.flatnonzero(ok)[0])))
     for q in false:
         v, c = ev.eval(q)
         ok &= ~v if c is None else ~v & c
         if not ok.any():
             return None
-    m = int(np.flatnonzero(ok)[0])
-    point: dict[str, Fraction | str] = {n: Fraction(float(X[m, k])) for k, n in enumerate(reals)}
-    for k, n in enumerate(enums):
-        point[n] = members[n][int(E[m, k])]
-    return point
+    return point(int(np.flatnonzero(ok)[0]))

@@ -4,8 +4,8 @@ Contract: `space and assumes and when_i and not when_j (every earlier rule j tha
 unsat iff rule i is shadowed (it never decides: earlier rules catch every mode it matches).
 Each `not when_j` is an assumption literal, so the unsat core, shrunk by deletion, names a *minimal*
 set of earlier rules that together catch rule i. Only earlier rules whose boxes meet rule i's box are
-in the query (the others cannot hold where rule i does). Prefilters: rule i deciding exactly at a
-sample point, the center of its box or a random point of it disproves shadowing without the solver; an earlier rule whose
+in the query (the others cannot hold where rule i does). Prefilters: rule i deciding at a sample
+point or at a random point of its box (`Pass.probe`) disproves shadowing without the solver; an earlier rule whose
 guard is exactly its box (one-variable bounds and enumeration tests) and whose box contains rule i's
 proves it, and that one rule is a minimal catching set (rule i is not vacuous). Called only for a rule that is not vacuous.
 """
@@ -27,16 +27,13 @@ def check(p: "Pass", i: int) -> list[Diagnostic] | None:
     if not prefix:
         p.session.stats.decided_by_bounds += 1
         return None  # nothing earlier overlaps: it decides wherever it holds
-    if p.probe(i) == "decides":  # it decides at its box's center
+    if p.probe(i) == "decides":  # it decides at a sample point or a random point of its box
         p.session.stats.decided_by_bounds += 1
         return None
     j = p.container(i, prefix)
     if j is not None:  # one earlier rule holds on all of rule i's box: it alone catches rule i
         p.session.stats.decided_by_bounds += 1
         return _report(p, i, [j])
-    if p.search(i, [], p.boxes[i]) is not None:  # a random point of its box where it decides
-        p.session.stats.decided_by_bounds += 1
-        return None
     what = f"whether rule `{rule.name}` ever decides"
     lits = [p.fails_literal(j) for j in prefix]
     scope = [p.when_text(i), *(f"(=> |fails!{j}| {p.when_text(j, False)})" for j in prefix)]

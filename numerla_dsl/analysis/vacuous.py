@@ -2,7 +2,8 @@
 
 Contract: `space and assumes and when_i` is unsat iff rule i is vacuous (its `when` holds for no
 mode). Prefilters: an empty bound-propagation box of the guard proves vacuity, and the guard holding
-exactly at the center of its box disproves it, both without the solver.
+(with the assumptions) at a sample point or a random point of its box disproves it, both without
+the solver.
 Returns None when the rule is not vacuous (or the solver could not tell: never a pass, SSC107).
 """
 
@@ -22,7 +23,7 @@ def check(p: "Pass", i: int) -> list[Diagnostic] | None:
     if p.boxes[i].is_empty():
         p.session.stats.decided_by_bounds += 1
         vacuous = True
-    elif p.probe(i) != "neither":  # the rule holds at its box's center
+    elif p.probe(i) != "neither":  # the rule holds at a point of its box
         p.session.stats.decided_by_bounds += 1
         return None
     else:

@@ -72,30 +72,6 @@ def decided_by(decision, index: int | None) -> bool:
     return decision.source == "rule" and decision.index == index
 
 
-def first_match(ir: RulesetIR, cex: Counterexample) -> int | None:
-    """The first rule whose `when` holds exactly at the float point (None: no rule)."""
-    point = float_point(cex)
-    for i, rule in enumerate(ir.rules):
-        if holds(rule.when, point):
-            return i
-    return None
-
-
-def shows_empty_set(ruleset, ir: RulesetIR, cex: Counterexample, index: int | None) -> bool:
-    """The compiled function finds the set of rule `index` (None: `otherwise`) empty at the mode.
-
-    It answers an empty set with the fallback, reason_code "empty_set"; the rule it was trying is the
-    first whose `when` holds (None when `otherwise` was reached).
-    """
-    d = decide(ruleset, cex)
-    if d.source != "fallback" or d.reason_code != "empty_set":
-        return False
-    match = first_match(ir, cex)
-    if index is None:
-        return match is None and ir.otherwise is not None
-    return match == index
-
-
 def action_allowed(ruleset, decision, action: Mapping[str, Fraction | str]) -> bool:
     """Every control value given lies in the decision's allowed set (masks, intervals with open ends)."""
     for name, v in action.items():
