@@ -765,7 +765,7 @@ class Ruleset:
         self._plans = [_plan_allow(comp, r.allow, f"rule {r.name!r}") for r in ir.rules]
         self._other_plan = _plan_allow(comp, ir.otherwise.allow, "otherwise") if ir.otherwise else None
         self._build_single()
-        self._build_batch()
+        self._batch_built = False  # the batch tables are built on the first batch call (`_batch`)
 
     def _fallback_sets(self) -> tuple[dict[str, np.ndarray], dict[str, tuple[float, float]]]:
         masks: dict[str, np.ndarray] = {}
@@ -1107,6 +1107,12 @@ class Ruleset:
         return self._core(*vals)
 
     # -- batch ---------------------------------------------------------------------------------
+    def _batch(self) -> None:
+        """Build the batch tables once: the analyses and a single-mode monitor never need them."""
+        if not self._batch_built:
+            self._build_batch()
+            self._batch_built = True
+
     def _build_batch(self) -> None:
         ir, comp = self.ir, self._comp
         plans = self._plans + ([self._other_plan] if self._other_plan else [])
@@ -1255,6 +1261,7 @@ class Ruleset:
     def decide_batch(self, modes: np.ndarray) -> BatchDecision:
         """Decide N modes at once: `modes` is an (N, n_mode_vars) float array, columns in declaration
         order, enumerated values as member indices. Vectorised; no Python loop over modes."""
+        self._batch()
         X = self._check_batch(modes)
         N = X.shape[0]
         rule_index = np.empty(N, dtype=np.int64)
@@ -1474,6 +1481,7 @@ class Ruleset:
             if len(names) != 1:
                 raise ValueError(f"name the discrete action to mask (one of {', '.join(self.discrete_actions())})")
             action = names[0]
+        self._batch()
         if action not in self._mask_tables:
             raise ValueError(f"{action!r} is not a discrete control; known: {', '.join(self._mask_tables)}")
         n_choices = self._mask_tables[action].shape[1]

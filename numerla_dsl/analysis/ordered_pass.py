@@ -191,20 +191,19 @@ class Pass:
         narrowed = bounds.pred_box(extra, box)
         if narrowed.is_empty():
             return None
-        names = list(choices or {})
-        mode_names = {v.name for v in self.ir.mode}
-        # First the sample points where the decider is already certain (no prefix to evaluate),
-        # completed with the narrowed box's center for the controls.
+        # First the sample points where the decider is already certain (no prefix to evaluate): each
+        # repeated with random values of the controls (a box of mode and controls, vectorised).
         if self.sample is not None:
-            center = next(self.candidates(narrowed, limit=1), None)
-            controls = {k: v for k, v in (center or {}).items() if k not in mode_names}
-            for m in np.flatnonzero(self.sample.decider == (-2 if i is None else i))[:8]:
-                base = {**self.sample.point(int(m), self.members), **controls}
-                combos = itertools.product(*(choices[n] for n in names)) if names else [()]
-                for combo in itertools.islice(combos, 16):
-                    point = {**base, **dict(zip(names, combo))}
-                    if holds(extra, point):
-                        return point
+            rows = np.flatnonzero(self.sample.decider == (-2 if i is None else i))[:8]
+            if rows.size:
+                reps = 8
+                fixed = {n: np.repeat(self.sample.X[rows, k], reps) for k, n in enumerate(self.sample.reals)}
+                fixed.update({n: np.repeat(self.sample.E[rows, k], reps) for k, n in enumerate(self.sample.enums)})
+                point = sampling.search(narrowed, [extra], [], {**self.members, **(self.choice_names or {})},
+                                        choices, count=rows.size * reps, seed=0 if i is None else i + 1,
+                                        atoms=self.atoms, fixed=fixed)
+                if point is not None:
+                    return point
         return self.search(i, [extra], narrowed, choices)
 
     def search(self, i: int | None, extra: list[Pred], box: bounds.Box,

@@ -273,10 +273,13 @@ def search(
     seed: int = 0,
     atoms: dict | None = None,
     partial: list | None = None,
+    fixed: dict[str, np.ndarray] | None = None,
 ) -> dict[str, Fraction | str] | None:
     """An exact point of `box` where every `true` predicate certainly holds and every `false` one
     certainly fails, among `count` seeded random points (the box's center first), or None.
     With `partial` (a list), a point where only the `true` ones certainly hold is appended to it.
+    `fixed` gives some dimensions' values (floats, or member indices for an enumeration) for all
+    `count` points instead of drawing them.
 
     The box's real dimensions may include controls lifted to plain variables (`requirements.lift`);
     a dimension listed in `choices` (a discrete numeric control) is drawn from its values inside the
@@ -310,6 +313,11 @@ def search(
         allowed = [j for j, m in enumerate(members[n]) if m in box.enums[n]]
         E[:, k] = rng.choice(allowed, size=count)
         E[0, k] = allowed[0]
+    for n, values in (fixed or {}).items():
+        if n in box.enums:
+            E[:, enums.index(n)] = values
+        else:
+            X[:, reals.index(n)] = values
     ev = _Evaluator(reals, enums, X, E, members, atoms)
     ok = np.ones(count, bool)
     def point(m: int) -> dict[str, Fraction | str]:
