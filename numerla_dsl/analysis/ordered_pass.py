@@ -47,7 +47,7 @@ class Pass:
     status: list[RuleStatus] = field(default_factory=list)
     live: list[int] = field(default_factory=list)  # earlier rules that may decide, in order
     choice_names: dict[str, list[str]] | None = None  # symbolic controls' choices (box centers)
-    _probes: dict[int, str] = field(default_factory=dict)
+    _probes: dict[int, tuple[str, bool]] = field(default_factory=dict)  # (answer, earlier rules checked)
     sample: sampling.Sample | None = None
     atoms: dict = field(default_factory=dict)  # comparisons planned for float evaluation (sampling)
     _when: dict[tuple[int, bool, Fraction], str] = field(default_factory=dict)
@@ -137,31 +137,31 @@ class Pass:
     def none_holds_region(self, margin: Fraction) -> list[str]:
         return self.assumes_text(margin) + [self.when_text(j, False, margin) for j in self.live]
 
-    # --- a cheap witness: the center of the rule's box --------------------------------------
+    # --- a cheap witness: a point of the rule's box -------------------------------------------
 
-    def probe(self, i: int) -> Literal["decides", "holds", "neither"]:
+    def probe(self, i: int, want: Literal["holds", "decides"] = "decides") -> Literal["decides", "holds", "neither"]:
         """Does rule i certainly decide at a sample point (`sampling`), or else at a random point of
-        its box (`search`)? If not, does it at least hold at one of those points?
+        its box (`search`)? Does it at least hold at one of those points?
 
         "decides" proves rule i is neither vacuous nor shadowed, "holds" that it is not vacuous, without
-        a solver call; "neither" proves nothing. The answer is cached per rule.
+        a solver call; "neither" proves nothing. With `want="holds"` the earlier rules are not
+        evaluated (the answer is "holds" even where the rule might also decide). Cached per rule.
         """
-        if i in self._probes:
-            return self._probes[i]
-        if self.sample is not None:
-            hits = np.flatnonzero(self.sample.decider == i)
-            if hits.size:
-                self._probes[i] = "decides"
-                return "decides"
-        holding: list = []
-        point = self.search(i, [], self.boxes[i], partial=holding)
-        answer: Literal["decides", "holds", "neither"] = "neither"
-        if point is not None:
-            answer = "decides"
-        elif holding:
-            answer = "holds"
-        self._probes[i] = answer
-        return answer
+        known = self._probes.get(i)
+        if known is not None and (known[1] or want == "holds"):
+            return known[0]
+        if known is None and self.sample is not None and (self.sample.decider == i).any():
+            known = self._probes[i] = ("decides", True)
+            return known[0]
+        if want == "holds":
+            point = self.search(i, [], self.boxes[i], prefix=False)
+            known = ("holds", False) if point is not None else ("neither", True)
+        else:
+            holding: list = []
+            point = self.search(i, [], self.boxes[i], partial=holding)
+            known = ("decides" if point is not None else "holds" if holding or known else "neither", True)
+        self._probes[i] = known
+        return known[0]
 
     def candidates(self, box: bounds.Box, limit: int = 16):
         """Exact points of a non-empty box: its real center with the enumerations' members (and the
@@ -207,17 +207,45 @@ class Pass:
         return self.search(i, [extra], narrowed, choices)
 
     def search(self, i: int | None, extra: list[Pred], box: bounds.Box,
-               choices: dict[str, list] | None = None, partial: list | None = None) -> dict | None:
+               choices: dict[str, list] | None = None, partial: list | None = None,
+               prefix: bool = True) -> dict | None:
         """A seeded random point of `box` (vectorised, `sampling.search`) where the assumptions and
-        `extra` certainly hold and rule i certainly decides (None: no rule holds), or None."""
+        `extra` certainly hold and rule i certainly decides (None: no rule holds), or None. With
+        `prefix` False, rule i need only hold there."""
         if i is None:
-            true, false = [a.pred for a in self.ir.assumes], [self.ir.rules[j].when for j in self.live]
+            true, earlier = [a.pred for a in self.ir.assumes], self.live
         else:
             true = [a.pred for a in self.ir.assumes] + [self.ir.rules[i].when]
-            false = [self.ir.rules[j].when for j in self.prefix(i)]
+            earlier = self.prefix(i) if prefix else []
+        boxed = [j for j in earlier if self._in_box_table[j]]
+        false = [self.ir.rules[j].when for j in earlier if not self._in_box_table[j]]
+
+        def any_holds(reals: list[str], enums: list[str], X: np.ndarray, E: np.ndarray) -> np.ndarray:
+            return self.box_rules_hold(boxed, reals, enums, X, E)
+
         return sampling.search(box, true + extra, false, {**self.members, **(self.choice_names or {})},
                                choices, seed=len(self.ir.rules) if i is None else i, atoms=self.atoms,
-                               partial=partial)
+                               partial=partial, excluded=any_holds if boxed else None)
+
+    def box_rules_hold(self, rules: list[int], reals: list[str], enums: list[str], X: np.ndarray,
+                       E: np.ndarray) -> np.ndarray:
+        """(K,) bool: at each point, some of `rules` (all exactly their boxes, `_in_box_table`) holds.
+
+        Exact for float points: each bound is a float threshold with its comparison
+        (`float_threshold`), so many guards are tested against many points in a few array operations
+        instead of one predicate walk per guard.
+        """
+        lo, lo_ge, hi, hi_le, bits = self._box_table
+        cols = [reals.index(v) for v in self._box_reals]
+        Xm = X[:, cols][None, :, :]  # (1, K, d)
+        js = np.asarray(rules)
+        l, h = lo[js][:, None, :], hi[js][:, None, :]
+        inside = np.where(lo_ge[js][:, None, :], Xm >= l, Xm > l) & np.where(hi_le[js][:, None, :], Xm <= h, Xm < h)
+        hit = inside.all(axis=2)  # (n, K)
+        for k, v in enumerate(self._box_enums):
+            member = E[:, enums.index(v)]
+            hit &= ((bits[js, k][:, None] >> member[None, :]) & 1).astype(bool)
+        return hit.any(axis=0)
 
     def decides_at(self, i: int | None, point: dict) -> bool:
         """Exactly: the assumptions hold at the point and rule i decides there (None: no rule holds)."""
@@ -248,6 +276,33 @@ class Pass:
         enum = enum.reshape(len(rows), n_enums).astype(np.int64)
         self._lo, self._hi, self._enum = lo[:-1], hi[:-1], enum[:-1]
         self._assumed = (lo[-1], hi[-1], enum[-1])
+        self._build_box_table()
+
+    def _build_box_table(self) -> None:
+        """Exact float thresholds of the rules whose guard is exactly their box (`box_rules_hold`)."""
+        from numerla_dsl.compiled import float_threshold
+
+        self._box_reals = [v.name for v in self.ir.mode if not isinstance(v, EnumVar)]
+        self._box_enums = [v.name for v in self.ir.mode if isinstance(v, EnumVar)]
+        small = all(len(v.members) <= 62 for v in self.ir.mode if isinstance(v, EnumVar))
+        n, d = len(self.boxes), len(self._box_reals)
+        lo, hi = np.full((n, d), np.inf), np.full((n, d), -np.inf)
+        lo_ge, hi_le = np.ones((n, d), bool), np.ones((n, d), bool)
+        self._in_box_table = [False] * n
+        for j, b in enumerate(self.boxes):
+            if not (self.exact[j] and small) or b.is_empty():
+                continue
+            ths = []
+            for name in self._box_reals:
+                a, a_open, z, z_open = b.reals[name]
+                ths.append((float_threshold(a, ">" if a_open else ">="), float_threshold(z, "<" if z_open else "<=")))
+            if any(isinstance(t, bool) for pair in ths for t in pair):
+                continue  # a bound beyond the float range: evaluated as a predicate instead
+            for k, ((lop, lof), (hop, hif)) in enumerate(ths):
+                lo[j, k], lo_ge[j, k], hi[j, k], hi_le[j, k] = lof, lop == ">=", hif, hop == "<="
+            self._in_box_table[j] = True
+        bits = self._enum[:, :] if self._enum.size else np.zeros((n, 0), np.int64)
+        self._box_table = (lo, lo_ge, hi, hi_le, bits)
 
     def _float_row(self, b: bounds.Box) -> tuple[list[float], list[float], list[int]]:
         """A box as float bounds rounded outwards and enumeration bit masks (an empty box: +inf /

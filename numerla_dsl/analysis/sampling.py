@@ -274,12 +274,14 @@ def search(
     atoms: dict | None = None,
     partial: list | None = None,
     fixed: dict[str, np.ndarray] | None = None,
+    excluded=None,
 ) -> dict[str, Fraction | str] | None:
     """An exact point of `box` where every `true` predicate certainly holds and every `false` one
     certainly fails, among `count` seeded random points (the box's center first), or None.
     With `partial` (a list), a point where only the `true` ones certainly hold is appended to it.
     `fixed` gives some dimensions' values (floats, or member indices for an enumeration) for all
-    `count` points instead of drawing them.
+    `count` points instead of drawing them. `excluded(reals, enums, X, E)`, if given, marks more
+    points to reject (exactly: some earlier rule holds there), like the `false` predicates.
 
     The box's real dimensions may include controls lifted to plain variables (`requirements.lift`);
     a dimension listed in `choices` (a discrete numeric control) is drawn from its values inside the
@@ -333,6 +335,10 @@ def search(
             return None
     if partial is not None:
         partial.append(point(int(np.flatnonzero(ok)[0])))
+    if excluded is not None:
+        ok &= ~excluded(reals, enums, X, E)
+        if not ok.any():
+            return None
     for q in false:
         v, c = ev.eval(q)
         ok &= ~v if c is None else ~v & c

@@ -27,13 +27,16 @@ def check(p: "Pass", i: int) -> list[Diagnostic] | None:
     if not prefix:
         p.session.stats.decided_by_bounds += 1
         return None  # nothing earlier overlaps: it decides wherever it holds
-    if p.probe(i) == "decides":  # it decides at a sample point or a random point of its box
+    if p.sample is not None and (p.sample.decider == i).any():  # it decides at a sample point
         p.session.stats.decided_by_bounds += 1
         return None
     j = p.container(i, prefix)
     if j is not None:  # one earlier rule holds on all of rule i's box: it alone catches rule i
         p.session.stats.decided_by_bounds += 1
         return _report(p, i, [j])
+    if p.probe(i) == "decides":  # it decides at a random point of its box
+        p.session.stats.decided_by_bounds += 1
+        return None
     what = f"whether rule `{rule.name}` ever decides"
     lits = [p.fails_literal(j) for j in prefix]
     scope = [p.when_text(i), *(f"(=> |fails!{j}| {p.when_text(j, False)})" for j in prefix)]

@@ -23,7 +23,7 @@ def check(p: "Pass", i: int) -> list[Diagnostic] | None:
     if p.boxes[i].is_empty():
         p.session.stats.decided_by_bounds += 1
         vacuous = True
-    elif p.probe(i) != "neither":  # the rule holds at a point of its box
+    elif p.probe(i, "holds") != "neither":  # the rule holds at a point of its box
         p.session.stats.decided_by_bounds += 1
         return None
     else:
