@@ -217,8 +217,8 @@ class Pass:
         else:
             true = [a.pred for a in self.ir.assumes] + [self.ir.rules[i].when]
             earlier = self.prefix(i) if prefix else []
-        boxed = [j for j in earlier if self._in_box_table[j]]
-        false = [self.ir.rules[j].when for j in earlier if not self._in_box_table[j]]
+        boxed = [j for j in earlier if self.box_table.listed[j]]
+        false = [self.ir.rules[j].when for j in earlier if not self.box_table.listed[j]]
 
         def any_holds(reals: list[str], enums: list[str], X: np.ndarray, E: np.ndarray) -> np.ndarray:
             return self.box_rules_hold(boxed, reals, enums, X, E)
@@ -229,23 +229,12 @@ class Pass:
 
     def box_rules_hold(self, rules: list[int], reals: list[str], enums: list[str], X: np.ndarray,
                        E: np.ndarray) -> np.ndarray:
-        """(K,) bool: at each point, some of `rules` (all exactly their boxes, `_in_box_table`) holds.
-
-        Exact for float points: each bound is a float threshold with its comparison
-        (`float_threshold`), so many guards are tested against many points in a few array operations
-        instead of one predicate walk per guard.
-        """
-        lo, lo_ge, hi, hi_le, bits = self._box_table
-        cols = [reals.index(v) for v in self._box_reals]
-        Xm = X[:, cols][None, :, :]  # (1, K, d)
-        js = np.asarray(rules)
-        l, h = lo[js][:, None, :], hi[js][:, None, :]
-        inside = np.where(lo_ge[js][:, None, :], Xm >= l, Xm > l) & np.where(hi_le[js][:, None, :], Xm <= h, Xm < h)
-        hit = inside.all(axis=2)  # (n, K)
-        for k, v in enumerate(self._box_enums):
-            member = E[:, enums.index(v)]
-            hit &= ((bits[js, k][:, None] >> member[None, :]) & 1).astype(bool)
-        return hit.any(axis=0)
+        """(K,) bool: at each point (columns named by `reals`, `enums`), some of `rules` (all in
+        the box table, `sampling.BoxTable`) holds: many guards against many points in a few array
+        operations instead of one predicate walk per guard."""
+        Xm = X[:, [reals.index(v) for v in self._box_reals]]
+        Em = E[:, [enums.index(v) for v in self._box_enums]]
+        return self.box_table.holds(rules, Xm, Em).any(axis=0)
 
     def decides_at(self, i: int | None, point: dict) -> bool:
         """Exactly: the assumptions hold at the point and rule i decides there (None: no rule holds)."""
@@ -279,7 +268,7 @@ class Pass:
         self._build_box_table()
 
     def _build_box_table(self) -> None:
-        """Exact float thresholds of the rules whose guard is exactly their box (`box_rules_hold`)."""
+        """Exact float thresholds of the rules whose guard is exactly their box (`sampling.BoxTable`)."""
         from numerla_dsl.compiled import float_threshold
 
         self._box_reals = [v.name for v in self.ir.mode if not isinstance(v, EnumVar)]
@@ -288,7 +277,7 @@ class Pass:
         n, d = len(self.boxes), len(self._box_reals)
         lo, hi = np.full((n, d), np.inf), np.full((n, d), -np.inf)
         lo_ge, hi_le = np.ones((n, d), bool), np.ones((n, d), bool)
-        self._in_box_table = [False] * n
+        listed = [False] * n
         for j, b in enumerate(self.boxes):
             if not (self.exact[j] and small) or b.is_empty():
                 continue
@@ -300,9 +289,8 @@ class Pass:
                 continue  # a bound beyond the float range: evaluated as a predicate instead
             for k, ((lop, lof), (hop, hif)) in enumerate(ths):
                 lo[j, k], lo_ge[j, k], hi[j, k], hi_le[j, k] = lof, lop == ">=", hif, hop == "<="
-            self._in_box_table[j] = True
-        bits = self._enum[:, :] if self._enum.size else np.zeros((n, 0), np.int64)
-        self._box_table = (lo, lo_ge, hi, hi_le, bits)
+            listed[j] = True
+        self.box_table = sampling.BoxTable(lo, lo_ge, hi, hi_le, self._enum.reshape(n, -1), listed)
 
     def _float_row(self, b: bounds.Box) -> tuple[list[float], list[float], list[int]]:
         """A box as float bounds rounded outwards and enumeration bit masks (an empty box: +inf /
@@ -361,7 +349,7 @@ def run(ir: RulesetIR, timeout: float) -> list[Diagnostic]:
         if ir.assumes:
             assumed = bounds.pred_box(And(args=[a.pred for a in ir.assumes]), p.space)
         p.build_boxes(assumed)
-        p.sample = sampling.sample(ir, p.boxes, assumed, atoms=p.atoms)
+        p.sample = sampling.sample(ir, p.boxes, assumed, atoms=p.atoms, table=p.box_table)
         p.status = ["live"] * len(ir.rules)
         stopped = False
         for i in range(len(ir.rules)):

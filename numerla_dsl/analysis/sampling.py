@@ -199,43 +199,78 @@ def _apply(sgn: np.ndarray, op: str) -> np.ndarray:
     return sgn != 0
 
 
+@dataclass
+class BoxTable:
+    """The rules whose guard is exactly their box, as float thresholds: rule j holds at a float
+    point x iff `x >= lo` (`lo_ge`, else `x > lo`) and `x <= hi` (`hi_le`, else `<`) in every real
+    column, and every enumeration's member bit is set in `bits` (exact, see `float_threshold`)."""
+
+    lo: np.ndarray  # (n_rules, n_reals)
+    lo_ge: np.ndarray
+    hi: np.ndarray
+    hi_le: np.ndarray
+    bits: np.ndarray  # (n_rules, n_enums) member bit masks
+    listed: list[bool]  # rule j is in the table
+
+    def holds(self, rules, X: np.ndarray, E: np.ndarray) -> np.ndarray:
+        """(len(rules), K): rule j holds at point k (X, E columns in mode declaration order)."""
+        js = np.asarray(rules)
+        Xm = X[None, :, :]
+        lo, hi = self.lo[js][:, None, :], self.hi[js][:, None, :]
+        inside = np.where(self.lo_ge[js][:, None, :], Xm >= lo, Xm > lo)
+        inside &= np.where(self.hi_le[js][:, None, :], Xm <= hi, Xm < hi)
+        hit = inside.all(axis=2)
+        for k in range(E.shape[1]):
+            hit &= ((self.bits[js, k][:, None] >> E[None, :, k]) & 1).astype(bool)
+        return hit
+
+    def inner(self, j: int) -> tuple[np.ndarray, np.ndarray]:
+        """The smallest and largest floats inside rule j's box, per real column."""
+        lo = np.where(self.lo_ge[j], self.lo[j], np.nextafter(self.lo[j], np.inf))
+        hi = np.where(self.hi_le[j], self.hi[j], np.nextafter(self.hi[j], -np.inf))
+        return lo, hi
+
+
 def sample(ir: RulesetIR, boxes: Sequence[bounds.Box], space: bounds.Box, per_rule: int = 16,
-           uniform: int = 512, seed: int = 0, atoms: dict | None = None) -> Sample:
+           uniform: int = 512, seed: int = 0, atoms: dict | None = None,
+           table: BoxTable | None = None) -> Sample:
     rng = np.random.default_rng(seed)
     reals = [v.name for v in ir.mode if isinstance(v, RealVar)]
     enums = [v.name for v in ir.mode if isinstance(v, EnumVar)]
     members = {v.name: list(v.members) for v in ir.mode if isinstance(v, EnumVar)}
-    xs: list[np.ndarray] = []
-    es: list[np.ndarray] = []
 
-    def draw(box: bounds.Box, count: int, with_center: bool) -> None:
+    def inner(j: int | None, box: bounds.Box) -> tuple[np.ndarray, np.ndarray]:
         # The floats inside each exact range [lo, hi] (float(lo) may lie just below lo).
-        lo = np.array([_float_up(box.reals[n][0]) for n in reals])
-        hi = np.array([_float_down(box.reals[n][2]) for n in reals])
-        if np.any(lo > hi):
-            return  # an interval with no float inside: nothing to sample
-        X = lo + (hi - lo) * rng.random((count, len(reals)))
-        if with_center:
-            X[0] = (lo + hi) / 2
-        xs.append(np.clip(X, lo, hi))
-        E = np.zeros((count, len(enums)), dtype=np.int64)
-        for k, n in enumerate(enums):
-            allowed = [members[n].index(m) for m in members[n] if m in box.enums[n]]
-            E[:, k] = rng.choice(allowed, size=count)
-            if with_center:
-                E[0, k] = allowed[0]
-        es.append(E)
+        if j is not None and table is not None and table.listed[j]:
+            return table.inner(j)
+        return (np.array([_float_up(box.reals[n][0]) for n in reals]),
+                np.array([_float_down(box.reals[n][2]) for n in reals]))
 
-    for b in boxes:
-        if not b.is_empty():
-            draw(b, per_rule, True)
+    # Every rule's points at once: its box's center, then uniform draws inside it.
+    drawn = [(j, b) for j, b in enumerate(boxes) if not b.is_empty()]
     if not space.is_empty():
-        draw(space, uniform, True)
-    if not xs:
+        drawn.append((None, space))
+    spans = [inner(j, b) for j, b in drawn]
+    keep = [k for k, (lo, hi) in enumerate(spans) if not np.any(lo > hi)]  # no float inside: skip
+    if not keep:
         empty = np.zeros((0, len(reals)))
         return Sample(reals, enums, empty, np.zeros((0, len(enums)), np.int64), np.zeros(0, np.int64))
-    X = np.concatenate(xs)
-    E = np.concatenate(es)
+    counts = np.array([uniform if drawn[k][0] is None else per_rule for k in keep])
+    L = np.repeat(np.array([spans[k][0] for k in keep]).reshape(len(keep), len(reals)), counts, axis=0)
+    H = np.repeat(np.array([spans[k][1] for k in keep]).reshape(len(keep), len(reals)), counts, axis=0)
+    first = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    X = L + (H - L) * rng.random(L.shape)
+    X[first] = (L[first] + H[first]) / 2
+    X = np.clip(X, L, H)
+    E = np.zeros((X.shape[0], len(enums)), dtype=np.int64)
+    for k, n in enumerate(enums):
+        names = members[n]
+        allowed = np.array([[m in drawn[q][1].enums[n] for m in names] for q in keep])  # (boxes, members)
+        allowed = np.repeat(allowed, counts, axis=0)
+        # A uniform member among the allowed ones (the first at a box's center).
+        target = np.floor(rng.random(X.shape[0]) * allowed.sum(axis=1)).astype(np.int64)
+        target[first] = 0
+        E[:, k] = np.argmax(np.cumsum(allowed, axis=1) > target[:, None], axis=1)
     atoms = {} if atoms is None else atoms
     ev = _Evaluator(reals, enums, X, E, members, atoms)
     M = X.shape[0]
