@@ -290,7 +290,7 @@ class Pass:
             for k, ((lop, lof), (hop, hif)) in enumerate(ths):
                 lo[j, k], lo_ge[j, k], hi[j, k], hi_le[j, k] = lof, lop == ">=", hif, hop == "<="
             listed[j] = True
-        self.box_table = sampling.BoxTable(lo, lo_ge, hi, hi_le, self._enum.reshape(n, -1), listed)
+        self.box_table = sampling.BoxTable(lo, lo_ge, hi, hi_le, self._enum.reshape(n, len(self._box_enums)), listed)
 
     def _float_row(self, b: bounds.Box) -> tuple[list[float], list[float], list[int]]:
         """A box as float bounds rounded outwards and enumeration bit masks (an empty box: +inf /
