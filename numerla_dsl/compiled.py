@@ -369,8 +369,10 @@ class _Compiler:
             if not isinstance(var, I.RealVar):
                 raise ValueError(f"{where}: {name!r} is an enumeration, not a real variable")
             if c != 0:
-                coeffs[self.pos[name]] = coeffs.get(self.pos[name], Fraction(0)) + Fraction(c)
-        return {p: c for p, c in coeffs.items() if c != 0}, Fraction(lin.const)
+                p = self.pos[name]
+                coeffs[p] = coeffs[p] + c if p in coeffs else Fraction(c)
+        const = lin.const if type(lin.const) is Fraction else Fraction(lin.const)
+        return {p: c for p, c in coeffs.items() if c != 0}, const
 
     def row(self, coeffs: dict[int, Fraction], const: Fraction, strict: bool) -> _Tree:
         """The atom `coeffs.x + const > 0` (or >= 0), registered once; constant atoms fold."""
@@ -378,12 +380,16 @@ class _Compiler:
             return ("const", const > 0 if strict else const >= 0)
         items = sorted(coeffs.items())
         scale = abs(items[0][1])  # a positive scale keeps the sign: canonical key for sharing
-        items = tuple((p, c / scale) for p, c in items)
-        const = const / scale
-        if len(items) == 1 and float_threshold(-const / items[0][1], ">") in (True, False):
-            t = -const / items[0][1]
+        if scale != 1:
+            items = [(p, c / scale) for p, c in items]
+            const = const / scale
+        items = tuple(items)
+        if len(items) == 1:
+            t = -const if items[0][1] > 0 else const  # the coefficient is +1 or -1 now
             op = (">" if strict else ">=") if items[0][1] > 0 else ("<" if strict else "<=")
-            return ("const", float_threshold(t, op))
+            th = float_threshold(t, op)
+            if isinstance(th, bool):  # beyond the float range: a constant
+                return ("const", th)
         r = _Row(items, const, strict)
         rid = self.row_ids.get(r)
         if rid is None:
@@ -392,11 +398,11 @@ class _Compiler:
         return ("row", rid)
 
     def cmp(self, coeffs: dict[int, Fraction], const: Fraction, op: str) -> _Tree:
-        neg = {p: -c for p, c in coeffs.items()}
         if op == ">":
             return self.row(coeffs, const, True)
         if op == ">=":
             return self.row(coeffs, const, False)
+        neg = {p: -c for p, c in coeffs.items()}
         if op == "<":
             return self.row(neg, -const, True)
         if op == "<=":
