@@ -15,11 +15,12 @@ finally SSC107 for every check that stayed undecided.
 
 from __future__ import annotations
 
+import bisect
+import itertools
+import math
 from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Literal
-
-import itertools
 
 import numpy as np
 import z3
@@ -76,16 +77,6 @@ class Pass:
     def fails_literal(self, j: int) -> z3.BoolRef:
         return self.session.literal(f"fails!{j}")
 
-    def overlapping(self, i: int, candidates: list[int]) -> list[int]:
-        """The candidates whose box meets rule i's box (conservatively: closed float hulls)."""
-        if not candidates:
-            return []
-        idx = np.asarray(candidates)
-        ok = np.all(self._lo[idx] <= self._hi[i], axis=1) & np.all(self._hi[idx] >= self._lo[i], axis=1)
-        if self._enum is not None and self._enum.shape[1]:
-            ok &= np.all((self._enum[idx] & self._enum[i]) != 0, axis=1)
-        return [int(j) for j in idx[ok]]
-
     def container(self, i: int, candidates: list[int]) -> int | None:
         """The first candidate whose guard is exactly its box and whose box contains rule i's box:
         that rule holds wherever rule i does (a float test on the outward-rounded hulls first, then
@@ -106,9 +97,15 @@ class Pass:
     def prefix(self, i: int) -> list[int]:
         """The earlier rules that may decide and whose boxes meet rule i's: the only ones that can
         take a mode of rule i away from it."""
+        known = bisect.bisect_left(self.live, i)  # live rules before i (`live` is ascending)
         cached = self._prefix.get(i)
-        if cached is None or cached[0] != len(self.live):
-            cached = self._prefix[i] = (len(self.live), self.overlapping(i, [j for j in self.live if j < i]))
+        if cached is None or cached[0] != known:
+            ok = np.zeros(i, bool)
+            ok[self.live[:known]] = True
+            ok &= np.all(self._lo[:i] <= self._hi[i], axis=1) & np.all(self._hi[:i] >= self._lo[i], axis=1)
+            if self._enum.shape[1]:
+                ok &= np.all((self._enum[:i] & self._enum[i]) != 0, axis=1)
+            cached = self._prefix[i] = (known, np.flatnonzero(ok).tolist())
         return cached[1]
 
     def decides(self, i: int) -> list[str]:
@@ -181,14 +178,16 @@ class Pass:
         extra: Pred,
         box: bounds.Box,
         choices: dict[str, list] | None = None,
+        narrowed: bounds.Box | None = None,
     ) -> dict | None:
         """An exact point where rule i decides (None: no rule holds) and `extra` holds, or None.
 
         Tries the sample points where rule i decides, then random points of `extra`'s propagated box
-        (`search`); dimensions listed in `choices` (discrete numeric controls) take their values. A
-        cheap witness search: None proves nothing, the solver is asked next.
+        (`search`; `narrowed` if the caller has it); dimensions listed in `choices` (discrete numeric
+        controls) take their values. A cheap witness search: None proves nothing, the solver is asked
+        next.
         """
-        narrowed = bounds.pred_box(extra, box)
+        narrowed = bounds.pred_box(extra, box) if narrowed is None else narrowed
         if narrowed.is_empty():
             return None
         # First the sample points where the decider is already certain (no prefix to evaluate): each
@@ -299,8 +298,8 @@ class Pass:
         enums = [v for v in self.ir.mode if isinstance(v, EnumVar)]
         if b.is_empty():
             return [np.inf] * len(reals), [-np.inf] * len(reals), [0] * len(enums)
-        lo = [float(np.nextafter(float(b.reals[n][0]), -np.inf)) for n in reals]
-        hi = [float(np.nextafter(float(b.reals[n][2]), np.inf)) for n in reals]
+        lo = [math.nextafter(float(b.reals[n][0]), -math.inf) for n in reals]
+        hi = [math.nextafter(float(b.reals[n][2]), math.inf) for n in reals]
         # every bit set: no filtering on huge enumerations
         bits = [-1 if len(v.members) > 62 else sum(1 << m for m, name in enumerate(v.members) if name in b.enums[v.name])
                 for v in enums]

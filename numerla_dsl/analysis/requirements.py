@@ -151,7 +151,8 @@ def _check(p: "Pass", req: Require, index: int | None, name: str | None, allow: 
     names = controls_in(req.constraint)
     broken_pred = violation(p, req, allow)
     ext, choices = control_box(p, box, names)
-    if bounds.pred_box(broken_pred, ext).is_empty():
+    narrowed = bounds.pred_box(broken_pred, ext)
+    if narrowed.is_empty():
         p.session.stats.decided_by_bounds += 1
         return []
     c = p.compiler
@@ -184,7 +185,7 @@ def _check(p: "Pass", req: Require, index: int | None, name: str | None, allow: 
             )
         ]
 
-    point = p.find_point(index, broken_pred, ext, choices)
+    point = p.find_point(index, broken_pred, ext, choices, narrowed)
     if point is not None:  # a witness without the solver, if its float replay shows the problem
         mode = {v.name: point[v.name] for v in p.ir.mode}
         cex = counterexample(mode, {n: point[n] for n in names})

@@ -123,7 +123,7 @@ class SymbolicCompiler:
         return sum((abs(c) for c in lin.coeffs.values()), Fraction(0)) + abs(lin.const)
 
     def cmp(self, lin: Linear, op: str, margin: Fraction = Fraction(0)) -> str:
-        return self.atom(self.linear(lin), self._norm(lin), op, margin)
+        return self.atom(self.linear(lin), self._norm(lin) if margin else Fraction(0), op, margin)
 
     def enum_in(self, var: str, members: Iterable[str]) -> str:
         names = self.enum_members[var]
@@ -247,7 +247,8 @@ def control_sym(name: str) -> str:
 
 
 def num(q: Fraction | int) -> str:
-    q = Fraction(q)
+    if type(q) is not Fraction:
+        q = Fraction(q)
     p = f"{abs(q.numerator)}.0" if q.denominator == 1 else f"(/ {abs(q.numerator)}.0 {q.denominator}.0)"
     return f"(- {p})" if q < 0 else p
 

@@ -154,7 +154,7 @@ def run(quick: bool) -> list[BenchResult]:
         ir, diags = check(generate(n), f"generated_{n}.ssc")
         if ir is None:
             raise RuntimeError(f"the generated {n}-rule file does not pass the front end: {diags[:3]}")
-        repeat = 1 if quick or n >= 1000 else 3
+        repeat = 1 if quick else 3
         run_all(ir, options)  # warm-up: imports, first z3 context
         value = _time(lambda: run_all(ir, options), repeat)
         base = naive(ir, stride=1 if n < 1000 else (20 if quick else 10))
