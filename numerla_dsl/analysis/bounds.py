@@ -31,7 +31,9 @@ class Box:
         if self.void:
             return True
         for lo, ls, hi, hs in self.reals.values():
-            if lo > hi or (lo == hi and (ls or hs)):
+            if lo < hi:  # the common case, one comparison
+                continue
+            if lo > hi or ls or hs:
                 return True
         return any(not s for s in self.enums.values())
 

@@ -119,6 +119,15 @@ def control_empty(ir: RulesetIR, control: str, constraints: Sequence[Member | Bo
     return _any(parts)
 
 
+def allow_key(allow: AllowSet) -> tuple:
+    """A hashable key equal for allowed sets with the same constraints (text and spans aside)."""
+    return tuple(
+        (k.control, tuple(k.values)) if isinstance(k, Member) else
+        (k.control, k.op, tuple(k.bound.coeffs.items()), k.bound.const)
+        for k in allow.constraints
+    )
+
+
 def by_control(allow: AllowSet) -> dict[str, list[Member | Bound]]:
     out: dict[str, list[Member | Bound]] = {}
     for k in allow.constraints:

@@ -15,7 +15,7 @@ from fractions import Fraction
 from typing import TYPE_CHECKING
 
 from numerla_dsl.analysis import bounds
-from numerla_dsl.analysis.emptiness import empty_controls, empty_pred
+from numerla_dsl.analysis.emptiness import allow_key, empty_controls, empty_pred
 from numerla_dsl.analysis.exact_eval import holds
 from numerla_dsl.analysis.reporting import diagnostic, mode_text, replay_note
 from numerla_dsl.analysis.session import Witness
@@ -27,7 +27,7 @@ from numerla_dsl.analysis.witness import (
     tidy,
 )
 from numerla_dsl.diagnostics import Diagnostic
-from numerla_dsl.ir import AllowSet, Const, Member, Span
+from numerla_dsl.ir import AllowSet, Const, Span
 
 if TYPE_CHECKING:
     from numerla_dsl.analysis.ordered_pass import Pass
@@ -35,11 +35,7 @@ if TYPE_CHECKING:
 
 def _empty(p: "Pass", allow: AllowSet):
     """`empty_pred` of an allowed set, built once per set (rules often share the same text)."""
-    key = tuple(
-        (k.control, tuple(k.values)) if isinstance(k, Member) else
-        (k.control, k.op, tuple(k.bound.coeffs.items()), k.bound.const)
-        for k in allow.constraints
-    )
+    key = allow_key(allow)
     emp = p.empty_preds.get(key)
     if emp is None:
         emp = p.empty_preds[key] = empty_pred(p.ir, allow)

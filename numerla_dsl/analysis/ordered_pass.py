@@ -53,8 +53,10 @@ class Pass:
     atoms: dict = field(default_factory=dict)  # comparisons planned for float evaluation (sampling)
     _when: dict[tuple[int, bool, Fraction], str] = field(default_factory=dict)
     _prefix: dict[int, tuple[int, list[int]]] = field(default_factory=dict)
+    _overlap: np.ndarray | None = None  # [i, j]: the boxes of rules i and j meet
     reach: dict[str, bounds.Box] = field(default_factory=dict)  # requirement -> where it can break
     empty_preds: dict[tuple, Pred] = field(default_factory=dict)  # allowed set -> "it is empty"
+    allow_reach: dict[tuple, bool] = field(default_factory=dict)  # (requirement, set) -> can break it
     # The boxes as float arrays, rounded outwards, for a vectorised overlap test.
     _lo: np.ndarray | None = None
     _hi: np.ndarray | None = None
@@ -102,11 +104,30 @@ class Pass:
         if cached is None or cached[0] != known:
             ok = np.zeros(i, bool)
             ok[self.live[:known]] = True
-            ok &= np.all(self._lo[:i] <= self._hi[i], axis=1) & np.all(self._hi[:i] >= self._lo[i], axis=1)
-            if self._enum.shape[1]:
-                ok &= np.all((self._enum[:i] & self._enum[i]) != 0, axis=1)
+            ok &= self._overlaps(i)
             cached = self._prefix[i] = (known, np.flatnonzero(ok).tolist())
         return cached[1]
+
+    _OVERLAP_MATRIX_MAX = 4000  # rules; beyond, the overlap rows are computed one rule at a time
+
+    def _overlaps(self, i: int) -> np.ndarray:
+        """(i,) bool: the boxes of rules 0..i-1 meet rule i's (conservatively: closed float hulls).
+        For files up to `_OVERLAP_MATRIX_MAX` rules the whole lower triangle is computed at once, in
+        blocks, on the first call (a few array operations instead of three per rule)."""
+        n = len(self.boxes)
+        if n > self._OVERLAP_MATRIX_MAX:
+            return self._overlap_rows(slice(i, i + 1), i)[0]
+        if self._overlap is None:
+            self._overlap = np.concatenate([self._overlap_rows(slice(a, min(n, a + 256)), n)
+                                            for a in range(0, n, 256)]) if n else np.zeros((0, 0), bool)
+        return self._overlap[i, :i]
+
+    def _overlap_rows(self, rows: slice, upto: int) -> np.ndarray:
+        lo, hi = self._lo[rows][:, None, :], self._hi[rows][:, None, :]
+        ok = np.all(self._lo[None, :upto] <= hi, axis=2) & np.all(self._hi[None, :upto] >= lo, axis=2)
+        if self._enum.shape[1]:
+            ok &= np.all((self._enum[None, :upto] & self._enum[rows][:, None, :]) != 0, axis=2)
+        return ok
 
     def decides(self, i: int) -> list[str]:
         """Formulas for "rule i decides"."""

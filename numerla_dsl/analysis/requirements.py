@@ -19,6 +19,7 @@ from fractions import Fraction
 from typing import TYPE_CHECKING, Callable
 
 from numerla_dsl.analysis import bounds
+from numerla_dsl.analysis.emptiness import allow_key
 from numerla_dsl.analysis.reporting import action_text, diagnostic, mode_text, replay_note
 from numerla_dsl.analysis.session import Witness
 from numerla_dsl.analysis.smt import controls_in
@@ -143,12 +144,27 @@ def reach(p: "Pass", req: Require) -> bounds.Box:
     return box
 
 
+def _allowed_somewhere(p: "Pass", req: Require, allow: AllowSet | None) -> bool:
+    """Can the allowed set hold an offending action anywhere in the space? Decided once per
+    (requirement, set): sets like `throttle <= 0` recur across a file and exclude every breaking
+    action whatever the mode (a box over the whole space: sound for every rule's box)."""
+    key = (req.name, None if allow is None else allow_key(allow))
+    hit = p.allow_reach.get(key)
+    if hit is None:
+        ext, _ = control_box(p, p.space, controls_in(req.constraint))
+        hit = p.allow_reach[key] = not bounds.pred_box(violation(p, req, allow), ext).is_empty()
+    return hit
+
+
 def _check(p: "Pass", req: Require, index: int | None, name: str | None, allow: AllowSet | None,
            region: Callable, box: bounds.Box, who: str) -> list[Diagnostic]:
     if reach(p, req).intersect(box).is_empty():  # no action breaks it anywhere in the box
         p.session.stats.decided_by_bounds += 1
         return []
     names = controls_in(req.constraint)
+    if not _allowed_somewhere(p, req, allow):
+        p.session.stats.decided_by_bounds += 1
+        return []
     broken_pred = violation(p, req, allow)
     ext, choices = control_box(p, box, names)
     narrowed = bounds.pred_box(broken_pred, ext)

@@ -58,7 +58,7 @@ class _Evaluator:
         self.ecol = {n: k for k, n in enumerate(enums)}
         self.members = members
         self.X, self.E = X, E
-        self.absX = np.abs(X)
+        self._absX: np.ndarray | None = None  # for the error bounds of multi-variable atoms only
         self.M = X.shape[0]
         self.atoms = {} if atoms is None else atoms
         self._true = np.ones(self.M, bool)
@@ -78,12 +78,14 @@ class _Evaluator:
         if kind == "unsure":
             return np.zeros(self.M, bool), np.zeros(self.M, bool)
         _, const, terms, op = plan
+        if self._absX is None:
+            self._absX = np.abs(self.X)
         r = np.full(self.M, const)
         s = np.full(self.M, abs(const))
         for name, f in terms:
             k = self.col[name]
             r = r + f * self.X[:, k]
-            s = s + abs(f) * self.absX[:, k]
+            s = s + abs(f) * self._absX[:, k]
         cert = np.abs(r) > _REL * s + 1e-300
         val = _apply(np.sign(r), op) if op != "!=" else cert
         if not positive:
