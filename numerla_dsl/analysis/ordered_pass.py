@@ -122,6 +122,14 @@ class Pass:
                                             for a in range(0, n, 256)]) if n else np.zeros((0, 0), bool)
         return self._overlap[i, :i]
 
+    def overlap_matrix(self) -> np.ndarray | None:
+        """[i, j]: the boxes of rules i and j meet (None for files beyond `_OVERLAP_MATRIX_MAX`)."""
+        if len(self.boxes) > self._OVERLAP_MATRIX_MAX:
+            return None
+        if self._overlap is None:
+            self._overlaps(0)
+        return self._overlap
+
     def _overlap_rows(self, rows: slice, upto: int) -> np.ndarray:
         lo, hi = self._lo[rows][:, None, :], self._hi[rows][:, None, :]
         ok = np.all(self._lo[None, :upto] <= hi, axis=2) & np.all(self._hi[None, :upto] >= lo, axis=2)
@@ -369,7 +377,8 @@ def run(ir: RulesetIR, timeout: float) -> list[Diagnostic]:
         if ir.assumes:
             assumed = bounds.pred_box(And(args=[a.pred for a in ir.assumes]), p.space)
         p.build_boxes(assumed)
-        p.sample = sampling.sample(ir, p.boxes, assumed, atoms=p.atoms, table=p.box_table)
+        p.sample = sampling.sample(ir, p.boxes, assumed, atoms=p.atoms, table=p.box_table,
+                                   overlap=p.overlap_matrix())
         p.status = ["live"] * len(ir.rules)
         stopped = False
         for i in range(len(ir.rules)):

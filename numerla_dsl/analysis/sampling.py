@@ -235,7 +235,10 @@ class BoxTable:
 
 def sample(ir: RulesetIR, boxes: Sequence[bounds.Box], space: bounds.Box, per_rule: int = 16,
            uniform: int = 512, seed: int = 0, atoms: dict | None = None,
-           table: BoxTable | None = None) -> Sample:
+           table: BoxTable | None = None, overlap: np.ndarray | None = None) -> Sample:
+    """Which rule decides at each sample point. `table` (exact-box rules) gives tighter draws;
+    `overlap[i, j]` (the boxes of rules i and j meet, conservatively) lets each rule be evaluated
+    only on the points of boxes that meet its own."""
     rng = np.random.default_rng(seed)
     reals = [v.name for v in ir.mode if isinstance(v, RealVar)]
     enums = [v.name for v in ir.mode if isinstance(v, EnumVar)]
@@ -284,6 +287,26 @@ def sample(ir: RulesetIR, boxes: Sequence[bounds.Box], space: bounds.Box, per_ru
     decider[~ok] = -1
     # The points still looking for their first rule, every earlier rule certainly false there: each
     # rule is evaluated only on those (a rule's own points close at the latest at that rule).
+    if overlap is not None:
+        # A point drawn in rule j's box lies outside every box that misses j's: only the points of
+        # overlapping boxes (and the uniform ones) can match rule i, the others certainly fail it.
+        owner = np.repeat(np.array([-1 if drawn[k][0] is None else drawn[k][0] for k in keep]), counts)
+        open_ = ok.copy()  # still looking for their first rule
+        uniform_pts = owner < 0
+        for i, rule in enumerate(ir.rules):
+            near = uniform_pts.copy()
+            near[~uniform_pts] = overlap[i][owner[~uniform_pts]]
+            idx = np.flatnonzero(near & open_)
+            if idx.size == 0:
+                continue
+            v, c = _Evaluator(reals, enums, X[idx], E[idx], members, atoms).eval(rule.when)
+            hit = v if c is None else v & c
+            decider[idx[hit]] = i
+            open_[idx[hit]] = False
+            if c is not None:
+                decider[idx[~c]] = -1
+                open_[idx[~c]] = False
+        return Sample(reals, enums, X, E, decider)
     idx = np.flatnonzero(ok)
     for i, rule in enumerate(ir.rules):
         if idx.size == 0:
