@@ -114,20 +114,18 @@ class Pass:
         """(i,) bool: the boxes of rules 0..i-1 meet rule i's (conservatively: closed float hulls).
         For files up to `_OVERLAP_MATRIX_MAX` rules the whole lower triangle is computed at once, in
         blocks, on the first call (a few array operations instead of three per rule)."""
-        n = len(self.boxes)
-        if n > self._OVERLAP_MATRIX_MAX:
+        if len(self.boxes) > self._OVERLAP_MATRIX_MAX:
             return self._overlap_rows(slice(i, i + 1), i)[0]
-        if self._overlap is None:
-            self._overlap = np.concatenate([self._overlap_rows(slice(a, min(n, a + 256)), n)
-                                            for a in range(0, n, 256)]) if n else np.zeros((0, 0), bool)
-        return self._overlap[i, :i]
+        return self.overlap_matrix()[i, :i]
 
     def overlap_matrix(self) -> np.ndarray | None:
         """[i, j]: the boxes of rules i and j meet (None for files beyond `_OVERLAP_MATRIX_MAX`)."""
-        if len(self.boxes) > self._OVERLAP_MATRIX_MAX:
+        n = len(self.boxes)
+        if n > self._OVERLAP_MATRIX_MAX:
             return None
         if self._overlap is None:
-            self._overlaps(0)
+            self._overlap = np.concatenate([self._overlap_rows(slice(a, min(n, a + 256)), n)
+                                            for a in range(0, n, 256)]) if n else np.zeros((0, 0), bool)
         return self._overlap
 
     def _overlap_rows(self, rows: slice, upto: int) -> np.ndarray:
