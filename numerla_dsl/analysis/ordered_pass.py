@@ -124,15 +124,19 @@ class Pass:
         if n > self._OVERLAP_MATRIX_MAX:
             return None
         if self._overlap is None:
-            self._overlap = np.concatenate([self._overlap_rows(slice(a, min(n, a + 256)), n)
-                                            for a in range(0, n, 256)]) if n else np.zeros((0, 0), bool)
+            self._overlap = self._overlap_rows(slice(0, n), n)
         return self._overlap
 
     def _overlap_rows(self, rows: slice, upto: int) -> np.ndarray:
-        lo, hi = self._lo[rows][:, None, :], self._hi[rows][:, None, :]
-        ok = np.all(self._lo[None, :upto] <= hi, axis=2) & np.all(self._hi[None, :upto] >= lo, axis=2)
-        if self._enum.shape[1]:
-            ok &= np.all((self._enum[None, :upto] & self._enum[rows][:, None, :]) != 0, axis=2)
+        """[r, j] for the rules r in `rows` and j < upto: their boxes meet (one 2-D comparison per
+        dimension: a reduction over a short last axis costs several times more)."""
+        lo, hi = self._lo[rows], self._hi[rows]
+        ok = np.ones((lo.shape[0], upto), bool)
+        for k in range(lo.shape[1]):
+            ok &= self._lo[None, :upto, k] <= hi[:, k, None]
+            ok &= self._hi[None, :upto, k] >= lo[:, k, None]
+        for k in range(self._enum.shape[1]):
+            ok &= (self._enum[None, :upto, k] & self._enum[rows][:, k, None]) != 0
         return ok
 
     def decides(self, i: int) -> list[str]:

@@ -60,14 +60,16 @@ def _ctl_linear(control: str, bound: Linear) -> Linear:
     """`control - bound` as a linear form in which the control is one more variable."""
     coeffs = {n: -c for n, c in bound.coeffs.items()}
     coeffs[control] = Fraction(1)
-    return Linear(coeffs=coeffs, const=-bound.const)
+    # Built from IR values that are already valid: no validation pass (these are made per rule).
+    return Linear.model_construct(coeffs=coeffs, const=-bound.const)
 
 
 def _ctl_in(p: "Pass", control: str, values) -> Pred:
     if isinstance(p.ir.control(control), SymbolicChoice):
         return EnumIn(var=control, members=[v for v in values if isinstance(v, str)])
     alternatives: list[Pred] = [
-        Cmp(expr=_ctl_linear(control, Linear(const=Fraction(v))), op="==") for v in values if not isinstance(v, str)
+        Cmp.model_construct(expr=Linear.model_construct(coeffs={control: Fraction(1)}, const=-Fraction(v)), op="==")
+        for v in values if not isinstance(v, str)
     ]
     return Or(args=alternatives or [Const(value=False)])
 
