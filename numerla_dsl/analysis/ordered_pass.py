@@ -287,7 +287,17 @@ class Pass:
     # --- boxes --------------------------------------------------------------------------------
 
     def build_boxes(self, assumed: bounds.Box) -> None:
+        """One box per rule: its guard propagated over the assumed box, then the assumptions
+        propagated again inside it (an assumption like `light == unseen => d_ped == -1` empties
+        the box of a rule on `light == unseen and d_ped > 0`, which is then vacuous without the
+        solver). Each box over-approximates the assumed modes where the rule holds; for a rule whose
+        guard is exactly its box (`exact`), a mode satisfying the assumptions is in the box iff the
+        guard holds there."""
         self.boxes = [bounds.pred_box(r.when, assumed) for r in self.ir.rules]
+        if self.ir.assumes:
+            assume = And(args=[a.pred for a in self.ir.assumes])
+            self.boxes = [b if b.is_empty() else bounds.pred_box(assume, b) for b in self.boxes]
+            assumed = bounds.pred_box(assume, assumed)
         self.exact = [bounds.is_exact(r.when) for r in self.ir.rules]
         rows = [self._float_row(b) for b in [*self.boxes, assumed]]
         lo, hi, enum = (np.array([r[k] for r in rows]) for k in range(3))
