@@ -148,8 +148,15 @@ def _one_variable(args, positive: bool) -> list[tuple[str, str, Fraction]] | Non
             return None
         (n, c), = coeffs
         op = a.op if positive else negate_op(a.op)
-        out.append((n, op if c > 0 else _FLIP[op], -a.expr.const / c))
+        out.append((n, op if c.numerator > 0 else _FLIP[op], solve_one(c, a.expr.const)))
     return out
+
+
+def solve_one(c: Fraction, const: Fraction) -> Fraction:
+    """The root -const/c of `c x + const`, without a Fraction division for the common c = +-1."""
+    if c.denominator == 1 and (c.numerator == 1 or c.numerator == -1):
+        return -const if c.numerator == 1 else const
+    return -const / c
 
 
 def _cmp_box(lin: Linear, op: str, box: Box) -> Box:
@@ -161,7 +168,7 @@ def _cmp_box(lin: Linear, op: str, box: Box) -> Box:
         return box
     if len(coeffs) == 1:
         (n, c), = coeffs.items()
-        return _restrict(box, n, op if c > 0 else _FLIP[op], -lin.const / c)
+        return _restrict(box, n, op if c.numerator > 0 else _FLIP[op], solve_one(c, lin.const))
     # One round of propagation: c_j x_j OP -(rest), rest ranging over the box.
     out = box
     for n, c in coeffs.items():

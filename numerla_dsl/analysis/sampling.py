@@ -145,8 +145,8 @@ def _plan(p: Cmp) -> tuple:
     if len(coeffs) == 1:
         # c x + k OP 0 is x OP' t with t = -k/c (OP flipped for c < 0).
         (n, c), = coeffs.items()
-        t = -lin.const / c
-        op = p.op if c > 0 else {"<": ">", "<=": ">=", ">": "<", ">=": "<=", "==": "==", "!=": "!="}[p.op]
+        t = bounds.solve_one(c, lin.const)
+        op = p.op if c.numerator > 0 else {"<": ">", "<=": ">=", ">": "<", ">=": "<=", "==": "==", "!=": "!="}[p.op]
         if op in ("==", "!="):
             try:
                 f = float(t)
