@@ -1,0 +1,115 @@
+"""The interval prefilters (`numerla_dsl.analysis.bounds`): every box they give must contain every
+point of the predicate (soundness), and the shortcuts must agree with the general code.
+
+Points are drawn on a grid of quarters that includes every threshold, so boundaries (strict or not)
+are hit often.
+"""
+
+from __future__ import annotations
+
+import itertools
+from fractions import Fraction
+
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from numerla_dsl.analysis import bounds
+from numerla_dsl.analysis.exact_eval import holds
+from numerla_dsl.ir import And, Cmp, EnumIn, Linear, Not, Or
+from tests.strategies import rulesets
+
+Q = Fraction
+OPS = ["<", "<=", ">", ">=", "==", "!="]
+GRID = [Q(n, 4) for n in range(-24, 25)]  # -6 .. 6 in quarters
+
+
+def inside(box: bounds.Box, point: dict) -> bool:
+    for n, (lo, ls, hi, hs) in box.reals.items():
+        x = point[n]
+        if x < lo or x > hi or (x == lo and ls) or (x == hi and hs):
+            return False
+    return not box.void and all(point[n] in s for n, s in box.enums.items())
+
+
+spans = st.tuples(st.sampled_from(GRID), st.booleans(), st.sampled_from(GRID), st.booleans()).map(
+    lambda t: (min(t[0], t[2]), t[1], max(t[0], t[2]), t[3])
+)
+boxes = st.builds(lambda x, y: bounds.Box({"x": x, "y": y}, {}), spans, spans)
+one_var = st.builds(
+    lambda c, k, op: Cmp(expr=Linear(coeffs={"x": c}, const=k), op=op),
+    st.sampled_from([Q(1), Q(-1), Q(2), Q(-3, 2)]),
+    st.sampled_from(GRID),
+    st.sampled_from(OPS),
+)
+
+
+def points(box: bounds.Box):
+    for x, y in itertools.product(GRID, GRID):
+        p = {"x": x, "y": y}
+        if inside(box, p):
+            yield p
+
+
+@settings(max_examples=200, deadline=None)
+@given(box=boxes, args=st.lists(one_var, min_size=2, max_size=4), positive=st.booleans())
+def test_one_variable_disjunction_is_a_sound_hull_equal_to_the_general_one(box, args, positive):
+    # `Or` when positive, and the same shortcut for a negated `And` (a disjunction of negations).
+    pred = Or(args=args) if positive else And(args=args)
+    fast = bounds.pred_box(pred, box, positive)
+    general = None
+    for a in args:
+        b = bounds.pred_box(a, box, positive)
+        if not b.is_empty():
+            general = b if general is None else general.hull(b)
+    assert fast.is_empty() == (general is None)
+    if general is not None:
+        assert fast.reals == general.reals
+    for p in points(box):
+        if holds(pred, p) == positive:
+            assert inside(fast, p), (p, fast)
+
+
+@settings(max_examples=200, deadline=None)
+@given(a=boxes, b=boxes)
+def test_within_means_every_point_is_inside(a, b):
+    if a.is_empty():
+        return
+    if a.within(b):
+        assert all(inside(b, p) for p in points(a))
+    assert a.within(a)
+
+
+@given(c=st.sampled_from([Q(1), Q(-1), Q(2), Q(-1, 3), Q(7, 2)]), k=st.sampled_from(GRID))
+def test_solve_one_is_the_root(c, k):
+    assert bounds.solve_one(c, k) == -k / c
+
+
+@settings(max_examples=60, deadline=None)
+@given(gen=rulesets(max_rules=6))
+def test_an_exact_guard_is_exactly_its_box(gen):
+    """`is_exact` promises pred_box(when, space) holds exactly the points where `when` holds."""
+    ir = gen.ir
+    space = bounds.space_box(ir)
+    reals = [v for v in ir.mode if v.kind == "real"]
+    enums = [v for v in ir.mode if v.kind != "real"]
+    grids = [sorted({v.lo, v.hi, (v.lo + v.hi) / 2, *[t for t in gen.thresholds.get(v.name, []) if v.lo <= t <= v.hi]})
+             for v in reals]
+    for rule in ir.rules:
+        if not bounds.is_exact(rule.when):
+            continue
+        box = bounds.pred_box(rule.when, space)
+        for combo in itertools.islice(itertools.product(*grids, *[v.members for v in enums]), 400):
+            p = {v.name: x for v, x in zip([*reals, *enums], combo)}
+            assert holds(rule.when, p) == inside(box, p), (rule.name, p)
+
+
+def test_is_exact_on_the_shapes_it_names():
+    x = Cmp(expr=Linear(coeffs={"x": Q(1)}, const=Q(-1)), op="<")
+    xy = Cmp(expr=Linear(coeffs={"x": Q(1), "y": Q(1)}, const=Q(0)), op="<")
+    ne = Cmp(expr=Linear(coeffs={"x": Q(1)}, const=Q(0)), op="!=")
+    light = EnumIn(var="light", members=["red"])
+    assert bounds.is_exact(And(args=[x, light]))
+    assert bounds.is_exact(Not(arg=Or(args=[x, light])))  # a conjunction of negations
+    assert not bounds.is_exact(Or(args=[x, light]))
+    assert not bounds.is_exact(And(args=[x, xy]))
+    assert not bounds.is_exact(ne)

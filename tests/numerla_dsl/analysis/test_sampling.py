@@ -1,0 +1,136 @@
+"""The float prefilters (`numerla_dsl.analysis.sampling`) against exact evaluation.
+
+Every verdict they call certain is used as a proof (a rule decides here, no rule holds there), so a
+certain verdict must be the exact one at that float point: checked for the three-valued evaluator,
+the box table of exact-box rules, the witness search and the sample's deciders, on random rule files
+and on points biased to the guards' thresholds (and one ulp either side) and to the zero sets of
+their multi-variable comparisons.
+"""
+
+from __future__ import annotations
+
+import math
+from fractions import Fraction
+
+import numpy as np
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from numerla_dsl import ir as I
+from numerla_dsl.analysis import bounds, ordered_pass, sampling
+from numerla_dsl.analysis.exact_eval import holds
+from tests.strategies import rulesets
+
+SETTINGS = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+
+def points(gen, seed: int, n: int = 400) -> tuple[list[str], list[str], np.ndarray, np.ndarray]:
+    """Float points in the mode space, a third of their coordinates on thresholds or next to them."""
+    ir = gen.ir
+    rng = np.random.default_rng(seed)
+    reals = [v for v in ir.mode if isinstance(v, I.RealVar)]
+    enums = [v for v in ir.mode if isinstance(v, I.EnumVar)]
+    X = np.empty((n, len(reals)))
+    for k, v in enumerate(reals):
+        # the floats inside the exact range (float(0.44) lies above 11/25)
+        lo, hi = sampling._float_up(v.lo), sampling._float_down(v.hi)
+        col = rng.uniform(lo, hi, n)
+        special = [float(t) for t in gen.thresholds.get(v.name, [])] + [lo, hi]
+        special += [math.nextafter(t, math.inf) for t in special] + [math.nextafter(t, -math.inf) for t in special]
+        special = [t for t in special if v.lo <= Fraction(t) <= v.hi]
+        pick = rng.random(n) < 0.35
+        col[pick] = rng.choice(special, pick.sum())
+        X[:, k] = col
+    # Near ties of multi-variable comparisons: one variable solved for `form == 0` (in floats, so the
+    # value lands within rounding of the zero set, where the evaluator must say "unsure").
+    names = [v.name for v in reals]
+    for m in range(0, n, 3):
+        if not gen.forms:
+            break
+        form = gen.forms[int(rng.integers(len(gen.forms)))]
+        var, c = next(iter(form.coeffs.items()))
+        k = names.index(var)
+        rest = float(form.const) + sum(float(d) * X[m, names.index(u)] for u, d in form.coeffs.items() if u != var)
+        x = -rest / float(c)
+        v = reals[k]
+        if v.lo <= Fraction(x) <= v.hi:
+            X[m, k] = x
+    E = np.stack([rng.integers(0, len(v.members), n) for v in enums], axis=1) if enums else np.zeros((n, 0), np.int64)
+    return names, [v.name for v in enums], X, E
+
+
+def exact_point(ir, reals, enums, X, E, m: int) -> dict:
+    p = {n: Fraction(float(X[m, k])) for k, n in enumerate(reals)}
+    for k, n in enumerate(enums):
+        p[n] = ir.mode[[v.name for v in ir.mode].index(n)].members[int(E[m, k])]
+    return p
+
+
+def built_pass(ir):
+    p = ordered_pass.new_pass(ir, None, 10.0)
+    assumed = bounds.pred_box(I.And(args=[a.pred for a in ir.assumes]), p.space) if ir.assumes else p.space
+    p.build_boxes(assumed)
+    return p, assumed
+
+
+@SETTINGS
+@given(gen=rulesets(max_rules=6), seed=st.integers(0, 2**16))
+def test_certain_verdicts_of_the_evaluator_are_exact(gen, seed):
+    ir = gen.ir
+    reals, enums, X, E = points(gen, seed)
+    members = {v.name: list(v.members) for v in ir.mode if isinstance(v, I.EnumVar)}
+    ev = sampling._Evaluator(reals, enums, X, E, members)
+    for pred in [r.when for r in ir.rules] + [a.pred for a in ir.assumes]:
+        for positive in (True, False):
+            v, c = ev.eval(pred, positive)
+            certain = np.ones(len(X), bool) if c is None else c
+            for m in np.flatnonzero(certain)[:80]:
+                assert bool(v[m]) == (holds(pred, exact_point(ir, reals, enums, X, E, m)) == positive)
+
+
+@SETTINGS
+@given(gen=rulesets(max_rules=6), seed=st.integers(0, 2**16))
+def test_the_box_table_agrees_with_the_guards_where_the_assumptions_hold(gen, seed):
+    ir = gen.ir
+    p, _ = built_pass(ir)
+    reals, enums, X, E = points(gen, seed)
+    for j, rule in enumerate(ir.rules):
+        if not p.box_table.listed[j]:
+            continue
+        fast = p.box_table.holds([j], X, E)[0]
+        for m in range(len(X)):
+            point = exact_point(ir, reals, enums, X, E, m)
+            if all(holds(a.pred, point) for a in ir.assumes):
+                assert bool(fast[m]) == holds(rule.when, point), (rule.name, point)
+
+
+@SETTINGS
+@given(gen=rulesets(max_rules=6), seed=st.integers(0, 2**16))
+def test_a_search_hit_satisfies_its_predicates_exactly(gen, seed):
+    ir = gen.ir
+    p, _ = built_pass(ir)
+    p.live = list(range(len(ir.rules)))
+    for i in range(len(ir.rules)):
+        point = p.search(i, [], p.boxes[i])
+        if point is not None:
+            assert p.decides_at(i, point), (ir.rules[i].name, point)
+    point = p.search(None, [], p.space)
+    if point is not None:
+        assert p.decides_at(None, point)
+
+
+@SETTINGS
+@given(gen=rulesets(max_rules=6), seed=st.integers(0, 2**16))
+def test_sample_deciders_are_exact_and_the_overlap_filter_changes_nothing(gen, seed):
+    ir = gen.ir
+    p, assumed = built_pass(ir)
+    plain = sampling.sample(ir, p.boxes, assumed, seed=seed, table=p.box_table)
+    filtered = sampling.sample(ir, p.boxes, assumed, seed=seed, table=p.box_table, overlap=p.overlap_matrix())
+    assert (plain.decider == filtered.decider).all()
+    members = {v.name: list(v.members) for v in ir.mode if isinstance(v, I.EnumVar)}
+    for m in np.flatnonzero(plain.decider != -1)[:150]:
+        point = plain.point(int(m), members)
+        if not all(holds(a.pred, point) for a in ir.assumes):
+            raise AssertionError(f"a decided sample point breaks the assumptions: {point}")
+        first = next((k for k, r in enumerate(ir.rules) if holds(r.when, point)), -2)
+        assert first == plain.decider[m], (point, first, plain.decider[m])
