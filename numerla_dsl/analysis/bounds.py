@@ -159,6 +159,41 @@ def solve_one(c: Fraction, const: Fraction) -> Fraction:
     return -const / c
 
 
+def _conjunction_in_place(args, box: Box, positive: bool) -> Box | None:
+    """The box of a conjunction of one-variable comparisons and enumeration tests (the usual guard),
+    built in one pass over copies of the box's maps instead of one new box per argument; None when
+    some argument is of another kind (then the general sweep applies)."""
+    reals: dict[str, Span1] | None = None
+    enums: dict[str, frozenset[str]] | None = None
+    for a in args:
+        if isinstance(a, Cmp):
+            op = a.op if positive else negate_op(a.op)
+            coeffs = [(n, c) for n, c in a.expr.coeffs.items() if c != 0]
+            if len(coeffs) > 1:
+                return None
+            if not coeffs:
+                if not _const_cmp(a.expr.const, op):
+                    return _empty_like(box)
+                continue
+            if op == "!=":
+                continue
+            (n, c), = coeffs
+            if reals is None:
+                reals = dict(box.reals)
+            reals[n] = _restrict_span(reals[n], op if c.numerator > 0 else _FLIP[op], solve_one(c, a.expr.const))
+        elif isinstance(a, EnumIn):
+            if enums is None:
+                enums = dict(box.enums)
+            members = frozenset(a.members)
+            enums[a.var] = enums[a.var] & members if positive else enums[a.var] - members
+        elif isinstance(a, Const):
+            if a.value != positive:
+                return _empty_like(box)
+        else:
+            return None
+    return Box(box.reals if reals is None else reals, box.enums if enums is None else enums, box.void)
+
+
 def _cmp_box(lin: Linear, op: str, box: Box) -> Box:
     coeffs = {n: c for n, c in lin.coeffs.items() if c != 0}
     if not coeffs:
@@ -215,6 +250,9 @@ def pred_box(p: Pred, box: Box, positive: bool = True) -> Box:
     if isinstance(p, (And, Or)):
         conj = isinstance(p, And) == positive
         if conj:
+            simple = _conjunction_in_place(p.args, box, positive)
+            if simple is not None:
+                return simple
             out = box
             # A second sweep lets later bounds tighten the propagation through a multi-variable
             # comparison met earlier; with single-variable atoms only, one sweep is the fixpoint.

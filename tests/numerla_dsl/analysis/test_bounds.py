@@ -113,3 +113,27 @@ def test_is_exact_on_the_shapes_it_names():
     assert not bounds.is_exact(Or(args=[x, light]))
     assert not bounds.is_exact(And(args=[x, xy]))
     assert not bounds.is_exact(ne)
+
+
+atoms = st.one_of(
+    one_var,
+    st.builds(lambda c, k, op: Cmp(expr=Linear(coeffs={"y": c}, const=k), op=op),
+              st.sampled_from([Q(1), Q(-2)]), st.sampled_from(GRID), st.sampled_from(OPS)),
+    st.builds(lambda k, op: Cmp(expr=Linear(coeffs={}, const=k), op=op), st.sampled_from(GRID), st.sampled_from(OPS)),
+    st.builds(lambda ms: EnumIn(var="e", members=ms), st.lists(st.sampled_from(["a", "b", "c"]), unique=True)),
+)
+
+
+@settings(max_examples=300, deadline=None)
+@given(x=spans, y=spans, e=st.frozensets(st.sampled_from(["a", "b", "c"])), args=st.lists(atoms, min_size=1, max_size=5),
+       positive=st.booleans())
+def test_a_conjunction_of_atoms_equals_the_atom_by_atom_sweep(x, y, e, args, positive):
+    box = bounds.Box({"x": x, "y": y}, {"e": e})
+    pred = And(args=args) if positive else Or(args=args)  # a negated Or is a conjunction too
+    fast = bounds.pred_box(pred, box, positive)
+    swept = box
+    for a in args:
+        swept = bounds.pred_box(a, swept, positive)
+    assert fast.is_empty() == swept.is_empty()
+    if not fast.is_empty():
+        assert (fast.reals, fast.enums) == (swept.reals, swept.enums)
