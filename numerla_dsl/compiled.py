@@ -667,15 +667,19 @@ class Ruleset:
     ir: I.RulesetIR
     mode_names: list[str]
 
-    def __init__(self, ir: I.RulesetIR):
+    def __init__(self, ir: I.RulesetIR, *, lazy: bool = False):
+        """`lazy`: generate each rule's code for a mode-dependent allowed set on the first decision
+        by that rule (the same code; a one-off cost at that decision). For one-shot users that
+        decide a few modes (the analyses' replays); a monitor keeps the default, all code up front."""
         self.ir = ir
         self.mode_names = [v.name for v in ir.mode]
+        self._lazy = lazy
         self._compile()
 
     # -- construction / serialisation ---------------------------------------------------------
     @classmethod
-    def from_ir(cls, ir: I.RulesetIR) -> "Ruleset":
-        return cls(ir)
+    def from_ir(cls, ir: I.RulesetIR, *, lazy: bool = False) -> "Ruleset":
+        return cls(ir, lazy=lazy)
 
     def to_json(self) -> str:
         return self.ir.model_dump_json(indent=2)
@@ -900,6 +904,16 @@ class Ruleset:
             expr = f"{float(c)!r}*x{p} + ({expr})"
         return expr
 
+    def _deferred(self, plan: _AllowPlan, k: int, env: dict[str, Any], args: str):
+        """A stand-in for `_dynK` that generates and compiles it on its first call, then replaces
+        itself in the generated code's globals (later calls go straight to the real function)."""
+        def first_call(*xs: Any) -> Decision:
+            source = self._plan_code(plan, k, env, args)
+            exec(compile(source, f"<numerla ruleset {self.ir.name} rule {k}>", "exec"), env)  # noqa: S102
+            return env[f"_dyn{k}"](*xs)
+
+        return first_call
+
     def _plan_code(self, plan: _AllowPlan, k: int | None, env: dict[str, Any], args: str) -> str:
         """Generate `_dynK(args)`: the allowed set of a plan whose bounds move with the mode.
 
@@ -1037,6 +1051,9 @@ class Ruleset:
             if plan.is_static:
                 env[f"_D{k}"] = self._static_decision(plan, k)
                 body.append(f"    if {cond}: return _D{k}")
+            elif self._lazy:
+                env[f"_dyn{k}"] = self._deferred(plan, k, env, args)
+                body.append(f"    if {cond}: return _dyn{k}({args})")
             else:
                 dyn.append(self._plan_code(plan, k, env, args))
                 body.append(f"    if {cond}: return _dyn{k}({args})")

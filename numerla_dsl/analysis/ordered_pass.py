@@ -277,11 +277,12 @@ class Pass:
         )
 
     def compiled(self):
-        """The compiled SSC function, built on the first replay (it costs ~1 ms per rule)."""
+        """The compiled SSC function, built on the first replay (lazily: a replay decides a few modes,
+        so only the rules that decide them generate the code of their moving bounds)."""
         if self.ruleset is None:
             from numerla_dsl.compiled import Ruleset
 
-            self.ruleset = Ruleset.from_ir(self.ir)
+            self.ruleset = Ruleset.from_ir(self.ir, lazy=True)
         return self.ruleset
 
     # --- boxes --------------------------------------------------------------------------------

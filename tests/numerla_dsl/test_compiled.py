@@ -41,11 +41,13 @@ def _check_batch(rs: Ruleset, vectors: list[list[float]], singles: list) -> None
 def test_compiled_single_and_batch_agree_with_the_interpreter(data: st.DataObject) -> None:
     gen = data.draw(rulesets())
     rs, oracle = Ruleset.from_ir(gen.ir), Interpreter(gen.ir)
+    lazy = Ruleset.from_ir(gen.ir, lazy=True)  # moving bounds' code generated on first use
     drawn = data.draw(st.lists(modes(gen), min_size=5, max_size=30))
     vectors, singles = [], []
     for m in drawn:
         compiled, expected = rs.decide(m), oracle.decide(m)
         assert_same_decision(compiled, expected, f"mode {m}")
+        assert_same_decision(lazy.decide(m), expected, f"lazy, mode {m}")
         v = as_vector(gen.ir, m)
         if v is not None:
             assert_same_decision(rs.decide(v), expected, f"vector {v}")
