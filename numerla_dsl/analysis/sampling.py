@@ -122,9 +122,13 @@ class _Evaluator:
             decided = ~acc if conj else acc
             return np.where(decided, not conj, val), decided | ~unsure
         if isinstance(p, EnumIn):
-            names = self.members[p.var]
-            idx = [names.index(m) for m in p.members if m in names]
-            val = np.isin(self.E[:, self.ecol[p.var]], idx)
+            hit = self.atoms.get(id(p))
+            if hit is None or hit[0] is not p:  # a membership table over the member indices
+                names = self.members[p.var]
+                table = np.zeros(len(names), bool)
+                table[[names.index(m) for m in p.members if m in names]] = True
+                hit = self.atoms[id(p)] = (p, table)
+            val = hit[1][self.E[:, self.ecol[p.var]]]
             return (val if positive else ~val), None
         if isinstance(p, Not):
             return self.eval(p.arg, not positive)

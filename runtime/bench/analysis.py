@@ -165,9 +165,9 @@ def run(quick: bool) -> list[BenchResult]:
         )
         from numerla_dsl.compiled import Ruleset
 
-        compile_s = _time(lambda: Ruleset.from_ir(ir), 1)
+        compile_s = _time(lambda: Ruleset.from_ir(ir, lazy=True), 1)
         results.append(
-            BenchResult("analysis", f"  of which Ruleset.from_ir {n} rules (replays)", compile_s, "s",
+            BenchResult("analysis", f"  of which Ruleset.from_ir {n} rules (replays, lazy)", compile_s, "s",
                         baseline=value, baseline_name="run_all")
         )
         sizes.append(n)
