@@ -294,13 +294,12 @@ def sample(ir: RulesetIR, boxes: Sequence[bounds.Box], space: bounds.Box, per_ru
     if overlap is not None:
         # A point drawn in rule j's box lies outside every box that misses j's: only the points of
         # overlapping boxes (and the uniform ones) can match rule i, the others certainly fail it.
-        owner = np.repeat(np.array([-1 if drawn[k][0] is None else drawn[k][0] for k in keep]), counts)
+        n = len(ir.rules)
+        owner = np.repeat(np.array([n if drawn[k][0] is None else drawn[k][0] for k in keep]), counts)
+        meets = np.concatenate([overlap, np.ones((n, 1), bool)], axis=1)  # column n: the uniform points
         open_ = ok.copy()  # still looking for their first rule
-        uniform_pts = owner < 0
         for i, rule in enumerate(ir.rules):
-            near = uniform_pts.copy()
-            near[~uniform_pts] = overlap[i][owner[~uniform_pts]]
-            idx = np.flatnonzero(near & open_)
+            idx = np.flatnonzero(meets[i][owner] & open_)
             if idx.size == 0:
                 continue
             v, c = _Evaluator(reals, enums, X[idx], E[idx], members, atoms).eval(rule.when)
