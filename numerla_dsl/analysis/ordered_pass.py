@@ -8,6 +8,17 @@ whose box is disjoint cannot hold there; a vacuous or shadowed rule is implied f
 so it leaves the prefix for good). The prefix is built incrementally as the pass goes down the
 rules: `live` grows by one rule at a time, and only its overlapping part enters a query.
 
+Cheap proofs come before the solver, cheapest first (measured on the 1000-rule benchmark file:
+they leave about 20 of 1000 rules to Z3):
+* the boxes (tightened by the assumptions) and their float hulls, with the overlap matrix of all
+  pairs computed at once: empty box = vacuous; disjoint boxes never take modes from each other;
+* a rule whose guard is exactly its box and whose box contains a later rule's box catches it
+  (`container`), a minimal catching set of one;
+* the sample (`sampling.sample`): points where a rule certainly decides, or no rule holds;
+* seeded random points of a box (`search`), the earlier exact-box rules tested all at once
+  through `sampling.BoxTable`, the others by the three-valued float evaluator.
+A float verdict counts only when it is certain, which makes it exact at that (rational) point.
+
 Order of the pass: SSC108 (assumptions), then per rule SSC103, SSC102, SSC104, SSC105, then the
 region where no rule holds: SSC101 / SSC106 and the `otherwise` (or fallback) SSC104 / SSC105, and
 finally SSC107 for every check that stayed undecided.
