@@ -9,7 +9,7 @@ so a verdict here is as exact as the solver's; an undecided case goes to the sol
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Optional
 
@@ -26,8 +26,14 @@ class Box:
     reals: dict[str, Span1]
     enums: dict[str, frozenset[str]]
     void: bool = False  # known empty (a false constant), whatever the intervals say
+    _empty: Optional[bool] = field(default=None, compare=False, repr=False)  # `is_empty`, once known
 
     def is_empty(self) -> bool:
+        if self._empty is None:
+            object.__setattr__(self, "_empty", self._compute_empty())  # a cache on an immutable box
+        return self._empty  # type: ignore[return-value]
+
+    def _compute_empty(self) -> bool:
         if self.void:
             return True
         for lo, ls, hi, hs in self.reals.values():

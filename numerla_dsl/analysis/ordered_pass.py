@@ -68,6 +68,7 @@ class Pass:
     reach: dict[str, bounds.Box] = field(default_factory=dict)  # requirement -> where it can break
     empty_preds: dict[tuple, Pred] = field(default_factory=dict)  # allowed set -> "it is empty"
     allow_reach: dict[tuple, bool] = field(default_factory=dict)  # (requirement, set) -> can break it
+    control_sets: dict[tuple, Pred] = field(default_factory=dict)  # (control, values) -> "in values"
     # The boxes as float arrays, rounded outwards, for a vectorised overlap test.
     _lo: np.ndarray | None = None
     _hi: np.ndarray | None = None

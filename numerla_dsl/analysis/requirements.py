@@ -65,6 +65,16 @@ def _ctl_linear(control: str, bound: Linear) -> Linear:
 
 
 def _ctl_in(p: "Pass", control: str, values) -> Pred:
+    """`control` takes one of `values`, as a predicate with the control as a variable (built once
+    per value list: the same lists recur in every rule's violation)."""
+    key = (control, tuple(values))
+    pred = p.control_sets.get(key)
+    if pred is None:
+        pred = p.control_sets[key] = _ctl_in_new(p, control, values)
+    return pred
+
+
+def _ctl_in_new(p: "Pass", control: str, values) -> Pred:
     if isinstance(p.ir.control(control), SymbolicChoice):
         return EnumIn(var=control, members=[v for v in values if isinstance(v, str)])
     alternatives: list[Pred] = [
