@@ -2,7 +2,7 @@
 
 Files of 10, 100 and 1000 rules over 5 mode variables (4 real, 1 enumeration), one discrete action,
 one moving-bound param and two requirements, generated with a fixed seed (see `generate`).
-Each figure is the full `run_all` time (best of a few runs; it includes building the compiled
+Each figure is the full `run_all` time (best of 5 runs; it includes building the compiled
 function for the replays, reported separately too); its baseline, measured in the same run, is the
 naive approach: a fresh solver (space, assumptions, query) for every rule query, without prefilters
 or overlap filtering (for 1000 rules measured on every 10th rule and scaled, see `naive`). The growth with the rule count is reported as the exponent of a power law fitted to
@@ -133,13 +133,17 @@ def naive(ir, stride: int = 1) -> float:
     return once + (time.perf_counter() - start) * stride
 
 
-def _time(fn, repeat: int) -> float:
-    best = math.inf
+def _times(fn, repeat: int) -> list[float]:
+    out = []
     for _ in range(repeat):
         t = time.perf_counter()
         fn()
-        best = min(best, time.perf_counter() - t)
-    return best
+        out.append(time.perf_counter() - t)
+    return sorted(out)
+
+
+def _time(fn, repeat: int) -> float:
+    return _times(fn, repeat)[0]
 
 
 def run(quick: bool) -> list[BenchResult]:
@@ -154,15 +158,21 @@ def run(quick: bool) -> list[BenchResult]:
         ir, diags = check(generate(n), f"generated_{n}.ssc")
         if ir is None:
             raise RuntimeError(f"the generated {n}-rule file does not pass the front end: {diags[:3]}")
-        repeat = 1 if quick else 3
+        repeat = 1 if quick else 5  # best of 5: single runs on these machines vary by +-20%
         run_all(ir, options)  # warm-up: imports, first z3 context
-        value = _time(lambda: run_all(ir, options), repeat)
+        runs = _times(lambda: run_all(ir, options), repeat)
+        value = runs[0]
         base = naive(ir, stride=1 if n < 1000 else (20 if quick else 10))
         goal = {100: "<= 0.2 s", 1000: "<= 1 s"}.get(n)
         results.append(
             BenchResult("analysis", f"run_all {n} rules", value, "s", baseline=base,
                         baseline_name="naive: fresh solver per query", goal=goal)
         )
+        if len(runs) > 1:
+            results.append(
+                BenchResult("analysis", f"  run_all {n} rules, median of {len(runs)}", runs[len(runs) // 2], "s",
+                            baseline=base, baseline_name="naive: fresh solver per query")
+            )
         from numerla_dsl.compiled import Ruleset
 
         compile_s = _time(lambda: Ruleset.from_ir(ir, lazy=True), 1)
