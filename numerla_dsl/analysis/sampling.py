@@ -16,6 +16,7 @@ assumed space box; seeded, so the analysis is deterministic.
 
 from __future__ import annotations
 
+import operator
 from dataclasses import dataclass
 from fractions import Fraction
 from typing import Sequence
@@ -177,32 +178,16 @@ def _float_down(q: Fraction) -> float:
     return f if Fraction(f) <= q else float(np.nextafter(f, -np.inf))
 
 
+# The comparison operators by their IR spelling (they apply elementwise to numpy arrays).
+_OPS = {"<": operator.lt, "<=": operator.le, ">": operator.gt, ">=": operator.ge, "==": operator.eq, "!=": operator.ne}
+
+
 def _against(x: np.ndarray, op: str, f: float) -> np.ndarray:
-    if op == "<":
-        return x < f
-    if op == "<=":
-        return x <= f
-    if op == ">":
-        return x > f
-    if op == ">=":
-        return x >= f
-    if op == "==":
-        return x == f
-    return x != f
+    return _OPS[op](x, f)
 
 
 def _apply(sgn: np.ndarray, op: str) -> np.ndarray:
-    if op == "<":
-        return sgn < 0
-    if op == "<=":
-        return sgn <= 0
-    if op == ">":
-        return sgn > 0
-    if op == ">=":
-        return sgn >= 0
-    if op == "==":
-        return sgn == 0
-    return sgn != 0
+    return _OPS[op](sgn, 0)
 
 
 @dataclass
