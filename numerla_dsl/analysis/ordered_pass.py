@@ -62,6 +62,9 @@ class Pass:
     _probes: dict[int, tuple[str, bool]] = field(default_factory=dict)  # (answer, earlier rules checked)
     sample: sampling.Sample | None = None
     atoms: dict = field(default_factory=dict)  # comparisons planned for float evaluation (sampling)
+    # The searches' random points: one seeded generator, drawn in the pass's fixed order, so the
+    # analysis is deterministic (a generator per search cost more than the search's arithmetic).
+    rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
     _when: dict[tuple[int, bool, Fraction], str] = field(default_factory=dict)
     _prefix: dict[int, tuple[int, list[int]]] = field(default_factory=dict)
     _overlap: np.ndarray | None = None  # [i, j]: the boxes of rules i and j meet
@@ -242,7 +245,7 @@ class Pass:
                 fixed = {n: np.repeat(self.sample.X[rows, k], reps) for k, n in enumerate(self.sample.reals)}
                 fixed.update({n: np.repeat(self.sample.E[rows, k], reps) for k, n in enumerate(self.sample.enums)})
                 point = sampling.search(narrowed, [extra], [], {**self.members, **(self.choice_names or {})},
-                                        choices, count=rows.size * reps, seed=0 if i is None else i + 1,
+                                        choices, count=rows.size * reps, rng=self.rng,
                                         atoms=self.atoms, fixed=fixed)
                 if point is not None:
                     return point
@@ -266,7 +269,7 @@ class Pass:
             return self.box_rules_hold(boxed, reals, enums, X, E)
 
         return sampling.search(box, true + extra, false, {**self.members, **(self.choice_names or {})},
-                               choices, seed=len(self.ir.rules) if i is None else i, atoms=self.atoms,
+                               choices, rng=self.rng, atoms=self.atoms,
                                partial=partial, excluded=any_holds if boxed else None)
 
     def box_rules_hold(self, rules: list[int], reals: list[str], enums: list[str], X: np.ndarray,

@@ -16,6 +16,7 @@ assumed space box; seeded, so the analysis is deterministic.
 
 from __future__ import annotations
 
+import math
 import operator
 from dataclasses import dataclass
 from fractions import Fraction
@@ -169,13 +170,17 @@ def _plan(p: Cmp) -> tuple:
 
 
 def _float_up(q: Fraction) -> float:
+    """The smallest float >= q (compared on integers: a Fraction built from the float costs more)."""
     f = float(q)
-    return f if Fraction(f) >= q else float(np.nextafter(f, np.inf))
+    n, d = f.as_integer_ratio()
+    return f if n * q.denominator >= q.numerator * d else math.nextafter(f, math.inf)
 
 
 def _float_down(q: Fraction) -> float:
+    """The largest float <= q."""
     f = float(q)
-    return f if Fraction(f) <= q else float(np.nextafter(f, -np.inf))
+    n, d = f.as_integer_ratio()
+    return f if n * q.denominator <= q.numerator * d else math.nextafter(f, -math.inf)
 
 
 # The comparison operators by their IR spelling (they apply elementwise to numpy arrays).
@@ -203,23 +208,26 @@ class BoxTable:
     bits: np.ndarray  # (n_rules, n_enums) member bit masks
     listed: list[bool]  # rule j is in the table
 
+    def __post_init__(self) -> None:
+        # For floats, `x > lo` is `x >= nextafter(lo, inf)`: one closed comparison per side.
+        self._lo_in = np.where(self.lo_ge, self.lo, np.nextafter(self.lo, np.inf))
+        self._hi_in = np.where(self.hi_le, self.hi, np.nextafter(self.hi, -np.inf))
+
     def holds(self, rules, X: np.ndarray, E: np.ndarray) -> np.ndarray:
         """(len(rules), K): rule j holds at point k (X, E columns in mode declaration order)."""
         js = np.asarray(rules)
-        Xm = X[None, :, :]
-        lo, hi = self.lo[js][:, None, :], self.hi[js][:, None, :]
-        inside = np.where(self.lo_ge[js][:, None, :], Xm >= lo, Xm > lo)
-        inside &= np.where(self.hi_le[js][:, None, :], Xm <= hi, Xm < hi)
-        hit = inside.all(axis=2)
+        hit = np.ones((len(js), X.shape[0]), bool)
+        lo, hi = self._lo_in[js], self._hi_in[js]
+        for k in range(X.shape[1]):
+            hit &= X[None, :, k] >= lo[:, k, None]
+            hit &= X[None, :, k] <= hi[:, k, None]
         for k in range(E.shape[1]):
             hit &= ((self.bits[js, k][:, None] >> E[None, :, k]) & 1).astype(bool)
         return hit
 
     def inner(self, j: int) -> tuple[np.ndarray, np.ndarray]:
         """The smallest and largest floats inside rule j's box, per real column."""
-        lo = np.where(self.lo_ge[j], self.lo[j], np.nextafter(self.lo[j], np.inf))
-        hi = np.where(self.hi_le[j], self.hi[j], np.nextafter(self.hi[j], -np.inf))
-        return lo, hi
+        return self._lo_in[j], self._hi_in[j]
 
 
 def sample(ir: RulesetIR, boxes: Sequence[bounds.Box], space: bounds.Box, per_rule: int = 16,
@@ -318,14 +326,14 @@ def search(
     members: dict[str, list[str]],
     choices: dict[str, list] | None = None,
     count: int = 64,
-    seed: int = 0,
+    rng: np.random.Generator | None = None,
     atoms: dict | None = None,
     partial: list | None = None,
     fixed: dict[str, np.ndarray] | None = None,
     excluded=None,
 ) -> dict[str, Fraction | str] | None:
     """An exact point of `box` where every `true` predicate certainly holds and every `false` one
-    certainly fails, among `count` seeded random points (the box's center first), or None.
+    certainly fails, among `count` random points of `rng` (the box's center first), or None.
     With `partial` (a list), a point where only the `true` ones certainly hold is appended to it.
     `fixed` gives some dimensions' values (floats, or member indices for an enumeration) for all
     `count` points instead of drawing them. `excluded(reals, enums, X, E)`, if given, marks more
@@ -339,7 +347,7 @@ def search(
     """
     if box.is_empty():
         return None
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(0) if rng is None else rng
     reals = list(box.reals)
     enums = list(box.enums)
     choices = choices or {}
