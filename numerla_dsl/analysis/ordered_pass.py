@@ -68,6 +68,8 @@ class Pass:
     _when: dict[tuple[int, bool, Fraction], str] = field(default_factory=dict)
     _prefix: dict[int, tuple[int, list[int]]] = field(default_factory=dict)
     _overlap: np.ndarray | None = None  # [i, j]: the boxes of rules i and j meet
+    _live_mask: np.ndarray | None = None  # rule j is in `live` (the first `_live_marked` entries)
+    _live_marked: int = 0
     reach: dict[str, bounds.Box] = field(default_factory=dict)  # requirement -> where it can break
     empty_preds: dict[tuple, Pred] = field(default_factory=dict)  # allowed set -> "it is empty"
     allow_reach: dict[tuple, bool] = field(default_factory=dict)  # (requirement, set) -> can break it
@@ -117,9 +119,12 @@ class Pass:
         known = bisect.bisect_left(self.live, i)  # live rules before i (`live` is ascending)
         cached = self._prefix.get(i)
         if cached is None or cached[0] != known:
-            ok = np.zeros(i, bool)
-            ok[self.live[:known]] = True
-            ok &= self._overlaps(i)
+            if self._live_mask is None or len(self._live_mask) != len(self.boxes):
+                self._live_mask, self._live_marked = np.zeros(len(self.boxes), bool), 0
+            if self._live_marked < len(self.live):  # `live` only grows at its end
+                self._live_mask[self.live[self._live_marked:]] = True
+                self._live_marked = len(self.live)
+            ok = self._live_mask[:i] & self._overlaps(i)
             cached = self._prefix[i] = (known, np.flatnonzero(ok).tolist())
         return cached[1]
 
