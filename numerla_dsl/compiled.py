@@ -338,6 +338,9 @@ class _Row:
         return v > 0 if self.strict else v >= 0
 
 
+_ONE, _MINUS_ONE = Fraction(1), Fraction(-1)
+_ORDER_OPS = frozenset(("<", "<=", ">", ">="))
+
 # NNF trees: ("row", id) | ("enum", pos, frozenset) | ("const", bool) | ("and", [..]) | ("or", [..])
 _Tree = tuple
 
@@ -352,7 +355,7 @@ class _Compiler:
         self.pos = {v.name: i for i, v in enumerate(ir.mode)}
         self.vars = {v.name: v for v in ir.mode}
         self.rows: list[_Row] = []
-        self.row_ids: dict[_Row, int] = {}
+        self.row_ids: dict[tuple, int] = {}
         # |x| <= mag[p] for every in-space mode, for the error bounds of multi-variable rows.
         self.mag = [
             float(max(abs(v.lo), abs(v.hi))) * (1 + 4 * _U) if isinstance(v, I.RealVar) else 0.0
@@ -374,30 +377,52 @@ class _Compiler:
         const = lin.const if type(lin.const) is Fraction else Fraction(lin.const)
         return {p: c for p, c in coeffs.items() if c != 0}, const
 
+    def _one_row(self, p: int, up: bool, const: Fraction, strict: bool) -> _Tree:
+        """The row `x_p + const > 0` (`up`) or `-x_p + const > 0` (or >= 0), already canonical."""
+        th = float_threshold(-const if up else const, (">" if strict else ">=") if up else ("<" if strict else "<="))
+        if isinstance(th, bool):  # beyond the float range: a constant
+            return ("const", th)
+        key = (((p, 1 if up else -1, 1),), const.numerator, const.denominator, strict)
+        rid = self.row_ids.get(key)
+        if rid is None:
+            rid = self.row_ids[key] = len(self.rows)
+            self.rows.append(_Row(((p, _ONE if up else _MINUS_ONE),), const, strict))
+        return ("row", rid)
+
     def row(self, coeffs: dict[int, Fraction], const: Fraction, strict: bool) -> _Tree:
         """The atom `coeffs.x + const > 0` (or >= 0), registered once; constant atoms fold."""
         if not coeffs:
             return ("const", const > 0 if strict else const >= 0)
         items = sorted(coeffs.items())
-        scale = abs(items[0][1])  # a positive scale keeps the sign: canonical key for sharing
-        if scale != 1:
+        first = items[0][1]
+        if not (first.denominator == 1 and (first.numerator == 1 or first.numerator == -1)):
+            scale = abs(first)  # a positive scale keeps the sign: canonical key for sharing
             items = [(p, c / scale) for p, c in items]
             const = const / scale
         items = tuple(items)
         if len(items) == 1:
-            t = -const if items[0][1] > 0 else const  # the coefficient is +1 or -1 now
-            op = (">" if strict else ">=") if items[0][1] > 0 else ("<" if strict else "<=")
-            th = float_threshold(t, op)
+            up = items[0][1].numerator > 0  # the coefficient is +1 or -1 now
+            th = float_threshold(-const if up else const, (">" if strict else ">=") if up else ("<" if strict else "<="))
             if isinstance(th, bool):  # beyond the float range: a constant
                 return ("const", th)
-        r = _Row(items, const, strict)
-        rid = self.row_ids.get(r)
+        # Keyed on integers: hashing Fractions (a modular inverse each) was a tenth of compiling.
+        key = (tuple((p, c.numerator, c.denominator) for p, c in items), const.numerator, const.denominator, strict)
+        rid = self.row_ids.get(key)
         if rid is None:
-            rid = self.row_ids[r] = len(self.rows)
-            self.rows.append(r)
+            rid = self.row_ids[key] = len(self.rows)
+            self.rows.append(_Row(items, const, strict))
         return ("row", rid)
 
     def cmp(self, coeffs: dict[int, Fraction], const: Fraction, op: str) -> _Tree:
+        if len(coeffs) == 1 and op in _ORDER_OPS:
+            # One variable: `c x + const OP 0` as the canonical row `+-x + k > 0` (or >= 0) directly,
+            # without the negated copies the general path builds for `<` and `<=`.
+            (p, c), = coeffs.items()
+            flip = op == "<" or op == "<="
+            unit = c.denominator == 1 and (c.numerator == 1 or c.numerator == -1)
+            k = const if unit else const / abs(c)
+            up = (c.numerator > 0) != flip
+            return self._one_row(p, up, -k if flip else k, op == ">" or op == "<")
         if op == ">":
             return self.row(coeffs, const, True)
         if op == ">=":
