@@ -863,9 +863,10 @@ class Ruleset:
         """A Python boolean expression for row `rid` over locals x0, x1, ... (exact, see module doc)."""
         row = self._comp.rows[rid]
         if len(row.coeffs) == 1:
-            p, c = row.coeffs[0]
-            t = -row.const / c
-            op = (">" if row.strict else ">=") if c > 0 else ("<" if row.strict else "<=")
+            p, c = row.coeffs[0]  # c is +1 or -1 (canonical rows)
+            up = c.numerator > 0
+            t = -row.const if up else row.const
+            op = (">" if row.strict else ">=") if up else ("<" if row.strict else "<=")
             th = float_threshold(t, op)
             assert not isinstance(th, bool)  # constant rows were folded at compile time
             return f"(x{p} {th[0]} {th[1]!r})"
