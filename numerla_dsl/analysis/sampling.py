@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 import operator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Sequence
 
@@ -207,6 +207,7 @@ class BoxTable:
     hi_le: np.ndarray
     bits: np.ndarray  # (n_rules, n_enums) member bit masks
     listed: list[bool]  # rule j is in the table
+    _tests: dict[int, tuple] = field(default_factory=dict, init=False, repr=False)  # `holds_at`, per rule
 
     def __post_init__(self) -> None:
         # For floats, `x > lo` is `x >= nextafter(lo, inf)`: one closed comparison per side.
@@ -228,6 +229,29 @@ class BoxTable:
     def inner(self, j: int) -> tuple[np.ndarray, np.ndarray]:
         """The smallest and largest floats inside rule j's box, per real column."""
         return self._lo_in[j], self._hi_in[j]
+
+    def holds_at(self, j: int, X: np.ndarray, E: np.ndarray, idx: np.ndarray, space: tuple) -> np.ndarray:
+        """(len(idx),): rule j holds at the points `idx` of X, E, which lie in `space` (the inner
+        float bounds and member counts of the sampled box): only the columns rule j's box narrows
+        are compared."""
+        tests = self._tests.get(j)
+        if tests is None:
+            lo_s, hi_s, sizes = space
+            reals = [(k, self._lo_in[j, k], self._hi_in[j, k]) for k in range(self.lo.shape[1])
+                     if self._lo_in[j, k] > lo_s[k] or self._hi_in[j, k] < hi_s[k]]
+            enums = []
+            for k, size in enumerate(sizes):
+                member = (int(self.bits[j, k]) >> np.arange(size)) & 1
+                if not member.all():
+                    enums.append((k, member.astype(bool)))
+            tests = self._tests[j] = (reals, enums)
+        hit = np.ones(len(idx), bool)
+        for k, lo, hi in tests[0]:
+            col = X[idx, k]
+            hit &= (col >= lo) & (col <= hi)
+        for k, member in tests[1]:
+            hit &= member[E[idx, k]]
+        return hit
 
 
 def sample(ir: RulesetIR, boxes: Sequence[bounds.Box], space: bounds.Box, per_rule: int = 16,
@@ -288,12 +312,20 @@ def sample(ir: RulesetIR, boxes: Sequence[bounds.Box], space: bounds.Box, per_ru
         # A point drawn in rule j's box lies outside every box that misses j's: only the points of
         # overlapping boxes (and the uniform ones) can match rule i, the others certainly fail it.
         n = len(ir.rules)
+        # The sampled points' column ranges: a box bound outside them cannot reject any point.
+        space_bounds = (X.min(axis=0), X.max(axis=0), [len(members[e]) for e in enums])
         owner = np.repeat(np.array([n if drawn[k][0] is None else drawn[k][0] for k in keep]), counts)
         meets = np.concatenate([overlap, np.ones((n, 1), bool)], axis=1)  # column n: the uniform points
         open_ = ok.copy()  # still looking for their first rule
         for i, rule in enumerate(ir.rules):
             idx = np.flatnonzero(meets[i][owner] & open_)
             if idx.size == 0:
+                continue
+            if table is not None and table.listed[i]:
+                # the remaining points satisfy the assumptions: in the box iff the guard holds
+                hit = table.holds_at(i, X, E, idx, space_bounds)
+                decider[idx[hit]] = i
+                open_[idx[hit]] = False
                 continue
             v, c = _Evaluator(reals, enums, X[idx], E[idx], members, atoms).eval(rule.when)
             hit = v if c is None else v & c

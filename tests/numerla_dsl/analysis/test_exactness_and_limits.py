@@ -85,14 +85,15 @@ fallback throttle = -1.0, speed = 0
 
 
 def test_time_out_gives_ssc107_quickly_and_claims_nothing() -> None:
-    ir, _ = check(generate(400, seed=5), "big.ssc")
+    # 1000 rules take about 0.7 s here: a 0.02 s time-out cannot be met on any machine this runs on.
+    ir, _ = check(generate(1000, seed=5), "big.ssc")
     start = time.monotonic()
-    found = run_all(ir, LintOptions(timeout=0.2))
+    found = run_all(ir, LintOptions(timeout=0.02))
     elapsed = time.monotonic() - start
     codes = {d.code for d in found}
     assert "SSC107" in codes
     assert "SSC106" not in codes  # "otherwise is unreachable" is not claimed on an undecided check
-    assert elapsed < 0.2 + 5.0  # the time-out bounds the work (plus set-up), on a busy CI machine
+    assert elapsed < 0.02 + 5.0  # the time-out bounds the work (plus set-up), on a busy CI machine
     slow = next(d for d in found if d.code == "SSC107")
     assert "time-out" in slow.message
 
