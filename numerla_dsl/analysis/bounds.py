@@ -82,13 +82,6 @@ class Box:
         enums = {n: s | other.enums[n] for n, s in self.enums.items()}
         return Box(reals, enums)
 
-    def center(self, members: dict[str, list[str]]) -> dict[str, Fraction | str]:
-        """A mode inside a non-empty box: the midpoint of each interval, the first member of each set."""
-        point: dict[str, Fraction | str] = {n: (lo + hi) / 2 for n, (lo, _, hi, _) in self.reals.items()}
-        for n, s in self.enums.items():
-            point[n] = next(m for m in members[n] if m in s)
-        return point
-
 
 def space_box(ir: RulesetIR) -> Box:
     reals: dict[str, Span1] = {}

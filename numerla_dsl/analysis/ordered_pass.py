@@ -27,7 +27,6 @@ finally SSC107 for every check that stayed undecided.
 from __future__ import annotations
 
 import bisect
-import itertools
 import math
 from dataclasses import dataclass, field
 from fractions import Fraction
@@ -58,7 +57,7 @@ class Pass:
     exact: list[bool] = field(default_factory=list)  # rule i's guard is exactly its box
     status: list[RuleStatus] = field(default_factory=list)
     live: list[int] = field(default_factory=list)  # earlier rules that may decide, in order
-    choice_names: dict[str, list[str]] | None = None  # symbolic controls' choices (box centers)
+    choice_names: dict[str, list[str]] | None = None  # symbolic controls' choices
     _probes: dict[int, tuple[str, bool]] = field(default_factory=dict)  # (answer, earlier rules checked)
     sample: sampling.Sample | None = None
     atoms: dict = field(default_factory=dict)  # comparisons planned for float evaluation (sampling)
@@ -74,10 +73,17 @@ class Pass:
     empty_preds: dict[tuple, Pred] = field(default_factory=dict)  # allowed set -> "it is empty"
     allow_reach: dict[tuple, bool] = field(default_factory=dict)  # (requirement, set) -> can break it
     control_sets: dict[tuple, Pred] = field(default_factory=dict)  # (control, values) -> "in values"
+    box_table: sampling.BoxTable | None = None  # the exact-box rules as float thresholds
     # The boxes as float arrays, rounded outwards, for a vectorised overlap test.
     _lo: np.ndarray | None = None
     _hi: np.ndarray | None = None
     _enum: np.ndarray | None = None
+
+    @property
+    def dimension_members(self) -> dict[str, list[str]]:
+        """The members of every enumerated dimension a box can have: mode enumerations and symbolic
+        controls (requirement checks lift controls to variables)."""
+        return {**self.members, **(self.choice_names or {})}
 
     @property
     def path(self) -> str | None:
@@ -132,8 +138,8 @@ class Pass:
 
     def _overlaps(self, i: int) -> np.ndarray:
         """(i,) bool: the boxes of rules 0..i-1 meet rule i's (conservatively: closed float hulls).
-        For files up to `_OVERLAP_MATRIX_MAX` rules the whole lower triangle is computed at once, in
-        blocks, on the first call (a few array operations instead of three per rule)."""
+        For files up to `_OVERLAP_MATRIX_MAX` rules the whole matrix is computed at once on the
+        first call (a few array operations instead of three per rule)."""
         if len(self.boxes) > self._OVERLAP_MATRIX_MAX:
             return self._overlap_rows(slice(i, i + 1), i)[0]
         return self.overlap_matrix()[i, :i]
@@ -211,18 +217,6 @@ class Pass:
         self._probes[i] = known
         return known[0]
 
-    def candidates(self, box: bounds.Box, limit: int = 16):
-        """Exact points of a non-empty box: its real center with the enumerations' members (and the
-        symbolic controls' choices) combined, at most `limit` of them."""
-        center = box.center({**self.members, **(self.choice_names or {})})
-        order = {**self.members, **(self.choice_names or {})}
-        names = list(box.enums)
-        sets = [[m for m in order[n] if m in box.enums[n]] for n in names]
-        for k, combo in enumerate(itertools.product(*sets)):
-            if k >= limit:
-                return
-            yield {**center, **dict(zip(names, combo))}
-
     def find_point(
         self,
         i: int | None,
@@ -249,7 +243,7 @@ class Pass:
                 reps = 8
                 fixed = {n: np.repeat(self.sample.X[rows, k], reps) for k, n in enumerate(self.sample.reals)}
                 fixed.update({n: np.repeat(self.sample.E[rows, k], reps) for k, n in enumerate(self.sample.enums)})
-                point = sampling.search(narrowed, [extra], [], {**self.members, **(self.choice_names or {})},
+                point = sampling.search(narrowed, [extra], [], self.dimension_members,
                                         choices, count=rows.size * reps, rng=self.rng,
                                         atoms=self.atoms, fixed=fixed)
                 if point is not None:
@@ -273,7 +267,7 @@ class Pass:
         def any_holds(reals: list[str], enums: list[str], X: np.ndarray, E: np.ndarray) -> np.ndarray:
             return self.box_rules_hold(boxed, reals, enums, X, E)
 
-        return sampling.search(box, true + extra, false, {**self.members, **(self.choice_names or {})},
+        return sampling.search(box, true + extra, false, self.dimension_members,
                                choices, rng=self.rng, atoms=self.atoms,
                                partial=partial, excluded=any_holds if boxed else None)
 
