@@ -379,7 +379,8 @@ class _Compiler:
 
     def _one_row(self, p: int, up: bool, const: Fraction, strict: bool) -> _Tree:
         """The row `x_p + const > 0` (`up`) or `-x_p + const > 0` (or >= 0), already canonical."""
-        th = float_threshold(-const if up else const, (">" if strict else ">=") if up else ("<" if strict else "<="))
+        op = (">" if strict else ">=") if up else ("<" if strict else "<=")
+        th = float_threshold(-const if up else const, op)
         if isinstance(th, bool):  # beyond the float range: a constant
             return ("const", th)
         key = (((p, 1 if up else -1, 1),), const.numerator, const.denominator, strict)
@@ -402,7 +403,8 @@ class _Compiler:
         items = tuple(items)
         if len(items) == 1:
             up = items[0][1].numerator > 0  # the coefficient is +1 or -1 now
-            th = float_threshold(-const if up else const, (">" if strict else ">=") if up else ("<" if strict else "<="))
+            op = (">" if strict else ">=") if up else ("<" if strict else "<=")
+            th = float_threshold(-const if up else const, op)
             if isinstance(th, bool):  # beyond the float range: a constant
                 return ("const", th)
         # Keyed on integers: hashing Fractions (a modular inverse each) was a tenth of compiling.

@@ -3,10 +3,10 @@
 Contract: `space and assumes and (rule i decides) and (some control's set is empty at the mode)` is
 unsat iff rule i never allows nothing; for `otherwise` "rule i decides" is "no rule holds".
 "Some control's set is empty" is the exact quantifier-free predicate of `emptiness.empty_pred`.
-Prefilters: if that predicate is false on the whole box of the rule's guard (`bounds.truth`), no solver
-call is made; a point search (sample points, then random points of the narrowed box) may find a
-witness without the solver. A witness is replayed: the compiled function must decide by that rule (or `otherwise`)
-and show an empty set at the witness mode.
+Prefilters: if that predicate is false on the whole box of the rule's guard (`bounds.truth`), no
+solver call is made; a point search (sample points, then random points of the narrowed box) may find
+a witness without the solver. A witness is replayed: the compiled function must decide by that rule
+(or `otherwise`) and show an empty set at the witness mode.
 """
 
 from __future__ import annotations
@@ -59,8 +59,9 @@ def _report(p: "Pass", index: int | None, allow: AllowSet, span: Span | None, na
         d = decide(p.compiled(), cex)
         # The compiled function answers an empty set with the fallback; the rule it was trying must
         # be this one (exactly: the first rule holding at the float point, `Pass.decides_at`).
-        return d.source == "fallback" and d.reason_code == "empty_set" and p.decides_at(index, float_point(cex)) \
-            and (index is not None or p.ir.otherwise is not None)
+        if d.source != "fallback" or d.reason_code != "empty_set":
+            return False
+        return p.decides_at(index, float_point(cex)) and (index is not None or p.ir.otherwise is not None)
 
     point = p.find_point(index, emp, box)
     w = None

@@ -356,9 +356,9 @@ class Pass:
             return [np.inf] * len(reals), [-np.inf] * len(reals), [0] * len(enums)
         lo = [math.nextafter(float(b.reals[n][0]), -math.inf) for n in reals]
         hi = [math.nextafter(float(b.reals[n][2]), math.inf) for n in reals]
-        # every bit set: no filtering on huge enumerations
-        bits = [-1 if len(v.members) > 62 else sum(1 << m for m, name in enumerate(v.members) if name in b.enums[v.name])
-                for v in enums]
+        # a member bit mask per enumeration; every bit set (no filtering) for huge enumerations
+        bits = [-1 if len(v.members) > 62 else
+                sum(1 << m for m, name in enumerate(v.members) if name in b.enums[v.name]) for v in enums]
         return lo, hi, bits
 
     def may_hold_everywhere(self, candidates: list[int]) -> list[int]:

@@ -6,11 +6,14 @@ fallback where no rule holds and there is no `otherwise`):
 not CONSTRAINT` is unsat iff every action d allows in every mode it decides satisfies the
 requirement. The action values are the controls' value variables (a numeric choice is one of its
 choices, an interval control a real in its range), so the model gives the offending action.
-Prefilters: the violation with the controls lifted to plain variables (`violation`) is propagated
-over the rule's box extended by the controls' domains; an empty box means no solver call. A point
-search at the center of that box (each value of a discrete control tried) may find a witness without
-the solver. A witness is replayed: the compiled function must decide by d, allow the offending
-action, and the requirement must fail exactly at the float point.
+Prefilters, each an empty box meaning no solver call: where any action breaks the requirement
+(`reach`, once per requirement) against the rule's box; the allowed set against the breaking actions
+over the whole space (`_allowed_somewhere`, once per requirement and set); the violation with the
+controls lifted to plain variables (`violation`) propagated over the rule's box extended by the
+controls' domains. A point search (the sample points where d decides, then random points of that
+box, discrete controls at their values) may find a witness without the solver. A witness is
+replayed: the compiled function must decide by d, allow the offending action, and the requirement
+must fail exactly at the float point.
 """
 
 from __future__ import annotations

@@ -5,9 +5,10 @@ unsat iff rule i is shadowed (it never decides: earlier rules catch every mode i
 Each `not when_j` is an assumption literal, so the unsat core, shrunk by deletion, names a *minimal*
 set of earlier rules that together catch rule i. Only earlier rules whose boxes meet rule i's box are
 in the query (the others cannot hold where rule i does). Prefilters: rule i deciding at a sample
-point or at a random point of its box (`Pass.probe`) disproves shadowing without the solver; an earlier rule whose
-guard is exactly its box (one-variable bounds and enumeration tests) and whose box contains rule i's
-proves it, and that one rule is a minimal catching set (rule i is not vacuous). Called only for a rule that is not vacuous.
+point or at a random point of its box (`Pass.probe`) disproves shadowing without the solver; an
+earlier rule whose guard is exactly its box (one-variable bounds and enumeration tests) and whose box
+contains rule i's proves it, and that one rule is a minimal catching set (rule i is not vacuous).
+Called only for a rule that is not vacuous.
 """
 
 from __future__ import annotations
