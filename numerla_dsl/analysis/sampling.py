@@ -4,14 +4,18 @@ A cheap *sat* prefilter: a point where rule i certainly decides proves that rule
 nor shadowed, and a point where certainly no rule holds proves a coverage gap, all without the
 solver. It never proves unsat (that stays the solver's job).
 
-"Certainly": every atom `c.x + k OP 0` is computed in float64 as one matrix product, with the a-priori
-error bound `|error| <= 1e-12 * (sum |c_k x_k| + |k|)` (float64 rounding of the coefficients and of a
-sum of at most a few dozen products is below 1e-15 of that sum); an atom whose value is within the
-bound of 0 is *uncertain*, and so is every guard whose truth depends on it. The sample points are
-float64 values, hence exact rationals, so a certain verdict is the exact verdict at that point.
+"Certainly": a one-variable atom `x OP t` is compared with a float threshold that decides it exactly
+for every float x (`float_threshold`); a multi-variable atom `c.x + k OP 0` is computed in float64,
+with the a-priori error bound `|error| <= 1e-12 * (sum |c_k x_k| + |k|)` (float64 rounding of the
+coefficients and of a sum of at most a few dozen products is below 1e-15 of that sum); an atom whose
+value is within the bound of 0 is *uncertain*, and so is every guard whose truth depends on it. The
+points are float64 values, hence exact rationals, so a certain verdict is the exact verdict there.
 
 Points: a few per rule, drawn inside the rule's box (its center first), plus uniform points over the
-assumed space box; seeded, so the analysis is deterministic.
+assumed space box; seeded, so the analysis is deterministic. `search` looks for a witness among
+random points of any box (mode and lifted controls). `BoxTable` holds the rules whose guard is
+exactly their box as thresholds, so many of them are tested against many points in a few array
+operations.
 """
 
 from __future__ import annotations
