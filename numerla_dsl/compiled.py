@@ -100,6 +100,39 @@ class Decision:
         v = float(value)
         return (lo < v if lo_open else lo <= v) and (v < hi if hi_open else v <= hi)
 
+    @classmethod
+    def of_rule(cls, ir: I.RulesetIR, index: int | None, masks: dict[str, np.ndarray],
+                intervals: dict[str, tuple[float, float]],
+                interval_open: dict[str, tuple[bool, bool]]) -> "Decision":
+        """The decision of rule `index` of `ir`, or of `otherwise` when `index` is None."""
+        return cls(
+            rule=None if index is None else ir.rules[index].name,
+            index=index,
+            source="otherwise" if index is None else "rule",
+            reason=None,
+            reason_code=None,
+            out_of_space=False,
+            masks=masks,
+            intervals=intervals,
+            interval_open=interval_open,
+        )
+
+    @classmethod
+    def of_fallback(cls, code: str, reason: str, masks: dict[str, np.ndarray],
+                    intervals: dict[str, tuple[float, float]]) -> "Decision":
+        """The fallback's decision (its allowed set is exactly the fallback value), with the reason."""
+        return cls(
+            rule=None,
+            index=None,
+            source="fallback",
+            reason=reason,
+            reason_code=code,
+            out_of_space=code in _OUT_OF_SPACE_CODES,
+            masks=masks,
+            intervals=intervals,
+            interval_open={k: (False, False) for k in intervals},
+        )
+
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready view (masks as lists of bools)."""
         return {
@@ -835,30 +868,10 @@ class Ruleset:
         interval_open: dict[str, tuple[bool, bool]],
     ) -> Decision:
         """The decision of rule `index`, or of `otherwise` when `index` is None."""
-        return Decision(
-            rule=None if index is None else self.ir.rules[index].name,
-            index=index,
-            source="otherwise" if index is None else "rule",
-            reason=None,
-            reason_code=None,
-            out_of_space=False,
-            masks=masks,
-            intervals=intervals,
-            interval_open=interval_open,
-        )
+        return Decision.of_rule(self.ir, index, masks, intervals, interval_open)
 
     def _fallback(self, code: str, reason: str) -> Decision:
-        return Decision(
-            rule=None,
-            index=None,
-            source="fallback",
-            reason=reason,
-            reason_code=code,
-            out_of_space=code in _OUT_OF_SPACE_CODES,
-            masks=self._fallback_masks,
-            intervals=self._fallback_intervals,
-            interval_open={k: (False, False) for k in self._fallback_intervals},
-        )
+        return Decision.of_fallback(code, reason, self._fallback_masks, self._fallback_intervals)
 
     # -- single mode ---------------------------------------------------------------------------
     def _row_code(self, rid: int, env: dict[str, Any]) -> str:

@@ -137,17 +137,7 @@ class Interpreter:
             if not mask.any():
                 return self.fallback("empty_set", reason_text("empty_set", None, rule=label, control=ctl.name))
             masks[ctl.name] = mask
-        return Decision(
-            rule=None if index is None else self.ir.rules[index].name,
-            index=index,
-            source="otherwise" if index is None else "rule",
-            reason=None,
-            reason_code=None,
-            out_of_space=False,
-            masks=masks,
-            intervals=intervals,
-            interval_open=opens,
-        )
+        return Decision.of_rule(self.ir, index, masks, intervals, opens)
 
     def _choice_allowed(self, ctl: Any, choice: Fraction | str, cons: list[Any], values: Values) -> bool:
         for con in cons:
@@ -172,17 +162,7 @@ class Interpreter:
                 masks[ctl.name] = np.array(
                     [c == v if isinstance(c, str) else (not isinstance(v, str) and c == Fraction(v)) for c in ctl.choices]
                 )
-        return Decision(
-            rule=None,
-            index=None,
-            source="fallback",
-            reason=reason,
-            reason_code=code,
-            out_of_space=code in ("missing", "nan", "infinite", "out_of_range", "unknown_member"),
-            masks=masks,
-            intervals=intervals,
-            interval_open={k: (False, False) for k in intervals},
-        )
+        return Decision.of_fallback(code, reason, masks, intervals)
 
 
 def _compare(a: Fraction, op: str, b: Fraction) -> bool:
