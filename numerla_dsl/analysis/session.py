@@ -26,7 +26,7 @@ import time
 from dataclasses import dataclass, field
 from fractions import Fraction
 from contextlib import contextmanager
-from typing import Callable, Iterator, Literal, Optional, Sequence
+from typing import Any, Callable, Iterator, Literal, Optional, Sequence
 
 import z3
 
@@ -192,14 +192,9 @@ class Session:
         decides sat/unsat), then the larger margins (`witness`).
         """
         if self.time_left() > 0:
-            with self.scope(region(MARGINS[0])):
-                out = self.check(check=check, what=what, rule=rule, span=span, want_model=True)
-                if out.status == "unknown":
-                    self.inconclusive.pop()  # not the answer: the exact query below is
-                elif out.status == "sat" and out.model is not None:
-                    cex = build(out.model)
-                    if shows(cex):
-                        return "sat", Witness(tidy(cex, shows), True, MARGINS[0])
+            cex = self._interior(region, MARGINS[0], build, shows, check=check, what=what, rule=rule, span=span)
+            if cex is not None:
+                return "sat", Witness(tidy(cex, shows), True, MARGINS[0])
         out = self.query(region(Fraction(0)), check=check, what=what, rule=rule, span=span, want_model=True)
         if out.status != "sat" or out.model is None:
             return out.status, None
@@ -230,15 +225,30 @@ class Session:
             if self.time_left() <= 0:
                 break
             self.stats.retries += 1
-            with self.scope(region(margin)):
-                out = self.check(check=check, what=what, rule=rule, span=span, want_model=True)
-                if out.status == "unknown":
-                    self.inconclusive.pop()  # the exact answer is known; only the interior retry gave up
-                if out.status == "sat" and out.model is not None:
-                    cex = build(out.model)
-                    if shows(cex):
-                        return Witness(cex, True, margin)
+            cex = self._interior(region, margin, build, shows, check=check, what=what, rule=rule, span=span)
+            if cex is not None:
+                return Witness(cex, True, margin)
         return Witness(first, False, Fraction(0))
+
+    def _interior(
+        self,
+        region: Callable[[Fraction], list[str]],
+        margin: Fraction,
+        build: Callable[[z3.ModelRef], Counterexample],
+        shows: Callable[[Counterexample], bool],
+        **where: Any,
+    ) -> Counterexample | None:
+        """A model of the region strengthened by `margin` whose replay shows the problem, or None.
+        An unknown answer is not recorded: only the exact query's answer counts (SSC107)."""
+        with self.scope(region(margin)):
+            out = self.check(want_model=True, **where)
+            if out.status == "unknown":
+                self.inconclusive.pop()
+            if out.status == "sat" and out.model is not None:
+                cex = build(out.model)
+                if shows(cex):
+                    return cex
+        return None
 
 
 def _asserts(formulas: Sequence[str]) -> str:
