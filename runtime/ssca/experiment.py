@@ -259,13 +259,19 @@ def run(
     )  # fmt: skip
     lost, flagged = inevitable_collisions(shipped, fb_detector, list(range(len(fb.collided))), seed=seed)
 
-    monitor = Monitor(shipped)  # the running monitor that SSCA updates in place
-    report, learned, phase = learn(
-        monitor, text, path, behaviour, train_episodes, seed, window=window, config=config,
-        surprise_threshold=surprise_threshold, known_behaviours=known_behaviours,
-    )  # fmt: skip
-    adopted = adopt(monitor, report.verification) if report.verification is not None else False
-    new_rules = frozenset(r.name for r in report.candidate.rules) if adopted and report.candidate else frozenset()
+    def update(cfg: SSCAConfig | None) -> tuple[Any, Any, NoveltyDetector, Any, bool, frozenset[str]]:
+        """A monitor on the shipped rules that SSCA learns on and updates in place: (monitor,
+        report, learning detector, learning phase, adopted, the names of the rules it added)."""
+        mon = Monitor(shipped)
+        rep, learned, phase = learn(
+            mon, text, path, behaviour, train_episodes, seed, window=window, config=cfg,
+            surprise_threshold=surprise_threshold, known_behaviours=known_behaviours,
+        )  # fmt: skip
+        ok = adopt(mon, rep.verification) if rep.verification is not None else False
+        names = frozenset(r.name for r in rep.candidate.rules) if ok and rep.candidate else frozenset()
+        return mon, rep, learned, phase, ok, names
+
+    monitor, report, learned, phase, adopted, new_rules = update(config)
     c_det = detector()
     out["ssca"] = drive(monitor, behaviour, seeds, detector=c_det, belief=belief(), explained_rules=new_rules).to_dict()
     out["ssca"]["detections"] = c_det.detections
@@ -290,14 +296,7 @@ def run(
     if tighten_old:  # the optional second update, measured with what it costs the known modes
         import dataclasses
 
-        cfg_t = dataclasses.replace(config or SSCAConfig(seed=seed), tighten_old=True)
-        m_t = Monitor(shipped)
-        rep_t, _, _ = learn(
-            m_t, text, path, behaviour, train_episodes, seed, window=window, config=cfg_t,
-            surprise_threshold=surprise_threshold, known_behaviours=known_behaviours,
-        )  # fmt: skip
-        ok_t = adopt(m_t, rep_t.verification) if rep_t.verification is not None else False
-        names_t = frozenset(r.name for r in rep_t.candidate.rules) if ok_t and rep_t.candidate else frozenset()
+        m_t, rep_t, _, _, ok_t, names_t = update(dataclasses.replace(config or SSCAConfig(seed=seed), tighten_old=True))
         out["ssca_tightened"] = drive(
             m_t, behaviour, seeds, detector=detector(), belief=belief(), explained_rules=names_t
         ).to_dict()
