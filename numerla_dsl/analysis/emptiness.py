@@ -76,18 +76,6 @@ def choice_fails(value: Fraction, constraints: Sequence[Member | Bound]) -> Pred
     return _any(parts)
 
 
-def choice_passes(value: Fraction, constraints: Sequence[Member | Bound]) -> Pred:
-    """At the mode, the numeric choice `value` passes every one of `constraints`."""
-    parts: list[Pred] = []
-    for k in constraints:
-        if isinstance(k, Member):
-            if not any(not isinstance(v, str) and Fraction(v) == value for v in k.values):
-                return Const(value=False)
-            continue
-        parts.append(_cmp(_sub(Linear(const=value), k.bound), k.op))
-    return _all(parts)
-
-
 def control_empty(ir: RulesetIR, control: str, constraints: Sequence[Member | Bound]) -> Pred:
     c = ir.control(control)
     if isinstance(c, SymbolicChoice):
