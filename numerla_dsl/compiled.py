@@ -378,7 +378,6 @@ _ORDER_OPS = frozenset(("<", "<=", ">", ">="))
 _Tree = tuple
 
 
-_NEG_OP = {"<": ">=", "<=": ">", ">": "<=", ">=": "<", "==": "!=", "!=": "=="}
 
 
 class _Compiler:
@@ -479,7 +478,7 @@ class _Compiler:
             return ("const", p.value == positive)
         if isinstance(p, I.Cmp):
             coeffs, const = self.linear(p.expr, p.text or "comparison")
-            return self.cmp(coeffs, const, p.op if positive else _NEG_OP[p.op])
+            return self.cmp(coeffs, const, p.op if positive else I.NEGATED[p.op])
         if isinstance(p, I.EnumIn):
             var = self.vars.get(p.var)
             if not isinstance(var, I.EnumVar):

@@ -166,19 +166,10 @@ class Interpreter:
 
 
 def _compare(a: Fraction, op: str, b: Fraction) -> bool:
-    if op == "<":
-        return a < b
-    if op == "<=":
-        return a <= b
-    if op == ">":
-        return a > b
-    if op == ">=":
-        return a >= b
-    if op == "==":
-        return a == b
-    if op == "!=":
-        return a != b
-    raise ValueError(f"unknown comparison {op!r}")
+    compare = I.COMPARE.get(op)
+    if compare is None:
+        raise ValueError(f"unknown comparison {op!r}")
+    return compare(a, b)
 
 
 def decide(ir: I.RulesetIR, mode: Mapping[str, Any] | Sequence[Any] | np.ndarray) -> Decision:

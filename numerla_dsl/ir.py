@@ -18,6 +18,7 @@ Conventions that every consumer relies on:
 
 from __future__ import annotations
 
+import operator
 from fractions import Fraction
 from typing import Annotated, Literal, Union
 
@@ -28,6 +29,11 @@ IR_VERSION = "1"
 Q = Fraction
 CmpOp = Literal["<", "<=", ">", ">=", "==", "!="]
 BoundOp = Literal["<", "<=", ">", ">=", "=="]
+
+# The comparison operators by their spelling, and the two rewrites every layer needs.
+COMPARE = {"<": operator.lt, "<=": operator.le, ">": operator.gt, ">=": operator.ge, "==": operator.eq, "!=": operator.ne}
+NEGATED = {"<": ">=", "<=": ">", ">": "<=", ">=": "<", "==": "!=", "!=": "=="}  # not (a OP b): a NEGATED[OP] b
+FLIPPED = {"<": ">", "<=": ">=", ">": "<", ">=": "<=", "==": "==", "!=": "!="}  # a OP b: b FLIPPED[OP] a
 
 
 class _Node(BaseModel):

@@ -27,7 +27,6 @@ _CONTEXT_WORDS = {
     "bound": "the bound of an allowed-set constraint",
     "constraint": "a `require` constraint",
 }
-_FLIP = {"<": ">", "<=": ">=", ">": "<", ">=": "<=", "==": "==", "!=": "!="}
 _NUMBER = re.compile(r"^[+-]?(?P<mant>\d*\.?\d*)(?:[eE](?P<exp>[+-]?\d+))?$")
 _COMMENT = re.compile(r"#[^\n]*")
 MAX_DIGITS = 50
@@ -557,10 +556,10 @@ class Lowerer:
         if "broken" in (kl, kr):
             return None  # a variable whose declaration has an error: its kind is unknown
         if "enum" in (kl, kr):
-            var, other, opname = (left, right, op.text) if kl == "enum" else (right, left, _FLIP[op.text])
+            var, other, opname = (left, right, op.text) if kl == "enum" else (right, left, ir.FLIPPED[op.text])
             return self.enum_compare(var, opname, other, op, ctx, span)  # type: ignore[arg-type]
         if ctx == "constraint" and "control" in (kl, kr):
-            ctl, other, opname = (left, right, op.text) if kl == "control" else (right, left, _FLIP[op.text])
+            ctl, other, opname = (left, right, op.text) if kl == "control" else (right, left, ir.FLIPPED[op.text])
             return self.control_compare(ctl, opname, other, op, span)  # type: ignore[arg-type]
         a = self.linear(left, ctx)
         b = self.linear(right, ctx)
@@ -821,7 +820,7 @@ class Lowerer:
             if self._kind_of(left) == "control":
                 ctl_ref, other, op = left, right, op_tok.text
             elif self._kind_of(right) == "control":
-                ctl_ref, other, op = right, left, _FLIP[op_tok.text]
+                ctl_ref, other, op = right, left, ir.FLIPPED[op_tok.text]
             else:
                 self._not_a_control(left, pspan)
                 return None

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Optional
 
-from numerla_dsl.ir import And, Cmp, Const, EnumIn, Linear, Not, Or, Pred, RealVar, RulesetIR
+from numerla_dsl.ir import COMPARE, FLIPPED, And, Cmp, Const, EnumIn, Linear, Not, Or, Pred, RealVar, RulesetIR
 
 from numerla_dsl.analysis.smt import negate_op
 
@@ -108,7 +108,6 @@ def linear_range(lin: Linear, box: Box) -> tuple[Fraction, Fraction]:
     return lo, hi
 
 
-_FLIP = {"<": ">", "<=": ">=", ">": "<", ">=": "<=", "==": "==", "!=": "!="}
 
 
 def _restrict_span(span: Span1, op: str, value: Fraction) -> Span1:
@@ -147,7 +146,7 @@ def _one_variable(args, positive: bool) -> list[tuple[str, str, Fraction]] | Non
             return None
         (n, c), = coeffs
         op = a.op if positive else negate_op(a.op)
-        out.append((n, op if c.numerator > 0 else _FLIP[op], solve_one(c, a.expr.const)))
+        out.append((n, op if c.numerator > 0 else FLIPPED[op], solve_one(c, a.expr.const)))
     return out
 
 
@@ -171,7 +170,7 @@ def _conjunction_in_place(args, box: Box, positive: bool) -> Box | None:
             if len(coeffs) > 1:
                 return None
             if not coeffs:
-                if not _const_cmp(a.expr.const, op):
+                if not COMPARE[op](a.expr.const, 0):
                     return _empty_like(box)
                 continue
             if op == "!=":
@@ -179,7 +178,7 @@ def _conjunction_in_place(args, box: Box, positive: bool) -> Box | None:
             (n, c), = coeffs
             if reals is None:
                 reals = dict(box.reals)
-            reals[n] = _restrict_span(reals[n], op if c.numerator > 0 else _FLIP[op], solve_one(c, a.expr.const))
+            reals[n] = _restrict_span(reals[n], op if c.numerator > 0 else FLIPPED[op], solve_one(c, a.expr.const))
         elif isinstance(a, EnumIn):
             if enums is None:
                 enums = dict(box.enums)
@@ -196,13 +195,13 @@ def _conjunction_in_place(args, box: Box, positive: bool) -> Box | None:
 def _cmp_box(lin: Linear, op: str, box: Box) -> Box:
     coeffs = {n: c for n, c in lin.coeffs.items() if c != 0}
     if not coeffs:
-        holds = _const_cmp(lin.const, op)
+        holds = COMPARE[op](lin.const, 0)
         return box if holds else _empty_like(box)
     if op == "!=":
         return box
     if len(coeffs) == 1:
         (n, c), = coeffs.items()
-        return _restrict(box, n, op if c.numerator > 0 else _FLIP[op], solve_one(c, lin.const))
+        return _restrict(box, n, op if c.numerator > 0 else FLIPPED[op], solve_one(c, lin.const))
     # One round of propagation: c_j x_j OP -(rest), rest ranging over the box.
     out = box
     for n, c in coeffs.items():
@@ -221,17 +220,6 @@ def _cmp_box(lin: Linear, op: str, box: Box) -> Box:
 
 def _empty_like(box: Box) -> Box:
     return Box(box.reals, box.enums, void=True)
-
-
-def _const_cmp(value: Fraction, op: str) -> bool:
-    return {
-        "<": value < 0,
-        "<=": value <= 0,
-        ">": value > 0,
-        ">=": value >= 0,
-        "==": value == 0,
-        "!=": value != 0,
-    }[op]
 
 
 def pred_box(p: Pred, box: Box, positive: bool = True) -> Box:

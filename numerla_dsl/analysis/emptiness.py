@@ -16,6 +16,8 @@ from fractions import Fraction
 from typing import Sequence
 
 from numerla_dsl.ir import (
+    COMPARE,
+    NEGATED,
     AllowSet,
     And,
     Bound,
@@ -30,7 +32,6 @@ from numerla_dsl.ir import (
     SymbolicChoice,
 )
 
-_NEGATED = {"<": ">=", "<=": ">", ">": "<=", ">=": "<", "==": "!=", "!=": "=="}
 
 
 def _sub(a: Linear, b: Linear) -> Linear:
@@ -59,8 +60,7 @@ def _all(parts: list[Pred]) -> Pred:
 
 def _cmp(lin: Linear, op: str) -> Pred:
     if not lin.coeffs:
-        v = lin.const
-        return Const(value={"<": v < 0, "<=": v <= 0, ">": v > 0, ">=": v >= 0, "==": v == 0, "!=": v != 0}[op])
+        return Const(value=COMPARE[op](lin.const, 0))
     return Cmp(expr=lin, op=op)
 
 
@@ -72,7 +72,7 @@ def choice_fails(value: Fraction, constraints: Sequence[Member | Bound]) -> Pred
             if not any(not isinstance(v, str) and Fraction(v) == value for v in k.values):
                 return Const(value=True)
             continue
-        parts.append(_cmp(_sub(Linear(const=value), k.bound), _NEGATED[k.op]))
+        parts.append(_cmp(_sub(Linear(const=value), k.bound), NEGATED[k.op]))
     return _any(parts)
 
 

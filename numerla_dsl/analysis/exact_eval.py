@@ -11,6 +11,7 @@ from fractions import Fraction
 from typing import Mapping
 
 from numerla_dsl.ir import (
+    COMPARE,
     AllowSet,
     And,
     Cmp,
@@ -36,17 +37,8 @@ def value(lin: Linear, point: Point) -> Fraction:
 
 
 def compare(v: Fraction, op: str) -> bool:
-    if op == "<":
-        return v < 0
-    if op == "<=":
-        return v <= 0
-    if op == ">":
-        return v > 0
-    if op == ">=":
-        return v >= 0
-    if op == "==":
-        return v == 0
-    return v != 0
+    """`v OP 0`."""
+    return COMPARE[op](v, 0)
 
 
 def _control_value(controls: Point, name: str) -> Fraction | str:

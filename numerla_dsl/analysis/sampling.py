@@ -21,7 +21,6 @@ operations.
 from __future__ import annotations
 
 import math
-import operator
 from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Sequence
@@ -30,7 +29,7 @@ import numpy as np
 
 from numerla_dsl.analysis import bounds
 from numerla_dsl.analysis.exact_eval import compare
-from numerla_dsl.ir import And, Cmp, Const, EnumIn, EnumVar, Not, Or, Pred, RealVar, RulesetIR
+from numerla_dsl.ir import COMPARE, FLIPPED, And, Cmp, Const, EnumIn, EnumVar, Not, Or, Pred, RealVar, RulesetIR
 
 _REL = 1e-12
 
@@ -156,7 +155,7 @@ def _plan(p: Cmp) -> tuple:
         # c x + k OP 0 is x OP' t with t = -k/c (OP flipped for c < 0).
         (n, c), = coeffs.items()
         t = bounds.solve_one(c, lin.const)
-        op = p.op if c.numerator > 0 else {"<": ">", "<=": ">=", ">": "<", ">=": "<=", "==": "==", "!=": "!="}[p.op]
+        op = p.op if c.numerator > 0 else FLIPPED[p.op]
         if op in ("==", "!="):
             try:
                 f = float(t)
@@ -187,16 +186,12 @@ def _float_down(q: Fraction) -> float:
     return f if n * q.denominator <= q.numerator * d else math.nextafter(f, -math.inf)
 
 
-# The comparison operators by their IR spelling (they apply elementwise to numpy arrays).
-_OPS = {"<": operator.lt, "<=": operator.le, ">": operator.gt, ">=": operator.ge, "==": operator.eq, "!=": operator.ne}
-
-
 def _against(x: np.ndarray, op: str, f: float) -> np.ndarray:
-    return _OPS[op](x, f)
+    return COMPARE[op](x, f)  # elementwise on arrays
 
 
 def _apply(sgn: np.ndarray, op: str) -> np.ndarray:
-    return _OPS[op](sgn, 0)
+    return COMPARE[op](sgn, 0)
 
 
 @dataclass

@@ -30,6 +30,7 @@ import z3
 
 from numerla_dsl.analysis.emptiness import empty_pred
 from numerla_dsl.ir import (
+    NEGATED,
     AllowSet,
     And,
     Bound,
@@ -50,11 +51,8 @@ from numerla_dsl.ir import (
     SymbolicChoice,
 )
 
-_NEGATED = {"<": ">=", "<=": ">", ">": "<=", ">=": "<", "==": "!=", "!=": "=="}
-
-
 def negate_op(op: str) -> str:
-    return _NEGATED[op]
+    return NEGATED[op]
 
 
 class SymbolicCompiler:
