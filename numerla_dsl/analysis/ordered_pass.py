@@ -27,6 +27,7 @@ finally SSC107 for every check that stayed undecided.
 from __future__ import annotations
 
 import bisect
+import functools
 import math
 from dataclasses import dataclass, field
 from fractions import Fraction
@@ -79,7 +80,7 @@ class Pass:
     _hi: np.ndarray | None = None
     _enum: np.ndarray | None = None
 
-    @property
+    @functools.cached_property
     def dimension_members(self) -> dict[str, list[str]]:
         """The members of every enumerated dimension a box can have: mode enumerations and symbolic
         controls (requirement checks lift controls to variables)."""
@@ -314,7 +315,9 @@ class Pass:
             self.boxes = [b if b.is_empty() else bounds.pred_box(assume, b) for b in self.boxes]
             assumed = bounds.pred_box(assume, assumed)
         self.exact = [bounds.is_exact(r.when) for r in self.ir.rules]
-        rows = [self._float_row(b) for b in [*self.boxes, assumed]]
+        reals = [v.name for v in self.ir.mode if not isinstance(v, EnumVar)]
+        enums = [v for v in self.ir.mode if isinstance(v, EnumVar)]
+        rows = [self._float_row(b, reals, enums) for b in [*self.boxes, assumed]]
         lo, hi, enum = (np.array([r[k] for r in rows]) for k in range(3))
         n_enums = sum(1 for v in self.ir.mode if isinstance(v, EnumVar))
         enum = enum.reshape(len(rows), n_enums).astype(np.int64)
@@ -347,11 +350,10 @@ class Pass:
             listed[j] = True
         self.box_table = sampling.BoxTable(lo, lo_ge, hi, hi_le, self._enum.reshape(n, len(self._box_enums)), listed)
 
-    def _float_row(self, b: bounds.Box) -> tuple[list[float], list[float], list[int]]:
+    @staticmethod
+    def _float_row(b: bounds.Box, reals: list[str], enums: list[EnumVar]) -> tuple[list[float], list[float], list[int]]:
         """A box as float bounds rounded outwards and enumeration bit masks (an empty box: +inf /
         -inf, which never overlaps anything)."""
-        reals = [v.name for v in self.ir.mode if not isinstance(v, EnumVar)]
-        enums = [v for v in self.ir.mode if isinstance(v, EnumVar)]
         if b.is_empty():
             return [np.inf] * len(reals), [-np.inf] * len(reals), [0] * len(enums)
         lo = [math.nextafter(float(b.reals[n][0]), -math.inf) for n in reals]
