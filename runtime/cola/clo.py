@@ -309,17 +309,55 @@ def conjugate_gradient(
 def return_weighted_score(
     model: PolicyModel, params: np.ndarray, logp: np.ndarray, frag: Fragments, baseline: np.ndarray | float
 ) -> np.ndarray:
-    """sum_ik (sum_{k'>=k} r_ik' - b_k') grad log pi(a_ik|s_ik) / M: the surrogate's gradient with every
-    importance weight set to 1, i.e. "make the D_z actions that were followed by a better K-step
-    return more likely". Only a search direction: CLO still accepts a step by the exact IS surrogate.
+    """sum_ik live_ik (sum_{k'>=k} live_ik' (r_ik' - b_k')) grad log pi(a_ik|s_ik) / M: the surrogate's
+    gradient with every positive importance weight set to 1, i.e. "make the D_z actions that were
+    followed by a better K-step return more likely". `live` is 0 from a fragment's first step whose
+    recorded action the (masked) policy forbids: such a stretch has ratio 0 in the objective, so it
+    earns no credit and its forbidden action no score. Only a search direction: CLO still accepts a
+    step by the exact IS surrogate.
     """
     m, k = frag.shape
-    r = np.where(frag.valid, frag.rewards - baseline, 0.0)
+    live = _step_weights(logp, frag) > 0
+    r = np.where(live, frag.rewards - baseline, 0.0)
     credit = np.cumsum(r[:, ::-1], axis=1)[:, ::-1]
     u = -np.exp(logp)
     u[np.arange(m * k), frag.actions.ravel()] += 1.0
-    u *= (credit * frag.valid / m).reshape(-1, 1)
+    u *= (credit * live / m).reshape(-1, 1)
     return model.vjp(params, u.astype(params.dtype, copy=False))
+
+
+def _trust_region_search(
+    model: PolicyModel,
+    params: np.ndarray,
+    frag: Fragments,
+    logp0: np.ndarray,
+    direction: np.ndarray,
+    before: float,
+    baseline: np.ndarray | float,
+    config: CLOConfig,
+) -> CLOResult | None:
+    """The natural step along F^-1 direction scaled to the KL radius, then the backtracking search;
+    None when no fraction of it is feasible and improving."""
+    est = config.estimator
+    gnorm = float(np.linalg.norm(direction))
+    if not np.isfinite(gnorm) or gnorm < 1e-12:
+        return None
+    fvp = _fisher_operator(model, params, logp0, frag, config.damping)
+    x = conjugate_gradient(fvp, direction, config.cg_iters)
+    shs = float(x @ fvp(x))
+    if not np.isfinite(shs) or shs <= 0:
+        return None
+    full = np.sqrt(2.0 * config.delta / shs) * x
+    frac = 1.0
+    for _ in range(config.backtracks + 1):
+        cand = params + frac * full
+        logp = _step_logp(model, cand, frag)
+        kl = _kl_from(logp0, logp, frag)
+        after = _surrogate_from(logp, frag, baseline, est)
+        if kl <= config.delta and after > before and np.isfinite(after):
+            return CLOResult(cand, True, before, after, kl, frac, gnorm)
+        frac *= config.backtrack_ratio
+    return None
 
 
 def clo_step(
@@ -339,31 +377,27 @@ def clo_step(
     return-weighted score does see it. The step is still scaled to the KL radius and accepted only
     where the exact mean KL <= delta and the exact IS surrogate (ratios pi'/mu) improves, so the
     result is a feasible, improving point of the same CLO problem.
+
+    The return-weighted direction need not be an ascent direction of the IS surrogate: without masks
+    it equals the IS gradient at the behaviour policy (every ratio is 1), but with masks the masked
+    policy's ratios at mu are 1/Z(s) per allowed step (and 0 after a forbidden one), and the
+    reweighting can turn it downhill (seed 425 of the step test: cosine -0.03 with the gradient).
+    So when no fraction of it is accepted, the step falls back to the IS gradient's direction;
+    `info["direction"]` says which one was taken.
     """
     est = config.estimator
     b = _baseline(frag, est) if config.baseline else 0.0
     logp0 = _step_logp(model, params, frag)
     before = _surrogate_from(logp0, frag, b, est)
+    g = _grad_from(model, params, logp0, frag, b, est)
     if config.direction == "return_weighted":
-        g = return_weighted_score(model, params, logp0, frag, b if est == "per_decision" else 0.0)
-    else:
-        g = _grad_from(model, params, logp0, frag, b, est)
-    gnorm = float(np.linalg.norm(g))
-    if not np.isfinite(gnorm) or gnorm < 1e-12:
-        return CLOResult(params, False, before, before, 0.0, 0.0, gnorm)
-    fvp = _fisher_operator(model, params, logp0, frag, config.damping)
-    x = conjugate_gradient(fvp, g, config.cg_iters)
-    shs = float(x @ fvp(x))
-    if not np.isfinite(shs) or shs <= 0:
-        return CLOResult(params, False, before, before, 0.0, 0.0, gnorm)
-    full = np.sqrt(2.0 * config.delta / shs) * x
-    frac = 1.0
-    for _ in range(config.backtracks + 1):
-        cand = params + frac * full
-        logp = _step_logp(model, cand, frag)
-        kl = _kl_from(logp0, logp, frag)
-        after = _surrogate_from(logp, frag, b, est)
-        if kl <= config.delta and after > before and np.isfinite(after):
-            return CLOResult(cand, True, before, after, kl, frac, gnorm)
-        frac *= config.backtrack_ratio
-    return CLOResult(params, False, before, before, 0.0, 0.0, gnorm)
+        rw = return_weighted_score(model, params, logp0, frag, b if est == "per_decision" else 0.0)
+        res = _trust_region_search(model, params, frag, logp0, rw, before, b, config)
+        if res is not None:
+            res.info["direction"] = 1.0  # 1: return-weighted, 0: the IS gradient
+            return res
+    res = _trust_region_search(model, params, frag, logp0, g, before, b, config)
+    if res is not None:
+        res.info["direction"] = 0.0
+        return res
+    return CLOResult(params, False, before, before, 0.0, 0.0, float(np.linalg.norm(g)))

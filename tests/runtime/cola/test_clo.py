@@ -7,7 +7,7 @@ import itertools
 import numpy as np
 import pytest
 import torch
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from runtime.cola.clo import (
@@ -20,6 +20,7 @@ from runtime.cola.clo import (
     fisher_vector_product,
     log_ratios,
     mean_kl,
+    return_weighted_score,
     surrogate,
     surrogate_grad,
 )
@@ -232,6 +233,7 @@ def test_clo_step_raises_surrogate_within_trust_region(seed: int, masked: bool, 
 
 @settings(max_examples=15, deadline=None)
 @given(seed=st.integers(0, 10_000), masked=st.booleans(), delta=st.sampled_from([1e-2, 0.5, 3.0]))
+@example(seed=425, masked=True, delta=0.01)  # the masked return-weighted direction is downhill here
 def test_return_weighted_step_keeps_kl_and_raises_the_is_surrogate(seed: int, masked: bool, delta: float) -> None:
     rng = np.random.default_rng(seed)
     frag, mu_w = _random_fragments(rng, m=64, k=10, masked=masked)
@@ -246,9 +248,35 @@ def test_return_weighted_step_keeps_kl_and_raises_the_is_surrogate(seed: int, ma
         assert surrogate(model, res.params, frag, b, "per_decision") > before
     else:
         np.testing.assert_array_equal(res.params, start)
-    # From the behaviour policy itself the ratios are 1 and it is the IS gradient: it must gain.
+    # From the behaviour policy there is always an improving feasible step (the IS gradient's, if the
+    # return-weighted direction is downhill), so the step must gain.
     at_mu = clo_step(model, mu_w.ravel(), frag, CLOConfig(delta=delta, direction="return_weighted"))
     assert at_mu.accepted and at_mu.kl <= delta
+    assert surrogate(model, at_mu.params, frag, b, "per_decision") > surrogate(model, mu_w.ravel(), frag, b, "per_decision")
+    if not masked:  # every ratio is 1 at mu: the direction is the IS gradient itself, taken first
+        assert at_mu.info["direction"] == 1.0
+
+
+@pytest.mark.parametrize("masked", [False, True])
+def test_return_weighted_score_is_the_is_gradient_at_the_unmasked_behaviour(masked: bool) -> None:
+    """Unmasked, at mu, the two directions coincide; masked, the forbidden stretches get no credit."""
+    rng = np.random.default_rng(425)
+    frag, mu_w = _random_fragments(rng, m=64, k=10, masked=masked)
+    model = LinearHeadModel(frag.features.reshape(-1, frag.features.shape[-1]), 7)
+    params = mu_w.ravel()
+    b = _baseline(frag, "per_decision")
+    logp = log_softmax(model.logits(params), None if frag.masks is None else frag.masks.reshape(-1, 7))
+    rw = return_weighted_score(model, params, logp, frag, b)
+    g = surrogate_grad(model, params, frag, b, "per_decision")
+    if not masked:
+        np.testing.assert_allclose(rw, g, rtol=1e-9, atol=1e-12)
+        return
+    # Rewards after a forbidden recorded action cannot change the score (their ratio is 0).
+    taken_ok = frag.masks[np.arange(64)[:, None], np.arange(10)[None, :], frag.actions]
+    dead = np.cumsum(~taken_ok | ~frag.valid, axis=1) > 0
+    assert dead.any()
+    frag.rewards = np.where(dead, frag.rewards + 100.0, frag.rewards)
+    np.testing.assert_allclose(return_weighted_score(model, params, logp, frag, b), rw, rtol=1e-9, atol=1e-12)
 
 
 def test_clo_step_rejects_when_nothing_to_gain() -> None:
