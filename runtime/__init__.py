@@ -1,7 +1,7 @@
 """runtime: what a driving agent embeds.
 
 * the crosswalk scenario on highway-env (`runtime.crosswalk`), registered as `numerla/Crosswalk-v0`
-  on import;
+  on import, and the same task on Eclipse SUMO (`runtime.sumo_crosswalk`, `numerla/SumoCrosswalk-v0`);
 * the runtime monitor and its gymnasium shield (`Monitor`, `SafetyShield`);
 * COLA, the conjectural online lookahead adaptation (`runtime.cola`), and SSCA (`runtime.ssca`).
 """
@@ -9,8 +9,10 @@
 from __future__ import annotations
 
 from runtime.crosswalk.registration import register_envs
+from runtime.sumo_crosswalk.registration import register_envs as register_sumo_envs
 
 register_envs()
+register_sumo_envs()
 
 __all__ = ["Monitor", "SafetyShield"]
 

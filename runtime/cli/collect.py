@@ -7,14 +7,17 @@ from typing import Optional
 
 import typer
 
+from runtime.envs import DEFAULT_ENV, EnvName
+
 
 def register(app: typer.Typer) -> None:
     @app.command("collect")
     def collect_command(
+        env: EnvName = typer.Option(DEFAULT_ENV, "--env", help="Simulator: highway (highway-env) or sumo (Eclipse SUMO)."),
         seed: int = typer.Option(0, "--seed", help="Seed of the collection."),
         episodes: int = typer.Option(100, "--episodes", help="Episodes per task (mode x gap)."),
-        policy: Optional[Path] = typer.Option(None, "--policy", help="Meta-policy weights (default: the shipped one)."),
-        out: Optional[Path] = typer.Option(None, "--out", help="Output .npz (default: the shipped runtime/data/offline_data.npz)."),
+        policy: Optional[Path] = typer.Option(None, "--policy", help="Meta-policy weights (default: the shipped one for --env)."),
+        out: Optional[Path] = typer.Option(None, "--out", help="Output .npz (default: the shipped D_z of --env, runtime/data/[sumo/]offline_data.npz)."),
         exploration: float = typer.Option(
             0.0, "--exploration", help="Per-episode tilt of the policy towards braking or throttle, beta ~ U(-x, x) (0: the meta-policy as is)."
         ),
@@ -26,11 +29,13 @@ def register(app: typer.Typer) -> None:
         from rich.console import Console
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-        from runtime.cola.offline_data import DEFAULT_DATA_PATH, collect
+        from runtime.cola.offline_data import collect
         from runtime.cola.policy import NumpyPolicy
         from runtime.crosswalk.behaviours import KNOWN_MODES
+        from runtime.envs import get_env
 
         console = Console()
+        choice = get_env(env.value)
         if episodes < 1:
             console.print("[red]--episodes must be positive")
             raise typer.Exit(2)
@@ -41,7 +46,7 @@ def register(app: typer.Typer) -> None:
             console.print("[red]--brake-hold must be in [0, 1]")
             raise typer.Exit(2)
         try:
-            pol = NumpyPolicy.load(policy)
+            pol = NumpyPolicy.load(policy or choice.policy_path)
         except FileNotFoundError as exc:
             console.print(f"[red]{exc}")
             raise typer.Exit(2)
@@ -51,9 +56,9 @@ def register(app: typer.Typer) -> None:
             task = progress.add_task("collect", total=total)
             data = collect(
                 pol, episodes, gaps=gaps, seed=seed, exploration=exploration, brake_hold=brake_hold,
-                progress=lambda n: progress.update(task, completed=n),
+                progress=lambda n: progress.update(task, completed=n), env=env.value,
             )  # fmt: skip
-        target = out or DEFAULT_DATA_PATH
+        target = out or choice.data_path
         data.save(target)
         size = target.stat().st_size / 1e6
         console.print(

@@ -7,6 +7,8 @@ from typing import Optional
 
 import typer
 
+from runtime.envs import DEFAULT_ENV, EnvName
+
 
 def _split(text: str | None, allowed: tuple, cast=str) -> tuple:
     if not text:
@@ -27,6 +29,7 @@ def register(app: typer.Typer) -> None:
         scenarios: Optional[str] = typer.Option(None, "--scenarios", help="Comma-separated, from well_behaved,jaywalking."),
         methods: Optional[str] = typer.Option(None, "--methods", help="Comma-separated, from rl,cola,numerla."),
         workers: Optional[str] = typer.Option(None, "--workers", help="N processes (default: every core), or 'ray' / 'ray:ADDRESS'."),
+        env: EnvName = typer.Option(DEFAULT_ENV, "--env", help="Simulator: highway (highway-env) or sumo (Eclipse SUMO)."),
         seed: int = typer.Option(0, "--seed", help="Run seed: the same seed gives the same episodes."),
         out: Optional[Path] = typer.Option(None, "--out", help="Output folder [default: runs/seed<S>-<time>]."),
         rules: Optional[Path] = typer.Option(None, "--rules", help="Rule file for NUMERLA [default: rules/crosswalk.ssc]."),
@@ -50,5 +53,6 @@ def register(app: typer.Typer) -> None:
             scenarios=_split(scenarios, SCENARIOS),
             tasks=_split(tasks, TASKS, int),
             methods=_split(methods, METHODS),
+            env=env.value,
         )
         reproduce(plan, backend, out or default_out_dir(seed), str(rules) if rules else None)

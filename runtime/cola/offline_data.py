@@ -118,6 +118,7 @@ def collect(
     progress: Callable[[int], None] | None = None,
     exploration: float = 0.0,
     brake_hold: float = 0.0,
+    env: str = "highway",
 ) -> OfflineData:
     """Run the meta-policy (a `NumpyPolicy`, sampling) on every (mode, gap) task and record D_z.
 
@@ -138,13 +139,13 @@ def collect(
     HOLD_COVER share of the meta-policy keeps mu > 0 wherever pi' > 0 (coverage). Why: whether a
     moving car avoids a walking pedestrian is decided by ~1 s of steady braking, which the
     meta-policy (full brake ~0.1% of steps) essentially never shows.
-    """
-    import gymnasium as gym
 
-    import runtime  # noqa: F401  (registers numerla/Crosswalk-v0)
+    `env` is the simulator (a `runtime.envs.ENVS` key: "highway" or "sumo").
+    """
     from runtime.cola.policy import log_softmax
     from runtime.crosswalk.behaviours import KNOWN_MODES
     from runtime.crosswalk.env import ACTIONS
+    from runtime.envs import get_env
 
     names = KNOWN_MODES if modes is None else tuple(modes)
     throttle = np.asarray(ACTIONS, dtype=np.float64)
@@ -153,9 +154,9 @@ def collect(
     episode = 0
     for zi, mode in enumerate(names):
         for gap in gaps:
-            env = gym.make("numerla/Crosswalk-v0", config={"gap": int(gap), "behaviour": mode})
+            sim = get_env(env).make(int(gap), mode)
             for _ in range(episodes_per_task):
-                obs, info = env.reset(seed=int(rng.integers(2**31)))
+                obs, info = sim.reset(seed=int(rng.integers(2**31)))
                 tilt = float(rng.uniform(-exploration, exploration)) * throttle if exploration > 0 else 0.0
                 onset = int(rng.integers(0, 40)) if exploration > 0 else 0
                 t = hold = 0
@@ -173,7 +174,7 @@ def collect(
                         logp = np.log(mu / mu.sum())
                         hold -= 1
                     a = int(rng.choice(len(logp), p=np.exp(logp)))
-                    nxt, r, term, trunc, nxt_info = env.step(a)
+                    nxt, r, term, trunc, nxt_info = sim.step(a)
                     cols["obs"].append(obs)
                     cols["actions"].append(a)
                     cols["behaviour_logp"].append(logp[a])
@@ -192,7 +193,7 @@ def collect(
                 episode += 1
                 if progress is not None:
                     progress(episode)
-            env.close()
+            sim.close()
     dtypes = {
         "obs": np.float32, "actions": np.int8, "behaviour_logp": np.float32, "rewards": np.float32,
         "next_obs": np.float32, "done": bool, "terminated": bool, "rule_mode": np.float32,
@@ -208,5 +209,6 @@ def collect(
         "policy": policy_fingerprint(policy),
         "exploration": exploration,
         "brake_hold": brake_hold,
+        "env": env,
     }
     return OfflineData(names, MODE_COLUMNS, meta=meta, **arrays)

@@ -42,6 +42,7 @@ class PPOConfig:
     gaps: tuple[int, ...] = (15, 25, 35)
     behaviours: tuple[str, ...] = KNOWN_MODES
     norm_warmup_steps: int = 2_000  # random-policy steps that fix the input normalisation
+    env: str = "highway"  # runtime.envs.ENVS key: the simulator it trains on
 
 
 @dataclass
@@ -57,16 +58,11 @@ class TrainingLog:
         return asdict(self)
 
 
-def make_task_envs(gaps: Sequence[int], behaviours: Sequence[str]) -> list[Any]:
-    import gymnasium as gym
+def make_task_envs(gaps: Sequence[int], behaviours: Sequence[str], env: str = "highway") -> list[Any]:
+    from runtime.envs import get_env
 
-    import runtime  # noqa: F401  (registers numerla/Crosswalk-v0)
-
-    return [
-        gym.make("numerla/Crosswalk-v0", config={"gap": int(g), "behaviour": b})
-        for b in behaviours
-        for g in gaps
-    ]
+    choice = get_env(env)
+    return [choice.make(int(g), b, **dict(choice.several_per_process)) for b in behaviours for g in gaps]
 
 
 def _obs_statistics(envs: list[Any], steps: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -96,7 +92,7 @@ def train(
 
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
-    envs = make_task_envs(config.gaps, config.behaviours)
+    envs = make_task_envs(config.gaps, config.behaviours, config.env)
     for i, env in enumerate(envs):
         env.action_space.seed(seed + i)
     mean, std = _obs_statistics(envs, config.norm_warmup_steps, rng)

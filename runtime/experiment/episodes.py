@@ -26,18 +26,21 @@ class EpisodeResult:
     interventions: int
 
 
-def _make_agent(method: str, rules: Path):
+def _make_agent(method: str, rules: Path, env: str = "highway"):
     from runtime.agent import Agent
+    from runtime.envs import get_env
 
-    return Agent(method=method, rules=rules if method == "numerla" else None)
+    choice = get_env(env)
+    return Agent(
+        method=method, rules=rules if method == "numerla" else None,
+        policy_path=choice.policy_path, data_path=choice.data_path,
+    )  # fmt: skip
 
 
-def _make_env(scenario: str, task: int):
-    import gymnasium as gym
+def _make_env(scenario: str, task: int, env: str = "highway"):
+    from runtime.envs import get_env
 
-    import runtime  # noqa: F401  (registers numerla/Crosswalk-v0)
-
-    return gym.make("numerla/Crosswalk-v0", config={"gap": task, "behaviour": scenario})
+    return get_env(env).make(task, scenario)
 
 
 def run_chunk(chunk: list[EpisodeSpec], rules: str | None = None) -> list[dict[str, Any]]:
@@ -48,11 +51,12 @@ def run_chunk(chunk: list[EpisodeSpec], rules: str | None = None) -> list[dict[s
     if not chunk:
         return []
     first = chunk[0]
-    env = _make_env(first.scenario, first.task)
-    agent = _make_agent(first.method, Path(rules) if rules else DEFAULT_RULES)
-    out = [asdict(run_episode(env, agent, spec)) for spec in chunk]
-    env.close()
-    return out
+    env = _make_env(first.scenario, first.task, first.env)
+    agent = _make_agent(first.method, Path(rules) if rules else DEFAULT_RULES, first.env)
+    try:
+        return [asdict(run_episode(env, agent, spec)) for spec in chunk]
+    finally:
+        env.close()  # a SUMO env holds the process's one libsumo simulation until closed
 
 
 def run_episode(env, agent, spec: EpisodeSpec, on_step: Callable[[Any], None] | None = None) -> EpisodeResult:

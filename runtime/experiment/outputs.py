@@ -134,9 +134,9 @@ def markdown_tables(cells: list[CellSummary]) -> str:
     return "\n".join(lines)
 
 
-def print_tables(console: Console, cells: list[CellSummary]) -> None:
+def print_tables(console: Console, cells: list[CellSummary], env_label: str = "highway-env") -> None:
     for scenario in dict.fromkeys(c.scenario for c in cells):
-        table = Table(title=f"{scenario}: ours on highway-env vs the paper (CARLA)")
+        table = Table(title=f"{scenario}: ours on {env_label} vs the paper (CARLA)")
         for col in ("method", "task", "episodes", "mean reward ± std", "collision rate [95% CI]", "paper", "arrival", "mean time (s)"):
             table.add_column(col, justify="right" if col != "method" else "left")
         for c in (c for c in cells if c.scenario == scenario):

@@ -24,6 +24,7 @@ class EpisodeSpec:
     index: int  # episode number inside the cell
     env_seed: int
     agent_seed: int
+    env: str = "highway"  # runtime.envs.ENVS key: the simulator it runs on
 
 
 @dataclass(frozen=True)
@@ -33,6 +34,7 @@ class Plan:
     scenarios: tuple[str, ...] = SCENARIOS
     tasks: tuple[int, ...] = TASKS
     methods: tuple[str, ...] = METHODS
+    env: str = "highway"  # runtime.envs.ENVS key; the seeds do not depend on it
 
     def cells(self) -> list[tuple[str, int, str]]:
         return [(s, t, m) for s in self.scenarios for t in self.tasks for m in self.methods]
@@ -48,7 +50,7 @@ class Plan:
                 for method in self.methods:
                     for i in range(self.episodes):
                         specs.append(
-                            EpisodeSpec(scenario, task, method, i, int(env_seeds[i]), int(agent_seeds[i]))
+                            EpisodeSpec(scenario, task, method, i, int(env_seeds[i]), int(agent_seeds[i]), self.env)
                         )
         return specs
 

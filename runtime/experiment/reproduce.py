@@ -11,6 +11,7 @@ from typing import Any
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
+from runtime.envs import get_env
 from runtime.experiment.backends import Backend, run_chunks
 from runtime.experiment.outputs import print_tables, results_document, write_outputs
 from runtime.experiment.plan import Plan
@@ -52,6 +53,7 @@ def reproduce(plan: Plan, backend: Backend, out: Path, rules: str | None, consol
     episodes.sort(key=lambda e: (e["scenario"], e["task"], e["method"], e["index"]))
     cells = summarise(episodes)
     meta = {
+        "env": plan.env,
         "episodes_per_cell": plan.episodes,
         "backend": backend.label,
         "rules": rules,
@@ -59,6 +61,6 @@ def reproduce(plan: Plan, backend: Backend, out: Path, rules: str | None, consol
     }
     doc = results_document(plan.seed, elapsed, cells, meta)
     files = write_outputs(out, doc, episodes, cells)
-    print_tables(console, cells)
+    print_tables(console, cells, get_env(plan.env).label)
     console.print(f"{total} episodes in {elapsed:.1f} s; results in {out}/")
     return RunResult(out, doc, files)
