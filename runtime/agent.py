@@ -1,6 +1,12 @@
-"""One driving agent, three methods: `rl` (the meta-policy), `cola` (+ online CLO), `numerla` (+ rules).
+"""One driving agent, six methods: the three of the paper and the ablations between them.
 
 * `rl`: sample from the meta-policy pi(.|s; theta).
+* `rules_only`: no learning at all: full throttle, or, where the rules forbid it, the allowed
+  action with the most throttle (the rules alone; deterministic).
+* `rl_rules`: the meta-policy masked by the rules' allowed set, no adaptation (NUMERLA without CLO).
+* `cola_paper`: COLA with CLO as the paper writes it: the plain IS gradient of the trajectory-wise
+  (CLO) objective, TRPO's damping 0.1, delta 0.2 and K 10 (`PAPER_CLO`; the paper states neither K
+  nor delta, these are the values this project used before tuning, where the trust region binds).
 * `cola`: the paper's Algorithm 1. Each step updates the belief b_t over the known modes; every
   `adapt_every` steps (`adapt_every_seen` once the pedestrian / light is sensed) it draws M K-step
   fragments from D_z (modes by the forecast belief, starts near s_t) and takes one CLO
@@ -58,8 +64,11 @@ from runtime.cola.offline_data import DEFAULT_DATA_PATH, OfflineData
 from runtime.cola.policy import DEFAULT_POLICY_PATH, NumpyPolicy, log_softmax, policy_fingerprint
 from runtime.cola.sampler import FragmentSampler
 
-Method = Literal["rl", "cola", "numerla"]
-METHODS: tuple[str, ...] = ("rl", "cola", "numerla")
+Method = Literal["rl", "rules_only", "rl_rules", "cola_paper", "cola", "numerla"]
+METHODS: tuple[str, ...] = ("rl", "rules_only", "rl_rules", "cola_paper", "cola", "numerla")
+RULED: frozenset[str] = frozenset({"rules_only", "rl_rules", "numerla"})  # act inside the allowed set
+ADAPTING: frozenset[str] = frozenset({"cola_paper", "cola", "numerla"})  # run CLO online
+FULL_THROTTLE = 1  # env action index of throttle 1.0 (`runtime.crosswalk.env.ACTIONS`)
 
 
 @dataclass(frozen=True)
@@ -91,6 +100,16 @@ class AgentConfig:
             delta=self.delta, cg_iters=self.cg_iters, damping=self.damping, estimator=self.estimator,
             direction=self.direction,
         )  # fmt: skip
+
+
+PAPER_CLO = dict(horizon=10, delta=0.2, damping=0.1, direction="gradient", estimator="trajectory")
+"""`cola_paper`'s overrides of `AgentConfig`: the (CLO) problem solved literally (see the module doc)."""
+
+
+def method_config(method: str, base: "AgentConfig | None" = None) -> "AgentConfig":
+    """The config a method runs with: `cola_paper` is `base` with `PAPER_CLO`, the others `base`."""
+    base = base or AgentConfig()
+    return replace(base, **PAPER_CLO) if method == "cola_paper" else base
 
 
 _ASSETS: dict[tuple[str, str], tuple[NumpyPolicy, OfflineData]] = {}
@@ -133,7 +152,7 @@ class Agent:
         if method not in METHODS:
             raise ValueError(f"method must be one of {METHODS}, got {method!r}")
         self.method = method
-        self.config = replace(config or AgentConfig(), **overrides)
+        self.config = replace(method_config(method, config), **overrides)
         self.policy, self.data = _assets(
             Path(policy_path) if policy_path else DEFAULT_POLICY_PATH,
             Path(data_path) if data_path else DEFAULT_DATA_PATH,
@@ -143,20 +162,21 @@ class Agent:
         self.monitor = None
         self._order: np.ndarray | None = None
         masks = None
-        if method == "numerla":
+        if method in RULED:
             if monitor is None:
                 if rules is None:
-                    raise ValueError("method 'numerla' needs a monitor or a rules path")
+                    raise ValueError(f"method {method!r} needs a monitor or a rules path")
                 from runtime.monitor import Monitor
 
                 monitor = Monitor.from_file(rules)
             self.monitor = monitor
             self._order = env_order(monitor.choices())
-            masks = dz_masks(monitor.ruleset, self.data, monitor.action)
+            if method == "numerla":
+                masks = dz_masks(monitor.ruleset, self.data, monitor.action)
         self.belief = Belief.from_registry(self.data.modes, transition=transition, floor=self.config.belief_floor)
         self.sampler = (
             FragmentSampler(self.data, self.policy, self.config.horizon, self.config.neighbours, masks)
-            if method != "rl"
+            if method in ADAPTING
             else None
         )
         self._clo = self.config.clo()
@@ -165,6 +185,7 @@ class Agent:
         self.interventions = 0
         self.adaptations = 0
         self.accepted = 0
+        self.kl_accepted = 0.0  # sum of the accepted steps' KL (mean KL / delta: does the region bind?)
         self.reset(0)
 
     def reset(self, seed: int | None = None) -> None:
@@ -187,6 +208,7 @@ class Agent:
         self.params = result.params
         self.adaptations += 1
         self.accepted += int(result.accepted)
+        self.kl_accepted += result.kl if result.accepted else 0.0
         self.last_result = result
         return result
 
@@ -219,6 +241,8 @@ class Agent:
             self.adapt(obs)
         self._t += 1
         mask = self.allowed(info)
+        if self.method == "rules_only":
+            return self._most_throttle(mask)
         probs = self.action_probs(obs)
         action = self._pick(probs)
         self.last_intervened = False
@@ -234,6 +258,19 @@ class Agent:
             self.last_intervened = True
             self.interventions += 1
         return int(action)
+
+    def _most_throttle(self, mask: np.ndarray) -> int:
+        """Full throttle if allowed, else the allowed action with the most throttle (least brake)."""
+        self.last_intervened = not mask[FULL_THROTTLE]
+        if not self.last_intervened:
+            return FULL_THROTTLE
+        self.interventions += 1
+        if not mask.any():
+            assert self.monitor is not None
+            return int(self.monitor.fallback_action())
+        from runtime.cola.constraints import ENV_ACTIONS
+
+        return int(max(np.flatnonzero(mask), key=lambda i: ENV_ACTIONS[i]))
 
     def _pick(self, probs: np.ndarray) -> int:
         if self.config.greedy:

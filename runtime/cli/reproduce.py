@@ -27,7 +27,7 @@ def register(app: typer.Typer) -> None:
         quick: bool = typer.Option(False, "--quick", help="A first look: 30 episodes per task and method (about 30 s on 2 cores)."),
         tasks: Optional[str] = typer.Option(None, "--tasks", help="Comma-separated gaps, from 15,25,35."),
         scenarios: Optional[str] = typer.Option(None, "--scenarios", help="Comma-separated, from well_behaved,jaywalking."),
-        methods: Optional[str] = typer.Option(None, "--methods", help="Comma-separated, from rl,cola,numerla."),
+        methods: Optional[str] = typer.Option(None, "--methods", help="Comma-separated, from rl,rules_only,rl_rules,cola_paper,cola,numerla."),
         workers: Optional[str] = typer.Option(None, "--workers", help="N processes (default: every core), or 'ray' / 'ray:ADDRESS'."),
         env: EnvName = typer.Option(DEFAULT_ENV, "--env", help="Simulator: highway (highway-env) or sumo (Eclipse SUMO)."),
         seed: int = typer.Option(0, "--seed", help="Run seed: the same seed gives the same episodes."),

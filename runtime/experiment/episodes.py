@@ -24,15 +24,18 @@ class EpisodeResult:
     steps: int
     time_s: float  # simulated seconds until the episode ended
     interventions: int
+    adaptations: int = 0  # CLO steps taken
+    accepted: int = 0  # of which the line search accepted
+    kl_accepted: float = 0.0  # sum of the accepted steps' KL
 
 
 def _make_agent(method: str, rules: Path, env: str = "highway"):
-    from runtime.agent import Agent
+    from runtime.agent import RULED, Agent
     from runtime.envs import get_env
 
     choice = get_env(env)
     return Agent(
-        method=method, rules=rules if method == "numerla" else None,
+        method=method, rules=rules if method in RULED else None,
         policy_path=choice.policy_path, data_path=choice.data_path,
     )  # fmt: skip
 
@@ -63,6 +66,7 @@ def run_episode(env, agent, spec: EpisodeSpec, on_step: Callable[[Any], None] | 
     obs, info = env.reset(seed=spec.env_seed)
     agent.reset(seed=spec.agent_seed)
     total, steps, interventions = 0.0, 0, 0
+    counts = (getattr(agent, "adaptations", 0), getattr(agent, "accepted", 0), getattr(agent, "kl_accepted", 0.0))
     dt = 1.0 / float(env.unwrapped.config.get("policy_frequency", 10))
     while True:
         action = agent.act(obs, info)
@@ -86,4 +90,7 @@ def run_episode(env, agent, spec: EpisodeSpec, on_step: Callable[[Any], None] | 
         steps=steps,
         time_s=steps * dt,
         interventions=interventions,
+        adaptations=getattr(agent, "adaptations", 0) - counts[0],
+        accepted=getattr(agent, "accepted", 0) - counts[1],
+        kl_accepted=getattr(agent, "kl_accepted", 0.0) - counts[2],
     )

@@ -16,7 +16,15 @@ from runtime.experiment.paper import PAPER_COLLISION_RATES, paper_json
 from runtime.experiment.plan import METHODS
 from runtime.experiment.summary import CellSummary
 
-METHOD_LABELS = {"rl": "RL", "cola": "COLA", "numerla": "NUMERLA"}
+METHOD_LABELS = {
+    "rl": "RL", "rules_only": "rules only", "rl_rules": "RL + rules", "cola_paper": "COLA (paper CLO)",
+    "cola": "COLA (tuned)", "numerla": "NUMERLA",
+}  # fmt: skip
+PAPER_ROW = {"rl": "rl", "cola_paper": "cola", "cola": "cola", "numerla": "numerla"}  # our method -> the paper's row
+COLUMNS = (
+    "method", "task", "episodes", "mean reward [95% CI]", "collision rate [95% CI]", "paper", "arrival",
+    "mean time (s)", "CLO accepted",
+)  # fmt: skip
 RUN_KEYS = (
     "scenario", "task", "method", "episodes", "collisions", "collision_rate", "arrival_rate",
     "mean_reward", "std_reward", "mean_time",
@@ -80,7 +88,7 @@ def _grouped_bars(scenario: str, cells: list[CellSummary], value, error, ylabel:
         errs = np.array([error(by_task[t]) if t in by_task else (0.0, 0.0) for t in tasks]).T
         bars = ax.bar(pos, heights, width, yerr=errs, capsize=4, label=METHOD_LABELS.get(m, m))
         if paper:
-            ref = [PAPER_COLLISION_RATES.get(scenario, {}).get(m, {}).get(t, np.nan) for t in tasks]
+            ref = [_paper_rate(scenario, m, t) or np.nan for t in tasks]
             ax.scatter(pos, ref, marker="D", s=45, facecolors="white", edgecolors="black", linewidths=1.5,
                        zorder=3, label="the paper (CARLA)" if i == 0 else None)
     ax.set_xticks(x, [f"{t} m" for t in tasks])
@@ -111,45 +119,47 @@ def collision_figure(scenario: str, cells: list[CellSummary]) -> bytes:
     )
 
 
+def _paper_rate(scenario: str, method: str, task: int) -> float | None:
+    return PAPER_COLLISION_RATES.get(scenario, {}).get(PAPER_ROW.get(method, ""), {}).get(task)
+
+
+def _row(c: CellSummary) -> list[str]:
+    """One cell as the table's strings (the Markdown and the on-screen tables are the same)."""
+    paper = _paper_rate(c.scenario, c.method, c.task)
+    lo, hi = c.collision_ci95
+    rlo, rhi = c.reward_ci95
+    return [
+        METHOD_LABELS.get(c.method, c.method),
+        f"{c.task} m",
+        str(c.episodes),
+        f"{c.mean_reward:.2f} [{rlo:.2f}, {rhi:.2f}]",
+        f"{c.collision_rate:.4f} [{lo:.4f}, {hi:.4f}]",
+        "" if paper is None else f"{paper:.4f}",
+        f"{c.arrival_rate:.3f}",
+        "-" if c.mean_time is None else f"{c.mean_time:.2f}",
+        "-" if c.clo_accept_rate is None else f"{c.clo_accept_rate:.2f}",
+    ]
+
+
+def _title(scenario: str) -> str:
+    return scenario
+
+
 def markdown_tables(cells: list[CellSummary]) -> str:
     """The same tables as on screen, as Markdown (for a README or a report)."""
     lines: list[str] = []
     for scenario in dict.fromkeys(c.scenario for c in cells):
-        lines += [
-            f"**{scenario}**",
-            "",
-            "| method | task | episodes | mean reward ± std | collision rate [95% CI] | paper | arrival | mean time (s) |",
-            "|---|---|---|---|---|---|---|---|",
-        ]
-        for c in (c for c in cells if c.scenario == scenario):
-            paper = PAPER_COLLISION_RATES.get(scenario, {}).get(c.method, {}).get(c.task)
-            lo, hi = c.collision_ci95
-            lines.append(
-                f"| {METHOD_LABELS.get(c.method, c.method)} | {c.task} m | {c.episodes} | "
-                f"{c.mean_reward:.2f} ± {c.std_reward:.2f} | {c.collision_rate:.4f} [{lo:.4f}, {hi:.4f}] | "
-                f"{'' if paper is None else f'{paper:.4f}'} | {c.arrival_rate:.3f} | "
-                f"{'-' if c.mean_time is None else f'{c.mean_time:.2f}'} |"
-            )
+        lines += [f"**{_title(scenario)}**", "", "| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
+        lines += ["| " + " | ".join(_row(c)) + " |" for c in cells if c.scenario == scenario]
         lines.append("")
     return "\n".join(lines)
 
 
 def print_tables(console: Console, cells: list[CellSummary], env_label: str = "highway-env") -> None:
     for scenario in dict.fromkeys(c.scenario for c in cells):
-        table = Table(title=f"{scenario}: ours on {env_label} vs the paper (CARLA)")
-        for col in ("method", "task", "episodes", "mean reward ± std", "collision rate [95% CI]", "paper", "arrival", "mean time (s)"):
+        table = Table(title=f"{_title(scenario)}: ours on {env_label} vs the paper (CARLA)")
+        for col in COLUMNS:
             table.add_column(col, justify="right" if col != "method" else "left")
         for c in (c for c in cells if c.scenario == scenario):
-            paper = PAPER_COLLISION_RATES.get(scenario, {}).get(c.method, {}).get(c.task)
-            lo, hi = c.collision_ci95
-            table.add_row(
-                METHOD_LABELS.get(c.method, c.method),
-                f"{c.task} m",
-                str(c.episodes),
-                f"{c.mean_reward:.2f} ± {c.std_reward:.2f}",
-                f"{c.collision_rate:.4f} [{lo:.4f}, {hi:.4f}]",
-                "" if paper is None else f"{paper:.4f}",
-                f"{c.arrival_rate:.3f}",
-                "-" if c.mean_time is None else f"{c.mean_time:.2f}",
-            )
+            table.add_row(*_row(c))
         console.print(table)

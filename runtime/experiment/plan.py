@@ -13,7 +13,7 @@ import numpy as np
 
 SCENARIOS = ("well_behaved", "jaywalking")
 TASKS = (15, 25, 35)
-METHODS = ("rl", "cola", "numerla")
+METHODS = ("rl", "rules_only", "rl_rules", "cola_paper", "cola", "numerla")  # = runtime.agent.METHODS
 
 
 @dataclass(frozen=True)

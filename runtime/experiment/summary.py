@@ -22,12 +22,17 @@ class CellSummary:
     arrival_rate: float
     mean_reward: float
     std_reward: float
+    reward_ci95: tuple[float, float]  # Student-t interval of the mean reward
     mean_time: float | None  # mean simulated seconds to the destination, over arrived episodes
     interventions_per_episode: float
+    clo_steps_per_episode: float = 0.0
+    clo_accept_rate: float | None = None  # accepted / CLO steps (None: the method does not adapt)
+    clo_mean_kl: float | None = None  # mean KL of the accepted steps
 
     def as_json(self) -> dict[str, Any]:
         d = asdict(self)
         d["collision_ci95"] = list(self.collision_ci95)
+        d["reward_ci95"] = list(self.reward_ci95)
         return d
 
 
@@ -45,6 +50,18 @@ def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tup
     return (lo, hi)
 
 
+def mean_interval(values: np.ndarray, confidence: float = 0.95) -> tuple[float, float]:
+    """Student-t interval of a mean (the episodes of a cell are independent draws)."""
+    from scipy import stats
+
+    n = len(values)
+    mean = float(np.mean(values)) if n else 0.0
+    if n < 2:
+        return (mean, mean)
+    half = float(stats.t.ppf(0.5 + confidence / 2, n - 1) * np.std(values, ddof=1) / np.sqrt(n))
+    return (mean - half, mean + half)
+
+
 def summarise(episodes: Iterable[dict[str, Any]]) -> list[CellSummary]:
     cells: dict[tuple[str, int, str], list[dict[str, Any]]] = {}
     for ep in episodes:
@@ -55,6 +72,9 @@ def summarise(episodes: Iterable[dict[str, Any]]) -> list[CellSummary]:
         collisions = sum(bool(e["collision"]) for e in eps)
         arrivals = sum(bool(e["arrived"]) for e in eps)
         times = [e["time_s"] for e in eps if e["arrived"]]
+        steps = sum(int(e.get("adaptations", 0)) for e in eps)
+        accepted = sum(int(e.get("accepted", 0)) for e in eps)
+        kl = sum(float(e.get("kl_accepted", 0.0)) for e in eps)
         out.append(
             CellSummary(
                 scenario=scenario,
@@ -68,8 +88,12 @@ def summarise(episodes: Iterable[dict[str, Any]]) -> list[CellSummary]:
                 arrival_rate=arrivals / len(eps),
                 mean_reward=float(rewards.mean()),
                 std_reward=float(rewards.std(ddof=1)) if len(eps) > 1 else 0.0,
+                reward_ci95=mean_interval(rewards),
                 mean_time=float(np.mean(times)) if times else None,
                 interventions_per_episode=float(np.mean([e["interventions"] for e in eps])),
+                clo_steps_per_episode=steps / len(eps),
+                clo_accept_rate=accepted / steps if steps else None,
+                clo_mean_kl=kl / accepted if accepted else None,
             )
         )
     return sorted(out, key=_cell_order)
