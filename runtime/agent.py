@@ -53,7 +53,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any, Literal, Mapping
+from typing import Any, Literal, Mapping, Sequence
 
 import numpy as np
 
@@ -187,6 +187,14 @@ class Agent:
         self.accepted = 0
         self.kl_accepted = 0.0  # sum of the accepted steps' KL (mean KL / delta: does the region bind?)
         self.reset(0)
+
+    def set_transition(self, matrix: np.ndarray, modes: Sequence[str]) -> None:
+        """Give the belief the mode chain p_z (rows/columns over `modes`; D_z's modes must be among
+        them). The belief then predicts through it at each update and forecasts with it."""
+        order = [list(modes).index(m) for m in self.data.modes]
+        t = np.asarray(matrix, dtype=np.float64)[np.ix_(order, order)]
+        t = t / t.sum(axis=1, keepdims=True)  # a chain over more modes than D_z knows: renormalise
+        self.belief = Belief.from_registry(self.data.modes, transition=t, floor=self.config.belief_floor)
 
     def reset(self, seed: int | None = None) -> None:
         self.rng = np.random.default_rng(seed)

@@ -23,10 +23,16 @@ def _split(text: str | None, allowed: tuple, cast=str) -> tuple:
 def register(app: typer.Typer) -> None:
     @app.command("reproduce")
     def reproduce_command(
-        episodes: Optional[int] = typer.Option(None, "--episodes", min=1, help="Episodes per task and method [default: 1000]."),
+        episodes: Optional[int] = typer.Option(None, "--episodes", min=1, help="Episodes per task and method [default: 400]."),
         quick: bool = typer.Option(False, "--quick", help="A first look: 30 episodes per task and method (about 30 s on 2 cores)."),
         tasks: Optional[str] = typer.Option(None, "--tasks", help="Comma-separated gaps, from 15,25,35."),
-        scenarios: Optional[str] = typer.Option(None, "--scenarios", help="Comma-separated, from well_behaved,jaywalking."),
+        scenarios: Optional[str] = typer.Option(None, "--scenarios", help="Stationary scenarios, comma-separated, from well_behaved,jaywalking [default: both, or none with --mode-chain]."),
+        mode_chain: Optional[list[str]] = typer.Option(
+            None, "--mode-chain",
+            help="Non-stationary scenario (repeatable): a preset (switch_from_wb, switch_from_jw) or a matrix 'a,b;c,d[@initial]' over well_behaved,jaywalking [default: both presets, unless --scenarios is given].",
+        ),  # fmt: skip
+        policy: Optional[Path] = typer.Option(None, "--policy", help="Meta-policy file [default: the env's shipped one]."),
+        data: Optional[Path] = typer.Option(None, "--data", help="D_z file, collected by that policy [default: the env's shipped one]."),
         methods: Optional[str] = typer.Option(None, "--methods", help="Comma-separated, from rl,rules_only,rl_rules,cola_paper,cola,numerla."),
         workers: Optional[str] = typer.Option(None, "--workers", help="N processes (default: every core), or 'ray' / 'ray:ADDRESS'."),
         env: EnvName = typer.Option(DEFAULT_ENV, "--env", help="Simulator: highway (highway-env) or sumo (Eclipse SUMO)."),
@@ -37,20 +43,33 @@ def register(app: typer.Typer) -> None:
         """RL vs COLA vs NUMERLA on the crosswalk: tables, figures, results.json and CSV."""
         from runtime.experiment.backends import parse_workers
         from runtime.experiment.plan import METHODS, SCENARIOS, TASKS, Plan
-        from runtime.experiment.reproduce import QUICK_EPISODES, default_out_dir, reproduce
+        from runtime.experiment.reproduce import DEFAULT_EPISODES, QUICK_EPISODES, default_out_dir, reproduce
+
+        from runtime.experiment.chains import PRESETS, parse_chain
 
         if episodes is None:
-            episodes = QUICK_EPISODES if quick else 1000
+            episodes = QUICK_EPISODES if quick else DEFAULT_EPISODES
         try:
             backend = parse_workers(workers)
         except ValueError as exc:
             raise typer.BadParameter(str(exc), param_hint="--workers") from None
-        if rules is not None and not rules.is_file():
-            raise typer.BadParameter(f"no such rule file: {rules}", param_hint="--rules")
+        for path, hint in ((rules, "--rules"), (policy, "--policy"), (data, "--data")):
+            if path is not None and not path.is_file():
+                raise typer.BadParameter(f"no such file: {path}", param_hint=hint)
+        try:
+            chains = tuple(parse_chain(c) for c in mode_chain) if mode_chain else ()
+        except ValueError as exc:
+            raise typer.BadParameter(str(exc), param_hint="--mode-chain") from None
+        if not mode_chain and not scenarios:
+            chains = tuple(PRESETS.values())
+        stationary = _split(scenarios, SCENARIOS) if scenarios or not mode_chain else ()
         plan = Plan(
             seed=seed,
             episodes=episodes,
-            scenarios=_split(scenarios, SCENARIOS),
+            scenarios=stationary,
+            chains=chains,
+            policy=str(policy) if policy else None,
+            data=str(data) if data else None,
             tasks=_split(tasks, TASKS, int),
             methods=_split(methods, METHODS),
             env=env.value,

@@ -27,23 +27,30 @@ class EpisodeResult:
     adaptations: int = 0  # CLO steps taken
     accepted: int = 0  # of which the line search accepted
     kl_accepted: float = 0.0  # sum of the accepted steps' KL
+    switches: int = 0  # mode switches within the episode (non-stationary scenarios)
+    mode_trace: str = ""  # "mode@step ..." : the initial mode and every switch, by decision step
 
 
-def _make_agent(method: str, rules: Path, env: str = "highway"):
+def _make_agent(spec: EpisodeSpec, rules: Path):
     from runtime.agent import RULED, Agent
     from runtime.envs import get_env
 
-    choice = get_env(env)
-    return Agent(
-        method=method, rules=rules if method in RULED else None,
-        policy_path=choice.policy_path, data_path=choice.data_path,
+    choice = get_env(spec.env)
+    agent = Agent(
+        method=spec.method, rules=rules if spec.method in RULED else None,
+        policy_path=spec.policy or choice.policy_path, data_path=spec.data or choice.data_path,
     )  # fmt: skip
+    if spec.chain is not None:  # the belief predicts and forecasts through the env's p_z
+        agent.set_transition(spec.chain.array, spec.chain.modes)
+    return agent
 
 
-def _make_env(scenario: str, task: int, env: str = "highway"):
+def _make_env(spec: EpisodeSpec):
     from runtime.envs import get_env
 
-    return get_env(env).make(task, scenario)
+    if spec.chain is None:
+        return get_env(spec.env).make(spec.task, spec.scenario)
+    return get_env(spec.env).make(spec.task, spec.chain.initial, **spec.chain.env_config())
 
 
 def run_chunk(chunk: list[EpisodeSpec], rules: str | None = None) -> list[dict[str, Any]]:
@@ -54,8 +61,8 @@ def run_chunk(chunk: list[EpisodeSpec], rules: str | None = None) -> list[dict[s
     if not chunk:
         return []
     first = chunk[0]
-    env = _make_env(first.scenario, first.task, first.env)
-    agent = _make_agent(first.method, Path(rules) if rules else DEFAULT_RULES, first.env)
+    env = _make_env(first)
+    agent = _make_agent(first, Path(rules) if rules else DEFAULT_RULES)
     try:
         return [asdict(run_episode(env, agent, spec)) for spec in chunk]
     finally:
@@ -68,12 +75,17 @@ def run_episode(env, agent, spec: EpisodeSpec, on_step: Callable[[Any], None] | 
     total, steps, interventions = 0.0, 0, 0
     counts = (getattr(agent, "adaptations", 0), getattr(agent, "accepted", 0), getattr(agent, "kl_accepted", 0.0))
     dt = 1.0 / float(env.unwrapped.config.get("policy_frequency", 10))
+    mode = info.get("true_mode")
+    trace = [f"{mode}@0"] if mode is not None else []
     while True:
         action = agent.act(obs, info)
         obs, reward, terminated, truncated, info = env.step(action)
         total += float(reward)
         steps += 1
         interventions += int(bool(getattr(agent, "last_intervened", False)))
+        if info.get("true_mode", mode) != mode:
+            mode = info["true_mode"]
+            trace.append(f"{mode}@{steps}")
         if on_step is not None:
             on_step(info)
         if terminated or truncated:
@@ -93,4 +105,6 @@ def run_episode(env, agent, spec: EpisodeSpec, on_step: Callable[[Any], None] | 
         adaptations=getattr(agent, "adaptations", 0) - counts[0],
         accepted=getattr(agent, "accepted", 0) - counts[1],
         kl_accepted=getattr(agent, "kl_accepted", 0.0) - counts[2],
+        switches=max(len(trace) - 1, 0),
+        mode_trace=" ".join(trace),
     )

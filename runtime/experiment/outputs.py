@@ -142,7 +142,9 @@ def _row(c: CellSummary) -> list[str]:
 
 
 def _title(scenario: str) -> str:
-    return scenario
+    from runtime.experiment.plan import SCENARIOS
+
+    return scenario if scenario in SCENARIOS else f"{scenario} (non-stationary)"
 
 
 def markdown_tables(cells: list[CellSummary]) -> str:

@@ -7,9 +7,12 @@ between methods are not differences in pedestrian draws. Seeds derive from the r
 
 from __future__ import annotations
 
+import zlib
 from dataclasses import dataclass
 
 import numpy as np
+
+from runtime.experiment.chains import ModeChain
 
 SCENARIOS = ("well_behaved", "jaywalking")
 TASKS = (15, 25, 35)
@@ -25,6 +28,9 @@ class EpisodeSpec:
     env_seed: int
     agent_seed: int
     env: str = "highway"  # runtime.envs.ENVS key: the simulator it runs on
+    chain: ModeChain | None = None  # the mode chain of a non-stationary scenario
+    policy: str | None = None  # meta-policy file [default: the env's shipped one]
+    data: str | None = None  # D_z file [default: the env's shipped one]
 
 
 @dataclass(frozen=True)
@@ -35,22 +41,33 @@ class Plan:
     tasks: tuple[int, ...] = TASKS
     methods: tuple[str, ...] = METHODS
     env: str = "highway"  # runtime.envs.ENVS key; the seeds do not depend on it
+    chains: tuple[ModeChain, ...] = ()  # non-stationary scenarios, after the stationary ones
+    policy: str | None = None
+    data: str | None = None
+
+    @property
+    def all_scenarios(self) -> tuple[str, ...]:
+        return self.scenarios + tuple(c.name for c in self.chains)
 
     def cells(self) -> list[tuple[str, int, str]]:
-        return [(s, t, m) for s in self.scenarios for t in self.tasks for m in self.methods]
+        return [(s, t, m) for s in self.all_scenarios for t in self.tasks for m in self.methods]
 
     def episode_specs(self) -> list[EpisodeSpec]:
         specs: list[EpisodeSpec] = []
-        for scenario in self.scenarios:
+        chains = {c.name: c for c in self.chains}
+        for scenario in self.all_scenarios:
             for task in self.tasks:
                 # One stream per (scenario, task): identical env seeds for every method.
-                cell_key = [self.seed, SCENARIOS.index(scenario) if scenario in SCENARIOS else 99, task]
+                cell_key = [self.seed, _scenario_key(scenario), task]
                 env_seeds = np.random.SeedSequence(cell_key).generate_state(self.episodes, dtype=np.uint32)
                 agent_seeds = np.random.SeedSequence(cell_key + [1]).generate_state(self.episodes, dtype=np.uint32)
                 for method in self.methods:
                     for i in range(self.episodes):
                         specs.append(
-                            EpisodeSpec(scenario, task, method, i, int(env_seeds[i]), int(agent_seeds[i]), self.env)
+                            EpisodeSpec(
+                                scenario, task, method, i, int(env_seeds[i]), int(agent_seeds[i]), self.env,
+                                chains.get(scenario), self.policy, self.data,
+                            )  # fmt: skip
                         )
         return specs
 
@@ -63,3 +80,11 @@ class Plan:
         for cell in by_cell.values():
             out.extend(cell[i : i + size] for i in range(0, len(cell), size))
         return out
+
+
+def _scenario_key(scenario: str) -> int:
+    """A scenario's place in the seed key: the stationary ones by index (the seeds of earlier runs
+    stay), a chain by a stable hash of its name (not Python's salted `hash`)."""
+    if scenario in SCENARIOS:
+        return SCENARIOS.index(scenario)
+    return 100 + zlib.crc32(scenario.encode())

@@ -18,6 +18,7 @@ from runtime.experiment.plan import Plan
 from runtime.experiment.summary import summarise
 
 QUICK_EPISODES = 30
+DEFAULT_EPISODES = 400  # per cell: 6 methods x 12 cells (stationary and non-stationary) in ~15 min on 2 cores
 CHUNK_SIZE = 25  # episodes per task: big enough to amortise env/agent set-up, small enough to balance
 
 
@@ -55,6 +56,9 @@ def reproduce(plan: Plan, backend: Backend, out: Path, rules: str | None, consol
     meta = {
         "env": plan.env,
         "episodes_per_cell": plan.episodes,
+        "mode_chains": {c.name: {"initial": c.initial, "modes": list(c.modes), "matrix": [list(r) for r in c.matrix]} for c in plan.chains},
+        "policy": plan.policy,
+        "data": plan.data,
         "backend": backend.label,
         "rules": rules,
         "finished": _dt.datetime.now().isoformat(timespec="seconds"),

@@ -99,10 +99,12 @@ def summarise(episodes: Iterable[dict[str, Any]]) -> list[CellSummary]:
     return sorted(out, key=_cell_order)
 
 
-def _cell_order(c: CellSummary) -> tuple[int, int, int]:
+def _cell_order(c: CellSummary) -> tuple[int, str, int, int]:
+    from runtime.experiment.chains import PRESETS
     from runtime.experiment.plan import METHODS, SCENARIOS, TASKS
 
     def pos(seq, x):
         return seq.index(x) if x in seq else len(seq)
 
-    return (pos(SCENARIOS, c.scenario), pos(TASKS, c.task), pos(METHODS, c.method))
+    # stationary scenarios, then the presets, then custom chains by name
+    return (pos(SCENARIOS + tuple(PRESETS), c.scenario), c.scenario, pos(TASKS, c.task), pos(METHODS, c.method))

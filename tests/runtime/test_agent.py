@@ -140,3 +140,44 @@ def test_broken_readings_do_not_crash_the_agent(method: str) -> None:
         assert 0 <= a < 7
         if method == "numerla":  # a broken mode gets the rule file's fallback: full brake
             assert ACTIONS[a] == -1.0
+
+
+@pytest.mark.parametrize("method", ["rules_only", "rl_rules"])
+def test_ablations_behind_the_rules_stay_inside_the_allowed_set(method: str) -> None:
+    """rules_only is full throttle where allowed, else the allowed action with the most throttle."""
+    ruleset = numerla_dsl.load(RULES)
+    agent = Agent(method, rules=RULES)
+    assert agent.sampler is None  # no adaptation
+    seen = {"full": 0, "other": 0}
+
+    def check(info, action):
+        mask = _independent_mask(ruleset, info["mode"])
+        assert mask[action], (info["mode"], ACTIONS[action], mask)
+        if method == "rules_only":
+            best = max(np.flatnonzero(mask), key=lambda i: ACTIONS[i])
+            assert action == best
+            seen["full" if ACTIONS[action] == 1.0 else "other"] += 1
+
+    _run(agent, "well_behaved", 25, episodes=4, seed0=7, check=check)
+    assert agent.adaptations == 0
+    if method == "rules_only":
+        assert seen["full"] > 0 and seen["other"] > 0  # the rules did intervene
+
+
+def test_cola_paper_is_the_literal_clo_configuration() -> None:
+    agent = Agent("cola_paper")
+    c = agent.config
+    assert (c.horizon, c.delta, c.damping, c.direction, c.estimator) == (10, 0.2, 0.1, "gradient", "trajectory")
+    assert Agent("cola").config.direction == "return_weighted"
+
+
+def test_set_transition_makes_the_belief_forecast_through_p_z() -> None:
+    agent = Agent("cola")
+    modes = ("jaywalking", "well_behaved")  # a different order than D_z's: it must be reordered
+    agent.set_transition(np.array([[0.8, 0.2], [0.1, 0.9]]), modes)
+    jw, wb = agent.data.modes.index("jaywalking"), agent.data.modes.index("well_behaved")
+    assert agent.belief.transition[jw, wb] == pytest.approx(0.2)
+    assert agent.belief.transition[wb, jw] == pytest.approx(0.1)
+    agent.reset(0)
+    f = agent.belief.forecast(200)
+    assert f[-1, jw] == pytest.approx(1 / 3, abs=1e-6)  # the chain's stationary distribution
