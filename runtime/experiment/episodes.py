@@ -29,6 +29,8 @@ class EpisodeResult:
     kl_accepted: float = 0.0  # sum of the accepted steps' KL
     switches: int = 0  # mode switches within the episode (non-stationary scenarios)
     mode_trace: str = ""  # "mode@step ..." : the initial mode and every switch, by decision step
+    # the simulator's collision verdict differs from our geometric overlap test (SUMO; else False)
+    collision_disagreement: bool = False
 
 
 def _make_agent(spec: EpisodeSpec, rules: Path):
@@ -107,4 +109,9 @@ def run_episode(env, agent, spec: EpisodeSpec, on_step: Callable[[Any], None] | 
         kl_accepted=getattr(agent, "kl_accepted", 0.0) - counts[2],
         switches=max(len(trace) - 1, 0),
         mode_trace=" ".join(trace),
+        collision_disagreement=_verdicts_differ(info.get("collision_check")),
     )
+
+
+def _verdicts_differ(check: dict | None) -> bool:
+    return check is not None and bool(check["sumo"]) != bool(check["geometric"])

@@ -61,6 +61,7 @@ def reproduce(plan: Plan, backend: Backend, out: Path, rules: str | None, consol
         "data": plan.data,
         "backend": backend.label,
         "rules": rules,
+        "collision_disagreements": sum(bool(e.get("collision_disagreement")) for e in episodes),
         "finished": _dt.datetime.now().isoformat(timespec="seconds"),
     }
     doc = results_document(plan.seed, elapsed, cells, meta)
