@@ -307,3 +307,7 @@ _ENTRIES = [
 ]
 
 CODES: dict[str, Code] = {c.code: c for c in _ENTRIES}
+
+from numerla_dsl.safety_codes import ENTRIES as _SAFETY  # noqa: E402 - the safety model's codes (issue 13)
+
+CODES.update({c.code: c for c in _SAFETY})

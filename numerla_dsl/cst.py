@@ -275,6 +275,81 @@ class RequireDecl:
     span: Span
 
 
+# ---------------------------------------------------------------------------------------------
+# The safety model (lowered by numerla_dsl/lower_dynamics.py)
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class DynIf:
+    """`if COND then A else B` in a dynamics expression."""
+
+    cond: Pred
+    then: "DynExpr"
+    other: "DynExpr"
+    span: Span
+
+
+DynExpr = Union[Expr, DynIf]
+
+
+@dataclass(frozen=True, slots=True)
+class DynInput:
+    """`NAME : real [LO, HI]` or `NAME : {A, B}`: a nondeterministic input, drawn afresh each step."""
+
+    name: Name
+    domain: Domain
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class DynDef:
+    """`NAME = EXPR`: a local definition (`dt = 0.1` sets the step)."""
+
+    name: Name
+    expr: DynExpr
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class DynNext:
+    """`VAR' = EXPR`: the next value of a mode variable."""
+
+    name: Name
+    expr: DynExpr
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class DynNextIn:
+    """`VAR' in {A, B}`: the next value of an enumerated mode variable is any of these members."""
+
+    name: Name
+    items: SetLit
+    span: Span
+
+
+DynEntry = Union[DynInput, DynDef, DynNext, DynNextIn]
+
+
+@dataclass(frozen=True, slots=True)
+class DynamicsDecl:
+    entries: list[DynEntry]
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class StateDecl:
+    """`init PRED`, `hazard PRED`, `safe PRED` or `invariant NAME: PRED`."""
+
+    kind: str  # "init" | "hazard" | "safe" | "invariant"
+    name: Name | None
+    pred: Pred
+    span: Span
+
+
+SAFETY_ITEMS = (DynamicsDecl, StateDecl)
+
 Item = Union[
     RulesetDecl,
     ModeDecl,
@@ -285,6 +360,8 @@ Item = Union[
     OtherwiseDecl,
     FallbackDecl,
     RequireDecl,
+    DynamicsDecl,
+    StateDecl,
 ]
 
 

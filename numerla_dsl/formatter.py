@@ -160,7 +160,45 @@ def _units(item: cst.Item) -> list[_Unit]:
         return [_Unit(f"fallback {values}", sp.line, sp.end_line, span=sp)]
     if isinstance(item, cst.RequireDecl):
         return [_Unit(f"require {item.name.text}: {pred_text(item.pred)}", sp.line, sp.end_line, span=sp)]
+    if isinstance(item, cst.SAFETY_ITEMS):
+        return _safety_units(item)
     raise TypeError(item)  # pragma: no cover
+
+
+# -- the safety model (dynamics, init, hazard, safe, invariant) ---------------------------------
+
+
+def dyn_text(e: cst.DynExpr) -> str:
+    if isinstance(e, cst.DynIf):
+        return f"if {pred_text(e.cond)} then {dyn_text(e.then)} else {dyn_text(e.other)}"
+    return expr_text(e)
+
+
+def _dyn_entry_text(e: cst.DynEntry) -> str:
+    if isinstance(e, cst.DynInput):
+        return f"{e.name.text} : {domain_text(e.domain)}"
+    if isinstance(e, cst.DynDef):
+        return f"{e.name.text} = {dyn_text(e.expr)}"
+    if isinstance(e, cst.DynNext):
+        return f"{e.name.text}' = {dyn_text(e.expr)}"
+    return f"{e.name.text}' in {set_text(e.items)}"
+
+
+def _safety_units(item: cst.DynamicsDecl | cst.StateDecl) -> list[_Unit]:
+    sp = item.span
+    if isinstance(item, cst.StateDecl):
+        head = f"invariant {item.name.text}:" if item.name is not None else item.kind
+        return [_Unit(f"{head} {pred_text(item.pred)}", sp.line, sp.end_line, span=sp)]
+    if not item.entries:
+        return [_Unit("dynamics {}", sp.line, sp.end_line)]
+    first = item.entries[0].span.line
+    units = [_Unit("dynamics {", sp.line, max(sp.line, first - 1) if first > sp.line else sp.line)]
+    for e in item.entries:
+        units.append(_Unit(_dyn_entry_text(e), e.span.line, e.span.end_line, indent="  ", span=e.span))
+    units.append(_Unit("}", sp.end_line, sp.end_line))
+    if units[-1].first == item.entries[-1].span.end_line:
+        units[-1].first = units[-1].last = sp.end_line
+    return units
 
 
 _GROUPED = (cst.ControlDecl, cst.LetDecl, cst.AssumeDecl, cst.RequireDecl, cst.FallbackDecl)
@@ -270,12 +308,13 @@ def _strip(value: Any) -> Any:
 
 def meaning(text: str) -> Any:
     """What formatting must keep: the IR without spans when the text lowers, else the diagnostics' codes."""
-    from numerla_dsl.frontend import check
+    from numerla_dsl.frontend import check_with_safety
 
-    result, diags = check(text)
+    result, safety, diags = check_with_safety(text)
     if result is None:
         return ("errors", sorted(d.code for d in diags))
-    return _strip(result.model_dump(mode="json"))
+    kept = _strip(result.model_dump(mode="json"))
+    return kept if safety is None else (kept, _strip(safety.model_dump(mode="json")))
 
 
 def format_text(text: str, path: str | None = None) -> str:

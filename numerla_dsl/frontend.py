@@ -95,6 +95,8 @@ def check(text: str, path: str | None = None) -> tuple[ir.RulesetIR | None, list
         parsed = parse_module(text, path)
         result, diags = lower_module(parsed.module, text, path, parsed.broken_names, parsed.broken_items)
         diags = parsed.diagnostics + diags
+        if result is not None:  # the safety model (dynamics, init, hazard): checked, not kept here
+            diags += check_safety(parsed.module, result, text, path)[1]
         if any(d.severity == "error" for d in diags):
             result = None
         return result, sorted(diags, key=Diagnostic.sort_key)
@@ -102,6 +104,26 @@ def check(text: str, path: str | None = None) -> tuple[ir.RulesetIR | None, list
         return None, [_internal(path, "the input is nested too deeply to check")]
     except Exception as e:  # a bug must still not surface as a traceback to a user
         return None, [_internal(path, f"internal error in the front end: {type(e).__name__}: {e}")]
+
+
+def check_safety(module, ruleset: ir.RulesetIR, text: str, path: str | None):
+    """The safety model of a parsed module and its diagnostics (None, [] without safety items)."""
+    from numerla_dsl.lower_dynamics import has_safety_items, lower_safety
+
+    if not has_safety_items(module):
+        return None, []
+    return lower_safety(module, ruleset, text, path)
+
+
+def check_with_safety(text: str, path: str | None = None):
+    """`check`, plus the safety model (`numerla_dsl.dynamics_ir.SafetyModel`, None without one)."""
+    from numerla_dsl.parser import parse_module
+
+    ruleset, diags = check(text, path)
+    if ruleset is None:
+        return None, None, diags
+    model, _ = check_safety(parse_module(text, path).module, ruleset, text, path)
+    return ruleset, model, diags
 
 
 def _internal(path: str | None, message: str) -> Diagnostic:

@@ -39,11 +39,17 @@ TOP_LEVEL_KEYWORDS = {
     "OTHERWISE": "otherwise",
     "FALLBACK": "fallback",
     "REQUIRE": "require",
+    # the safety model (numerla_dsl/lower_dynamics.py)
+    "DYNAMICS": "dynamics",
+    "INIT": "init",
+    "HAZARD": "hazard",
+    "SAFE": "safe",
+    "INVARIANT": "invariant",
 }
 KEYWORDS = frozenset(
     "ruleset mode action param let assume rule when allow otherwise fallback require real and or "
     "not in true false".split()
-)
+) | frozenset("dynamics init hazard safe invariant if then else".split())  # the safety model
 
 _HUMAN = {
     "NAME": "a name",
@@ -629,6 +635,37 @@ class _CstBuilder:
 
     def require_decl(self, meta, ch):
         return cst.RequireDecl(self._name(ch[0]), ch[1], self._span(meta))
+
+    # -- the safety model (numerla_dsl/lower_dynamics.py lowers these)
+    def dynamics_decl(self, meta, ch):
+        return cst.DynamicsDecl(list(ch), self._span(meta))
+
+    def dyn_input(self, meta, ch):
+        return cst.DynInput(self._name(ch[0]), ch[1], self._span(meta))
+
+    def dyn_def(self, meta, ch):
+        return cst.DynDef(self._name(ch[0]), ch[1], self._span(meta))
+
+    def dyn_next(self, meta, ch):
+        return cst.DynNext(self._name(ch[0]), ch[2], self._span(meta))
+
+    def dyn_next_in(self, meta, ch):
+        return cst.DynNextIn(self._name(ch[0]), ch[2], self._span(meta))
+
+    def dyn_if(self, meta, ch):
+        return self._nest(cst.DynIf(ch[0], ch[1], ch[2], self._span(meta)), ch[0], ch[1], ch[2])
+
+    def init_decl(self, meta, ch):
+        return cst.StateDecl("init", None, ch[0], self._span(meta))
+
+    def hazard_decl(self, meta, ch):
+        return cst.StateDecl("hazard", None, ch[0], self._span(meta))
+
+    def safe_decl(self, meta, ch):
+        return cst.StateDecl("safe", None, ch[0], self._span(meta))
+
+    def invariant_decl(self, meta, ch):
+        return cst.StateDecl("invariant", self._name(ch[0]), ch[1], self._span(meta))
 
 
 def _string(tok: Token) -> str:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import typer
 
 from numerla_dsl import cli as dsl_cli
+from numerla_dsl.verify import cli as verify_cli
 from runtime.cli import bench, collect, replay, reproduce, synthesize, train
 
 app = typer.Typer(
@@ -19,7 +20,7 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 
-for module in (dsl_cli, bench, reproduce, train, collect, replay, synthesize):
+for module in (dsl_cli, verify_cli, bench, reproduce, train, collect, replay, synthesize):
     module.register(app)
 
 

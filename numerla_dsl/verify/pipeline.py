@@ -1,0 +1,183 @@
+"""`numerla verify`: is the hazard reachable from `init` under the rules and the dynamics?
+
+Stages, on one Z3 context and one deadline (`--timeout`):
+
+1. the model is complete (`dynamics`, `init`, and `hazard` or `safe`; SSC114) and `init` holds for
+   some mode (SSC113; an empty `init` would prove anything);
+2. with declared invariants: SSC111 (init inside), SSC112 (no hazard inside), SSC109 (inductive).
+   All three unsat: **proved**, for every horizon;
+3. otherwise bounded model checking (`bmc`, depth 0..horizon) interleaved with k-induction on
+   `safe` (`kinduction`, k = 1..K): a trace that reaches the hazard is a **counterexample**; a step
+   case unsat at k with the base case clean to k-1 is **proved**; anything else is **unknown**
+   (the SSC109 counterexample to induction, and why the search stopped, are reported).
+
+Verdicts are never optimistic: a Z3 `unknown` or the deadline ends in `unknown`, never `proved`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Literal
+
+import z3
+
+from numerla_dsl import dynamics_ir as D
+from numerla_dsl.diagnostics import Diagnostic
+from numerla_dsl.ir import RulesetIR, Span
+from numerla_dsl.verify import bmc, containment, inductive, kinduction
+from numerla_dsl.verify.encode import Unrolling
+from numerla_dsl.verify.solver import DeadlineSolver
+from numerla_dsl.verify.trace import Trace
+
+Verdict = Literal["proved", "counterexample", "unknown"]
+
+
+@dataclass
+class VerifyOptions:
+    horizon: int = 30  # bounded model checking depth
+    k: int = 10  # the largest k of k-induction
+    timeout: float = 60.0  # seconds for the whole file
+
+
+@dataclass
+class VerifyResult:
+    verdict: Verdict
+    method: str  # how: "invariant", "k-induction (k=2)", "bmc (depth 7)", or why unknown
+    diagnostics: list[Diagnostic] = field(default_factory=list)
+    trace: Trace | None = None  # the counterexample (bmc) or the counterexample to induction
+    checks: int = 0
+    seconds: float = 0.0
+    depth: int = -1  # bmc depth known clean
+
+
+def _diag(code: str, severity: str, message: str, span: Span | None, path: str | None, notes: list[str] | None = None,
+          rule: str | None = None) -> Diagnostic:
+    s = span or Span(line=1, column=1, end_line=1, end_column=2)
+    return Diagnostic(code=code, severity=severity, message=message, path=path, line=s.line, column=s.column,
+                      end_line=s.end_line, end_column=s.end_column, notes=notes or [], rule=rule)
+
+
+def incomplete(model: D.SafetyModel | None) -> list[str]:
+    """What the model lacks for `verify`."""
+    missing = []
+    if model is None or model.dynamics is None:
+        missing.append("a `dynamics` block")
+    if model is None or not model.init:
+        missing.append("an `init` declaration")
+    if model is None or not (model.hazard or model.safe):
+        missing.append("a `hazard` (or `safe`) declaration")
+    return missing
+
+
+def verify(ruleset: RulesetIR, model: D.SafetyModel, path: str | None = None, options: VerifyOptions | None = None) -> VerifyResult:
+    options = options or VerifyOptions()
+    start = time.monotonic()
+    deadline = start + options.timeout
+    missing = incomplete(model)
+    if missing:
+        d = _diag("SSC114", "error", "nothing to verify: the file lacks " + ", ".join(missing), None, path,
+                  ["see docs/language.md, 'Machine-checked safety'"])
+        return VerifyResult("unknown", "incomplete model", [d])
+    u = Unrolling(ruleset, model)
+    solvers: list[DeadlineSolver] = []
+
+    def solver() -> DeadlineSolver:
+        s = DeadlineSolver(u.ctx, deadline)
+        solvers.append(s)
+        return s
+
+    def done(result: VerifyResult) -> VerifyResult:
+        result.checks = sum(s.checks for s in solvers)
+        result.seconds = time.monotonic() - start
+        return result
+
+    init_span = model.init[0].span
+    probe = solver()
+    empty = probe.check([u.holds(model.init, 0), u.in_space(0)])
+    if empty.status == "unsat":
+        d = _diag("SSC113", "error", "`init` holds for no mode in the mode space: a proof from it would mean nothing",
+                  init_span, path, ["check the constants of `init` against the ranges in `mode { }`"])
+        return done(VerifyResult("unknown", "empty init", [d]))
+    diags: list[Diagnostic] = []
+    unknown_reasons: list[str] = []
+    if empty.status == "unknown":
+        unknown_reasons.append(f"whether `init` is empty: {empty.reason}")
+
+    cti: Trace | None = None
+    if model.invariants:
+        inside = containment.init_inside(u, probe)
+        safe = containment.invariant_safe(u, probe)
+        step = inductive.check(u, probe, u.invariant)
+        span = model.invariants[0].span
+        for what, out, code in (("`init` lies inside the invariant", inside, "SSC111"), ("the invariant excludes the hazard", safe, "SSC112")):
+            if out.status == "sat":
+                message = {"SSC111": "an initial mode lies outside the invariant", "SSC112": "the invariant holds an unsafe mode"}[code]
+                notes = [_mode_note(out.step.mode)] + [f"it breaks: {b}" for b in out.step.broken]
+                diags.append(_diag(code, "error", message, span, path, notes))
+            elif out.status == "unknown":
+                unknown_reasons.append(f"whether {what}: {out.reason}")
+        if step.status == "sat":
+            cti = step.trace
+            diags.append(_induction_diag(step.trace, span, path, "the invariant"))
+        elif step.status == "unknown":
+            unknown_reasons.append(f"whether the invariant is inductive: {step.reason}")
+        if empty.status == "sat" and inside.status == safe.status == step.status == "unsat":
+            return done(VerifyResult("proved", "invariant", diags))
+
+    # Bounded model checking from init, interleaved with k-induction on `safe`.
+    base = bmc.Bmc(u, solver())
+    steps = kinduction.StepCase(u, solver())
+    first_cti: Trace | None = None
+    inducting = True
+    for depth in range(max(options.horizon, options.k) + 1):
+        if depth <= options.horizon:
+            status, trace, reason = base.next_depth()
+            if status == "sat":
+                assert trace is not None
+                last = trace.steps[-1]
+                d = _diag("SSC115", "error", f"the hazard is reachable: a run from `init` breaks safety at step {len(trace.steps) - 1}",
+                          (model.hazard or model.safe)[0].span, path, [f"it breaks: {b}" for b in last.broken] + trace.lines())
+                return done(VerifyResult("counterexample", f"bmc (depth {len(trace.steps) - 1})", diags + [d], trace, depth=base.depth))
+            if status == "unknown":
+                unknown_reasons.append(f"bounded model checking at depth {depth}: {reason}")
+                break
+        if inducting and depth + 1 <= options.k and base.depth >= depth:
+            status, trace, reason = steps.next_k()
+            if status == "unsat":  # the invariant's diagnostics stay, as warnings: the proof does not need it
+                kept = [d.model_copy(update={"severity": "warning", "notes": [*d.notes, "safety is proved by k-induction all the same"]})
+                        for d in diags]
+                return done(VerifyResult("proved", f"k-induction (k={steps.k})", kept, depth=base.depth))
+            if status == "unknown":
+                unknown_reasons.append(f"the k-induction step at k={steps.k}: {reason}")
+                inducting = False
+            elif status == "sat" and first_cti is None:
+                first_cti = trace
+    if not model.invariants and first_cti is not None:
+        cti = first_cti
+        diags.append(_induction_diag(first_cti, (model.safe or model.hazard)[0].span, path, "the safe set"))
+    notes = [f"bounded model checking found no hazard within {base.depth} steps" if base.depth >= 0 else "bounded model checking did not finish depth 0"]
+    notes += [f"k-induction did not close up to k={steps.k}" if steps.k else "k-induction was not reached"]
+    notes += [f"undecided: {r}" for r in unknown_reasons]
+    d = _diag("SSC116", "warning", "not proved: no counterexample, but no proof either", init_span, path, notes)
+    return done(VerifyResult("unknown", "no proof within the limits", diags + [d], cti, depth=base.depth))
+
+
+def _mode_note(mode) -> str:
+    from numerla_dsl.verify.trace import _show
+
+    return "mode " + ", ".join(f"{k}={_show(v)}" for k, v in mode.items())
+
+
+def _induction_diag(trace: Trace, span: Span | None, path: str | None, what: str) -> Diagnostic:
+    now, nxt = trace.steps[0], trace.steps[1]
+    notes = [_mode_note(now.mode), f"decided by {now.rule}, action " + ", ".join(f"{k}={v}" for k, v in (now.action or {}).items())]
+    if now.inputs:
+        notes.append("inputs " + ", ".join(f"{k}={float(v) if not isinstance(v, str) else v:.6g}" if not isinstance(v, str) else f"{k}={v}"
+                                         for k, v in now.inputs.items()))
+    notes.append("next " + _mode_note(nxt.mode))
+    notes += [f"the next mode breaks: {b}" for b in nxt.broken]
+    return _diag("SSC109", "error", f"{what} is not inductive: one step under rule `{now.rule}` leaves it", span, path, notes, rule=now.rule)
+
+
+__all__ = ["VerifyOptions", "VerifyResult", "verify", "incomplete", "z3"]

@@ -1,0 +1,137 @@
+"""`numerla verify`'s verdicts: proved only with a proof, counterexamples that replay exactly."""
+
+from __future__ import annotations
+
+from fractions import Fraction
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from numerla_dsl.frontend import check_with_safety
+from numerla_dsl.verify.evaluate import encode_values, evaluate_term, holds
+from numerla_dsl.verify.pipeline import VerifyOptions, verify
+from numerla_dsl.verify.trace import deciding_rule
+from runtime.cli import app
+
+HERE = Path(__file__).parent
+runner = CliRunner()
+
+
+def run(name_or_text: str, **options):
+    text = (HERE / name_or_text).read_text() if name_or_text.endswith(".ssc") else name_or_text
+    ruleset, model, diags = check_with_safety(text, "t.ssc")
+    assert ruleset is not None, diags
+    return ruleset, model, verify(ruleset, model, "t.ssc", VerifyOptions(**options))
+
+
+def replay(ruleset, model, trace) -> None:
+    """Every step of a trace follows from the one before under the exact semantics, with the rule
+    the interpreter picks and an action its allowed set contains."""
+    from numerla_dsl.interpreter import Interpreter
+
+    dyn = model.dynamics
+    for now, nxt in zip(trace.steps, trace.steps[1:]):
+        assert now.rule == deciding_rule(ruleset, now.mode)
+        env = encode_values(ruleset, now.mode)
+        shown = {k: (v if isinstance(v, str) else float(v)) for k, v in now.mode.items()}
+        decision = Interpreter(ruleset).decide(shown)
+        for name, value in now.action.items():
+            control = ruleset.control(name)
+            assert decision.masks[name][control.choices.index(value)]
+        env.update(encode_values(ruleset, now.action))
+        for j in range(dyn.hold):
+            drawn = {k.split("@")[0]: v for k, v in now.inputs.items() if (k.split("@")[1] if "@" in k else "0") == str(j)}
+            for i in dyn.inputs:
+                if hasattr(i, "members"):
+                    drawn[i.name] = i.members.index(drawn[i.name])
+            env.update(drawn)
+            env.update({u.var: evaluate_term(u.term, env) for u in dyn.updates if u.term is not None})
+        expected = encode_values(ruleset, nxt.mode)
+        assert {k: env[k] for k in expected} == expected
+
+
+def test_an_unsafe_braking_rule_gives_a_shortest_counterexample_that_replays() -> None:
+    ruleset, model, result = run("braking_unsafe.ssc", horizon=20)
+    assert result.verdict == "counterexample" and result.method == "bmc (depth 12)"
+    assert [d.code for d in result.diagnostics] == ["SSC115"]
+    trace = result.trace
+    assert holds(model.init, encode_values(ruleset, trace.steps[0].mode))
+    assert trace.steps[-1].broken == ["hazard `x > 60`"]
+    assert all(not s.broken for s in trace.steps[:-1])
+    replay(ruleset, model, trace)
+
+
+def test_a_declared_inductive_invariant_proves_and_k_induction_proves_without_it() -> None:
+    assert run("braking_safe.ssc")[2].method == "invariant"
+    text = (HERE / "braking_safe.ssc").read_text()
+    without = "\n".join(line for line in text.splitlines() if not line.startswith("invariant"))
+    result = run(without, k=12)[2]
+    assert result.verdict == "proved" and result.method.startswith("k-induction")
+
+
+def test_a_wrong_invariant_is_ssc109_with_the_step_that_leaves_it() -> None:
+    text = (HERE / "braking_safe.ssc").read_text().replace("<= 60", "<= 45")
+    ruleset, model, result = run(text, horizon=3, k=1)
+    d109 = [d for d in result.diagnostics if d.code == "SSC109"]
+    assert result.verdict == "unknown" and d109
+    now, nxt = result.trace.steps
+    assert holds(model.invariants, encode_values(ruleset, now.mode))
+    assert not holds(model.invariants, encode_values(ruleset, nxt.mode))
+    replay(ruleset, model, result.trace)
+
+
+def test_the_crosswalk_rules_are_proved_by_their_invariant() -> None:
+    result = run("crosswalk_v1.ssc", timeout=60)[2]
+    assert (result.verdict, result.method) == ("proved", "invariant"), result.diagnostics
+
+
+@pytest.mark.parametrize(
+    "old, new",
+    [
+        ("to_crossing <= 1.15 * v_car - 0.155", "to_crossing <= 1.5 * v_car - 0.155"),  # commits too late
+        ("0 <= d_ped <= 5.6 and v_car < 2", "0 <= d_ped <= 6.5 and v_car < 2"),  # "clear" too early
+    ],
+)
+def test_crosswalk_mutants_are_never_proved(old: str, new: str) -> None:
+    text = (HERE / "crosswalk_v1.ssc").read_text()
+    assert old in text
+    result = run(text.replace(old, new, 1), horizon=2, k=1, timeout=30)[2]
+    assert result.verdict != "proved"
+    assert any(d.code == "SSC109" for d in result.diagnostics)
+
+
+def test_a_solver_time_out_is_unknown_never_proved() -> None:
+    result = run("crosswalk_v1.ssc", timeout=0.001)[2]
+    assert result.verdict == "unknown"
+
+
+def test_an_empty_init_is_ssc113_and_not_a_proof() -> None:
+    text = (HERE / "braking_safe.ssc").read_text().replace("init x == 0 and v == 0", "init x == 200")
+    result = run(text)[2]
+    assert result.verdict == "unknown" and [d.code for d in result.diagnostics] == ["SSC113"]
+
+
+def test_cli_exit_codes_and_formats(tmp_path: Path) -> None:
+    import json
+
+    safe, unsafe = str(HERE / "braking_safe.ssc"), str(HERE / "braking_unsafe.ssc")
+    r = runner.invoke(app, ["verify", safe])
+    assert r.exit_code == 0 and "proved (invariant" in r.output
+    r = runner.invoke(app, ["verify", unsafe, "--format", "json"])
+    doc = json.loads(r.output)
+    assert r.exit_code == 1 and doc["verdict"] == "counterexample" and len(doc["trace"]) == 13
+    assert doc["trace"][-1]["broken"] == ["hazard `x > 60`"]
+    r = runner.invoke(app, ["verify", unsafe, "--format", "sarif"])
+    assert r.exit_code == 1 and json.loads(r.output)["runs"][0]["results"][0]["ruleId"] == "SSC115"
+    bare = tmp_path / "bare.ssc"
+    bare.write_text("ruleset b\nmode { x : real [0, 1] }\naction a : {0}\nfallback a = 0\n")
+    r = runner.invoke(app, ["verify", str(bare)])
+    assert r.exit_code == 2 and "SSC114" in r.output
+    assert runner.invoke(app, ["verify", safe, "--format", "xml"]).exit_code == 2
+    assert runner.invoke(app, ["verify", str(tmp_path / "missing.ssc")]).exit_code == 2
+
+
+def test_exact_values_survive_in_the_trace() -> None:
+    _, _, result = run("braking_unsafe.ssc", horizon=20)
+    assert all(isinstance(v, Fraction) for s in result.trace.steps for v in s.mode.values())
