@@ -78,6 +78,12 @@ _LIGHT_OF_STATE = {"r": "red", "y": "yellow", "G": "green", "g": "green"}
 _libsumo_owner: "weakref.ReferenceType[SumoCrosswalkEnv] | None" = None
 
 
+def _constants() -> Any:
+    import traci.constants
+
+    return traci.constants
+
+
 class SumoCrosswalkEnv(gym.Env):
     """The crosswalk task on SUMO. See the module docstring for the full contract."""
 
@@ -237,6 +243,12 @@ class SumoCrosswalkEnv(gym.Env):
         sim.simulationStep()  # inserts the car and the person where they were put (they do not move)
         sim.vehicle.setSpeedMode(CAR, 0)  # SUMO's safety checks off: collisions are possible
         sim.vehicle.setLaneChangeMode(CAR, 0)
+        # Subscriptions: each SUMO step sends what we read in one answer (TraCI: one round trip, not ten).
+        k = _constants()
+        sim.vehicle.subscribe(CAR, [k.VAR_POSITION, k.VAR_SPEED])
+        sim.person.subscribe(PERSON, [k.VAR_POSITION, k.VAR_SPEED, k.VAR_ANGLE, k.VAR_ROAD_ID])
+        sim.trafficlight.subscribe(TLS, [k.TL_RED_YELLOW_GREEN_STATE])
+        sim.simulation.subscribe([k.VAR_COLLIDING_VEHICLES_IDS])
         self._set_random_phase(int(rng.integers(self._cycle_ticks())))
         self._link = self._crossing_link()
         self.decision_steps = 0
@@ -291,7 +303,7 @@ class SumoCrosswalkEnv(gym.Env):
         for _ in range(int(round(dt / STEP_LENGTH))):
             sim.simulationStep()
             self._read_state()
-            sumo_hit = any(
+            sumo_hit = CAR in self._colliding and any(
                 {col.collider, col.victim} == {CAR, PERSON} for col in sim.simulation.getCollisions()
             )
             geometric_hit = self._boxes_overlap()
@@ -321,28 +333,31 @@ class SumoCrosswalkEnv(gym.Env):
 
     # ----------------------------------------------------------------- state
     def _read_state(self) -> None:
-        sim = self._conn
-        x_front, y = sim.vehicle.getPosition(CAR)  # SUMO's vehicle position is its front bumper
+        sim, k = self._conn, _constants()
+        car = sim.vehicle.getSubscriptionResults(CAR)
+        x_front, y = car[k.VAR_POSITION]  # SUMO's vehicle position is its front bumper
         self.car_x = x_front - scene.CAR_LENGTH / 2  # the car heads east (+x) on a straight lane
         self.car_y = y
-        self.car_speed = float(sim.vehicle.getSpeed(CAR))
-        if not self.pedestrian_arrived and PERSON in sim.person.getIDList():
+        self.car_speed = float(car[k.VAR_SPEED])
+        person = sim.person.getSubscriptionResults(PERSON) if not self.pedestrian_arrived else None
+        if person:
             # SUMO places a person, like a vehicle, by its front in its walking direction, here
             # across the road (+y, north); our state is the centre of its box. (Its drawn angle
             # turns while it side-steps on the crossing, its body does not.) The angle is a compass
             # heading: 0 = north = towards the far side.
-            front_x, front_y = sim.person.getPosition(PERSON)
+            front_x, front_y = person[k.VAR_POSITION]
             self.ped_x, self.ped_y = front_x, front_y - scene.PED_SIZE / 2
-            speed = float(sim.person.getSpeed(PERSON))
-            self.ped_speed = max(0.0, speed * math.cos(math.radians(sim.person.getAngle(PERSON))))
-            if sim.person.getRoadID(PERSON) == CROSSING_LANE[:-2]:
+            speed = float(person[k.VAR_SPEED])
+            self.ped_speed = max(0.0, speed * math.cos(math.radians(person[k.VAR_ANGLE])))
+            if person[k.VAR_ROAD_ID] == CROSSING_LANE[:-2]:
                 self.pedestrian_started = True
         elif not self.pedestrian_arrived:  # it left the simulation: it reached the far sidewalk
             self.pedestrian_arrived = True
             self.ped_speed = 0.0
             self.ped_y = self._far_end
-        light_state = sim.trafficlight.getRedYellowGreenState(TLS)[self._link]
+        light_state = sim.trafficlight.getSubscriptionResults(TLS)[k.TL_RED_YELLOW_GREEN_STATE][self._link]
         self.light = _LIGHT_OF_STATE[light_state]
+        self._colliding = sim.simulation.getSubscriptionResults().get(k.VAR_COLLIDING_VEHICLES_IDS, ())
 
     def _boxes_overlap(self) -> bool:
         """Our own test: real overlap of the car's 5 m x 2 m and the pedestrian's 0.6 m x 0.6 m
