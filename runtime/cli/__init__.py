@@ -10,7 +10,7 @@ import typer
 
 from numerla_dsl import cli as dsl_cli
 from numerla_dsl.verify import cli as verify_cli
-from runtime.cli import bench, collect, replay, reproduce, synthesize, train
+from runtime.cli import bench, collect, conform, replay, reproduce, synthesize, train
 
 app = typer.Typer(
     name="numerla",
@@ -20,7 +20,7 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 
-for module in (dsl_cli, verify_cli, bench, reproduce, train, collect, replay, synthesize):
+for module in (dsl_cli, verify_cli, conform, bench, reproduce, train, collect, replay, synthesize):
     module.register(app)
 
 
