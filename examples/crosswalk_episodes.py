@@ -4,7 +4,7 @@ The car is driven by full throttle behind the shipped rule file (the shield repl
 action by the allowed one nearest in value), so the strip shows the rules at work: slowing for a
 waiting pedestrian, committing, or stopping for a walker.
 
-    SDL_VIDEODRIVER=offscreen python examples/crosswalk_episodes.py [--gap 15] [--out out/crosswalk]
+    SDL_VIDEODRIVER=offscreen python examples/crosswalk_episodes.py [--gap 15] [--out out/crosswalk] [--env sumo]
 
 Writes `<out>/<mode>_gap<gap>.png` (every `--every`-th frame, stacked) and `<out>/<mode>_gap<gap>.gif`.
 """
@@ -25,7 +25,8 @@ from PIL import Image  # noqa: E402  (pillow comes with matplotlib)
 import numerla_dsl  # noqa: E402
 from numerla_dsl.atomic_write import atomic_write_bytes  # noqa: E402
 from runtime.crosswalk.behaviours import BEHAVIOURS  # noqa: E402
-from runtime.crosswalk.env import ACTIONS, CrosswalkEnv  # noqa: E402
+from runtime.crosswalk.env import ACTIONS  # noqa: E402
+from runtime.envs import ENVS, get_env  # noqa: E402
 
 ACTION_VALUES = np.array(ACTIONS)
 ROOT = Path(__file__).resolve().parents[1]
@@ -40,8 +41,8 @@ def shielded(mask: np.ndarray, proposed: int) -> int:
     return int(best[np.argmin(ACTION_VALUES[best])])
 
 
-def episode_frames(behaviour: str, gap: float, seed: int, ruleset) -> tuple[list[np.ndarray], dict]:
-    env = CrosswalkEnv(config={"gap": gap, "behaviour": behaviour}, render_mode="rgb_array")
+def episode_frames(behaviour: str, gap: float, seed: int, ruleset, sim: str = "highway") -> tuple[list[np.ndarray], dict]:
+    env = get_env(sim).make(gap, behaviour, render_mode="rgb_array")
     _, info = env.reset(seed=seed)
     frames = [env.render()]
     while True:
@@ -54,18 +55,20 @@ def episode_frames(behaviour: str, gap: float, seed: int, ruleset) -> tuple[list
     return frames, info
 
 
-def first_yielding_seed(behaviour: str, gap: float, ruleset, tries: int = 200) -> int:
+def first_yielding_seed(behaviour: str, gap: float, ruleset, tries: int = 200, sim: str = "highway") -> int:
     """The first seed whose episode has the pedestrian walk before the car passes (the car yields)."""
-    env = CrosswalkEnv(config={"gap": gap, "behaviour": behaviour})
+    env = get_env(sim).make(gap, behaviour)
     for seed in range(tries):
         _, info = env.reset(seed=seed)
         while True:
             action = shielded(ruleset.decide(info["mode"]).masks["throttle"], ACTIONS.index(1.0))
             _, _, terminated, truncated, info = env.step(action)
             if info["pedestrian_started"] and info["to_crossing"] > 0:
+                env.close()  # (SUMO: the process's one libsumo simulation is needed next)
                 return seed
             if terminated or truncated or info["to_crossing"] <= 0:
                 break
+    env.close()
     return 0
 
 
@@ -83,14 +86,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=ROOT / "out" / "crosswalk")
     parser.add_argument("--rules", type=Path, default=ROOT / "rules" / "crosswalk.ssc")
     parser.add_argument("--modes", nargs="*", default=["well_behaved", "jaywalking"], choices=list(BEHAVIOURS))
+    parser.add_argument("--env", default="highway", choices=list(ENVS), help="simulator (sumo: numerla[sumo])")
     args = parser.parse_args(argv)
     ruleset = numerla_dsl.load(args.rules)
     for mode in args.modes:
-        seed = args.seed if args.seed is not None else first_yielding_seed(mode, args.gap, ruleset)
-        frames, info = episode_frames(mode, args.gap, seed, ruleset)
+        seed = args.seed if args.seed is not None else first_yielding_seed(mode, args.gap, ruleset, sim=args.env)
+        frames, info = episode_frames(mode, args.gap, seed, ruleset, sim=args.env)
         picked = frames[:: args.every] + ([frames[-1]] if (len(frames) - 1) % args.every else [])
         strip = Image.fromarray(np.concatenate(picked, axis=0))
-        stem = args.out / f"{mode}_gap{args.gap:g}"
+        stem = args.out / f"{'' if args.env == 'highway' else args.env + '_'}{mode}_gap{args.gap:g}"
         atomic_write_bytes(stem.with_suffix(".png"), _png_bytes(strip, format="PNG"))
         gif = [Image.fromarray(f) for f in frames]
         atomic_write_bytes(

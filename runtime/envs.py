@@ -35,13 +35,13 @@ class EnvChoice:
     # libsumo runs one simulation per process, so those SUMO envs talk to their own sumo over TraCI
     several_per_process: tuple[tuple[str, Any], ...] = ()
 
-    def make(self, task: float, behaviour: str, **config: Any) -> Any:
+    def make(self, task: float, behaviour: str, render_mode: str | None = None, **config: Any) -> Any:
         """`gymnasium.make` of this env for one task (gap) and pedestrian behaviour."""
         import gymnasium as gym
 
         import runtime  # noqa: F401  (registers the envs)
 
-        return gym.make(self.env_id, config={"gap": task, "behaviour": behaviour, **config})
+        return gym.make(self.env_id, config={"gap": task, "behaviour": behaviour, **config}, render_mode=render_mode)
 
 
 ENVS: dict[str, EnvChoice] = {

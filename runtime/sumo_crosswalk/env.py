@@ -115,6 +115,7 @@ class SumoCrosswalkEnv(gym.Env):
             "reward": {"speed": 0.1, "distance": 0.1, "collision": -10.0, "arrival": 5.0},
             "policy_frequency": 10,
             "connection": "libsumo",  # or "traci" (several envs in one process)
+            "start_time": None,  # [s] a jaywalker's wait before it walks; None: random (geometric)
         }
 
     def configure(self, config: Mapping | None) -> None:
@@ -139,6 +140,8 @@ class SumoCrosswalkEnv(gym.Env):
         lo, hi = (float(x) for x in merged["initial_speed"])
         if not 0.0 <= lo <= hi <= scene.CAR_MAX_SPEED:
             raise ValueError(f"initial_speed must be [lo, hi] with 0 <= lo <= hi <= {scene.CAR_MAX_SPEED}")
+        if merged["start_time"] is not None and not 0.0 <= float(merged["start_time"]) <= float(merged["duration"]):
+            raise ValueError(f"start_time must be None or in [0, duration] s, got {merged['start_time']!r}")
         if merged["connection"] not in ("libsumo", "traci"):
             raise ValueError(f"connection must be 'libsumo' or 'traci', got {merged['connection']!r}")
         if getattr(self, "_conn", None) is not None and merged["connection"] != self.config["connection"]:
@@ -236,7 +239,9 @@ class SumoCrosswalkEnv(gym.Env):
         sim.person.add(PERSON, DEPART_EDGE, DEPART_POS, depart=0, typeID=f"ped_{self.behaviour}")
         if self.behaviour == "jaywalking":
             # The same start law as Crosswalk-v0's jaywalker: a start hazard of 0.03 per 0.1 s step.
-            wait = 0.1 * (int(rng.geometric(JAYWALK_START_PROBABILITY)) - 1)
+            wait = 0.1 * (int(rng.geometric(JAYWALK_START_PROBABILITY)) - 1)  # drawn always: same stream
+            if c["start_time"] is not None:  # a chosen start (the adversarial sweep)
+                wait = float(c["start_time"])
             if wait > 0:
                 sim.person.appendWaitingStage(PERSON, wait, "waits on the sidewalk")
         sim.person.appendWalkingStage(PERSON, [DEPART_EDGE, ARRIVAL_EDGE], arrivalPos=ARRIVAL_POS)

@@ -48,7 +48,7 @@ def draw_top_view(env: Any, figure: Any = None, show: bool = False) -> tuple[Any
         ped_colour = "#ff2020" if env.collision else "#1040c0"
         ax.add_patch(Circle((env.ped_x, env.ped_y), scene.PED_SIZE / 2 + 0.2, color=ped_colour, ec="black"))
     ax.set_xlim(x0, x1)
-    ax.set_ylim(near - 2.0, far + 2.0)
+    ax.set_ylim(near - 2.6, far + 2.0)
     ax.set_aspect("equal")
     ax.axis("off")
     status = "COLLISION" if env.collision else ("arrived" if env.arrived else "")

@@ -156,3 +156,13 @@ def test_render_draws_a_top_view(make_env):
     frame = env.render()
     assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3 and frame.shape[1] > 400
     assert frame.std() > 10  # not a blank image
+
+
+def test_a_chosen_start_time_holds_the_jaywalker_on_the_sidewalk_until_then(make_env):
+    env = make_env(gap=35, behaviour="jaywalking", start_time=3.0)
+    for seed in range(3):
+        steps = run(env, BRAKE, seed, until=lambda info: info["pedestrian_started"])
+        left = [info["time"] for _, info in steps if info["pedestrian_position"][1] > -3.0]
+        assert steps[-1][1]["pedestrian_started"] and min(left) >= 3.0  # it stood still until 3 s
+    with pytest.raises(ValueError, match="start_time"):
+        make_env(start_time=-1.0)
