@@ -143,6 +143,9 @@ def register(app: typer.Typer) -> None:
         file: str = typer.Argument(..., help="The rule file."),
         mode: Optional[list[str]] = typer.Option(None, "--mode", help="NAME=VALUE for a mode variable (repeat)."),
         fmt: str = typer.Option("text", "--format", help="Output format: text or json."),
+        step: bool = typer.Option(False, "--step", help="Replay one transition of the file's `dynamics` (with --action, --input)."),
+        action: Optional[list[str]] = typer.Option(None, "--action", help="With --step: NAME=VALUE for an action or param (repeat)."),
+        inputs: Optional[list[str]] = typer.Option(None, "--input", help="With --step: NAME=VALUE (or NAME@J=VALUE) for an input (repeat)."),
     ) -> None:
         """Which rule decides this mode, why the earlier ones did not, and the allowed set."""
         from numerla_dsl import explain as explaining
@@ -150,7 +153,12 @@ def register(app: typer.Typer) -> None:
         if fmt not in ("text", "json"):
             typer.echo(f"error: unknown format {fmt!r}; choose text or json", err=True)
             raise typer.Exit(2)
-        code, out, err = explaining.run(file, mode or [], fmt)
+        if step:
+            from numerla_dsl.verify import step as stepping
+
+            code, out, err = stepping.run(file, mode or [], action or [], inputs or [], fmt)
+        else:
+            code, out, err = explaining.run(file, mode or [], fmt)
         if err:
             sys.stderr.write(err)
         if out:

@@ -177,6 +177,10 @@ def _induction_diag(trace: Trace, span: Span | None, path: str | None, what: str
                                          for k, v in now.inputs.items()))
     notes.append("next " + _mode_note(nxt.mode))
     notes += [f"the next mode breaks: {b}" for b in nxt.broken]
+    if path is not None:
+        from numerla_dsl.verify.step import command
+
+        notes.append("reproduce: " + command(path, now.mode, now.action or {}, now.inputs or {}))
     return _diag("SSC109", "error", f"{what} is not inductive: one step under rule `{now.rule}` leaves it", span, path, notes, rule=now.rule)
 
 

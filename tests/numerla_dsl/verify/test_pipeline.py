@@ -135,3 +135,35 @@ def test_cli_exit_codes_and_formats(tmp_path: Path) -> None:
 def test_exact_values_survive_in_the_trace() -> None:
     _, _, result = run("braking_unsafe.ssc", horizon=20)
     assert all(isinstance(v, Fraction) for s in result.trace.steps for v in s.mode.values())
+
+
+def test_explain_step_replays_the_ssc109_counterexample() -> None:
+    import shlex
+
+    text = (HERE / "crosswalk_v1.ssc").read_text().replace("to_crossing <= 1.15 * v_car - 0.155", "to_crossing <= 1.5 * v_car - 0.155", 1)
+    ruleset, model, diags = check_with_safety(text, "m.ssc")
+    result = verify(ruleset, model, "m.ssc", VerifyOptions(horizon=0, k=1, timeout=30))
+    d = next(d for d in result.diagnostics if d.code == "SSC109")
+    line = next(n for n in d.notes if n.startswith("reproduce: "))
+    args = shlex.split(line[len("reproduce: numerla "):])
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "m.ssc"
+        path.write_text(text)
+        args[1] = str(path)
+        r = runner.invoke(app, [*args, "--format", "json"])
+    import json
+
+    doc = json.loads(r.output)
+    assert r.exit_code == 0 and doc["allowed"] and doc["rule"] == result.trace.steps[0].rule
+    assert doc["exact"] == {k: str(v) for k, v in result.trace.steps[1].mode.items() if isinstance(v, Fraction)}
+    assert all(doc["before"][k] for k in doc["before"] if k.startswith("invariant"))
+    assert not all(doc["after"][k] for k in doc["after"] if k.startswith("invariant"))
+
+
+def test_the_bench_file_of_100_rules_is_proved_by_its_linear_invariant() -> None:
+    from runtime.bench.verify import generate
+
+    ruleset, model, result = run(generate(100))
+    assert len(ruleset.rules) == 100 and (result.verdict, result.method) == ("proved", "invariant")
