@@ -169,9 +169,11 @@ def register(app: typer.Typer) -> None:
     @_no_traceback
     def compile_command(
         file: str = typer.Argument(..., help="The rule file."),
-        output: Optional[str] = typer.Option(None, "-o", "--output", help="Write the JSON here (atomically) instead of stdout."),
+        output: Optional[str] = typer.Option(None, "-o", "--output", help="Write the JSON here (atomically) instead of stdout; with --target c the folder for the .h/.c, with --target onnx the .onnx file."),
+        target: str = typer.Option("json", "--target", help="json (the IR), c (C99 header and source) or onnx (a mask graph)."),
+        prefix: Optional[str] = typer.Option(None, "--prefix", help="--target c: the C name prefix (default: the ruleset's name)."),
     ) -> None:
-        """The compiled function as JSON (schema: numerla_dsl/schema/ruleset.schema.json)."""
+        """The compiled function as JSON (schema: numerla_dsl/schema/ruleset.schema.json), C99 or ONNX."""
         from numerla_dsl.atomic_write import atomic_write_text
         from numerla_dsl.frontend import check, read_source
         from numerla_dsl.lint import FileResult
@@ -185,6 +187,10 @@ def register(app: typer.Typer) -> None:
         if ir is None:
             sys.stderr.write(render_text([FileResult(file, text, diags)]))
             raise typer.Exit(2 if any(d.code == "SSC000" for d in diags) else 1)
+        if target != "json":
+            from numerla_dsl.target.cli import compile_target
+
+            raise typer.Exit(compile_target(ir, text, file, target, output, prefix))
         doc = ir.model_dump_json(indent=2) + "\n"
         if output:
             atomic_write_text(output, doc)

@@ -286,6 +286,51 @@ Fix: correct the assumption (a wrong constant or direction), or widen the declar
 """
 
 
+# -- compile targets (numerla_dsl.target: C, ONNX) ---------------------------------------------
+
+_SSC040 = """
+What it finds: a construct that `numerla compile --target c` cannot decide exactly like the
+Python compiled function: an interval control whose bound moves with the mode
+(`allow speed <= v_car - 2` on `action speed : real [0, 30]`). Its float endpoint would have to be
+rounded exactly the way the Python side rounds it.
+
+Why it matters: the C code must agree with the compiled function bit for bit on every mode; an
+approximation would be a second, subtly different safety function.
+
+Example:
+    action speed : real [0, 30]
+    rule near: when d < 10 allow speed <= v - 2     # SSC040 with --target c
+
+Fix: make the bound constant (one rule per band), or declare the control as a discrete choice
+(`action speed : {0, 5, 10, ...}`), whose moving constraints the C target supports.
+"""
+
+_SSC041 = """
+What it finds: a construct that `numerla compile --target onnx` cannot express exactly in ONNX
+operators: interval controls (the graph outputs masks over discrete choices), or an atom whose
+exact evaluation needs more than float64 error-free arithmetic (a product of mode variables, or
+magnitudes so large that the error-free products could overflow).
+
+Why it matters: the mask graph must agree with the compiled function on every mode; a float
+comparison that is wrong near a threshold would let a forbidden action through.
+
+Example:
+    rule fast: when v * v > 100 allow throttle <= 0     # SSC041 with --target onnx
+
+Fix: use the C target for such files, or write the guard linearly (`v > 10` for v >= 0).
+"""
+
+_SSC042 = """
+What it finds: a name that cannot become a C identifier in the generated code: a ruleset name or
+`--prefix` that is not an identifier, or enumeration members / symbolic choices whose upper-case
+constants collide (`a` and `A`).
+
+Why it matters: the header would not compile, or two constants would mean different members.
+
+Fix: pass `--prefix NAME`, or rename the members.
+"""
+
+
 _ENTRIES = [
     Code("SSC000", "error", "file cannot be read", _SSC000),
     Code("SSC001", "error", "syntax error", _SSC001),
@@ -296,6 +341,9 @@ _ENTRIES = [
     Code("SSC006", "error", "value outside its declared domain", _SSC006),
     Code("SSC007", "error", "fallback missing, incomplete, or outside the declared domain", _SSC007),
     Code("SSC008", "error", "empty or inverted domain", _SSC008),
+    Code("SSC040", "error", "the C target cannot express this construct exactly", _SSC040),
+    Code("SSC041", "error", "the ONNX target cannot express this construct exactly", _SSC041),
+    Code("SSC042", "error", "a name is not usable in generated C", _SSC042),
     Code("SSC101", "error", "coverage gap", _SSC101),
     Code("SSC102", "warning", "shadowed rule", _SSC102),
     Code("SSC103", "warning", "vacuous rule", _SSC103),

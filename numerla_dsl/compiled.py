@@ -715,6 +715,24 @@ def _plan_interval(comp: _Compiler, ctl: I.Interval, cons: list[Any], label: str
     return _IntervalPlan(lo, lo_open, hi, hi_open, lowers, uppers, [tree] if tree[0] != "const" else [], static_empty)
 
 
+@dataclass(frozen=True)
+class Lowered:
+    """`Ruleset.lowered()`: the rule file as the compiled evaluators see it (for code generators).
+
+    `rows[i]` is the atom `sum(c * x[p] for p, c in coeffs) + const > 0` (`>= 0` unless strict);
+    a guard is an NNF tree of `("row", i)`, `("enum", column, member indices)`, `("const", bool)`,
+    `("and", [...])`, `("or", [...])`; a plan is a rule's (or otherwise's) allowed set; `eps(row)`
+    bounds the float error of a row's value at in-space modes."""
+
+    rows: tuple[_Row, ...]
+    guards: tuple[_Tree, ...]
+    plans: tuple[_AllowPlan, ...]
+    otherwise: _AllowPlan | None
+    fallback_masks: dict[str, np.ndarray]
+    fallback_intervals: dict[str, tuple[float, float]]
+    eps: Any  # Callable[[_Row], float]
+
+
 # ----------------------------------------------------------------------------------------------
 # The compiled function
 # ----------------------------------------------------------------------------------------------
@@ -816,6 +834,19 @@ class Ruleset:
             if hit:
                 return k
         raise ValueError(f"{value!r} is not a choice of {control!r}")
+
+    def lowered(self) -> "Lowered":
+        """The compiled form that the code generators (`numerla_dsl.target`: C, ONNX) translate, so
+        that every target decides from the same rows, guard trees and allowed-set plans as this one."""
+        return Lowered(
+            rows=tuple(self._comp.rows),
+            guards=tuple(self._guards),
+            plans=tuple(self._plans),
+            otherwise=self._other_plan,
+            fallback_masks=dict(self._fallback_masks),
+            fallback_intervals=dict(self._fallback_intervals),
+            eps=self._eps,
+        )
 
     # -- compilation ----------------------------------------------------------------------------
     def _compile(self) -> None:
