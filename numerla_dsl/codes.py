@@ -85,12 +85,16 @@ enumerations with `==`, `!=`, `in {...}` or `not in {...}`.
 """
 
 _SSC004 = """
-What it finds: an expression that is not linear: the product of two expressions that both
-depend on the mode (`d_car * v_car`), a division by an expression that depends on the mode, or a
-division by zero.
+What it finds: an expression outside the arithmetic the language evaluates exactly: a division by
+an expression that depends on the mode (`d_car / v_car`), a division by zero, a power that is not
+a whole number from 0 to 8 (`v^1.5`), or a polynomial beyond degree 8 or 256 terms once multiplied
+out. (Version 1 also rejected every product of two mode-dependent factors; since grammar version 2
+products, whole powers and the piecewise-linear `min`, `max`, `abs` are allowed.)
 
-Why it matters: every guard is a set of linear inequalities; that is what the Z3 analyses decide
-exactly and what the compiled function evaluates in one vectorised step.
+Why it matters: guards are polynomial inequalities, which the Z3 analyses decide in nonlinear real
+arithmetic and the compiled function evaluates exactly (float with an error bound, exact rationals
+near a tie). A division by the mode has a pole where the divisor is 0, and a fractional power is
+not a polynomial.
 
 Example:
     rule r: when d_car / v_car < 2 allow *     # time to reach the crossing
@@ -336,7 +340,7 @@ _ENTRIES = [
     Code("SSC001", "error", "syntax error", _SSC001),
     Code("SSC002", "error", "undefined name", _SSC002),
     Code("SSC003", "error", "type error", _SSC003),
-    Code("SSC004", "error", "non-linear expression", _SSC004),
+    Code("SSC004", "error", "unsupported expression (division by the mode, fractional power)", _SSC004),
     Code("SSC005", "error", "duplicate name", _SSC005),
     Code("SSC006", "error", "value outside its declared domain", _SSC006),
     Code("SSC007", "error", "fallback missing, incomplete, or outside the declared domain", _SSC007),

@@ -36,6 +36,7 @@ from __future__ import annotations
 import difflib
 import math
 import numbers
+import sys
 from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import TYPE_CHECKING, Any, Literal, Mapping, Sequence
@@ -43,6 +44,7 @@ from typing import TYPE_CHECKING, Any, Literal, Mapping, Sequence
 import numpy as np
 
 from numerla_dsl import ir as I
+from numerla_dsl import nonlinear as NL
 
 if TYPE_CHECKING:  # torch is imported lazily: `import numerla_dsl` must stay cheap
     import torch
@@ -371,10 +373,27 @@ class _Row:
         return v > 0 if self.strict else v >= 0
 
 
+@dataclass(frozen=True)
+class _PolyAtom:
+    """(v2) The atom `expr > 0` (strict) or `>= 0` for a polynomial / piecewise `expr`: evaluated in
+    float with the a-priori error bound `eps` (see `nonlinear`), exactly where |value| <= eps
+    (`eps` None: always exactly, the magnitudes are too large for a safe float path)."""
+
+    expr: I.Poly
+    strict: bool
+    names: tuple[str, ...]  # mode variable names by position (for the exact path)
+    eps: float | None
+
+    def exact(self, xs: Sequence[float]) -> bool:
+        point = {n: Fraction(x) for n, x in zip(self.names, xs) if n is not None}
+        v = NL.exact(self.expr, point)
+        return v > 0 if self.strict else v >= 0
+
+
 _ONE, _MINUS_ONE = Fraction(1), Fraction(-1)
 _ORDER_OPS = frozenset(("<", "<=", ">", ">="))
 
-# NNF trees: ("row", id) | ("enum", pos, frozenset) | ("const", bool) | ("and", [..]) | ("or", [..])
+# NNF trees: ("row", id) | ("poly", id) | ("enum", pos, frozenset) | ("const", bool) | ("and", [..]) | ("or", [..])
 _Tree = tuple
 
 
@@ -388,6 +407,9 @@ class _Compiler:
         self.vars = {v.name: v for v in ir.mode}
         self.rows: list[_Row] = []
         self.row_ids: dict[tuple, int] = {}
+        self.polys: list[_PolyAtom] = []
+        self.poly_ids: dict[tuple[str, bool], int] = {}
+        self.real_names = tuple(v.name if isinstance(v, I.RealVar) else None for v in ir.mode)
         # |x| <= mag[p] for every in-space mode, for the error bounds of multi-variable rows.
         self.mag = [
             float(max(abs(v.lo), abs(v.hi))) * (1 + 4 * _U) if isinstance(v, I.RealVar) else 0.0
@@ -447,6 +469,59 @@ class _Compiler:
             self.rows.append(_Row(items, const, strict))
         return ("row", rid)
 
+    def check_poly(self, e: I.Poly, where: str) -> None:
+        for n in NL.variables(e):
+            var = self.vars.get(n)
+            if var is None:
+                raise ValueError(f"{where}: unknown mode variable {n!r}")
+            if not isinstance(var, I.RealVar):
+                raise ValueError(f"{where}: {n!r} is an enumeration, not a real variable")
+
+    def poly_row(self, t: "NL.Term", strict: bool) -> _Tree:
+        """The atom `t > 0` (or >= 0) for a non-linear polynomial, registered once."""
+        if t.is_linear:  # it cancelled down to a linear form
+            lin = t.to_ir()
+            coeffs, const = self.linear(lin, "comparison")  # type: ignore[arg-type]
+            return self.cmp(coeffs, const, ">" if strict else ">=")
+        e = t.to_poly()
+        key = (NL.text(e), strict)
+        pid = self.poly_ids.get(key)
+        if pid is None:
+            got = NL.float_error(e, {n: self.mag[i] for i, n in enumerate(self.real_names) if n is not None})
+            pid = self.poly_ids[key] = len(self.polys)
+            self.polys.append(_PolyAtom(e, strict, self.real_names, None if got is None else got[1]))
+        return ("poly", pid)
+
+    def poly_cmp(self, t: "NL.Term", op: str) -> _Tree:
+        """`t OP 0` for a polynomial term."""
+        neg = t.scaled(_MINUS_ONE)
+        if op == ">":
+            return self.poly_row(t, True)
+        if op == ">=":
+            return self.poly_row(t, False)
+        if op == "<":
+            return self.poly_row(neg, True)
+        if op == "<=":
+            return self.poly_row(neg, False)
+        if op == "==":
+            return _and([self.poly_row(t, False), self.poly_row(neg, False)])
+        if op == "!=":
+            return _or([self.poly_row(t, True), self.poly_row(neg, True)])
+        raise ValueError(f"unknown comparison {op!r}")
+
+    def expr_cmp(self, e: I.Expr, op: str, where: str, minus_from: Fraction | None = None) -> _Tree:
+        """`e OP 0`, or with `minus_from` v: `v - e OP 0` (a choice against a moving bound)."""
+        if isinstance(e, I.Poly):
+            self.check_poly(e, where)
+            t = NL.term_of(e)
+            if minus_from is not None:
+                t = NL.Term.number(minus_from).plus(t, -1)
+            return self.poly_cmp(t, op)
+        coeffs, const = self.linear(e, where)
+        if minus_from is not None:
+            coeffs, const = {p: -c for p, c in coeffs.items()}, Fraction(minus_from) - const
+        return self.cmp(coeffs, const, op)
+
     def cmp(self, coeffs: dict[int, Fraction], const: Fraction, op: str) -> _Tree:
         if len(coeffs) == 1 and op in _ORDER_OPS:
             # One variable: `c x + const OP 0` as the canonical row `+-x + k > 0` (or >= 0) directly,
@@ -477,8 +552,7 @@ class _Compiler:
         if isinstance(p, I.Const):
             return ("const", p.value == positive)
         if isinstance(p, I.Cmp):
-            coeffs, const = self.linear(p.expr, p.text or "comparison")
-            return self.cmp(coeffs, const, p.op if positive else I.NEGATED[p.op])
+            return self.expr_cmp(p.expr, p.op if positive else I.NEGATED[p.op], p.text or "comparison")
         if isinstance(p, I.EnumIn):
             var = self.vars.get(p.var)
             if not isinstance(var, I.EnumVar):
@@ -541,7 +615,7 @@ def _dnf(tree: _Tree, lit: dict[tuple, int]) -> list[frozenset[int]] | None:
     kind = tree[0]
     if kind == "const":
         return [frozenset()] if tree[1] else []
-    if kind in ("row", "enum"):
+    if kind in ("row", "enum", "poly"):
         return [frozenset([lit[_lit_key(tree)]])]
     parts = [_dnf(k, lit) for k in tree[1]]
     if any(p is None for p in parts):
@@ -558,11 +632,11 @@ def _dnf(tree: _Tree, lit: dict[tuple, int]) -> list[frozenset[int]] | None:
 
 
 def _lit_key(tree: _Tree) -> tuple:
-    return ("row", tree[1]) if tree[0] == "row" else ("enum", tree[1], tree[2])
+    return (tree[0], tree[1]) if tree[0] in ("row", "poly") else ("enum", tree[1], tree[2])
 
 
 def _walk_literals(tree: _Tree, out: dict[tuple, int]) -> None:
-    if tree[0] in ("row", "enum"):
+    if tree[0] in ("row", "enum", "poly"):
         out.setdefault(_lit_key(tree), len(out))
     elif tree[0] in ("and", "or"):
         for k in tree[1]:
@@ -584,11 +658,26 @@ class _DiscretePlan:
 
 @dataclass
 class _Side:
-    """One moving lower or upper bound of an interval control: value = coeffs.x + const."""
+    """One moving lower or upper bound of an interval control: value = coeffs.x + const, or (v2)
+    the value of the non-linear `poly` (then coeffs is empty and const 0)."""
 
     coeffs: dict[int, Fraction]
     const: Fraction
     strict: bool
+    poly: I.Poly | None = None
+
+    def exact(self, xs: Sequence[float], names: Sequence[str | None]) -> Fraction:
+        if self.poly is not None:
+            return NL.exact(self.poly, {n: Fraction(x) for n, x in zip(names, xs) if n is not None})
+        return self.const + sum(c * Fraction(xs[p]) for p, c in self.coeffs.items())
+
+    def term(self, names: Sequence[str | None]) -> "NL.Term":
+        if self.poly is not None:
+            return NL.term_of(self.poly)
+        out = NL.Term.number(self.const)
+        for p, c in self.coeffs.items():
+            out = out.plus(NL.Term.var(names[p]).scaled(c))  # type: ignore[arg-type]
+        return out
 
 
 @dataclass
@@ -640,10 +729,9 @@ def _plan_allow(comp: _Compiler, allow: I.AllowSet, label: str) -> _AllowPlan:
                 continue
             if isinstance(ctl, I.SymbolicChoice):
                 raise ValueError(f"{label}: {ctl.name!r} is symbolic; it cannot be compared with a number")
-            coeffs, const = comp.linear(con.bound, label)
             for k, v in enumerate(choices):
                 # v OP bound(x)  <=>  (v - bound(x)) OP 0
-                atom = comp.cmp({p: -c for p, c in coeffs.items()}, Fraction(v) - const, con.op)
+                atom = comp.expr_cmp(con.bound, con.op, label, minus_from=Fraction(v))
                 per_choice.setdefault(k, []).append(atom)
         dynamic: list[tuple[int, list[_Tree]]] = []
         for k, atoms in per_choice.items():
@@ -675,9 +763,12 @@ def _plan_interval(comp: _Compiler, ctl: I.Interval, cons: list[Any], label: str
         if isinstance(con, I.Member):
             if len(con.values) != 1 or isinstance(con.values[0], str):
                 raise ValueError(f"{label}: {ctl.name!r} is an interval; only `== NUMBER` can restrict it to a point")
-            op, coeffs, const = "==", {}, Fraction(con.values[0])
+            op, coeffs, const, poly = "==", {}, Fraction(con.values[0]), None
+        elif isinstance(con.bound, I.Poly):
+            comp.check_poly(con.bound, label)
+            op, coeffs, const, poly = con.op, {}, Fraction(0), con.bound
         else:
-            op = con.op
+            op, poly = con.op, None
             coeffs, const = comp.linear(con.bound, label)
         sides = []
         if op in ("<", "<=", "=="):
@@ -685,8 +776,8 @@ def _plan_interval(comp: _Compiler, ctl: I.Interval, cons: list[Any], label: str
         if op in (">", ">=", "=="):
             sides.append(("lo", op == ">"))
         for side, strict in sides:
-            if coeffs:
-                (uppers if side == "hi" else lowers).append(_Side(coeffs, const, strict))
+            if coeffs or poly is not None:
+                (uppers if side == "hi" else lowers).append(_Side(coeffs, const, strict, poly))
             elif side == "hi":
                 if const < hi or (const == hi and strict):
                     hi_open = strict if const < hi else True
@@ -701,6 +792,12 @@ def _plan_interval(comp: _Compiler, ctl: I.Interval, cons: list[Any], label: str
     for L in lowers + [None]:
         for U in uppers + [None]:
             if L is None and U is None:
+                continue
+            if (L is not None and L.poly is not None) or (U is not None and U.poly is not None):
+                names = comp.real_names
+                lt = L.term(names) if L else NL.Term.number(lo)
+                ut = U.term(names) if U else NL.Term.number(hi)
+                nonempty.append(comp.poly_row(ut.plus(lt, -1), (L.strict if L else lo_open) or (U.strict if U else hi_open)))
                 continue
             lc, lk, ls = (L.coeffs, L.const, L.strict) if L else ({}, lo, lo_open)
             uc, uk, us = (U.coeffs, U.const, U.strict) if U else ({}, hi, hi_open)
@@ -926,6 +1023,19 @@ class Ruleset:
         args = "(" + ", ".join(f"x{i}" if isinstance(v, I.RealVar) else "0" for i, v in enumerate(self.ir.mode)) + ",)"
         return f"((_r := {expr}) > {eps!r} or (_r >= {-eps!r} and _row{rid}.exact({args})))"
 
+    def _args_tuple(self) -> str:
+        return "(" + ", ".join(f"x{i}" if isinstance(v, I.RealVar) else "0" for i, v in enumerate(self.ir.mode)) + ",)"
+
+    def _poly_code(self, pid: int, env: dict[str, Any]) -> str:
+        """(v2) A non-linear atom: the float value against its error bound, exactly inside the band."""
+        atom = self._comp.polys[pid]
+        env[f"_poly{pid}"] = atom
+        if atom.eps is None:
+            return f"_poly{pid}.exact({self._args_tuple()})"
+        pos = self._comp.pos
+        expr = NL.py_code(atom.expr, lambda n: f"x{pos[n]}")
+        return f"((_r := {expr}) > {atom.eps!r} or (_r >= {-atom.eps!r} and _poly{pid}.exact({self._args_tuple()})))"
+
     def _eps(self, row: _Row) -> float:
         """A bound on |float(row value) - exact value| for in-space modes, for any summation order."""
         n_real = sum(1 for v in self.ir.mode if isinstance(v, I.RealVar))
@@ -938,6 +1048,8 @@ class Ruleset:
             return "True" if tree[1] else "False"
         if kind == "row":
             return self._row_code(tree[1], env)
+        if kind == "poly":
+            return self._poly_code(tree[1], env)
         if kind == "enum":
             _, p, idx = tree
             if len(idx) == 1:
@@ -970,6 +1082,9 @@ class Ruleset:
 
     def _side_code(self, side: _Side) -> str:
         """A float expression for a moving bound, in the same operation order as `_side_values`."""
+        if side.poly is not None:
+            pos = self._comp.pos
+            return NL.py_code(side.poly, lambda n: f"x{pos[n]}")
         expr = repr(float(side.const))
         for p, c in side.coeffs.items():
             expr = f"{float(c)!r}*x{p} + ({expr})"
@@ -1069,6 +1184,10 @@ class Ruleset:
 
     def _side_err(self, sd: _Side) -> float:
         """A bound on |float value - exact value| of a moving bound, for in-space modes."""
+        if sd.poly is not None:
+            comp = self._comp
+            got = NL.float_error(sd.poly, {n: comp.mag[i] for i, n in enumerate(comp.real_names) if n is not None})
+            return math.inf if got is None else got[1]
         mag = sum(abs(float(c)) * self._comp.mag[p] for p, c in sd.coeffs.items()) + abs(float(sd.const))
         return 2.0 * (len(sd.coeffs) + 4) * _U * mag * (1 + 1e-6) + _TINY
 
@@ -1076,19 +1195,20 @@ class Ruleset:
         """Two candidate endpoints closer than this may be ordered differently than exactly."""
         errs = [self._side_err(sd) for sd in iv.lowers + iv.uppers]
         errs += [_U * abs(float(iv.lo)), _U * abs(float(iv.hi))]
-        return 2.01 * max(errs) + _TINY
+        return min(2.01 * max(errs) + _TINY, sys.float_info.max)  # (max: every pair is a near-tie)
 
     def _exact_interval(self, iv: _IntervalPlan, xs: Sequence[float]) -> tuple[float, float, bool, bool]:
         """The interval with Fractions (as the interpreter computes it), at an in-space mode."""
         lo, lo_open, hi, hi_open = iv.lo, iv.lo_open, iv.hi, iv.hi_open
+        names = self._comp.real_names
         for sd in iv.lowers:
-            b = sd.const + sum(c * Fraction(xs[p]) for p, c in sd.coeffs.items())
+            b = sd.exact(xs, names)
             if b > lo:
                 lo, lo_open = b, sd.strict
             elif b == lo:
                 lo_open = lo_open or sd.strict
         for sd in iv.uppers:
-            b = sd.const + sum(c * Fraction(xs[p]) for p, c in sd.coeffs.items())
+            b = sd.exact(xs, names)
             if b < hi:
                 hi, hi_open = b, sd.strict
             elif b == hi:
@@ -1268,6 +1388,10 @@ class Ruleset:
         self._n_rows = len(order)
         enum_lits = [key for key in lit if key[0] == "enum"]
         for key in enum_lits:
+            order[key] = len(order)
+        # (v2) non-linear atoms last: float values against their error bounds, exact in the band
+        self._poly_lits = [(len(order) + j, comp.polys[key[1]]) for j, key in enumerate(k for k in lit if k[0] == "poly")]
+        for key in [k for k in lit if k[0] == "poly"]:
             order[key] = len(order)
         self._lit_order = order
         # The mode space as per-column float thresholds: lo' < x < hi' (exact, as above).
@@ -1462,8 +1586,8 @@ class Ruleset:
                     ok &= self._tree_batch(a, T, rows)
                 empty[rows] |= ~ok
                 Xk = X[rows]
-                lows = [np.full(rows.size, float(iv.lo))] + [_side_values(sd, Xk) for sd in iv.lowers]
-                highs = [np.full(rows.size, float(iv.hi))] + [_side_values(sd, Xk) for sd in iv.uppers]
+                lows = [np.full(rows.size, float(iv.lo))] + [_side_values(sd, Xk, self._comp.pos) for sd in iv.lowers]
+                highs = [np.full(rows.size, float(iv.hi))] + [_side_values(sd, Xk, self._comp.pos) for sd in iv.uppers]
                 lo, lo_open = lows[0], np.full(rows.size, iv.lo_open)
                 for sd, v in zip(iv.lowers, lows[1:]):
                     lo_open = np.where(v > lo, sd.strict, lo_open)
@@ -1526,6 +1650,16 @@ class Ruleset:
             valid &= XT[p] == np.floor(XT[p])
         for e, (p, table) in enumerate(self._enum_lits):
             T[self._n_rows + e] = table[idx_cols[p]]
+        pos = self._comp.pos
+        for r, atom in self._poly_lits:
+            if atom.eps is None:
+                T[r] = [atom.exact(x) if ok else False for x, ok in zip(X.tolist(), valid.tolist())]
+                continue
+            v = NL.np_value(atom.expr, lambda n: X[:, pos[n]], N)
+            np.greater(v, atom.eps, out=T[r])
+            near = np.flatnonzero((np.abs(v) <= atom.eps) & valid)
+            for i in near.tolist():
+                T[r, i] = atom.exact(X[i].tolist())
         return T, valid
 
     @staticmethod
@@ -1549,7 +1683,7 @@ class Ruleset:
         kind = tree[0]
         if kind == "const":
             return np.full(T.shape[1] if cols is None else cols.size, tree[1], dtype=bool)
-        if kind in ("row", "enum"):
+        if kind in ("row", "enum", "poly"):
             row = T[self._lit_order[_lit_key(tree)]]
             return row if cols is None else row[cols]
         parts = [self._tree_batch(k, T, cols) for k in tree[1]]
@@ -1602,8 +1736,11 @@ class Ruleset:
         return logits.masked_fill(~allowed, float("-inf"))
 
 
-def _side_values(s: _Side, X: np.ndarray) -> np.ndarray:
+def _side_values(s: _Side, X: np.ndarray, pos: Mapping[str, int] | None = None) -> np.ndarray:
     # the same operation order as the generated single-mode code (`_side_code`): bit-identical
+    if s.poly is not None:
+        assert pos is not None
+        return NL.np_value(s.poly, lambda n: X[:, pos[n]], X.shape[0])
     v = np.full(X.shape[0], float(s.const))
     for p, c in s.coeffs.items():
         v = float(c) * X[:, p] + v

@@ -111,7 +111,25 @@ class Product:
     span: Span
 
 
-Expr = Union[Number, Ref, Signed, Sum, Product]
+@dataclass(frozen=True, slots=True)
+class Power:
+    """(v2) `base ^ exponent`, the exponent a number literal (a whole number, checked in lowering)."""
+
+    base: "Expr"
+    exponent: Number
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class Call:
+    """(v2) `name(arg, ...)`: `min`, `max`, `abs` (any other name is reported by the front end)."""
+
+    name: Name
+    args: list["Pred"]
+    span: Span
+
+
+Expr = Union[Number, Ref, Signed, Sum, Product, Power, Call]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -167,7 +185,11 @@ class Implies:
     span: Span
 
 
-Pred = Union[BoolLit, Compare, Membership, NotP, AndP, OrP, Implies]
+# (v2) Predicates and expressions share the grammar: a bare expression is a predicate atom (a named
+# predicate's use), and parentheses or a call argument may hold a predicate. The front end checks
+# which is which.
+Pred = Union[BoolLit, Compare, Membership, NotP, AndP, OrP, Implies, Expr]
+PRED_NODES = (BoolLit, Compare, Membership, NotP, AndP, OrP, Implies)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -216,7 +238,7 @@ class ControlDecl:
 @dataclass(frozen=True, slots=True)
 class LetDecl:
     name: Name
-    expr: Expr
+    expr: Pred  # an expression (a numeric let) or a predicate (v2: a named predicate)
     span: Span
 
 

@@ -32,12 +32,14 @@ class FormatError(Exception):
 # Expressions and predicates
 # ---------------------------------------------------------------------------------------------
 
-_EXPR_PREC = {cst.Sum: 1, cst.Product: 2, cst.Signed: 3}
+_EXPR_PREC = {cst.Sum: 1, cst.Product: 2, cst.Signed: 3, cst.Power: 4}
 _PRED_PREC = {cst.Implies: 0, cst.OrP: 1, cst.AndP: 2, cst.NotP: 3}
 
 
 def expr_text(e: cst.Expr, need: int = 0) -> str:
-    prec = _EXPR_PREC.get(type(e), 4)
+    if isinstance(e, cst.PRED_NODES):  # (v2) a condition where a number goes: always in parentheses
+        return f"({pred_text(e)})"
+    prec = _EXPR_PREC.get(type(e), 5)
     if isinstance(e, cst.Number):
         s = e.text
     elif isinstance(e, cst.Ref):
@@ -48,6 +50,12 @@ def expr_text(e: cst.Expr, need: int = 0) -> str:
         s = expr_text(e.first, 1) + "".join(f" {op} {expr_text(t, 2)}" for op, t in e.rest)
     elif isinstance(e, cst.Product):
         s = expr_text(e.first, 2) + "".join(f" {op} {expr_text(f, 3)}" for op, f in e.rest)
+    elif isinstance(e, cst.Power):
+        s = f"{expr_text(e.base, 5)}^{e.exponent.text}"
+    elif isinstance(e, cst.BoolLit):
+        s = "true" if e.value else "false"
+    elif isinstance(e, cst.Call):
+        s = f"{e.name.text}(" + ", ".join(pred_text(a) for a in e.args) + ")"
     else:  # pragma: no cover - the CST has no other expressions
         raise TypeError(e)
     return f"({s})" if prec < need else s
@@ -66,6 +74,8 @@ def set_text(s: cst.SetLit) -> str:
 
 
 def pred_text(p: cst.Pred, need: int = 0) -> str:
+    if not isinstance(p, cst.PRED_NODES):  # (v2) an expression as a condition (a named predicate)
+        return expr_text(p)
     prec = _PRED_PREC.get(type(p), 4)
     if isinstance(p, cst.BoolLit):
         s = "true" if p.value else "false"
@@ -141,7 +151,7 @@ def _units(item: cst.Item) -> list[_Unit]:
     if isinstance(item, cst.ControlDecl):
         return [_Unit(f"{item.role} {item.name.text} : {domain_text(item.domain)}", sp.line, sp.end_line, span=sp)]
     if isinstance(item, cst.LetDecl):
-        return [_Unit(f"let {item.name.text} = {expr_text(item.expr)}", sp.line, sp.end_line, span=sp)]
+        return [_Unit(f"let {item.name.text} = {pred_text(item.expr)}", sp.line, sp.end_line, span=sp)]
     if isinstance(item, cst.AssumeDecl):
         return [_Unit(f"assume {pred_text(item.pred)}", sp.line, sp.end_line, span=sp)]
     if isinstance(item, cst.RuleDecl):

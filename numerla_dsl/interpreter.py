@@ -19,6 +19,7 @@ import numpy as np
 
 from numerla_dsl import ir as I
 from numerla_dsl.compiled import _MISSING, Decision, raw_values, read_value, reason_text
+from numerla_dsl.nonlinear import exact
 
 Values = dict[str, Fraction | int]  # real -> exact value, enum -> member index
 
@@ -65,7 +66,9 @@ class Interpreter:
                 return k
         return None
 
-    def linear(self, lin: I.Linear, values: Values) -> Fraction:
+    def linear(self, lin: I.Expr, values: Values) -> Fraction:
+        if isinstance(lin, I.Poly):
+            return exact(lin, values)  # type: ignore[arg-type]
         return Fraction(lin.const) + sum((Fraction(c) * values[n] for n, c in lin.coeffs.items()), Fraction(0))
 
     def holds(self, p: Any, values: Values, actions: Mapping[str, Fraction | str] | None = None) -> bool:

@@ -8,7 +8,11 @@ back the same function.
 Conventions that every consumer relies on:
 
 * Numbers are exact rationals (`fractions.Fraction`), serialised as the string "p/q".
-* `let`s are already inlined: every `Linear` refers to real mode variables only.
+* `let`s are already inlined: every `Linear` refers to real mode variables only (a named
+  predicate, `let p = x > 1 and ...`, is inlined as its predicate; `lets` keeps both kinds for
+  reference).
+* (v2) Where an expression is not linear it is a `Poly` (monomials over real mode variables and
+  `min` / `max` / `abs` calls); `Expr = Linear | Poly`. `numerla_dsl.nonlinear` evaluates both.
 * A comparison is normalised to `expr OP 0` (`Cmp`), so `x < y` becomes `x - y < 0`.
 * `x != A` and `x not in {..}` on an enumeration are lowered to `EnumIn` with the complement set.
 * `a => b` is lowered to `Or(Not(a), b)`; chained comparisons to `And` of `Cmp`s.
@@ -123,6 +127,44 @@ class Linear(_Node):
     const: Q = Fraction(0)
 
 
+class Call(_Node):
+    """(v2) `min(a, b, ...)`, `max(a, b, ...)` (two or more arguments) or `abs(a)` (one)."""
+
+    kind: Literal["call"] = "call"
+    fn: Literal["min", "max", "abs"]
+    args: list["Poly"]
+
+
+# A factor of a monomial: a real mode variable (by name) or a call.
+Factor = Union[str, Call]
+
+
+class Monomial(_Node):
+    """(v2) `coeff * f1 * f2 * ...`: at least one factor; a power repeats its factor (`v^2` is
+    `[v, v]`); factors in canonical order (names sorted, then calls by their JSON)."""
+
+    coeff: Q
+    factors: list[Factor]
+
+
+class Poly(_Node):
+    """(v2) sum(monomials) + const: a polynomial over real mode variables and min/max/abs calls.
+
+    The front end emits a `Poly` only where an expression is not linear (a product of two
+    mode-dependent factors, a power, or a call); a linear expression stays a `Linear`, so a
+    version-1 file lowers to exactly the IR it always did.
+    """
+
+    kind: Literal["poly"] = "poly"
+    terms: list[Monomial] = Field(default_factory=list)
+    const: Q = Fraction(0)
+
+
+# Every place that held a `Linear` in version 1 holds an `Expr` now.
+Expr = Union[Linear, Poly]
+Call.model_rebuild()
+
+
 class _Pred(_Node):
     span: Span | None = None
     text: str | None = None  # the source text this node came from, for explain and messages
@@ -137,7 +179,7 @@ class Cmp(_Pred):
     """`expr OP 0` over real mode variables."""
 
     kind: Literal["cmp"] = "cmp"
-    expr: Linear
+    expr: Expr
     op: CmpOp
 
 
@@ -155,7 +197,7 @@ class CtlCmp(_Pred):
     kind: Literal["ctl_cmp"] = "ctl_cmp"
     control: str
     op: CmpOp
-    bound: Linear
+    bound: Expr
 
 
 class CtlIn(_Pred):
@@ -210,7 +252,7 @@ class Bound(_Node):
     kind: Literal["bound"] = "bound"
     control: str
     op: BoundOp
-    bound: Linear
+    bound: Expr
     span: Span | None = None
     text: str | None = None
 
@@ -232,8 +274,11 @@ class AllowSet(_Node):
 
 
 class Let(_Node):
+    """A numeric let (`expr`), or (v2) a named predicate (`pred`, with `expr` None)."""
+
     name: str
-    expr: Linear
+    expr: Expr | None = None
+    pred: "Pred | None" = None
     span: Span | None = None
     text: str | None = None
 

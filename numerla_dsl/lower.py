@@ -17,6 +17,7 @@ from typing import Literal
 
 from numerla_dsl import cst, ir
 from numerla_dsl.diagnostics import Diagnostic
+from numerla_dsl.nonlinear import MAX_DEGREE, MAX_TERMS, Term
 
 Context = Literal["when", "let", "assume", "require", "constraint", "bound"]
 _CONTEXT_WORDS = {
@@ -33,34 +34,10 @@ MAX_DIGITS = 50
 MAX_EXPONENT = 50
 
 
-@dataclass
-class _Lin:
-    """A linear combination over real mode variables, built exactly."""
-
-    coeffs: dict[str, Fraction] = field(default_factory=dict)
-    const: Fraction = Fraction(0)
-
-    @property
-    def is_const(self) -> bool:
-        return not self.coeffs
-
-    def scaled(self, k: Fraction) -> "_Lin":
-        if k == 0:
-            return _Lin()
-        return _Lin({v: c * k for v, c in self.coeffs.items()}, self.const * k)
-
-    def plus(self, other: "_Lin", sign: int = 1) -> "_Lin":
-        coeffs = dict(self.coeffs)
-        for v, c in other.coeffs.items():
-            total = coeffs.get(v, Fraction(0)) + sign * c
-            if total == 0:
-                coeffs.pop(v, None)
-            else:
-                coeffs[v] = total
-        return _Lin(coeffs, self.const + sign * other.const)
-
-    def to_ir(self) -> ir.Linear:
-        return ir.Linear(coeffs=dict(sorted(self.coeffs.items())), const=self.const)
+_Lin = Term  # a lowered expression: an exact polynomial (linear in version-1 files)
+_FUNCTIONS = {"min": "two or more", "max": "two or more", "abs": "one"}
+_NONLINEAR_HELP = ("allowed: sums, products and whole powers (`v^2`) of mode variables and lets, "
+                   "`min(...)`, `max(...)`, `abs(...)`, and division by a non-zero number")
 
 
 @dataclass
@@ -68,8 +45,9 @@ class _Decl:
     kind: str  # "real", "enum", "control", "let"
     name: str
     span: cst.Span
-    node: object = None  # the IR node (RealVar, EnumVar, Control) or the let's _Lin (None if broken)
+    node: object = None  # the IR node (RealVar, EnumVar, Control), the let's Term or its ir.Pred (None if broken)
     order: int = 0  # item index, for "let used before it is defined"
+    is_pred: bool = False  # (v2) a named predicate `let p = x > 1 and ...`
 
 
 class Lowerer:
@@ -181,14 +159,25 @@ class Lowerer:
             self.item_index = index
             self.rule_name = None
             if isinstance(item, cst.LetDecl):
-                lin = self.linear(item.expr, "let")
                 decl = self.names.get(item.name.text)
-                if decl is not None and decl.kind == "let" and decl.span == item.name.span:
-                    decl.node = lin
-                    if lin is not None:
-                        lets.append(
-                            ir.Let(name=item.name.text, expr=lin.to_ir(), span=item.span.to_ir(), text=self._src(item.expr.span))
-                        )
+                mine = decl is not None and decl.kind == "let" and decl.span == item.name.span
+                if self._is_pred(item.expr):
+                    # a named predicate: inlined where it is used; its nodes keep the spans of
+                    # this definition, so a diagnostic or an explanation points into it
+                    pred = self.pred(item.expr, "let")
+                    if mine:
+                        decl.node, decl.is_pred = pred, True  # type: ignore[union-attr]
+                        if pred is not None:
+                            lets.append(ir.Let(name=item.name.text, pred=pred, span=item.span.to_ir(),
+                                               text=self._src(item.expr.span)))
+                else:
+                    lin = self.linear(item.expr, "let")
+                    if mine:
+                        decl.node = lin  # type: ignore[union-attr]
+                        if lin is not None:
+                            lets.append(
+                                ir.Let(name=item.name.text, expr=lin.to_ir(), span=item.span.to_ir(), text=self._src(item.expr.span))
+                            )
             elif isinstance(item, cst.AssumeDecl):
                 pred = self.pred(item.pred, "assume")
                 if pred is not None:
@@ -388,10 +377,29 @@ class Lowerer:
         return ir.NumericChoice(role=role, name=decl.name.text, choices=[v for v, _ in values], span=span)
 
     # -- linear expressions -----------------------------------------------------------------
-    def linear(self, expr: cst.Expr, ctx: Context) -> _Lin | None:
+    def _is_pred(self, e: cst.Pred) -> bool:
+        """Whether a parsed node is a condition (rather than a number): a predicate node or the
+        name of a named predicate."""
+        if isinstance(e, cst.PRED_NODES):
+            return True
+        return self._kind_of(e) == "plet"  # type: ignore[arg-type]
+
+    def _not_a_number(self, e: cst.Pred, ctx: Context) -> None:
+        shown = self._src(e.span)
+        what = "the named predicate" if self._kind_of(e) == "plet" else "the condition"  # type: ignore[arg-type]
+        self.error("SSC003", e.span, f"{what} `{shown}` is used where a number is needed",
+                   ["a condition is true or false, not a number: use it in `when`, `assume`, `require` or "
+                    "`let NAME = ...`, and compare numbers with `<`, `<=`, `==`, ... (e.g. `x > 0 and y < 1`)"])
+
+    def linear(self, expr: cst.Pred, ctx: Context) -> _Lin | None:
+        """The expression as an exact polynomial (None after reporting). Products, whole powers
+        and min/max/abs calls are allowed (v2); division only by a non-zero number."""
+        if self._is_pred(expr):
+            self._not_a_number(expr, ctx)
+            return None
         if isinstance(expr, cst.Number):
             value = self.number(expr.text, expr.span)
-            return None if value is None else _Lin(const=value)
+            return None if value is None else Term.number(value)
         if isinstance(expr, cst.Ref):
             return self.ref(expr, ctx)
         if isinstance(expr, cst.Signed):
@@ -407,7 +415,7 @@ class Lowerer:
                     total = total.plus(lin, -1 if op == "-" else 1)
                 else:
                     total = None
-            return total
+            return self._bounded(total, expr.span)
         if isinstance(expr, cst.Product):
             acc = self.linear(expr.first, ctx)
             acc_span = expr.first.span
@@ -423,23 +431,15 @@ class Lowerer:
                     elif lin.is_const:
                         acc = acc.scaled(lin.const)
                     else:
-                        self.error(
-                            "SSC004",
-                            whole,
-                            f"`{self._src(whole)}` is not linear: both factors depend on the mode",
-                            [
-                                f"`{self._src(acc_span)}` and `{self._src(fspan)}` each contain a mode variable; "
-                                "a product may have at most one non-constant factor"
-                            ],
-                        )
-                        acc = None
+                        acc = self._bounded(acc.times(lin), whole)
                 else:
                     if not lin.is_const:
                         self.error(
                             "SSC004",
                             whole,
-                            f"`{self._src(whole)}` is not linear: the divisor `{self._src(fspan)}` depends on the mode",
-                            ["divide only by a non-zero number"],
+                            f"`{self._src(whole)}` divides by `{self._src(fspan)}`, which depends on the mode",
+                            ["division by a mode variable is not supported; multiply it out instead "
+                             f"(`a / v < b` is `a < b * v` when v > 0); {_NONLINEAR_HELP}"],
                         )
                         acc = None
                     elif lin.const == 0:
@@ -449,7 +449,54 @@ class Lowerer:
                         acc = acc.scaled(1 / lin.const)
                 acc_span = whole
             return acc
+        if isinstance(expr, cst.Power):
+            base = self.linear(expr.base, ctx)
+            exp_text = expr.exponent.text
+            try:
+                n = Fraction(exp_text)
+            except ValueError:  # pragma: no cover - the grammar gives a number
+                n = Fraction(-1)
+            if n.denominator != 1 or not (0 <= n <= MAX_DEGREE):
+                self.error("SSC004", expr.exponent.span,
+                           f"the exponent `{exp_text}` is not a whole number from 0 to {MAX_DEGREE}",
+                           [f"write `x^2`, `x^3`, ...; {_NONLINEAR_HELP}"])
+                return None
+            if base is None:
+                return None
+            return self._bounded(base.power(int(n)), expr.span)
+        if isinstance(expr, cst.Call):
+            return self.call(expr, ctx)
         raise TypeError(f"not an expression: {expr!r}")  # pragma: no cover - grammar guarantees
+
+    def _bounded(self, t: _Lin | None, span: cst.Span) -> _Lin | None:
+        """SSC004 for a polynomial beyond the supported degree or size (the exactness bounds and the
+        solver stay practical within them)."""
+        if t is None:
+            return None
+        if t.degree > MAX_DEGREE or len(t.coeffs) > MAX_TERMS:
+            self.error("SSC004", span, f"`{self._src(span)}` is too large a polynomial",
+                       [f"at most degree {MAX_DEGREE} and {MAX_TERMS} terms once multiplied out; split it with `let`"])
+            return None
+        return t
+
+    def call(self, expr: cst.Call, ctx: Context) -> _Lin | None:
+        name = expr.name.text
+        if name not in _FUNCTIONS:
+            self.error("SSC002", expr.name.span, f"unknown function `{name}`",
+                       self._suggest(name, list(_FUNCTIONS)) + ["the functions are `min(a, b, ...)`, `max(a, b, ...)` and `abs(a)`"])
+            return None
+        arity = _FUNCTIONS[name]
+        if (arity == "one") != (len(expr.args) == 1) or not expr.args:
+            self.error("SSC003", expr.span, f"`{name}` takes {arity} argument{'s' if arity != 'one' else ''}; got {len(expr.args)}",
+                       [f"e.g. `{name}(x, 1)`" if arity != "one" else "e.g. `abs(x - 1)`"])
+            return None
+        args = [self.linear(a, ctx) for a in expr.args]
+        if any(a is None for a in args):
+            return None
+        if all(a.is_const for a in args):  # a constant call folds to its value
+            vals = [a.const for a in args]  # type: ignore[union-attr]
+            return Term.number(min(vals) if name == "min" else max(vals) if name == "max" else abs(vals[0]))
+        return Term.call(name, args)  # type: ignore[arg-type]
 
     def ref(self, expr: cst.Ref, ctx: Context) -> _Lin | None:
         decl = self.names.get(expr.name)
@@ -477,7 +524,7 @@ class Lowerer:
         if decl.kind == "broken":
             return None  # its declaration has an error, already reported
         if decl.kind == "real":
-            return _Lin({expr.name: Fraction(1)})
+            return Term.var(expr.name)
         if decl.kind == "let":
             if decl.order >= self.item_index:
                 self.error(
@@ -510,6 +557,8 @@ class Lowerer:
     def pred(self, p: cst.Pred, ctx: Context) -> ir.Pred | None:
         span = p.span.to_ir()
         text = self._src(p.span)
+        if not isinstance(p, cst.PRED_NODES):
+            return self.named_pred(p, ctx)
         if isinstance(p, cst.BoolLit):
             return ir.Const(value=p.value, span=span, text=text)
         if isinstance(p, cst.NotP):
@@ -543,11 +592,39 @@ class Lowerer:
             return self.membership(p, ctx)
         raise TypeError(f"not a predicate: {p!r}")  # pragma: no cover
 
+    def named_pred(self, e: cst.Expr, ctx: Context) -> ir.Pred | None:
+        """(v2) An expression where a condition is expected: the use of a named predicate (its
+        definition's predicate, wrapped in a one-argument `And` that carries the use's span and
+        text), or an error saying what to write."""
+        if isinstance(e, cst.Ref) and self._kind_of(e) == "plet":
+            node = self.names[e.name].node
+            if node is None:
+                return None  # the definition is broken, already reported
+            return ir.And(args=[node], span=e.span.to_ir(), text=e.name)  # type: ignore[list-item]
+        if isinstance(e, cst.Ref):
+            decl = self.names.get(e.name)
+            if decl is None or decl.kind == "broken" or (decl.kind == "let" and decl.order >= self.item_index):
+                self.linear(e, ctx)  # undefined / used before its let: the usual message
+                return None
+        shown = self._src(e.span)
+        if self._kind_of(e) == "enum":  # type: ignore[arg-type]
+            node = self.names[e.name].node  # type: ignore[union-attr]
+            members = _members(node.members) if isinstance(node, ir.EnumVar) else "its members"
+            self.error("SSC003", e.span, f"the enumeration `{shown}` is used where a condition is needed",
+                       [f"compare it with a member, e.g. `{shown} == ...` or `{shown} in {members}`"])
+            return None
+        before = len(self.diags)
+        self.linear(e, ctx)  # its own errors first (an undefined name inside, ...)
+        if len(self.diags) == before:
+            self.error("SSC003", e.span, f"`{shown}` is a number, not a condition",
+                       [f"compare it, e.g. `{shown} > 0`, or name a condition with `let NAME = ... > ...`"])
+        return None
+
     def _kind_of(self, expr: cst.Expr) -> str | None:
         if isinstance(expr, cst.Ref):
             decl = self.names.get(expr.name)
             if decl is not None:
-                return decl.kind
+                return "plet" if decl.kind == "let" and decl.is_pred else decl.kind
         return None
 
     def compare(self, left: cst.Expr, op: cst.Name, right: cst.Expr, ctx: Context, span: cst.Span) -> ir.Pred | None:
@@ -681,7 +758,7 @@ class Lowerer:
             value = self.number(item.text, item.span)
             if value is None:
                 return None
-            parts.append(ir.Cmp(expr=lin.plus(_Lin(const=value), -1).to_ir(), op="!=" if p.negated else "==",
+            parts.append(ir.Cmp(expr=lin.plus(Term.number(value), -1).to_ir(), op="!=" if p.negated else "==",
                                 span=item.span.to_ir(), text=f"{self._src(p.subject.span)} {'!=' if p.negated else '=='} {item.text}"))
         cls = ir.And if p.negated else ir.Or
         return cls(args=parts, span=span, text=text)
@@ -781,7 +858,7 @@ class Lowerer:
             self.error("SSC003", expr.span,
                        f"the mode variable `{shown}` cannot be constrained in an allowed set",
                        ["an allowed set constrains actions and params; put conditions on the mode in `when`"])
-        elif kind == "let":
+        elif kind in ("let", "plet"):
             self.error("SSC003", expr.span, f"the let `{shown}` cannot be constrained in an allowed set",
                        ["an allowed set constrains actions and params"])
         elif kind == "broken" or (isinstance(expr, cst.Ref) and expr.name in self.broken_names):

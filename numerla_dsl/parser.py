@@ -24,7 +24,7 @@ from lark.lexer import PatternStr
 from numerla_dsl import cst
 from numerla_dsl.diagnostics import Diagnostic
 
-GRAMMAR_VERSION = "1"
+GRAMMAR_VERSION = "2"
 MAX_DEPTH = 100  # nesting levels (parentheses, `not`, signs, operators) in one expression
 MAX_SYNTAX_ERRORS = 50
 
@@ -152,6 +152,10 @@ def _lex(text: str, lines: _Lines, path: str | None) -> tuple[list[Token], list[
                         tok.end_column + (base_col - 1 if tok.end_line == 1 else 0),
                         tok.end_pos + offset,
                     )
+                if kind == "SLASH_COMMENT":  # reported once and skipped: the rest of the line is not parsed
+                    diags.append(_diag(path, cst.Span(tok.line, tok.column, tok.line, tok.column + 2, tok.start_pos, tok.start_pos + 2),
+                                       "`//` does not start a comment", ["comments start with `#`: write `# ...`"]))
+                    continue
                 if kind == "COMMENT":
                     start, end = tok.start_pos, tok.end_pos
                     own = text[start - tok.column + 1 : start].strip() == ""
@@ -242,6 +246,8 @@ def human_expected(names: set[str] | frozenset[str]) -> list[str]:
     """Terminal names -> what a user would call them, in a stable order."""
     lark = _lark()
     names = set(names)
+    if "CMP_OP" in names:
+        names.discard("LPAR")  # after a name: a call `f(...)` is possible, but rarely what is meant
     out: list[str] = []
     if {"NAME", "NUMBER", "LPAR"} <= names:
         out.append("a condition" if "NOT" in names else "an expression")
@@ -309,7 +315,8 @@ def parse_module(text: str, path: str | None = None) -> ParseResult:
     """Parse a whole rule file. Never raises on bad input: problems become SSC001 diagnostics."""
     lines = _Lines(text)
     tokens, comments, diags = _lex(text, lines, path)
-    lex_errors = [lines.starts[d.line - 1] + d.column - 1 for d in diags]
+    # (a `//` is skipped like a comment: it explains no parse error)
+    lex_errors = [lines.starts[d.line - 1] + d.column - 1 for d in diags if not d.message.startswith("`//`")]
     module = cst.Module(comments=comments)
     end_span = lines.span(len(text), len(text))
     if not tokens:
@@ -430,6 +437,8 @@ def _parse_chunk(
             notes.append("write `==` for equality")
         if shown is not None and shown.value == "," and previous is not None and previous.type == "STAR":
             notes.append("`allow *` allows everything; it cannot be combined with constraints")
+        if previous is not None and previous.value == "^":
+            notes.append("the exponent is a whole number from 0 to 8, written as a number: `x^2`")
         if shown is not None and shown.value == "=" and "CMP_OP" in e.expected:
             notes.append("write `==` to compare; `=` only appears in `let` and `fallback`")
         diags.append(_diag(path, span, message, notes))
@@ -540,6 +549,14 @@ class _CstBuilder:
             node = cst.Product(left.first, left.rest + [(str(op), right)], self._span(meta))
             return self._nest(node, right, absorbed=left)
         return self._nest(cst.Product(left, [(str(op), right)], self._span(meta)), left, right)
+
+    def power(self, meta, ch):
+        base, exponent = ch
+        return self._nest(cst.Power(base, cst.Number(str(exponent), self._tok(exponent)), self._span(meta)), base)
+
+    def call(self, meta, ch):
+        args = [a for a in ch[1:] if a is not None]
+        return self._nest(cst.Call(self._name(ch[0]), args, self._span(meta)), *args)
 
     def paren(self, meta, ch):
         # No node of its own (the formatter re-derives parentheses from precedence), but the

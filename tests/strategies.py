@@ -21,6 +21,7 @@ from typing import Any
 from hypothesis import strategies as st
 
 from numerla_dsl import ir as I
+from numerla_dsl.nonlinear import Term
 
 Q = Fraction
 
@@ -58,6 +59,20 @@ def const_lin(q: Fraction) -> Lin:
     return Lin({}, Q(q), dec(q))
 
 
+def _value_at(t: Term, name: str, x: Fraction) -> Fraction:
+    from numerla_dsl.nonlinear import exact
+
+    return exact(t.to_poly(), {name: x})
+
+
+def term(lin: Lin) -> Term:
+    """The lowering-time polynomial of a linear expression (for the v2 constructs)."""
+    out = Term.number(lin.const)
+    for v, c in lin.coeffs.items():
+        out = out.plus(Term.var(v).scaled(c))
+    return out
+
+
 @dataclass
 class GeneratedRuleset:
     ir: I.RulesetIR
@@ -82,10 +97,12 @@ def _consts(lo: int = -20, hi: int = 20) -> st.SearchStrategy[Fraction]:
 class _Builder:
     """Draws the pieces of one rule file; keeps the IR and the text in step."""
 
-    def __init__(self, draw: Any):
+    def __init__(self, draw: Any, v2: bool = False):
         self.draw = draw
+        self.v2 = v2  # grammar version 2: polynomials, min/max/abs, named predicates
         self.thresholds: dict[str, list[Fraction]] = {}
         self.forms: list[I.Linear] = []
+        self.plets: list[tuple[str, Any]] = []  # named predicates: (name, IR)
 
     # -- declarations -----------------------------------------------------------------------
     def mode(self) -> list[I.RealVar | I.EnumVar]:
@@ -203,7 +220,16 @@ class _Builder:
             kinds += ["enum", "enum"]
         if len(self.reals) >= 2:
             kinds.append("cmp2")
+        if self.v2:
+            kinds += ["square", "product", "minmax", "abs"]
+            if self.plets:
+                kinds.append("plet")
         kind = self.draw(st.sampled_from(kinds))
+        if kind == "plet":
+            name, node = self.draw(st.sampled_from(self.plets))
+            return I.And(args=[node], text=name), name
+        if kind in ("square", "product", "minmax", "abs"):
+            return self.poly_atom(kind)
         if kind == "const":
             v = self.draw(st.booleans())
             return I.Const(value=v, text="true" if v else "false"), "true" if v else "false"
@@ -245,6 +271,52 @@ class _Builder:
         node = I.Cmp(expr=lin.ir(rhs), op=op, text=text)
         self.note_form(node.expr)
         return node, text
+
+    def poly_term(self, kind: str) -> tuple[Term, str, list[tuple[str, Fraction]]]:
+        """(v2) A non-linear expression: (polynomial, text, thresholds of a variable where it bends
+        or where `expr OP c` flips, for boundary modes)."""
+        refs = self.refs
+        if self.draw(st.booleans()):  # a bare variable: its zero sets are easy to hit exactly
+            v = self.draw(st.sampled_from(self.reals))
+            l1 = Lin({v.name: Q(1)}, Q(0), v.name)
+        else:
+            l1 = self.linear(refs)
+        hints: list[tuple[str, Fraction]] = []
+        single = l1.text if l1.text in {v.name for v in self.reals} else None
+        if kind == "square":
+            return term(l1).power(2), f"({l1.text})^2", hints
+        if kind == "product":
+            l2 = self.linear(refs)
+            if single and self.draw(st.booleans()):  # x * (x + k) and similar
+                k = self.draw(_consts(-5, 5))
+                l2 = Lin({single: Q(1)}, k, f"{single} + {dec(k)}" if k >= 0 else f"{single} - {dec(-k)}")
+            return term(l1).times(term(l2)), f"({l1.text}) * ({l2.text})", hints
+        if kind == "minmax":
+            fn = self.draw(st.sampled_from(["min", "max"]))
+            l2 = self.linear(refs)
+            return Term.call(fn, [term(l1), term(l2)]), f"{fn}({l1.text}, {l2.text})", hints
+        k = self.draw(_consts(-5, 5))
+        if single:
+            hints.append((single, k))
+        inner = term(l1).plus(Term.number(k), -1)
+        return Term.call("abs", [inner]), f"abs({l1.text} - ({dec(k)}))", hints
+
+    def poly_atom(self, kind: str) -> tuple[Any, str]:
+        t, text, hints = self.poly_term(kind)
+        op = self.draw(st.sampled_from(["<", "<=", ">", ">=", "==", "!="]))
+        c = self.draw(_consts(-20, 40))
+        single = [v.name for v in self.reals if t.variables() == {v.name}]
+        if single and kind in ("square", "product") and self.draw(st.booleans()):
+            r = Q(self.draw(st.integers(-12, 12)), 2)  # on the zero set: c is the value at x = r
+            c = _value_at(t, single[0], r)
+            if (c * 100).denominator == 1:
+                self.thresholds.setdefault(single[0], []).extend([r, -r])
+            else:
+                c = Q(0)
+        for name, x in hints:
+            self.thresholds.setdefault(name, []).extend([x + c, x - c])
+        node = I.Cmp(expr=t.plus(Term.number(c), -1).to_ir(), op=op, text=f"{text} {op} {dec(c)}")
+        return node, f"{text} {op} {dec(c)}"
 
     # -- allowed sets -----------------------------------------------------------------------
     def allow(self) -> tuple[I.AllowSet, str]:
@@ -290,6 +362,13 @@ class _Builder:
                 return I.Member(control=name, values=vals, text=text), text
         # a bound: constant or moving with the mode
         op = self.draw(st.sampled_from(["<", "<=", ">", ">="]))
+        if self.v2 and self.draw(st.integers(0, 2)) == 0:
+            t, text, _ = self.poly_term(self.draw(st.sampled_from(["square", "product", "minmax", "abs"])))
+            scale = self.draw(st.sampled_from([Q(1), Q(1, 4), Q(-1, 2)]))
+            t = t.scaled(scale)
+            text = f"{dec(scale)} * {text}" if scale != 1 else text
+            bound_ir = t.to_ir()
+            return I.Bound(control=name, op=op, bound=bound_ir, text=f"{name} {op} {text}"), f"{name} {op} {text}"
         if self.draw(st.booleans()):
             bound = self.linear(self.refs)
         else:
@@ -342,9 +421,11 @@ class _Builder:
 
 
 @st.composite
-def rulesets(draw: Any, max_rules: int = 6, depth: int = 2) -> GeneratedRuleset:
-    """A random rule file as IR and as text (see the module doc)."""
-    b = _Builder(draw)
+def rulesets(draw: Any, max_rules: int = 6, depth: int = 2, v2: bool = False) -> GeneratedRuleset:
+    """A random rule file as IR and as text (see the module doc). With `v2`, also the constructs of
+    grammar version 2: products, powers, min/max/abs (in guards and in allowed-set bounds) and
+    named predicates."""
+    b = _Builder(draw, v2)
     mode = b.mode()
     b.reals = [v for v in mode if isinstance(v, I.RealVar)]
     b.enums = [v for v in mode if isinstance(v, I.EnumVar)]
@@ -372,6 +453,13 @@ def rulesets(draw: Any, max_rules: int = 6, depth: int = 2) -> GeneratedRuleset:
         lets.append(I.Let(name=name, expr=lin.ir(), text=lin.text))
         lines.append(f"let {name} = {lin.text}")
         b.refs.append((name, Lin(lin.coeffs, lin.const, name)))
+    if v2:
+        for k in range(draw(st.integers(0, 2))):
+            p, t = b.pred(1)
+            name = f"w{k}"
+            lets.append(I.Let(name=name, pred=p, text=t))
+            lines.append(f"let {name} = {t}")
+            b.plets.append((name, p))
     assumes: list[I.Assume] = []
     for _ in range(draw(st.integers(0, 2))):
         p, t = b.pred(1)

@@ -13,7 +13,8 @@ from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Optional
 
-from numerla_dsl.ir import COMPARE, FLIPPED, And, Cmp, Const, EnumIn, Linear, Not, Or, Pred, RealVar, RulesetIR
+from numerla_dsl.ir import COMPARE, FLIPPED, And, Cmp, Const, EnumIn, Expr, Linear, Not, Or, Pred, RealVar, RulesetIR
+from numerla_dsl.nonlinear import value_range
 
 from numerla_dsl.analysis.smt import negate_op
 
@@ -94,8 +95,10 @@ def space_box(ir: RulesetIR) -> Box:
     return Box(reals, enums)
 
 
-def linear_range(lin: Linear, box: Box) -> tuple[Fraction, Fraction]:
-    """The closed hull of the values `lin` takes on the box."""
+def linear_range(lin: Expr, box: Box) -> tuple[Fraction, Fraction]:
+    """The closed hull of the values `lin` takes on the box (interval arithmetic for a `Poly`)."""
+    if not isinstance(lin, Linear):
+        return value_range(lin, box.reals)
     lo = hi = lin.const
     for n, c in lin.coeffs.items():
         a, _, b, _ = box.reals[n]
@@ -139,7 +142,7 @@ def _one_variable(args, positive: bool) -> list[tuple[str, str, Fraction]] | Non
     same variable with a constant (a control's choices, a member list of values), else None."""
     out = []
     for a in args:
-        if not isinstance(a, Cmp):
+        if not isinstance(a, Cmp) or not isinstance(a.expr, Linear):
             return None
         coeffs = [(n, c) for n, c in a.expr.coeffs.items() if c != 0]
         if len(coeffs) != 1 or (out and coeffs[0][0] != out[0][0]):
@@ -165,6 +168,8 @@ def _conjunction_in_place(args, box: Box, positive: bool) -> Box | None:
     enums: dict[str, frozenset[str]] | None = None
     for a in args:
         if isinstance(a, Cmp):
+            if not isinstance(a.expr, Linear):
+                return None
             op = a.op if positive else negate_op(a.op)
             coeffs = [(n, c) for n, c in a.expr.coeffs.items() if c != 0]
             if len(coeffs) > 1:
@@ -192,7 +197,12 @@ def _conjunction_in_place(args, box: Box, positive: bool) -> Box | None:
     return Box(box.reals if reals is None else reals, box.enums if enums is None else enums, box.void)
 
 
-def _cmp_box(lin: Linear, op: str, box: Box) -> Box:
+def _cmp_box(lin: Expr, op: str, box: Box) -> Box:
+    if not isinstance(lin, Linear):
+        # (v2) a non-linear comparison does not narrow the box; it empties it where its range on
+        # the box rules it out
+        lo, hi = value_range(lin, box.reals)
+        return _empty_like(box) if _interval_all(lo, hi, negate_op(op)) else box
     coeffs = {n: c for n, c in lin.coeffs.items() if c != 0}
     if not coeffs:
         holds = COMPARE[op](lin.const, 0)
@@ -243,7 +253,8 @@ def pred_box(p: Pred, box: Box, positive: bool = True) -> Box:
             out = box
             # A second sweep lets later bounds tighten the propagation through a multi-variable
             # comparison met earlier; with single-variable atoms only, one sweep is the fixpoint.
-            sweeps = 2 if any(isinstance(a, Cmp) and len(a.expr.coeffs) > 1 for a in p.args) else 1
+            sweeps = 2 if any(isinstance(a, Cmp) and (not isinstance(a.expr, Linear) or len(a.expr.coeffs) > 1)
+                              for a in p.args) else 1
             for _ in range(sweeps):
                 for a in p.args:
                     out = pred_box(a, out, positive)
@@ -277,7 +288,7 @@ def is_exact(p: Pred, positive: bool = True) -> bool:
         return True
     if isinstance(p, Cmp):
         op = p.op if positive else negate_op(p.op)
-        return op != "!=" and sum(1 for c in p.expr.coeffs.values() if c != 0) <= 1
+        return op != "!=" and isinstance(p.expr, Linear) and sum(1 for c in p.expr.coeffs.values() if c != 0) <= 1
     if isinstance(p, EnumIn):
         return True
     if isinstance(p, Not):

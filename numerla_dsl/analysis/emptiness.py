@@ -15,6 +15,8 @@ from __future__ import annotations
 from fractions import Fraction
 from typing import Sequence
 
+from numerla_dsl.nonlinear import constant_value, sub
+from numerla_dsl.nonlinear import text as expr_text
 from numerla_dsl.ir import (
     COMPARE,
     NEGATED,
@@ -23,6 +25,7 @@ from numerla_dsl.ir import (
     Bound,
     Cmp,
     Const,
+    Expr,
     Linear,
     Member,
     NumericChoice,
@@ -34,10 +37,7 @@ from numerla_dsl.ir import (
 
 
 
-def _sub(a: Linear, b: Linear) -> Linear:
-    names = list(dict.fromkeys([*a.coeffs, *b.coeffs]))
-    coeffs = {n: a.coeffs.get(n, Fraction(0)) - b.coeffs.get(n, Fraction(0)) for n in names}
-    return Linear(coeffs={n: c for n, c in coeffs.items() if c != 0}, const=a.const - b.const)
+_sub = sub  # a - b over `Expr` (a `Linear` when both are)
 
 
 def _any(parts: list[Pred]) -> Pred:
@@ -58,9 +58,10 @@ def _all(parts: list[Pred]) -> Pred:
     return parts[0] if len(parts) == 1 else And(args=parts)
 
 
-def _cmp(lin: Linear, op: str) -> Pred:
-    if not lin.coeffs:
-        return Const(value=COMPARE[op](lin.const, 0))
+def _cmp(lin: Expr, op: str) -> Pred:
+    value = constant_value(lin)
+    if value is not None:
+        return Const(value=COMPARE[op](value, 0))
     return Cmp(expr=lin, op=op)
 
 
@@ -92,8 +93,8 @@ def control_empty(ir: RulesetIR, control: str, constraints: Sequence[Member | Bo
             candidates = [Fraction(v) for v in members[0].values if not isinstance(v, str)]
             candidates = [v for v in candidates if c.lo <= v <= c.hi]
         return _all([choice_fails(v, constraints) for v in candidates])
-    lowers: list[tuple[Linear, bool]] = [(Linear(const=c.lo), False)]
-    uppers: list[tuple[Linear, bool]] = [(Linear(const=c.hi), False)]
+    lowers: list[tuple[Expr, bool]] = [(Linear(const=c.lo), False)]
+    uppers: list[tuple[Expr, bool]] = [(Linear(const=c.hi), False)]
     for k in constraints:
         assert isinstance(k, Bound)
         if k.op in (">", ">=", "=="):
@@ -111,7 +112,7 @@ def allow_key(allow: AllowSet) -> tuple:
     """A hashable key equal for allowed sets with the same constraints (text and spans aside)."""
     return tuple(
         (k.control, tuple(k.values)) if isinstance(k, Member) else
-        (k.control, k.op, tuple(k.bound.coeffs.items()), k.bound.const)
+        (k.control, k.op, expr_text(k.bound))
         for k in allow.constraints
     )
 

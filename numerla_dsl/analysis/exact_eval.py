@@ -10,6 +10,7 @@ from __future__ import annotations
 from fractions import Fraction
 from typing import Mapping
 
+from numerla_dsl.nonlinear import exact
 from numerla_dsl.ir import (
     COMPARE,
     AllowSet,
@@ -19,6 +20,7 @@ from numerla_dsl.ir import (
     CtlCmp,
     CtlIn,
     EnumIn,
+    Expr,
     Linear,
     Member,
     Not,
@@ -29,7 +31,9 @@ from numerla_dsl.ir import (
 Point = Mapping[str, "Fraction | str"]
 
 
-def value(lin: Linear, point: Point) -> Fraction:
+def value(lin: Expr, point: Point) -> Fraction:
+    if not isinstance(lin, Linear):
+        return exact(lin, point)  # type: ignore[arg-type]
     total = lin.const
     for n, c in lin.coeffs.items():
         total += c * point[n]  # type: ignore[operator]

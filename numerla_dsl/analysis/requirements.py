@@ -37,6 +37,7 @@ from numerla_dsl.analysis.witness import (
     tidy,
 )
 from numerla_dsl.diagnostics import Diagnostic
+from numerla_dsl.nonlinear import plus_variable
 from numerla_dsl.ir import (
     AllowSet,
     And,
@@ -45,6 +46,7 @@ from numerla_dsl.ir import (
     CtlCmp,
     CtlIn,
     EnumIn,
+    Expr,
     Linear,
     Member,
     Not,
@@ -59,8 +61,10 @@ if TYPE_CHECKING:
     from numerla_dsl.analysis.ordered_pass import Pass
 
 
-def _ctl_linear(control: str, bound: Linear) -> Linear:
+def _ctl_linear(control: str, bound: Expr) -> Expr:
     """`control - bound` as a linear form in which the control is one more variable."""
+    if not isinstance(bound, Linear):
+        return plus_variable(bound, control, Fraction(1), -1)
     coeffs = {n: -c for n, c in bound.coeffs.items()}
     coeffs[control] = Fraction(1)
     # Built from IR values that are already valid: no validation pass (these are made per rule).

@@ -29,7 +29,8 @@ import numpy as np
 
 from numerla_dsl.analysis import bounds
 from numerla_dsl.analysis.exact_eval import compare
-from numerla_dsl.ir import COMPARE, FLIPPED, And, Cmp, Const, EnumIn, EnumVar, Not, Or, Pred, RealVar, RulesetIR
+from numerla_dsl.ir import COMPARE, FLIPPED, And, Cmp, Const, EnumIn, EnumVar, Linear, Not, Or, Pred, RealVar, RulesetIR
+from numerla_dsl.nonlinear import float_error, np_value
 
 _REL = 1e-12
 
@@ -82,6 +83,18 @@ class _Evaluator:
             return (val if positive else ~val), self._true
         if kind == "unsure":
             return np.zeros(self.M, bool), np.zeros(self.M, bool)
+        if kind == "poly":  # (v2) float value against the a-priori error bound on these points
+            _, expr, op = plan
+            if self._absX is None:
+                self._absX = np.abs(self.X)
+            mag = {n: float(self._absX[:, k].max(initial=0.0)) for n, k in self.col.items()}
+            got = float_error(expr, mag)
+            if got is None:
+                return np.zeros(self.M, bool), np.zeros(self.M, bool)
+            r = np_value(expr, lambda n: self.X[:, self.col[n]], self.M)
+            cert = np.abs(r) > got[1]
+            val = _apply(np.sign(r), op) if op != "!=" else cert
+            return (val if positive else ~val), cert
         _, const, terms, op = plan
         if self._absX is None:
             self._absX = np.abs(self.X)
@@ -148,6 +161,8 @@ def _plan(p: Cmp) -> tuple:
     from numerla_dsl.compiled import float_threshold
 
     lin = p.expr
+    if not isinstance(lin, Linear):
+        return ("poly", lin, p.op)
     coeffs = {n: c for n, c in lin.coeffs.items() if c != 0}
     if not coeffs:
         return ("const", compare(lin.const, p.op))

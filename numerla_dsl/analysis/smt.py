@@ -29,6 +29,9 @@ from typing import Iterable, Sequence
 import z3
 
 from numerla_dsl.analysis.emptiness import empty_pred
+from numerla_dsl.nonlinear import constant_value
+from numerla_dsl.nonlinear import norm as expr_norm
+from numerla_dsl.nonlinear import smt as poly_smt
 from numerla_dsl.ir import (
     NEGATED,
     AllowSet,
@@ -45,6 +48,7 @@ from numerla_dsl.ir import (
     Not,
     NumericChoice,
     Or,
+    Poly,
     Pred,
     RealVar,
     RulesetIR,
@@ -90,7 +94,9 @@ class SymbolicCompiler:
 
     # --- terms -----------------------------------------------------------------------------
 
-    def linear(self, lin: Linear) -> str:
+    def linear(self, lin: "Linear | Poly") -> str:
+        if isinstance(lin, Poly):  # (v2) nonlinear real arithmetic; calls as `ite`
+            return poly_smt(lin, sym, num)
         terms: list[str] = []
         for name, c in lin.coeffs.items():
             if c == 0:
@@ -117,8 +123,8 @@ class SymbolicCompiler:
         return f"(or (>= (- {expr} {m}) 0.0) (<= (+ {expr} {m}) 0.0))"
 
     @staticmethod
-    def _norm(lin: Linear) -> Fraction:
-        return sum((abs(c) for c in lin.coeffs.values()), Fraction(0)) + abs(lin.const)
+    def _norm(lin: "Linear | Poly") -> Fraction:
+        return expr_norm(lin)
 
     def cmp(self, lin: Linear, op: str, margin: Fraction = Fraction(0)) -> str:
         return self.atom(self.linear(lin), self._norm(lin) if margin else Fraction(0), op, margin)
@@ -164,7 +170,7 @@ class SymbolicCompiler:
         c = self.controls[control]
         if isinstance(c, SymbolicChoice):
             raise TypeError(f"a comparison on the symbolic control {control!r}")
-        if isinstance(c, NumericChoice) and not any(bound.coeffs.values()):
+        if isinstance(c, NumericChoice) and constant_value(bound) is not None:
             margin = Fraction(0)  # a choice against a constant is exact: no interior to ask for
         expr = f"(- {control_sym(control)} {self.linear(bound)})"
         return self.atom(expr, self._norm(bound) + 1, op, margin)
@@ -279,6 +285,10 @@ def rational(val: z3.ExprRef) -> Fraction:
         return Fraction(val.as_long())
     if z3.is_rational_value(val):
         return Fraction(val.numerator_as_long(), val.denominator_as_long())
+    if z3.is_algebraic_value(val):
+        # (v2) an irrational root of a polynomial constraint: a nearby rational; the witness replay
+        # (and the interior retries) decide whether it shows the problem
+        return rational(val.approx(30))
     raise ValueError(f"not a rational numeral: {val}")
 
 

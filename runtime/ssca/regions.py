@@ -11,6 +11,7 @@ from __future__ import annotations
 from fractions import Fraction
 
 from numerla_dsl.ir import And, Cmp, Const, EnumIn, Linear, Not, Or, Pred, RealVar, RulesetIR
+from numerla_dsl.nonlinear import to_z3
 
 
 def satisfiable(ir: RulesetIR, *preds: Pred, timeout_ms: int = 10_000) -> bool | None:
@@ -33,6 +34,8 @@ def satisfiable(ir: RulesetIR, *preds: Pred, timeout_ms: int = 10_000) -> bool |
             solver.add(e >= 0, e < len(v.members))
 
     def linear(lin: Linear) -> z3.ArithRef:
+        if not isinstance(lin, Linear):  # grammar v2: a polynomial / min / max / abs
+            return to_z3(lin, lambda n: reals[n], lambda c: _q(c, ctx))
         terms = [_q(c, ctx) * reals[n] for n, c in lin.coeffs.items() if c != 0]
         return z3.Sum(terms + [_q(lin.const, ctx)])
 

@@ -60,6 +60,29 @@ def test_compiled_single_and_batch_agree_with_the_interpreter(data: st.DataObjec
 
 @SETTINGS
 @given(st.data())
+def test_v2_constructs_compiled_single_and_batch_agree_with_the_interpreter(data: st.DataObject) -> None:
+    """Products, powers, min/max/abs in guards and moving bounds, named predicates: the float fast
+    paths (with their error bounds) and the exact fallbacks decide like the exact interpreter,
+    thresholds and zero sets included."""
+    gen = data.draw(rulesets(v2=True))
+    rs, oracle = Ruleset.from_ir(gen.ir), Interpreter(gen.ir)
+    parsed = parse(gen.text, "generated.ssc")
+    drawn = data.draw(st.lists(modes(gen), min_size=5, max_size=30))
+    vectors, singles = [], []
+    for m in drawn:
+        compiled, expected = rs.decide(m), oracle.decide(m)
+        assert_same_decision(compiled, expected, f"mode {m}\n{gen.text}")
+        assert_same_decision(parsed.decide(m), expected, f"parsed, mode {m}\n{gen.text}")
+        v = as_vector(gen.ir, m)
+        if v is not None:
+            vectors.append(v)
+            singles.append(compiled)
+    if vectors:
+        _check_batch(rs, vectors, singles)
+
+
+@SETTINGS
+@given(st.data())
 def test_json_round_trip_gives_the_same_function(data: st.DataObject) -> None:
     gen = data.draw(rulesets())
     rs = Ruleset.from_ir(gen.ir)

@@ -84,3 +84,21 @@ def test_fmt_preserves_meaning_and_is_idempotent(text: str, modes: list[dict]) -
     after = Ruleset.from_ir(parse_ir(formatted))
     for m in modes:
         assert _same_decision(before.decide(m), after.decide(m)), (m, formatted)
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@given(st.data())
+def test_v2_syntax_is_printed_back_with_the_same_meaning(data: st.DataObject) -> None:
+    from tests.strategies import rulesets
+
+    gen = data.draw(rulesets(v2=True))
+    once = format_text(gen.text)  # raises if the meaning changed
+    assert format_text(once) == once
+
+
+def test_v2_canonical_spelling() -> None:
+    text = ("ruleset t\nmode { x : real [0, 10] }\naction a : {1, 0}\nlet p = (x>1 and x^2<(9))\n"
+            "rule r: when p and -x^2+min(x,2)*abs(x-1)<4 allow a <= max(0,x*x/16)\nfallback a = 0\n")
+    out = format_text(text)
+    assert "let p = x > 1 and x^2 < 9\n" in out
+    assert "  when p and -x^2 + min(x, 2) * abs(x - 1) < 4\n  allow a <= max(0, x * x / 16)\n" in out

@@ -23,7 +23,7 @@ def test_load_and_parse_give_the_same_compiled_function() -> None:
 
 
 def test_parse_raises_with_every_diagnostic_sorted() -> None:
-    text = EXAMPLE.read_text().replace("to_crossing > 30", "to_crossng > 30").replace("v_car >= 5", "v_car * d_car >= 5")
+    text = EXAMPLE.read_text().replace("to_crossing > 30", "to_crossng > 30").replace("v_car >= 5", "v_car / d_car >= 5")
     with pytest.raises(RulesetError) as info:
         numerla_dsl.parse(text, "x.ssc")
     assert [d.code for d in info.value.diagnostics] == ["SSC002", "SSC004"]

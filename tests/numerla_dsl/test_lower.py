@@ -148,8 +148,8 @@ def test_spans_and_texts_point_into_the_source() -> None:
         ("rule a: when d > 1 allow speed in {1}\n", "SSC003"),
         ("let bad = speed + 1\n", "SSC003"),
         ("assume throttle == 0\n", "SSC003"),
-        ("rule a: when d * v > 1 allow *\n", "SSC004"),
-        ("rule a: when gap * gap2 > 1 allow *\n", "SSC004"),
+        ("rule a: when d / v > 1 allow *\n", "SSC004"),
+        ("rule a: when gap ^ 9 > 1 allow *\n", "SSC004"),
         ("rule a: when d / (v - 1) > 1 allow *\n", "SSC004"),
         ("rule a: when d / (3 - 3) > 1 allow *\n", "SSC004"),
         ("let gap = 3\n", "SSC005"),
@@ -191,7 +191,7 @@ def test_fallback_checks(fallback: str, fragment: str) -> None:
 
 def test_parse_raises_one_exception_with_all_diagnostics() -> None:
     with pytest.raises(RulesetError) as info:
-        parse_ir(HEAD + "rule a: when dd > 1 allow *\nrule b: when d * v > 0 allow *\nrule c: when (d > allow *\n" + TAIL)
+        parse_ir(HEAD + "rule a: when dd > 1 allow *\nrule b: when d / v > 0 allow *\nrule c: when (d > allow *\n" + TAIL)
     assert [d.code for d in info.value.diagnostics] == ["SSC002", "SSC004", "SSC001"]
 
 
@@ -210,3 +210,53 @@ def test_documented_choices_where_the_contract_is_silent() -> None:
     in_set, not_in = r.rules[0].when.args
     assert isinstance(in_set, ir.Or) and [c.op for c in in_set.args] == ["==", "=="]
     assert isinstance(not_in, ir.And) and [c.op for c in not_in.args] == ["!="]
+
+
+# -- grammar version 2: named predicates, polynomials, min / max / abs ------------------------
+
+
+def test_named_predicate_is_inlined_with_the_use_span_around_the_definition() -> None:
+    r = lower("let fast = v > 10 and light != red\nrule a: when fast and d < 5 allow *\n")
+    use = r.rules[0].when.args[0]
+    assert isinstance(use, ir.And) and use.text == "fast" and use.span.line == 13
+    inner = use.args[0]
+    assert isinstance(inner, ir.And) and inner.span.line == 12 and inner.args[0].text == "v > 10"
+    assert [l.name for l in r.lets][-1] == "fast" and r.lets[-1].pred is not None and r.lets[-1].expr is None
+
+
+def test_polynomials_lower_to_poly_and_linear_stays_linear() -> None:
+    r = lower("rule a: when v * v / 16 <= d - 2.9 and 2 * 3 * v > 1 allow speed <= min(15, v^2)\n")
+    poly, lin = r.rules[0].when.args
+    assert isinstance(poly.expr, ir.Poly) and isinstance(lin.expr, ir.Linear)
+    (m,) = [t for t in poly.expr.terms if len(t.factors) == 2]
+    assert m.factors == ["v", "v"] and m.coeff == Fraction(1, 16)
+    bound = r.rules[0].allow.constraints[0].bound
+    assert isinstance(bound, ir.Poly) and bound.terms[0].factors[0].fn == "min"
+
+
+@pytest.mark.parametrize(
+    "body, code, fragment",
+    [
+        ("rule a: when sqrt(d) > 1 allow *\n", "SSC002", "unknown function `sqrt`"),
+        ("rule a: when abs(d, v) > 1 allow *\n", "SSC003", "takes one argument"),
+        ("rule a: when min(d) > 1 allow *\n", "SSC003", "takes two or more"),
+        ("rule a: when v allow *\n", "SSC003", "is a number, not a condition"),
+        ("let p = d > 1\nrule a: when p + 1 > 2 allow *\n", "SSC003", "used where a number is needed"),
+        ("rule a: when (d > 1) * 2 > 1 allow *\n", "SSC003", "used where a number is needed"),
+        ("rule a: when light allow *\n", "SSC003", "used where a condition is needed"),
+        ("rule a: when d / v > 1 allow *\n", "SSC004", "depends on the mode"),
+        ("rule a: when v^-1 > 1 allow *\n", "SSC001", ""),
+    ],
+)
+def test_v2_mistakes_say_what_to_write(body: str, code: str, fragment: str) -> None:
+    result, diags = check(HEAD + body + TAIL)
+    assert result is None and [d.code for d in diags] == [code], [d.message for d in diags]
+    assert fragment in diags[0].message
+    assert diags[0].notes  # every one says what to write instead
+
+
+def test_version_1_files_lower_to_linear_ir_only() -> None:
+    for path in (ROOT / "rules").glob("*.ssc"):
+        r = parse_ir(path.read_text(), str(path))
+        dump = r.model_dump_json()
+        assert '"kind":"poly"' not in dump and '"kind":"call"' not in dump, path

@@ -88,3 +88,27 @@ def test_unknown_characters_are_skipped_once_per_run() -> None:
 def test_unterminated_string() -> None:
     _, diags = check('ruleset t "oops\n' + GOOD.split("\n", 1)[1])
     assert diags[0].code == "SSC001" and "unterminated string" in diags[0].message
+
+
+# -- grammar version 2 -----------------------------------------------------------------------
+
+
+def test_v2_powers_calls_and_bare_names_parse_with_spans() -> None:
+    text = GOOD + "let p = x^2 > 3\nrule r:\n  when p and -x^2 + min(x, 2) * abs(x - 1) < 4\n  allow a == 1\n"
+    module = parse_module(text).module
+    let, rule = module.items[-2], module.items[-1]
+    assert isinstance(let, cst.LetDecl) and isinstance(let.expr, cst.Compare)
+    assert isinstance(let.expr.operands[0], cst.Power) and let.expr.operands[0].exponent.text == "2"
+    bare, cmp_ = rule.when.args
+    assert isinstance(bare, cst.Ref) and bare.name == "p"
+    signed = cmp_.operands[0].first
+    assert isinstance(signed, cst.Signed) and isinstance(signed.arg, cst.Power)  # -x^2 is -(x^2)
+    call = cmp_.operands[0].rest[0][1].first
+    assert isinstance(call, cst.Call) and call.name.text == "min" and len(call.args) == 2
+    assert text[call.span.start : call.span.end] == "min(x, 2)"
+
+
+def test_double_slash_is_one_diagnostic_and_the_rest_of_the_line_is_skipped() -> None:
+    _, diags = check(GOOD + "rule r: when x > 1 allow *  // stop here (a comment in C)\n")
+    assert [(d.code, d.message) for d in diags] == [("SSC001", "`//` does not start a comment")]
+    assert "`#`" in diags[0].notes[0]

@@ -64,10 +64,23 @@ def assumed(ir: I.RulesetIR, modes: np.ndarray) -> np.ndarray:
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 @given(gen=rulesets(max_rules=6), seed=st.integers(0, 2**16))
 def test_verdicts_agree_with_dense_sampling(gen, seed: int) -> None:
+    _agree_with_sampling(gen, seed)
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@given(gen=rulesets(max_rules=5, v2=True), seed=st.integers(0, 2**16))
+def test_v2_verdicts_agree_with_dense_sampling(gen, seed: int) -> None:
+    """Polynomials, min/max/abs and named predicates: nonlinear real arithmetic in Z3, interval
+    arithmetic in the prefilters, error-bounded floats in the sampling."""
+    _agree_with_sampling(gen, seed, allow_unknown=True)
+
+
+def _agree_with_sampling(gen, seed: int, allow_unknown: bool = False) -> None:
     ir = gen.ir
     found = run_all(ir, LintOptions(timeout=20.0))
     codes = [d.code for d in found]
-    assert "SSC107" not in codes, [d.message for d in found]
+    if not allow_unknown:
+        assert "SSC107" not in codes, [d.message for d in found]
     rs = Ruleset.from_ir(ir)
     modes = sample_modes(gen, seed)
     batch = rs.decide_batch(modes)
@@ -105,7 +118,8 @@ def test_verdicts_agree_with_dense_sampling(gen, seed: int) -> None:
     parsed, diags = check(gen.text, "gen.ssc")
     if parsed is not None:
         again = run_all(parsed, LintOptions(timeout=20.0))
-        assert sorted((d.code, d.rule or "") for d in again) == sorted((d.code, d.rule or "") for d in found)
+        if "SSC107" not in codes:
+            assert sorted((d.code, d.rule or "") for d in again) == sorted((d.code, d.rule or "") for d in found)
 
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
