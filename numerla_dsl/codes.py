@@ -154,6 +154,21 @@ Fix: swap the ends (`real [1, 5]`, the note shows it) or list the values.
 
 # -- the Z3 analyses (numerla_dsl.analysis) ----------------------------------------------------
 
+_SSC009 = """
+What it finds: (v2) a rule family whose index range is not usable: an end that is not a whole
+number (`k in 0..2.5`), an empty range (`k in 5..2`), or a family standing for more than 10000
+rules.
+
+Why it matters: `rule band[k in 0..19]: ...` stands for one rule per index value, in order; a range
+that is empty or not whole gives no sensible list of rules.
+
+Example:
+    rule band[k in 19..0]: when k <= v_car < k + 1 allow throttle <= 0.5 - 0.025 * k
+
+Fix: write the range from low to high with whole-number ends (`k in 0..19`; both ends are
+included).
+"""
+
 _SSC101 = """
 What it finds: with no `otherwise`, a mode in the mode space (satisfying every `assume`) where no
 rule's `when` holds. The diagnostic gives one such mode; `counterexample.exact` holds it as exact
@@ -345,6 +360,7 @@ _ENTRIES = [
     Code("SSC006", "error", "value outside its declared domain", _SSC006),
     Code("SSC007", "error", "fallback missing, incomplete, or outside the declared domain", _SSC007),
     Code("SSC008", "error", "empty or inverted domain", _SSC008),
+    Code("SSC009", "error", "rule family with an unusable index range", _SSC009),
     Code("SSC040", "error", "the C target cannot express this construct exactly", _SSC040),
     Code("SSC041", "error", "the ONNX target cannot express this construct exactly", _SSC041),
     Code("SSC042", "error", "a name is not usable in generated C", _SSC042),

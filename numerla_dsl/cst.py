@@ -263,12 +263,23 @@ Allowed = Union[AllowAll, AllowList]
 
 
 @dataclass(frozen=True, slots=True)
+class FamilyIndex:
+    """(v2) `k in LO..HI` of a rule family (both ends included)."""
+
+    name: Name
+    lo: SignedNumber
+    hi: SignedNumber
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
 class RuleDecl:
     name: Name
     description: str | None
     when: Pred
     allow: Allowed
     span: Span
+    family: list[FamilyIndex] | None = None  # (v2) `rule band[k in 0..19]: ...`
 
 
 @dataclass(frozen=True, slots=True)

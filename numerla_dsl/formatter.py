@@ -157,8 +157,11 @@ def _units(item: cst.Item) -> list[_Unit]:
     if isinstance(item, cst.RuleDecl):
         desc = f" {_string(item.description)}" if item.description is not None else ""
         when_line, allow_line = item.when.span.line, item.allow.span.line
+        family = ""
+        if item.family is not None:  # (v2) `rule band[k in 0..19]`
+            family = "[" + ", ".join(f"{i.name.text} in {_number(i.lo)}..{_number(i.hi)}" for i in item.family) + "]"
         return [
-            _Unit(f"rule {item.name.text}{desc}:", sp.line, max(sp.line, when_line - 1)),
+            _Unit(f"rule {item.name.text}{family}{desc}:", sp.line, max(sp.line, when_line - 1)),
             _Unit(f"when {pred_text(item.when)}", when_line, max(when_line, min(item.when.span.end_line, allow_line - 1)),
                   indent="  ", span=item.when.span),
             _Unit(f"allow {allowed_text(item.allow)}", allow_line, sp.end_line, indent="  ", span=item.allow.span),

@@ -10,6 +10,7 @@ enumerations, `=>` as `Or(Not a, b)`, chains as `And`) are applied here; see `ir
 from __future__ import annotations
 
 import difflib
+import itertools
 import re
 from dataclasses import dataclass, field
 from fractions import Fraction
@@ -30,6 +31,7 @@ _CONTEXT_WORDS = {
 }
 _NUMBER = re.compile(r"^[+-]?(?P<mant>\d*\.?\d*)(?:[eE](?P<exp>[+-]?\d+))?$")
 _COMMENT = re.compile(r"#[^\n]*")
+MAX_INSTANCES = 10000  # rules one family may stand for
 MAX_DIGITS = 50
 MAX_EXPONENT = 50
 
@@ -62,6 +64,7 @@ class Lowerer:
         self.member_of: dict[str, list[str]] = {}  # enum member -> the enum variables having it
         self.item_index = 0
         self.rule_name: str | None = None
+        self.index_values: dict[str, Fraction] = {}  # (v2) the indices of the family instance being lowered
 
     # -- reporting --------------------------------------------------------------------------
     def error(self, code: str, span: cst.Span, message: str, notes: list[str] | None = None) -> None:
@@ -87,9 +90,11 @@ class Lowerer:
         """The source of a span on one line: comments dropped, whitespace runs collapsed (for
         messages and the IR's `text`, which explain prints)."""
         raw = self.text[span.start : span.end]
-        if "\n" not in raw and "  " not in raw and "\t" not in raw:
-            return raw
-        return " ".join(_COMMENT.sub("", raw).split())
+        if "\n" in raw or "  " in raw or "\t" in raw:
+            raw = " ".join(_COMMENT.sub("", raw).split())
+        for name, value in self.index_values.items():  # a family instance: its index values
+            raw = re.sub(rf"\b{re.escape(name)}\b", str(value), raw)
+        return raw
 
     def _suggest(self, name: str, candidates: list[str]) -> list[str]:
         close = difflib.get_close_matches(name, candidates, n=1, cutoff=0.6)
@@ -201,12 +206,7 @@ class Lowerer:
                         f"rule `{item.name.text}` comes after `otherwise`",
                         [f"`otherwise` (line {otherwise_decl.span.line}) must follow the last rule"],
                     )
-                when = self.pred(item.when, "when")
-                allow = self.allowed(item.allow)
-                if when is not None and allow is not None:
-                    rules.append(
-                        ir.Rule(name=item.name.text, description=item.description, when=when, allow=allow, span=item.span.to_ir())
-                    )
+                rules.extend(self.rule(item))
             elif isinstance(item, cst.OtherwiseDecl):
                 if otherwise_decl is not None and not late_rule_reported:
                     late_rule_reported = True  # once: the fix (move `otherwise` down) is one edit
@@ -266,6 +266,69 @@ class Lowerer:
             fallback=fallback,
             requires=requires,
         )
+
+    # -- rules and rule families -------------------------------------------------------------
+    def rule(self, item: cst.RuleDecl) -> list[ir.Rule]:
+        """The rule, or (v2) the instances of a rule family in order. A diagnostic in an instance
+        points at the family and names the instance; the same diagnostic in several instances is
+        reported once (naming the first)."""
+        out: list[ir.Rule] = []
+        instances = self.instances(item)
+        seen: dict[tuple, Diagnostic] = {}
+        for name, values in instances:
+            self.rule_name, self.index_values = name, values
+            before = len(self.diags)
+            when = self.pred(item.when, "when")
+            allow = self.allowed(item.allow)
+            if item.family is not None:
+                new, self.diags = self.diags[before:], self.diags[:before]
+                for d in new:
+                    key = (d.code, d.line, d.column, d.message)
+                    if key in seen:
+                        continue
+                    seen[key] = d
+                    self.diags.append(d.model_copy(update={"notes": [f"in the instance `{name}` of the rule family `{item.name.text}`"] + list(d.notes)}))
+            if when is not None and allow is not None:
+                out.append(ir.Rule(name=name, description=item.description, when=when, allow=allow, span=item.span.to_ir()))
+        self.index_values = {}
+        return out
+
+    def instances(self, item: cst.RuleDecl) -> list[tuple[str, dict[str, Fraction]]]:
+        """(name, index values) of each rule the declaration stands for; [] after an SSC009."""
+        if item.family is None:
+            return [(item.name.text, {})]
+        ranges: list[tuple[str, list[int]]] = []
+        for idx in item.family:
+            name = idx.name.text
+            if name in self.names or any(name == n for n, _ in ranges):
+                first = self.names[name].span.line if name in self.names else idx.span.line
+                self.error("SSC005", idx.name.span, f"the family index `{name}` is already defined",
+                           [f"first defined at line {first}; pick another index name"])
+                return []
+            lo, hi = self.number(idx.lo.text, idx.lo.span), self.number(idx.hi.text, idx.hi.span)
+            if lo is None or hi is None:
+                return []
+            if lo.denominator != 1 or hi.denominator != 1:
+                self.error("SSC009", idx.span, f"the range of `{name}` must have whole-number ends",
+                           [f"e.g. `{name} in 0..19` (both ends included)"])
+                return []
+            if lo > hi:
+                self.error("SSC009", idx.span, f"the range `{idx.lo.text}..{idx.hi.text}` of `{name}` is empty",
+                           [f"write `{name} in {idx.hi.text}..{idx.lo.text}`; both ends are included"])
+                return []
+            ranges.append((name, list(range(int(lo), int(hi) + 1))))
+        total = 1
+        for _, r in ranges:
+            total *= len(r)
+        if total > MAX_INSTANCES:
+            self.error("SSC009", item.family[0].span.cover(item.family[-1].span),
+                       f"the rule family `{item.name.text}` stands for {total} rules", [f"at most {MAX_INSTANCES} per family"])
+            return []
+        out = []
+        for combo in itertools.product(*(r for _, r in ranges)):
+            label = f"{item.name.text}[{','.join(str(v) for v in combo)}]"
+            out.append((label, {n: Fraction(v) for (n, _), v in zip(ranges, combo)}))
+        return out
 
     # -- declarations -----------------------------------------------------------------------
     def declare(self, name: cst.Name, kind: str, node: object, index: int) -> bool:
@@ -499,6 +562,8 @@ class Lowerer:
         return Term.call(name, args)  # type: ignore[arg-type]
 
     def ref(self, expr: cst.Ref, ctx: Context) -> _Lin | None:
+        if expr.name in self.index_values:  # (v2) a rule family's index: a number in each instance
+            return Term.number(self.index_values[expr.name])
         decl = self.names.get(expr.name)
         where = _CONTEXT_WORDS[ctx]
         if decl is None:
@@ -601,11 +666,10 @@ class Lowerer:
             if node is None:
                 return None  # the definition is broken, already reported
             return ir.And(args=[node], span=e.span.to_ir(), text=e.name)  # type: ignore[list-item]
-        if isinstance(e, cst.Ref):
+        if isinstance(e, cst.Ref) and e.name not in self.index_values:
             decl = self.names.get(e.name)
-            if decl is None or decl.kind == "broken" or (decl.kind == "let" and decl.order >= self.item_index):
-                self.linear(e, ctx)  # undefined / used before its let: the usual message
-                return None
+            if (decl is None and e.name in self.broken_names) or (decl is not None and decl.kind == "broken"):
+                return None  # declared by a broken item, already reported
         shown = self._src(e.span)
         if self._kind_of(e) == "enum":  # type: ignore[arg-type]
             node = self.names[e.name].node  # type: ignore[union-attr]
@@ -627,10 +691,16 @@ class Lowerer:
                 return "plet" if decl.kind == "let" and decl.is_pred else decl.kind
         return None
 
+    def _broken(self, expr: cst.Pred) -> bool:
+        """A name whose declaration failed (to parse or to check): its kind is unknown, so nothing
+        about its use is reported (that would only repeat the declaration's error)."""
+        return isinstance(expr, cst.Ref) and (self._kind_of(expr) == "broken" or
+                                              (expr.name not in self.names and expr.name in self.broken_names))
+
     def compare(self, left: cst.Expr, op: cst.Name, right: cst.Expr, ctx: Context, span: cst.Span) -> ir.Pred | None:
         ispan, text = span.to_ir(), self._src(span)
         kl, kr = self._kind_of(left), self._kind_of(right)
-        if "broken" in (kl, kr):
+        if "broken" in (kl, kr) or self._broken(left) or self._broken(right):
             return None  # a variable whose declaration has an error: its kind is unknown
         if "enum" in (kl, kr):
             var, other, opname = (left, right, op.text) if kl == "enum" else (right, left, ir.FLIPPED[op.text])
@@ -709,7 +779,7 @@ class Lowerer:
     def membership(self, p: cst.Membership, ctx: Context) -> ir.Pred | None:
         span, text = p.span.to_ir(), self._src(p.span)
         kind = self._kind_of(p.subject)
-        if kind == "broken":
+        if self._broken(p.subject):
             return None
         if not p.items.items:
             self.error("SSC008", p.items.span, "empty set `{}`: nothing can be a member")
@@ -873,7 +943,7 @@ class Lowerer:
     def allow_constraint(self, c: cst.Pred) -> list[ir.Member | ir.Bound] | None:
         span, text = c.span.to_ir(), self._src(c.span)
         if isinstance(c, cst.Membership):
-            if self._kind_of(c.subject) == "broken":
+            if self._broken(c.subject):
                 return None
             if self._kind_of(c.subject) != "control":
                 self._not_a_control(c.subject, c.span)
@@ -892,7 +962,7 @@ class Lowerer:
         for i, op_tok in enumerate(c.ops):
             left, right = c.operands[i], c.operands[i + 1]
             pspan = left.span.cover(right.span)
-            if "broken" in (self._kind_of(left), self._kind_of(right)):
+            if self._broken(left) or self._broken(right):
                 return None
             if self._kind_of(left) == "control":
                 ctl_ref, other, op = left, right, op_tok.text

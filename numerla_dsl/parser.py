@@ -355,12 +355,45 @@ def parse_module(text: str, path: str | None = None) -> ParseResult:
         if item is not None:
             module.items.append(item)
         elif len(diags) > before:
+            if chunk[0].type == "MODE":
+                # Keep the variables that parse on their own: only the broken one is unknown, and
+                # its enumeration members are not reported as undefined at every use.
+                kept, broken = _recover_mode(lark, builder, chunk)
+                if kept is not None:
+                    module.items.append(kept)
+                result.broken_names |= broken
+                continue
             result.broken_names |= _declared_names(chunk)
             result.broken_items.add(str(chunk[0].value))
             stop = following.start_pos if following is not None else len(text)
             if any(chunk[0].start_pos <= pos < stop for pos in lex_errors):
                 del diags[before:]  # the skipped character explains this one; do not repeat it
     return result
+
+
+def _recover_mode(lark: Lark, builder: "_CstBuilder", chunk: list[Token]) -> tuple[cst.ModeDecl | None, set[str]]:
+    """A broken `mode { ... }`: each `NAME : ...` parsed on its own. Returns the block with the
+    variables that parse, and the names (variables and members) of those that do not."""
+    starts = [i for i in range(len(chunk) - 1) if chunk[i].type == "NAME" and chunk[i + 1].type == "COLON"]
+    if not starts:
+        return None, _declared_names(chunk)
+    head = chunk[0]
+    lbrace = Token("LBRACE", "{", head.end_pos, head.end_line, head.end_column, head.end_line, head.end_column, head.end_pos)
+    last = chunk[-1]
+    rbrace = Token("RBRACE", "}", last.end_pos, last.end_line, last.end_column, last.end_line, last.end_column, last.end_pos)
+    kept: list[cst.ModeVarDecl] = []
+    broken: set[str] = set()
+    for a, b in zip(starts, starts[1:] + [len(chunk)]):
+        part = [t for t in chunk[a:b] if t.type != "RBRACE" or t is not chunk[-1]]
+        item = _complete_item(lark, builder, [head, lbrace, *part, rbrace])
+        if isinstance(item, cst.ModeDecl) and len(item.vars) == 1:
+            kept.append(item.vars[0])
+        else:
+            broken |= {str(t) for t in part if t.type == "NAME"}
+    if not kept:
+        return None, broken
+    span = _tok_span(head).cover(_tok_span(last))
+    return cst.ModeDecl(kept, span), broken
 
 
 def _declared_names(chunk: list[Token]) -> set[str]:
@@ -437,11 +470,19 @@ def _parse_chunk(
             notes.append("write `==` for equality")
         if shown is not None and shown.value == "," and previous is not None and previous.type == "STAR":
             notes.append("`allow *` allows everything; it cannot be combined with constraints")
+        if shown is not None and shown.type == "NAME" and shown.value in _FOREIGN:
+            notes.append(_FOREIGN[shown.value])
         if previous is not None and previous.value == "^":
             notes.append("the exponent is a whole number from 0 to 8, written as a number: `x^2`")
         if shown is not None and shown.value == "=" and "CMP_OP" in e.expected:
             notes.append("write `==` to compare; `=` only appears in `let` and `fallback`")
         diags.append(_diag(path, span, message, notes))
+        if not at_end and fed and not keyword_as_name:
+            # A stray token after a complete item (`... allow *  bogus`, `const X = 1`): keep the
+            # item, so that its names stay declared and nothing else is reported because of it.
+            item = _complete_item(lark, builder, chunk[:fed])
+            if item is not None:
+                return item, False
         return None, keyword_as_name
     except UnexpectedInput as e:  # pragma: no cover - the basic lexer already ran
         diags.append(_diag(path, _tok_span(head), f"syntax error: {e}"))
@@ -454,6 +495,29 @@ def _parse_chunk(
                   ["split it with `let` or remove redundant parentheses"])
         )
         return None, False
+
+
+# Words from other languages that start no item here, with what to write instead.
+_FOREIGN = {
+    "elif": "there is no `elif`: rules are tried in order, so write the next case as another `rule NAME: when ...`",
+    "elsif": "there is no `elsif`: rules are tried in order, so write the next case as another `rule NAME: when ...`",
+    "else": "there is no `else`: write `otherwise allow ...` after the last rule",
+    "if": "a rule is written `rule NAME: when CONDITION allow ...`",
+    "const": "a named value is written `let NAME = ...`",
+    "var": "a mode variable is declared inside `mode { NAME : real [LO, HI] }`",
+    "define": "a named value is written `let NAME = ...`",
+}
+
+
+def _complete_item(lark: Lark, builder: "_CstBuilder", tokens: list[Token]) -> cst.Item | None:
+    """The item `tokens` form on their own, or None if they do not form a whole one."""
+    ip = lark.parse_interactive()
+    try:
+        for tok in tokens:
+            ip.feed_token(tok)
+        return builder.build(ip.feed_eof(tokens[-1]))
+    except (UnexpectedInput, _TooDeep):
+        return None
 
 
 # ---------------------------------------------------------------------------------------------
@@ -627,13 +691,21 @@ class _CstBuilder:
         return cst.AssumeDecl(ch[0], self._span(meta))
 
     def rule_decl(self, meta, ch):
+        ch = [c for c in ch if c is not None]
+        family = ch.pop(1) if len(ch) > 1 and isinstance(ch[1], list) else None
         if len(ch) == 4:
             name, desc, when, allow = ch
             description = _string(desc)
         else:
             name, when, allow = ch
             description = None
-        return cst.RuleDecl(self._name(name), description, when, allow, self._span(meta))
+        return cst.RuleDecl(self._name(name), description, when, allow, self._span(meta), family)
+
+    def family(self, meta, ch):
+        return list(ch)
+
+    def family_index(self, meta, ch):
+        return cst.FamilyIndex(self._name(ch[0]), ch[1], ch[2], self._span(meta))
 
     def allow_all(self, meta, ch):
         return cst.AllowAll(self._span(meta))

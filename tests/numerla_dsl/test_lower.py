@@ -260,3 +260,37 @@ def test_version_1_files_lower_to_linear_ir_only() -> None:
         r = parse_ir(path.read_text(), str(path))
         dump = r.model_dump_json()
         assert '"kind":"poly"' not in dump and '"kind":"call"' not in dump, path
+
+
+# -- grammar version 2: rule families ---------------------------------------------------------
+
+
+def test_rule_family_expands_in_order_with_the_index_as_a_constant() -> None:
+    r = lower("rule band[k in 0..2] \"bands\": when 5 * k <= v < 5 * k + 5 allow throttle <= 1 - k / 2\n"
+              "rule grid[i in 0..1, j in 1..2]: when d > 10 * i + j allow *\n")
+    assert [x.name for x in r.rules] == ["band[0]", "band[1]", "band[2]", "grid[0,1]", "grid[0,2]", "grid[1,1]", "grid[1,2]"]
+    b2 = r.rules[2]
+    assert b2.description == "bands" and b2.span.line == 12
+    lo, hi = b2.when.args
+    assert lo.expr == ir.Linear(coeffs={"v": Fraction(-1)}, const=Fraction(10)) and lo.text == "5 * 2 <= v"
+    assert b2.allow.constraints[0].bound == ir.Linear(const=Fraction(0)) and b2.allow.constraints[0].op == "<="
+
+
+def test_a_diagnostic_in_an_instance_points_at_the_family_and_names_it_once() -> None:
+    result, diags = check(HEAD + "rule r[k in 0..5]: when d == 30 * k and dd > 1 allow *\n" + TAIL)
+    assert result is None
+    by_code = {d.code: d for d in diags}
+    assert sorted(d.code for d in diags) == ["SSC002", "SSC006", "SSC006"]  # dd once; 120 and 150
+    assert by_code["SSC002"].notes[0] == "in the instance `r[0]` of the rule family `r`"
+    assert [d.rule for d in diags if d.code == "SSC006"] == ["r[4]", "r[5]"]
+    assert all(d.line == 12 for d in diags)
+
+
+@pytest.mark.parametrize(
+    "family, code",
+    [("k in 3..1", "SSC009"), ("k in 0..2.5", "SSC009"), ("k in 0..99999", "SSC009"), ("d in 0..2", "SSC005"),
+     ("k in 0..2, k in 0..1", "SSC005")],
+)
+def test_bad_family_ranges(family: str, code: str) -> None:
+    result, diags = check(HEAD + f"rule r[{family}]: when d > 1 allow *\n" + TAIL)
+    assert result is None and [d.code for d in diags] == [code]

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import pytest
+
 from numerla_dsl import cst
 from numerla_dsl.frontend import check
 from numerla_dsl.parser import MAX_DEPTH, parse_module
@@ -112,3 +114,42 @@ def test_double_slash_is_one_diagnostic_and_the_rest_of_the_line_is_skipped() ->
     _, diags = check(GOOD + "rule r: when x > 1 allow *  // stop here (a comment in C)\n")
     assert [(d.code, d.message) for d in diags] == [("SSC001", "`//` does not start a comment")]
     assert "`#`" in diags[0].notes[0]
+
+
+# -- recovery: one diagnostic per real error (no cascades) -------------------------------------
+
+CASCADE = """ruleset t
+mode {
+  x : real [0, 10]
+  light : {red, green}
+}
+action a : real [-1, 1]
+%s
+rule r: when x > 1 and light == red allow -1 <= a <= 0
+rule s: when light != green allow -0.5 <= a
+fallback a = 0
+"""
+
+
+@pytest.mark.parametrize(
+    "stray, note",
+    [("bogus", None), ("const X = 1", "let NAME"), ("elif x > 3 allow *", "no `elif`"), ("else allow *", "otherwise")],
+)
+def test_a_stray_top_level_token_is_one_diagnostic(stray: str, note: str | None) -> None:
+    _, diags = check(CASCADE % stray)
+    assert [d.code for d in diags] == ["SSC001"], [d.message for d in diags]
+    assert diags[0].line == 7 and (note is None or note in " ".join(diags[0].notes))
+
+
+def test_a_syntax_error_inside_mode_is_one_diagnostic() -> None:
+    text = (CASCADE % "").replace("  x : real [0, 10]\n", "  x : real [0, 10]\n  y : real [0, ]\n")
+    _, diags = check(text)
+    assert [(d.code, d.line) for d in diags] == [("SSC001", 4)], [d.message for d in diags]
+    # a broken enumeration: its members are not reported as undefined either
+    _, diags = check((CASCADE % "").replace("{red, green}", "{red, green,}"))
+    assert [d.code for d in diags] == ["SSC001"], [d.message for d in diags]
+
+
+def test_a_broken_control_declaration_is_one_diagnostic() -> None:
+    _, diags = check((CASCADE % "").replace("real [-1, 1]", "real [-1, ]"))
+    assert [d.code for d in diags] == ["SSC001"], [d.message for d in diags]
