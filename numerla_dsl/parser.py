@@ -470,7 +470,7 @@ def _parse_chunk(
             notes.append("write `==` for equality")
         if shown is not None and shown.value == "," and previous is not None and previous.type == "STAR":
             notes.append("`allow *` allows everything; it cannot be combined with constraints")
-        if shown is not None and shown.type == "NAME" and shown.value in _FOREIGN:
+        if shown is not None and shown.type in ("NAME", "ELSE", "IF") and shown.value in _FOREIGN:
             notes.append(_FOREIGN[shown.value])
         if previous is not None and previous.value == "^":
             notes.append("the exponent is a whole number from 0 to 8, written as a number: `x^2`")
