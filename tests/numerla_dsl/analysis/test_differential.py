@@ -72,14 +72,14 @@ def test_verdicts_agree_with_dense_sampling(gen, seed: int) -> None:
 def test_v2_verdicts_agree_with_dense_sampling(gen, seed: int) -> None:
     """Polynomials, min/max/abs and named predicates: nonlinear real arithmetic in Z3, interval
     arithmetic in the prefilters, error-bounded floats in the sampling."""
-    _agree_with_sampling(gen, seed, allow_unknown=True)
+    _agree_with_sampling(gen, seed, v2=True)
 
 
-def _agree_with_sampling(gen, seed: int, allow_unknown: bool = False) -> None:
+def _agree_with_sampling(gen, seed: int, v2: bool = False) -> None:
     ir = gen.ir
     found = run_all(ir, LintOptions(timeout=20.0))
     codes = [d.code for d in found]
-    if not allow_unknown:
+    if not v2:
         assert "SSC107" not in codes, [d.message for d in found]
     rs = Ruleset.from_ir(ir)
     modes = sample_modes(gen, seed)
@@ -108,9 +108,12 @@ def _agree_with_sampling(gen, seed: int, allow_unknown: bool = False) -> None:
             assert not (ok & (batch.rule_index == names.index(d.rule))).any(), d.message
         if d.code == "SSC106":
             assert not (ok & (batch.rule_index == -1)).any(), d.message
-    # Every counterexample shows its problem.
+    # Every counterexample shows its problem (with v2 constructs a witness may be irrational, e.g. on
+    # `x * x == 2`: then the diagnostic says that no float mode near it reproduces the problem).
     for d in found:
         if d.code in ("SSC101", "SSC104", "SSC105"):
+            if v2 and any("no float mode near this witness" in n for n in d.notes):
+                continue
             assert replay_problem(ir, d, rs) is None, (d.message, replay_problem(ir, d, rs))
     # The parsed text gives the same verdicts as the IR built directly.
     from numerla_dsl.frontend import check
