@@ -828,6 +828,7 @@ class Lowered:
     fallback_masks: dict[str, np.ndarray]
     fallback_intervals: dict[str, tuple[float, float]]
     eps: Any  # Callable[[_Row], float]
+    polys: tuple[_PolyAtom, ...] = ()  # (v2) guard trees may hold ("poly", i): the atom polys[i]
 
 
 # ----------------------------------------------------------------------------------------------
@@ -943,6 +944,7 @@ class Ruleset:
             fallback_masks=dict(self._fallback_masks),
             fallback_intervals=dict(self._fallback_intervals),
             eps=self._eps,
+            polys=tuple(self._comp.polys),
         )
 
     # -- compilation ----------------------------------------------------------------------------

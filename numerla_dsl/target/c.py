@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from numerla_dsl import ir as I
+from numerla_dsl.nonlinear import text as nonlinear_text
 from numerla_dsl.compiled import REASON_CODES, Ruleset, float_threshold
 from numerla_dsl.target import TargetError, refusal
 from numerla_dsl.target.atoms import row_tree
@@ -138,6 +139,12 @@ class _Generator:
             return "1" if t[1] else "0"
         if kind == "row":
             return self.row(t[1])
+        if kind == "poly":  # grammar v2: a product, power or min/max/abs (no exact C evaluation yet)
+            atom = self.low.polys[t[1]]
+            raise TargetError([refusal(
+                "SSC040", "the C target cannot express a polynomial or min/max/abs comparison "
+                f"(`{nonlinear_text(atom.expr)} {'>' if atom.strict else '>='} 0`) exactly yet; the Python "
+                "compiled function decides it exactly", None, self.path)])
         if kind == "enum":
             _, p, idx = t
             members = sorted(idx)
