@@ -303,8 +303,30 @@ class _SafetyLowerer:
             if cond is None or then is None or other is None:
                 return None
             return self.ite(cond, then, other, e)
+        power, call = getattr(cst, "Power", None), getattr(cst, "Call", None)  # language v2
+        if power is not None and isinstance(e, power):
+            base = self.real(e.base)
+            n = Fraction(e.exponent.text)
+            if base is None:
+                return None
+            if n.denominator != 1 or not 1 <= n <= 16:
+                self.error("SSC024", e.exponent.span, f"the exponent `{e.exponent.text}` must be a whole number from 1 to 16")
+                return None
+            return _Typed(D.Mul(args=[base] * int(n)))
+        if call is not None and isinstance(e, call):
+            args = [self.real(a) for a in e.args]
+            fn = e.name.text
+            if any(a is None for a in args):
+                return None
+            if fn == "abs" and len(args) == 1:
+                return _Typed(_abs(args[0]))
+            if fn in ("min", "max") and len(args) >= 2:
+                return _Typed(_fold(fn, args))
+            self.error("SSC024", e.span, f"`{fn}(...)` with {len(args)} argument(s) is not supported in the safety model",
+                       ["`min(a, b, ...)` and `max(a, b, ...)` take two or more arguments, `abs(a)` one"])
+            return None
         self.error("SSC024", e.span, f"`{self.src(e.span)}` is not supported in the safety model",
-                   ["terms are numbers, names, + - * / (by a number) and `if ... then ... else ...`"])
+                   ["terms are numbers, names, + - * / (by a number), powers, min/max/abs and `if ... then ... else ...`"])
         return None
 
     def ite(self, cond: D.Cond, then: _Typed, other: _Typed, e: cst.DynIf) -> _Typed | None:
@@ -338,7 +360,11 @@ class _SafetyLowerer:
             v = self.mode[name]
             return _Typed(D.Var(name=name, role="mode"), tuple(v.members) if isinstance(v, ir.EnumVar) else None)
         if name in self.lets:
-            return _Typed(_linear(self.lets[name].expr))
+            let = self.lets[name]
+            if getattr(let, "expr", None) is None:  # (v2) a named predicate: only a condition
+                self.error("SSC022", e.span, f"`{name}` is a condition (a named predicate), not a number")
+                return None
+            return _Typed(expr_term(let.expr))
         if not self.in_dynamics or state_only:
             if name in self.controls or name in self.inputs or name in self.defs:
                 self.error("SSC021", e.span, f"`{name}` cannot appear in `init`, `hazard`, `safe` or `invariant`",
@@ -404,7 +430,9 @@ class _SafetyLowerer:
                 alternatives.append(c)
             inside = D.Any_(args=alternatives)
             return D.Neg(arg=inside) if p.negated else inside
-        self.error("SSC024", p.span, f"`{self.src(p.span)}` is not supported in the safety model")
+        if isinstance(p, cst.Ref) and p.name in self.lets and getattr(self.lets[p.name], "pred", None) is not None:
+            return pred_cond(self.ir, self.lets[p.name].pred)  # (v2) a named predicate used by its name
+        self.error("SSC024", p.span, f"`{self.src(p.span)}` is not a condition the safety model supports")
         return None
 
     def operand(self, e: cst.Expr, state_only: bool) -> _Typed | None:
@@ -454,6 +482,54 @@ def _has_var(t: D.Term) -> bool:
     if isinstance(t, D.Ite):
         return True  # a condition is about the state (constant conditions are not worth folding)
     return False
+
+
+def _abs(t: D.Term) -> D.Term:
+    return D.Ite(cond=D.Compare(left=t, op=">=", right=D.Num(value=Fraction(0))), then=t,
+                 other=D.Mul(args=[D.Num(value=Fraction(-1)), t]))
+
+
+def _fold(fn: str, args: list[D.Term]) -> D.Term:
+    out = args[0]
+    for a in args[1:]:
+        out = D.Ite(cond=D.Compare(left=out, op="<=" if fn == "min" else ">=", right=a), then=out, other=a)
+    return out
+
+
+def expr_term(e) -> D.Term:
+    """An IR expression (`ir.Linear`, or language v2's polynomial with min/max/abs calls) as a term."""
+    if isinstance(e, ir.Linear):
+        return _linear(e)
+    args: list[D.Term] = []
+    for m in e.terms:
+        factors: list[D.Term] = []
+        for f in m.factors:
+            if isinstance(f, str):
+                factors.append(D.Var(name=f, role="mode"))
+            else:
+                inner = [expr_term(a) for a in f.args]
+                factors.append(_abs(inner[0]) if f.fn == "abs" else _fold(f.fn, inner))
+        args.append(D.Mul(args=[D.Num(value=m.coeff), *factors]))
+    args.append(D.Num(value=e.const))
+    return D.Add(args=args)
+
+
+def pred_cond(ruleset: ir.RulesetIR, p) -> D.Cond:
+    """A ruleset predicate over the mode (`ir.Pred`) as a safety-model condition."""
+    if isinstance(p, ir.Const):
+        return D.Bool(value=p.value)
+    if isinstance(p, ir.Cmp):
+        return D.Compare(left=expr_term(p.expr), op=p.op, right=D.Num(value=Fraction(0)))
+    if isinstance(p, ir.EnumIn):
+        members = ruleset.mode_var(p.var).members
+        return D.EnumIs(term=D.Var(name=p.var, role="mode"), indices=[members.index(m) for m in p.members])
+    if isinstance(p, ir.And):
+        return D.All(args=[pred_cond(ruleset, a) for a in p.args])
+    if isinstance(p, ir.Or):
+        return D.Any_(args=[pred_cond(ruleset, a) for a in p.args])
+    if isinstance(p, ir.Not):
+        return D.Neg(arg=pred_cond(ruleset, p.arg))
+    raise TypeError(f"not a condition on the mode: {type(p).__name__}")
 
 
 def _linear(lin: ir.Linear) -> D.Term:
