@@ -5,4 +5,11 @@
 * `scene`: the road, car, pedestrian, signal light and zebra, and the geometry constants;
 * `render`: the drawing on highway-env's viewer;
 * `registration`: the gymnasium registration (done by `import runtime`).
+
+It needs the [sim] extra (gymnasium, highway-env); without it, importing it says which
+`pip install` to run.
 """
+
+from numerla_dsl.extras import require
+
+require("the crosswalk environment (runtime.crosswalk)", "gymnasium", "highway_env")

@@ -137,10 +137,11 @@ def test_bad_input_positions(tmp_path: Path) -> None:
 
 def test_fmt_check_and_write(tmp_path: Path) -> None:
     f = tmp_path / "x.ssc"
-    f.write_text(EXAMPLE.read_text())
+    unformatted = EXAMPLE.read_text().replace("param target_speed", "param   target_speed")
+    f.write_text(unformatted)
     r = runner.invoke(app, ["fmt", "--check", str(f)])
     assert r.exit_code == 1 and "would reformat" in r.output
-    assert f.read_text() == EXAMPLE.read_text()  # --check writes nothing
+    assert f.read_text() == unformatted  # --check writes nothing
     r = runner.invoke(app, ["fmt", str(f)])
     assert r.exit_code == 0
     assert runner.invoke(app, ["fmt", "--check", str(f)]).exit_code == 0
