@@ -8,9 +8,14 @@ from __future__ import annotations
 
 import functools
 import sys
-from typing import Any, Callable, Optional
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Callable, NoReturn, Optional
 
 import typer
+
+if TYPE_CHECKING:
+    from numerla_dsl.config import Settings
+    from numerla_dsl.lint import FileResult, LintOptions
 
 # typer >= 0.2x vendors click (`typer._click`) and older typer uses click itself: take the base of
 # usage errors from typer's own BadParameter, so both kinds pass through untouched.
@@ -26,6 +31,15 @@ def _no_traceback(fn: Callable[..., Any]) -> Callable[..., Any]:
             return fn(*args, **kwargs)
         except (typer.Exit, typer.Abort, _CLICK_EXCEPTION, KeyboardInterrupt):
             raise
+        except ModuleNotFoundError as e:
+            from numerla_dsl.extras import missing_extra
+
+            message = missing_extra(e)
+            if message is None:
+                typer.echo(f"internal error: {type(e).__name__}: {e} (please report this)", err=True)
+                raise typer.Exit(2) from None
+            typer.echo(f"error: {message}", err=True)
+            raise typer.Exit(2) from None
         except Exception as e:
             typer.echo(f"internal error: {type(e).__name__}: {e} (please report this)", err=True)
             raise typer.Exit(2) from None
@@ -44,65 +58,172 @@ def _print(text: str) -> None:
         sys.stdout.write(text)
 
 
+def _usage(message: str) -> NoReturn:
+    typer.echo(f"error: {message}", err=True)
+    raise typer.Exit(2)
+
+
+def _settings(config: Optional[Path]) -> "Settings":
+    from numerla_dsl.config import ConfigError, load_settings
+
+    try:
+        return load_settings(config=config)
+    except ConfigError as e:
+        _usage(str(e))
+
+
+def _codes(values: Optional[list[str]], option: str) -> Optional[tuple[str, ...]]:
+    """`--select SSC1,SSC2 --select SSC030` -> ("SSC1", "SSC2", "SSC030"); None when not given."""
+    if not values:
+        return None
+    import re
+
+    codes = tuple(c.strip().upper() for v in values for c in v.split(",") if c.strip())
+    bad = [c for c in codes if not re.fullmatch(r"SSC\d{0,3}", c)]
+    if bad:
+        _usage(f"{option}: {', '.join(bad)} is not a code or a code prefix (e.g. SSC103, SSC1)")
+    return codes
+
+
+def _fix(results: list["FileResult"], options: "LintOptions", write: bool, stdin: bool) -> tuple[list["FileResult"], int]:
+    """Apply the safe fixes: written atomically (`--fix`), or printed as a diff (`--diff`).
+
+    Returns the results to report (re-linted after `--fix`) and the number of fixes."""
+    from numerla_dsl.atomic_write import atomic_write_text
+    from numerla_dsl.fixes import unified_diff
+    from numerla_dsl.lint import apply_safe_fixes
+
+    out: list[FileResult] = []
+    total = 0
+    for r in results:
+        fixed, applied = apply_safe_fixes(r, options)
+        total += len(applied)
+        if not write:
+            if applied:
+                assert r.text is not None and fixed.text is not None
+                sys.stdout.write(unified_diff(r.text, fixed.text, r.path))
+            out.append(r)
+            continue
+        if stdin:
+            sys.stdout.write(fixed.text if fixed.text is not None else "")
+        elif applied:
+            assert fixed.text is not None
+            atomic_write_text(r.path, fixed.text)
+        for title in applied:
+            fixed.notes.append(f"fixed: {title}")
+        out.append(fixed)
+    verb = "Fixed" if write else "Would fix"
+    typer.echo(f"{verb} {total} problem{'s' if total != 1 else ''}.", err=True)
+    return out, total
+
+
 def register(app: typer.Typer) -> None:
     @app.command("lint")
     @_no_traceback
     def lint_command(
-        paths: Optional[list[str]] = typer.Argument(None, help="Rule files or folders (every .ssc under a folder)."),
+        paths: Optional[list[str]] = typer.Argument(None, help="Rule files or folders (every .ssc under a folder); `-` reads stdin."),
         fmt: str = typer.Option("text", "--format", help="Output format: text, json, sarif or github."),
-        strict: bool = typer.Option(False, "--strict", help="Warnings count as errors."),
-        timeout: float = typer.Option(10.0, "--timeout", help="Solver time limit per file, in seconds."),
+        strict: Optional[bool] = typer.Option(None, "--strict/--no-strict", help="Warnings count as errors."),
+        timeout: Optional[float] = typer.Option(None, "--timeout", help="Solver time limit per file, in seconds [default: 10]."),
+        select: Optional[list[str]] = typer.Option(None, "--select", help="Report only these codes or prefixes (comma-separated, e.g. SSC1)."),
+        ignore: Optional[list[str]] = typer.Option(None, "--ignore", help="Do not report these codes or prefixes (comma-separated)."),
+        allow_unknown: Optional[bool] = typer.Option(
+            None, "--allow-unknown/--no-allow-unknown", help="An inconclusive analysis (SSC107) is a warning, not an error."
+        ),
+        fix: bool = typer.Option(False, "--fix", help="Apply the safe fixes (SSC101 otherwise, SSC103 deletion), atomically."),
+        diff: bool = typer.Option(False, "--diff", help="Print the safe fixes as a unified diff; write nothing."),
+        stdin_filename: Optional[str] = typer.Option(None, "--stdin-filename", help="The name to report for `-` (stdin)."),
+        config: Optional[Path] = typer.Option(None, "--config", help="A numerla.toml or pyproject.toml to read instead of the nearest one."),
         explain: Optional[str] = typer.Option(None, "--explain", help="Print the documentation of a code and exit."),
     ) -> None:
         """Parse, type-check and analyse rule files."""
         from numerla_dsl.codes import CODES
-        from numerla_dsl.lint import LintOptions, exit_code, expand_paths, lint_paths
+        from numerla_dsl.lint import LintOptions, exit_code, expand_paths, lint_paths, lint_text_result
         from numerla_dsl.render import FORMATS, render
 
         if explain is not None:
             entry = CODES.get(explain.strip().upper())
             if entry is None:
-                typer.echo(f"error: unknown code {explain!r}; codes are {', '.join(CODES)}", err=True)
-                raise typer.Exit(2)
+                _usage(f"unknown code {explain!r}; codes are {', '.join(CODES)}")
             typer.echo(f"{entry.code} [{entry.severity}] {entry.title}\n")
             typer.echo(entry.doc.strip() or "(no documentation yet)")
             raise typer.Exit(0)
         if fmt not in FORMATS:
-            typer.echo(f"error: unknown format {fmt!r}; choose one of {', '.join(FORMATS)}", err=True)
-            raise typer.Exit(2)
+            _usage(f"unknown format {fmt!r}; choose one of {', '.join(FORMATS)}")
         if not paths:
-            typer.echo("error: give at least one rule file or folder", err=True)
-            raise typer.Exit(2)
-        if not timeout > 0:
-            typer.echo("error: --timeout must be a positive number of seconds", err=True)
-            raise typer.Exit(2)
-        files, problems = expand_paths(paths)
-        for p in problems:
-            typer.echo(f"error: {p}", err=True)
-        results = lint_paths(files, LintOptions(timeout=timeout, strict=strict))
+            _usage("give at least one rule file or folder (or `-` for stdin)")
+        if timeout is not None and not timeout > 0:
+            _usage("--timeout must be a positive number of seconds")
+        if fix and diff:
+            _usage("--fix and --diff exclude each other (--diff shows what --fix would write)")
+        settings = _settings(config).override(
+            timeout=timeout, strict=strict, select=_codes(select, "--select"), ignore=_codes(ignore, "--ignore"),
+            allow_unknown=allow_unknown,
+        )
+        options = LintOptions.from_settings(settings)
+        problems: list[str] = []
+        if paths == ["-"]:
+            results = [lint_text_result(sys.stdin.read(), stdin_filename or "-", options)]
+        elif "-" in paths:
+            _usage("`-` (stdin) cannot be mixed with files")
+        else:
+            files, problems = expand_paths(paths)
+            for p in problems:
+                typer.echo(f"error: {p}", err=True)
+            results = lint_paths(files, options)
+        if fix or diff:
+            results, fixed = _fix(results, options, write=fix, stdin=paths == ["-"])
+            if diff:
+                raise typer.Exit(2 if problems else (1 if fixed else 0))
         out = render(results, fmt)
-        if fmt == "text":
+        if fix and paths == ["-"]:
+            sys.stderr.write(out)  # stdout carries the fixed text
+        elif fmt == "text":
             _print(out)
         else:
             sys.stdout.write(out)
-        raise typer.Exit(exit_code(results, strict, len(problems)))
+        raise typer.Exit(exit_code(results, settings.strict, len(problems)))
 
     @app.command("fmt")
     @_no_traceback
     def fmt_command(
-        paths: Optional[list[str]] = typer.Argument(None, help="Rule files or folders (every .ssc under a folder)."),
+        paths: Optional[list[str]] = typer.Argument(None, help="Rule files or folders (every .ssc under a folder); `-` reads stdin, writes stdout."),
         check: bool = typer.Option(False, "--check", help="Only report files that would change (exit 1 if any)."),
+        diff: bool = typer.Option(False, "--diff", help="Print the changes as a unified diff; write nothing (exit 1 if any)."),
+        line_width: Optional[int] = typer.Option(None, "--line-width", help="Wrap lines longer than this [default: 100]."),
+        stdin_filename: Optional[str] = typer.Option(None, "--stdin-filename", help="The name to report for `-` (stdin)."),
+        config: Optional[Path] = typer.Option(None, "--config", help="A numerla.toml or pyproject.toml to read instead of the nearest one."),
     ) -> None:
         """Rewrite rule files in canonical form (atomically)."""
         from numerla_dsl.atomic_write import atomic_write_text
+        from numerla_dsl.fixes import unified_diff
         from numerla_dsl.formatter import FormatError, format_text
         from numerla_dsl.frontend import read_source
         from numerla_dsl.lint import FileResult, expand_paths
         from numerla_dsl.render import render_text
 
         if not paths:
-            typer.echo("error: give at least one rule file or folder", err=True)
-            raise typer.Exit(2)
+            _usage("give at least one rule file or folder (or `-` for stdin)")
+        if line_width is not None and line_width < 40:
+            _usage("--line-width must be at least 40")
+        width = _settings(config).override(line_width=line_width).line_width
+        if paths == ["-"]:
+            name = stdin_filename or "-"
+            text = sys.stdin.read()
+            try:
+                out = format_text(text, name, line_width=width)
+            except FormatError as e:
+                if e.diagnostics:
+                    sys.stderr.write(render_text([FileResult(name, text, e.diagnostics)], summary=False))
+                typer.echo(f"error: {name}: {e}", err=True)
+                raise typer.Exit(2) from None
+            if diff:
+                sys.stdout.write(unified_diff(text, out, name))
+            elif not check:
+                sys.stdout.write(out)
+            raise typer.Exit(1 if (check or diff) and out != text else 0)
+        if "-" in paths:
+            _usage("`-` (stdin) cannot be mixed with files")
         files, problems = expand_paths(paths)
         for p in problems:
             typer.echo(f"error: {p}", err=True)
@@ -115,7 +236,7 @@ def register(app: typer.Typer) -> None:
                 failed = True
                 continue
             try:
-                out = format_text(text, path)
+                out = format_text(text, path, line_width=width)
             except FormatError as e:
                 if e.diagnostics:
                     sys.stderr.write(render_text([FileResult(path, text, e.diagnostics)], summary=False))
@@ -125,17 +246,19 @@ def register(app: typer.Typer) -> None:
             if out == text:
                 continue
             changed.append(path)
-            if check:
+            if diff:
+                sys.stdout.write(unified_diff(text, out, path))
+            elif check:
                 typer.echo(f"would reformat {path}")
             else:
                 atomic_write_text(path, out)
                 typer.echo(f"reformatted {path}")
         unchanged = len(files) - len(changed)
-        verb = "would be reformatted" if check else "reformatted"
+        verb = "would be reformatted" if check or diff else "reformatted"
         typer.echo(f"{len(changed)} file{'s' if len(changed) != 1 else ''} {verb}, {unchanged} left unchanged", err=True)
         if failed:
             raise typer.Exit(2)
-        raise typer.Exit(1 if check and changed else 0)
+        raise typer.Exit(1 if (check or diff) and changed else 0)
 
     @app.command("explain")
     @_no_traceback

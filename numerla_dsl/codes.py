@@ -285,8 +285,12 @@ Example:
     numerla lint --timeout 0.001 big.ssc
     big.ssc:1:1: SSC107 analysis inconclusive: the time-out of 0.001 s ran out; 212 checks undecided
 
+It is an error: a safety file must not pass unverified, so `numerla lint` fails (exit 1).
+`--allow-unknown` (or `allow-unknown = true` in `[tool.numerla]`) makes it a warning again, which
+fails only with `--strict`.
+
 Fix: raise `--timeout`; split very large files; simplify conditions with many multi-variable
-comparisons. With `--strict`, SSC107 fails the lint like an error.
+comparisons.
 """
 
 _SSC108 = """
@@ -350,6 +354,23 @@ Fix: pass `--prefix NAME`, or rename the members.
 """
 
 
+# -- rule-author tooling (numerla_dsl.suppress), SSC030-SSC039 ---------------------------------
+
+_SSC030 = """
+What it finds: a `# noqa` directive that drops no diagnostic: the codes it names are not reported
+on its line (or, on a rule's header line, anywhere in that rule).
+
+Why it matters: a stale `noqa` would silently hide the next real problem of that kind on the line;
+ruff reports the same (RUF100).
+
+Example:
+    rule near: when d_car < 10 allow throttle <= 0   # noqa: SSC103   (the rule is not vacuous)
+
+Fix: delete the directive, or correct the list of codes. `# noqa` only drops analysis findings and
+warnings; the errors of a file that does not lower (syntax, names, types) always show.
+"""
+
+
 _ENTRIES = [
     Code("SSC000", "error", "file cannot be read", _SSC000),
     Code("SSC001", "error", "syntax error", _SSC001),
@@ -370,8 +391,9 @@ _ENTRIES = [
     Code("SSC104", "error", "empty allowed set", _SSC104),
     Code("SSC105", "error", "requirement violated", _SSC105),
     Code("SSC106", "warning", "otherwise never decides", _SSC106),
-    Code("SSC107", "warning", "analysis inconclusive", _SSC107),
+    Code("SSC107", "error", "analysis inconclusive", _SSC107),
     Code("SSC108", "error", "the assumptions leave no mode at all", _SSC108),
+    Code("SSC030", "warning", "unused `noqa` directive", _SSC030),
 ]
 
 CODES: dict[str, Code] = {c.code: c for c in _ENTRIES}

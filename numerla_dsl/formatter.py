@@ -330,7 +330,7 @@ def meaning(text: str) -> Any:
     return kept if safety is None else (kept, _strip(safety.model_dump(mode="json")))
 
 
-def format_text(text: str, path: str | None = None) -> str:
+def format_text(text: str, path: str | None = None, line_width: int = 100) -> str:
     """The canonical form of `text`; FormatError on syntax errors (nothing is guessed)."""
     parsed = parse_module(text, path)
     if parsed.diagnostics:

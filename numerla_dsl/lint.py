@@ -1,5 +1,8 @@
 """The lint pipeline: read, front end, then every registered analysis; one `FileResult` per file.
 
+After the analyses: an inconclusive analysis (SSC107) is an error unless `allow_unknown` (a safety
+file must not pass unverified), then `--select` / `--ignore` and `# noqa` (numerla_dsl.suppress).
+
 Analyses plug in by appending to `ANALYSES` (the Z3 package `numerla_dsl.analysis` registers its
 `run_all` when imported). They run only on files without front-end errors. `lint_paths` fans the
 files out to a process pool when analyses are registered and there are several files, since the
@@ -12,10 +15,13 @@ import os
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 from numerla_dsl.diagnostics import Diagnostic
 from numerla_dsl.ir import RulesetIR
+
+if TYPE_CHECKING:
+    from numerla_dsl.config import Settings
 
 
 @dataclass
@@ -23,6 +29,14 @@ class LintOptions:
     timeout: float = 10.0  # seconds per file, for the solver
     strict: bool = False  # warnings count as errors
     jobs: int = 0  # worker processes; 0 = one per core when analyses run on several files
+    select: tuple[str, ...] = ()  # code prefixes to report (empty: every code)
+    ignore: tuple[str, ...] = ()  # code prefixes not to report
+    allow_unknown: bool = False  # SSC107 (inconclusive) is a warning instead of an error
+
+    @classmethod
+    def from_settings(cls, settings: "Settings") -> "LintOptions":
+        return cls(timeout=settings.timeout, strict=settings.strict, select=settings.select,
+                   ignore=settings.ignore, allow_unknown=settings.allow_unknown)
 
 
 Analysis = Callable[[RulesetIR, LintOptions], list[Diagnostic]]
@@ -82,8 +96,12 @@ def lint_ir(ir: RulesetIR, path: str | None, options: LintOptions) -> list[Diagn
     return out
 
 
+INCONCLUSIVE = "SSC107"
+
+
 def lint_text_result(text: str, path: str | None, options: LintOptions | None = None) -> FileResult:
     from numerla_dsl.frontend import check
+    from numerla_dsl.suppress import filter_diagnostics
 
     options = options or LintOptions()
     shown = path or "<text>"
@@ -94,7 +112,10 @@ def lint_text_result(text: str, path: str | None, options: LintOptions | None = 
             notes.append(SKIPPED_NOTE)
     else:
         diags = diags + lint_ir(ir, path, options)
-    return FileResult(shown, text, sorted(diags, key=Diagnostic.sort_key), notes)
+    if options.allow_unknown:
+        diags = [d.model_copy(update={"severity": "warning"}) if d.code == INCONCLUSIVE else d for d in diags]
+    diags = filter_diagnostics(diags, text, ir, path, options.select, options.ignore)
+    return FileResult(shown, text, diags, notes)
 
 
 def lint_text(text: str, path: str | None, options: LintOptions | None = None) -> list[Diagnostic]:
@@ -156,3 +177,36 @@ def exit_code(results: list[FileResult], strict: bool = False, usage_errors: int
     if strict and any(r.warnings for r in results):
         return 1
     return 0
+
+
+def _key(d: Diagnostic) -> tuple[str, str | None]:
+    return (d.code, d.rule)
+
+
+def apply_safe_fixes(result: FileResult, options: LintOptions) -> tuple[FileResult, list[str]]:
+    """The file with every safe fix applied that removes its diagnostic and adds no error.
+
+    One fix at a time, each checked by a full re-lint of the result; returns the re-linted result
+    (its `text` is the fixed text) and the titles of the fixes applied. Nothing is written here.
+    """
+    from numerla_dsl.fixes import apply, fixes_for
+
+    if result.text is None:
+        return result, []
+    current, applied = result, []
+    skipped: set[tuple[str, str | None]] = set()
+    while True:
+        assert current.text is not None
+        candidates = [(d, f) for d, f in fixes_for(current.text, current.diagnostics, result.path)
+                      if f.safe and _key(d) not in skipped]
+        if not candidates:
+            return current, applied
+        d, fix = candidates[0]
+        trial = lint_text_result(apply(current.text, [fix]), result.path, options)
+        before = {_key(x) for x in current.diagnostics if x.severity == "error"}
+        new_errors = {_key(x) for x in trial.diagnostics if x.severity == "error"} - before
+        fewer = sum(_key(x) == _key(d) for x in trial.diagnostics) < sum(_key(x) == _key(d) for x in current.diagnostics)
+        if fewer and not new_errors and not any(x.code == "SSC000" for x in trial.diagnostics):
+            current, applied = trial, applied + [fix.title]
+        else:
+            skipped.add(_key(d))
