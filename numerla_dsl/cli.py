@@ -319,3 +319,14 @@ def register(app: typer.Typer) -> None:
             atomic_write_text(output, doc)
         else:
             sys.stdout.write(doc)
+
+    @app.command("lsp")
+    @_no_traceback
+    def lsp_command() -> None:
+        """Run the language server (LSP over stdio) for editors."""
+        from numerla_dsl.extras import require
+
+        require("numerla lsp", "pygls", "lsprotocol")
+        from numerla_dsl.lsp.server import main
+
+        main()

@@ -2,9 +2,12 @@
 
 The canonical form: one item per line group, two-space indentation, `when` and `allow` on their
 own lines, single spaces around operators, the fewest parentheses that keep the meaning, numbers
-and names as written, at most one blank line. Comments are kept: a comment on its own line stays
-before the line it preceded; a comment at the end of a line stays at the end of that line
-(trailing comments in a `mode` block are aligned).
+and names as written, at most one blank line, and lines of at most `line_width` characters (100
+by default) where a break is possible (see "Layout" below). Comments are kept where they stand: a
+comment on its own line stays before the line it preceded; a comment at the end of a line stays
+at the end of that line (trailing comments in a `mode` block are aligned), and a construct with
+comments inside (a multi-line `when` with one comment per conjunct) is laid out one operand per
+line, each with its comment.
 
 Safety: `format_text` re-parses its output and checks that the lowered IR (spans aside) and the
 comments are unchanged; if not, it raises `FormatError` instead of returning a different meaning.
@@ -13,7 +16,7 @@ comments are unchanged; if not, it raises `FormatError` instead of returning a d
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Callable
 
 from numerla_dsl import cst
 from numerla_dsl.diagnostics import Diagnostic
@@ -98,10 +101,14 @@ def pred_text(p: cst.Pred, need: int = 0) -> str:
     return f"({s})" if prec < need else s
 
 
+def constraint_text(c: cst.Pred) -> str:
+    return pred_text(c, 4) if isinstance(c, (cst.Compare, cst.Membership)) else pred_text(c)
+
+
 def allowed_text(a: cst.Allowed) -> str:
     if isinstance(a, cst.AllowAll):
         return "*"
-    return ", ".join(pred_text(c, 4) if isinstance(c, (cst.Compare, cst.Membership)) else pred_text(c) for c in a.constraints)
+    return ", ".join(constraint_text(c) for c in a.constraints)
 
 
 def _string(s: str) -> str:
@@ -113,6 +120,86 @@ def domain_text(d: cst.Domain) -> str:
         return f"real [{_number(d.lo)}, {_number(d.hi)}]"
     return set_text(d)
 
+
+# ---------------------------------------------------------------------------------------------
+# Layout: breaking a construct that does not fit the line width, or that holds comments
+# ---------------------------------------------------------------------------------------------
+#
+# The breaks: before each operator of an `and` / `or` / `=>` chain (one operand per line,
+# continuation lines two spaces deeper), inside the parentheses of a chain nested in another,
+# between the terms of a long sum, and after the commas of an allowed set or a fallback. A chain
+# is broken when its flat text is longer than the width, or when a comment stands inside it (on a
+# line where it goes on): then every operand keeps its end-of-line comment beside it.
+# Why not a pretty-printing library (Wadler-style `prettyprinter`, black's line splitter): they
+# lay out their own document trees; these few breaks over our CST, with the comments attached by
+# source line, are shorter to write than the translation into theirs.
+
+_CONT = "  "  # a continuation line is two spaces deeper than the line it continues
+
+
+@dataclass
+class _Line:
+    text: str  # with its indentation
+    first: int  # the source lines it stands for (their end-of-line comments attach to it)
+    last: int
+
+
+def _text(node: Any, need: int) -> str:
+    return pred_text(node, need) if isinstance(node, cst.PRED_NODES) else expr_text(node, need)
+
+
+def _chain(node: Any) -> list[tuple[str, Any, int]] | None:
+    """(operator before it, operand, precedence it needs) for each operand of a breakable chain."""
+    if isinstance(node, cst.AndP):
+        return [("and " if k else "", a, 2) for k, a in enumerate(node.args)]
+    if isinstance(node, cst.OrP):
+        return [("or " if k else "", a, 1) for k, a in enumerate(node.args)]
+    if isinstance(node, cst.Implies):
+        return [("", node.left, 1), ("=> ", node.right, 0)]
+    if isinstance(node, cst.Sum):
+        return [("", node.first, 1)] + [(f"{op} ", t, 2) for op, t in node.rest]
+    return None
+
+
+class _Layout:
+    def __init__(self, width: int, comment_lines: set[int]):
+        self.width = width
+        self.comment_lines = comment_lines
+
+    def _holds_comment(self, first: int, last: int) -> bool:
+        return any(first <= c < last for c in self.comment_lines)
+
+    def node(self, node: Any, need: int, prefix: str, indent: str, cont: str) -> list[_Line]:
+        """`prefix` and the predicate or expression `node`, from `indent`; `cont` for its breaks."""
+        first, last = node.span.line, node.span.end_line
+        flat = indent + prefix + _text(node, need)
+        chain = _chain(node)
+        if chain is None or (len(flat) <= self.width and not self._holds_comment(first, last)):
+            return [_Line(flat, first, last)]
+        prec = _PRED_PREC[type(node)] if isinstance(node, cst.PRED_NODES) else _EXPR_PREC[type(node)]
+        if prec < need:  # it is parenthesised: break inside the parentheses
+            inner = self.node(node, 0, "", indent + _CONT, indent + _CONT)
+            # `)` claims no source line: a comment on the last line stays with the last operand
+            return [_Line(indent + prefix + "(", first, first), *inner, _Line(indent + ")", 0, 0)]
+        lines: list[_Line] = []
+        for k, (op, child, child_need) in enumerate(chain):
+            lines += self.node(child, child_need, prefix if k == 0 else op, indent if k == 0 else cont, cont + _CONT)
+        return lines
+
+    def items(self, prefix: str, items: list[tuple[str, cst.Span]], indent: str, cont: str) -> list[_Line]:
+        """`prefix` and a comma-separated list (an allowed set, a fallback), broken after commas."""
+        first, last = items[0][1].line, items[-1][1].end_line
+        flat = indent + prefix + ", ".join(t for t, _ in items)
+        if len(items) == 1 or (len(flat) <= self.width and not self._holds_comment(first, last)):
+            return [_Line(flat, first, last)]
+        return [
+            _Line((indent + prefix if k == 0 else cont) + t + ("," if k < len(items) - 1 else ""), s.line, s.end_line)
+            for k, (t, s) in enumerate(items)
+        ]
+
+
+def _allowed_items(a: cst.Allowed) -> list[tuple[str, cst.Span]] | None:
+    return None if isinstance(a, cst.AllowAll) else [(constraint_text(c), c.span) for c in a.constraints]
 
 # ---------------------------------------------------------------------------------------------
 # Items as line units, with comments attached
@@ -129,6 +216,23 @@ class _Unit:
     align_group: int | None = None  # units of one group align their trailing comments
     leading: list[cst.Comment] = field(default_factory=list)
     trailing: list[cst.Comment] = field(default_factory=list)
+    # how to lay `text` out over several lines (given the layout and the indentation); None: never
+    layout: Callable[[_Layout, str], list[_Line]] | None = None
+
+    def lines(self, layout: _Layout) -> list[_Line]:
+        if self.layout is None:
+            return [_Line(self.indent + self.text, self.first, self.last)]
+        return self.layout(layout, self.indent)
+
+
+def _breaking(node: Any, prefix: str) -> Callable[[_Layout, str], list[_Line]]:
+    return lambda layout, indent: layout.node(node, 0, prefix, indent, indent + _CONT)
+
+
+def _listing(prefix: str, items: list[tuple[str, cst.Span]] | None) -> Callable[[_Layout, str], list[_Line]] | None:
+    if not items:
+        return None
+    return lambda layout, indent: layout.items(prefix, items, indent, indent + _CONT)
 
 
 def _units(item: cst.Item) -> list[_Unit]:
@@ -151,9 +255,10 @@ def _units(item: cst.Item) -> list[_Unit]:
     if isinstance(item, cst.ControlDecl):
         return [_Unit(f"{item.role} {item.name.text} : {domain_text(item.domain)}", sp.line, sp.end_line, span=sp)]
     if isinstance(item, cst.LetDecl):
-        return [_Unit(f"let {item.name.text} = {pred_text(item.expr)}", sp.line, sp.end_line, span=sp)]
+        head = f"let {item.name.text} = "
+        return [_Unit(head + pred_text(item.expr), sp.line, sp.end_line, span=sp, layout=_breaking(item.expr, head))]
     if isinstance(item, cst.AssumeDecl):
-        return [_Unit(f"assume {pred_text(item.pred)}", sp.line, sp.end_line, span=sp)]
+        return [_Unit(f"assume {pred_text(item.pred)}", sp.line, sp.end_line, span=sp, layout=_breaking(item.pred, "assume "))]
     if isinstance(item, cst.RuleDecl):
         desc = f" {_string(item.description)}" if item.description is not None else ""
         when_line, allow_line = item.when.span.line, item.allow.span.line
@@ -163,16 +268,20 @@ def _units(item: cst.Item) -> list[_Unit]:
         return [
             _Unit(f"rule {item.name.text}{family}{desc}:", sp.line, max(sp.line, when_line - 1)),
             _Unit(f"when {pred_text(item.when)}", when_line, max(when_line, min(item.when.span.end_line, allow_line - 1)),
-                  indent="  ", span=item.when.span),
-            _Unit(f"allow {allowed_text(item.allow)}", allow_line, sp.end_line, indent="  ", span=item.allow.span),
+                  indent="  ", span=item.when.span, layout=_breaking(item.when, "when ")),
+            _Unit(f"allow {allowed_text(item.allow)}", allow_line, sp.end_line, indent="  ", span=item.allow.span,
+                  layout=_listing("allow ", _allowed_items(item.allow))),
         ]
     if isinstance(item, cst.OtherwiseDecl):
-        return [_Unit(f"otherwise allow {allowed_text(item.allow)}", sp.line, sp.end_line, span=sp)]
+        return [_Unit(f"otherwise allow {allowed_text(item.allow)}", sp.line, sp.end_line, span=sp,
+                      layout=_listing("otherwise allow ", _allowed_items(item.allow)))]
     if isinstance(item, cst.FallbackDecl):
-        values = ", ".join(f"{i.name.text} = {_item(i.value)}" for i in item.items)
-        return [_Unit(f"fallback {values}", sp.line, sp.end_line, span=sp)]
+        values = [(f"{i.name.text} = {_item(i.value)}", i.span) for i in item.items]
+        return [_Unit(f"fallback {', '.join(t for t, _ in values)}", sp.line, sp.end_line, span=sp,
+                      layout=_listing("fallback ", values))]
     if isinstance(item, cst.RequireDecl):
-        return [_Unit(f"require {item.name.text}: {pred_text(item.pred)}", sp.line, sp.end_line, span=sp)]
+        head = f"require {item.name.text}: "
+        return [_Unit(head + pred_text(item.pred), sp.line, sp.end_line, span=sp, layout=_breaking(item.pred, head))]
     if isinstance(item, cst.SAFETY_ITEMS):
         return _safety_units(item)
     raise TypeError(item)  # pragma: no cover
@@ -201,7 +310,7 @@ def _safety_units(item: cst.DynamicsDecl | cst.StateDecl) -> list[_Unit]:
     sp = item.span
     if isinstance(item, cst.StateDecl):
         head = f"invariant {item.name.text}:" if item.name is not None else item.kind
-        return [_Unit(f"{head} {pred_text(item.pred)}", sp.line, sp.end_line, span=sp)]
+        return [_Unit(f"{head} {pred_text(item.pred)}", sp.line, sp.end_line, span=sp, layout=_breaking(item.pred, f"{head} "))]
     if not item.entries:
         return [_Unit("dynamics {}", sp.line, sp.end_line)]
     first = item.entries[0].span.line
@@ -221,9 +330,31 @@ def _kind(item: cst.Item) -> type:
     return type(item)
 
 
-def format_module(module: cst.Module, text: str) -> str:
+def _emit_broken(u: _Unit, lines: list[_Line], inner: list[cst.Comment], out: list[str]) -> None:
+    """A unit laid out over several lines: each comment inside it goes to the line of its source
+    line (an end-of-line comment after that line, an own-line comment above the next one)."""
+    above: list[list[str]] = [[] for _ in lines]
+    after: list[list[str]] = [[] for _ in lines]
+    tail: list[str] = []
+    for c in u.trailing:
+        line = c.span.line
+        at = [i for i, l in enumerate(lines) if l.first <= line <= l.last] or [i for i, l in enumerate(lines) if l.first <= line] or [0]
+        after[at[-1]].append(c.text)
+    for c in inner:  # own-line comments inside the construct
+        nxt = next((i for i, l in enumerate(lines) if l.first > c.span.line), None)
+        (tail if nxt is None else above[nxt]).append(c.text)
+    for i, l in enumerate(lines):
+        indent = l.text[: len(l.text) - len(l.text.lstrip())]
+        out.extend(indent + c for c in above[i] + after[i][:-1])  # several comments for one line: above it
+        out.append(f"{l.text}  {after[i][-1]}" if after[i] else l.text)
+    indent = lines[-1].text[: len(lines[-1].text) - len(lines[-1].text.lstrip())]
+    out.extend(indent + c for c in tail)
+
+
+def format_module(module: cst.Module, text: str, line_width: int = 100) -> str:
     """The canonical text of a parsed module (`text` is its source, for blank-line detection)."""
     src_lines = text.split("\n")
+    layout = _Layout(line_width, {c.span.line for c in module.comments})
 
     def blank_between(a: int, b: int) -> bool:  # any blank source line strictly between lines a and b
         return any(not src_lines[i - 1].strip() for i in range(a + 1, b) if 0 < i <= len(src_lines))
@@ -268,6 +399,11 @@ def format_module(module: cst.Module, text: str) -> str:
             if not same_group or blank_between(prev_last, first_line):
                 out.append("")
         for u in units:
+            lines = u.lines(layout)
+            inner: list[cst.Comment] = []
+            if len(lines) > 1:  # own-line comments inside the construct stay inside it
+                inner = [c for c in u.leading if u.span is not None and u.span.line < c.span.line <= u.span.end_line]
+                u.leading = [c for c in u.leading if c not in inner]
             prev_c_line = None
             for i, c in enumerate(u.leading):
                 if prev_c_line is not None and blank_between(prev_c_line, c.span.line) and u is units[0]:
@@ -276,7 +412,10 @@ def format_module(module: cst.Module, text: str) -> str:
                 prev_c_line = c.span.line
             if u.leading and u is units[0] and blank_between(u.leading[-1].span.line, u.first):
                 out.append("")
-            line = u.indent + u.text
+            if len(lines) > 1:
+                _emit_broken(u, lines, inner, out)
+                continue
+            line = lines[0].text
             if u.trailing:
                 extra = u.trailing[:-1]
                 for c in extra:  # several end-of-line comments for one unit: keep them above it
@@ -331,11 +470,11 @@ def meaning(text: str) -> Any:
 
 
 def format_text(text: str, path: str | None = None, line_width: int = 100) -> str:
-    """The canonical form of `text`; FormatError on syntax errors (nothing is guessed)."""
+    """The canonical form of `text`, wrapped at `line_width`; FormatError on syntax errors (nothing is guessed)."""
     parsed = parse_module(text, path)
     if parsed.diagnostics:
         raise FormatError("the file has syntax errors; fix them first", parsed.diagnostics)
-    out = format_module(parsed.module, text)
+    out = format_module(parsed.module, text, line_width)
     again = parse_module(out, path)
     if again.diagnostics or sorted(c.text for c in again.module.comments) != sorted(c.text for c in parsed.module.comments):
         raise FormatError("internal error: the formatted text does not parse back the same")

@@ -29,6 +29,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "explain": ("numerla_dsl.cli", "Which rule decides this mode, why the earlier ones did not, and the allowed set."),
     "compile": ("numerla_dsl.cli", "The compiled function as JSON (schema: numerla_dsl/schema/ruleset.schema.json)."),
     "verify": ("numerla_dsl.verify.cli", "Prove that the rules keep the declared dynamics out of the hazard (or give a counterexample)."),
+    "lsp": ("numerla_dsl.cli", "Run the language server (LSP over stdio) for editors."),
     "conform": ("runtime.cli.conform", "Drive the environment and check every observed transition against the declared dynamics."),
     "bench": ("runtime.cli.bench", "Measure the hot paths; print each figure with the ratio to its in-run baseline."),
     "reproduce": ("runtime.cli.reproduce", "RL vs COLA vs NUMERLA on the crosswalk: tables, figures, results.json and CSV."),
