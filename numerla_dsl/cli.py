@@ -117,6 +117,21 @@ def _fix(results: list["FileResult"], options: "LintOptions", write: bool, stdin
     return out, total
 
 
+def _formatted(text: str, name: str, width: int) -> str | None:
+    """`numerla fmt`'s output for one text; None (the diagnostics printed) if it cannot be formatted."""
+    from numerla_dsl.formatter import FormatError, format_text
+    from numerla_dsl.lint import FileResult
+    from numerla_dsl.render import render_text
+
+    try:
+        return format_text(text, name, line_width=width)
+    except FormatError as e:
+        if e.diagnostics:
+            sys.stderr.write(render_text([FileResult(name, text, e.diagnostics)], summary=False))
+        typer.echo(f"error: {name}: {e}", err=True)
+        return None
+
+
 def register(app: typer.Typer) -> None:
     @app.command("lint")
     @_no_traceback
@@ -197,7 +212,6 @@ def register(app: typer.Typer) -> None:
         """Rewrite rule files in canonical form (atomically)."""
         from numerla_dsl.atomic_write import atomic_write_text
         from numerla_dsl.fixes import unified_diff
-        from numerla_dsl.formatter import FormatError, format_text
         from numerla_dsl.frontend import read_source
         from numerla_dsl.lint import FileResult, expand_paths
         from numerla_dsl.render import render_text
@@ -210,13 +224,9 @@ def register(app: typer.Typer) -> None:
         if paths == ["-"]:
             name = stdin_filename or "-"
             text = sys.stdin.read()
-            try:
-                out = format_text(text, name, line_width=width)
-            except FormatError as e:
-                if e.diagnostics:
-                    sys.stderr.write(render_text([FileResult(name, text, e.diagnostics)], summary=False))
-                typer.echo(f"error: {name}: {e}", err=True)
-                raise typer.Exit(2) from None
+            out = _formatted(text, name, width)
+            if out is None:
+                raise typer.Exit(2)
             if diff:
                 sys.stdout.write(unified_diff(text, out, name))
             elif not check:
@@ -235,12 +245,8 @@ def register(app: typer.Typer) -> None:
                 sys.stderr.write(render_text([FileResult(path, None, diags)], summary=False))
                 failed = True
                 continue
-            try:
-                out = format_text(text, path, line_width=width)
-            except FormatError as e:
-                if e.diagnostics:
-                    sys.stderr.write(render_text([FileResult(path, text, e.diagnostics)], summary=False))
-                typer.echo(f"error: {path}: {e}", err=True)
+            out = _formatted(text, path, width)
+            if out is None:
                 failed = True
                 continue
             if out == text:

@@ -150,15 +150,20 @@ def _text(node: Any, need: int) -> str:
 
 def _chain(node: Any) -> list[tuple[str, Any, int]] | None:
     """(operator before it, operand, precedence it needs) for each operand of a breakable chain."""
-    if isinstance(node, cst.AndP):
-        return [("and " if k else "", a, 2) for k, a in enumerate(node.args)]
-    if isinstance(node, cst.OrP):
-        return [("or " if k else "", a, 1) for k, a in enumerate(node.args)]
+    if isinstance(node, (cst.AndP, cst.OrP)):
+        word, need = ("and ", 2) if isinstance(node, cst.AndP) else ("or ", 1)
+        flat = _operands(node, type(node))  # `a or (b or c)` prints, and so breaks, as `a or b or c`
+        return [(word if k else "", a, need) for k, a in enumerate(flat)]
     if isinstance(node, cst.Implies):
         return [("", node.left, 1), ("=> ", node.right, 0)]
     if isinstance(node, cst.Sum):
-        return [("", node.first, 1)] + [(f"{op} ", t, 2) for op, t in node.rest]
+        head = _chain(node.first) if isinstance(node.first, cst.Sum) else [("", node.first, 1)]
+        return (head or []) + [(f"{op} ", t, 2) for op, t in node.rest]
     return None
+
+
+def _operands(node: Any, kind: type) -> list[Any]:
+    return [x for a in node.args for x in (_operands(a, kind) if isinstance(a, kind) else [a])]
 
 
 class _Layout:

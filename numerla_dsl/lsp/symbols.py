@@ -108,6 +108,12 @@ def build(module: cst.Module, ir: RulesetIR | None = None) -> list[Symbol]:
     def add(sym: Symbol, table: dict[str, Symbol]) -> None:
         table.setdefault(sym.name, sym)  # a duplicate (SSC005) keeps the first definition
 
+    def add_names(domain: cst.Domain, kind: str, what: str) -> None:  # the members of `{a, b}`
+        if isinstance(domain, cst.SetLit):
+            for m in domain.items:
+                if isinstance(m, cst.Name):
+                    add(Symbol(m.text, kind, m.span, f"{m.text}: {what}"), members)
+
     for item in module.items:
         if isinstance(item, cst.ModeDecl):
             for v in item.vars:
@@ -115,17 +121,11 @@ def build(module: cst.Module, ir: RulesetIR | None = None) -> list[Symbol]:
                 if v.span.line in unit_comments:
                     sym.notes.append(unit_comments[v.span.line])
                 add(sym, symbols)
-                if isinstance(v.domain, cst.SetLit):
-                    for m in v.domain.items:
-                        if isinstance(m, cst.Name):
-                            add(Symbol(m.text, "member", m.span, f"{m.text}: a member of {sym.detail}"), members)
+                add_names(v.domain, "member", f"a member of {sym.detail}")
         elif isinstance(item, cst.ControlDecl):
             sym = Symbol(item.name.text, item.role, item.name.span, f"{item.role} {item.name.text} : {domain_text(item.domain)}")
             add(sym, symbols)
-            if isinstance(item.domain, cst.SetLit):
-                for m in item.domain.items:
-                    if isinstance(m, cst.Name):
-                        add(Symbol(m.text, "choice", m.span, f"{m.text}: a choice of {sym.detail}"), members)
+            add_names(item.domain, "choice", f"a choice of {sym.detail}")
         elif isinstance(item, cst.LetDecl):
             sym = Symbol(item.name.text, "let", item.name.span, f"let {item.name.text} = {expr_text(item.expr)}")
             let_ir = next((x for x in ir.lets if x.name == item.name.text), None) if ir is not None else None
