@@ -41,16 +41,20 @@ class _RegisterAfterGymnasium(importlib.abc.MetaPathFinder):
     """
 
     def find_spec(self, name: str, path: Any = None, target: Any = None) -> Any:
-        if name != "gymnasium":
+        if name != "gymnasium" or name in sys.modules:
             return None
-        sys.meta_path.remove(self)
-        spec = importlib.util.find_spec(name)
+        # Ask the other finders. The hook stays installed until gymnasium is really executed: a
+        # bare `importlib.util.find_spec("gymnasium")` (numerla_dsl.extras.require) also lands here.
+        spec = next((s for f in sys.meta_path if f is not self and hasattr(f, "find_spec")
+                     for s in [f.find_spec(name, path, target)] if s is not None), None)
         if spec is None or spec.loader is None:
             return spec
         exec_module = spec.loader.exec_module
 
         def exec_then_register(module: Any) -> None:
             exec_module(module)
+            if self in sys.meta_path:
+                sys.meta_path.remove(self)
             _register_envs()
 
         spec.loader.exec_module = exec_then_register  # type: ignore[method-assign]

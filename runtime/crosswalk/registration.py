@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import gymnasium as gym
-
 ENV_ID = "numerla/Crosswalk-v0"
 
 
 def register_envs() -> None:
+    import gymnasium as gym  # here, not at the top: `runtime` registers from gymnasium's import hook
+
     if ENV_ID not in gym.registry:
         gym.register(id=ENV_ID, entry_point="runtime.crosswalk.env:CrosswalkEnv")
