@@ -54,9 +54,10 @@ def main() -> None:
         from runtime import Monitor
 
         decision = Monitor.from_file(f).decide(mode)
-        if not decision.allowed and decision.reason_code is None:
-            sys.exit(f"FAIL: the Monitor decided nothing for {f} at {mode}")
-        print(f"base install ok: {f.name}: lint, fmt --check, compile, explain; Monitor -> {decision.rule or decision.reason_code}")
+        allowed = sum(int(m.sum()) for m in decision.masks.values()) + len(decision.intervals)
+        if decision.source is None or allowed == 0:
+            sys.exit(f"FAIL: the Monitor decided nothing for {f} at {mode}: {decision}")
+        print(f"base install ok: {f.name}: lint, fmt --check, compile, explain; Monitor: {decision.source} {decision.rule or ''}")
 
 
 if __name__ == "__main__":
