@@ -27,7 +27,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "lint": ("numerla_dsl.cli", "Parse, type-check and analyse rule files."),
     "fmt": ("numerla_dsl.cli", "Rewrite rule files in canonical form (atomically)."),
     "explain": ("numerla_dsl.cli", "Which rule decides this mode, why the earlier ones did not, and the allowed set."),
-    "compile": ("numerla_dsl.cli", "The compiled function as JSON (schema: numerla_dsl/schema/ruleset.schema.json)."),
+    "compile": ("numerla_dsl.cli", "The compiled function as JSON (schema: numerla_dsl/schema/ruleset.schema.json), C99 or ONNX."),
     "verify": ("numerla_dsl.verify.cli", "Prove that the rules keep the declared dynamics out of the hazard (or give a counterexample)."),
     "lsp": ("numerla_dsl.cli", "Run the language server (LSP over stdio) for editors."),
     "conform": ("runtime.cli.conform", "Drive the environment and check every observed transition against the declared dynamics."),
