@@ -1,0 +1,29 @@
+"""The pipeline on SUMO: `numerla train/collect/reproduce --env sumo` (tiny runs)."""
+
+import numpy as np
+from typer.testing import CliRunner
+
+from runtime.cli import app
+from runtime.cola.offline_data import OfflineData
+from runtime.envs import ENVS
+
+
+def test_train_runs_ppo_on_six_sumo_envs_over_traci(tmp_path):
+    out, curve = tmp_path / "policy.pt", tmp_path / "curve.png"
+    result = CliRunner().invoke(app, ["train", "--env", "sumo", "--steps", "1536", "--out", str(out), "--curve", str(curve)])
+    assert result.exit_code == 0, result.output
+    assert out.stat().st_size > 0 and curve.stat().st_size > 0
+
+
+def test_collect_records_d_z_on_sumo(tmp_path):
+    out = tmp_path / "dz.npz"
+    policy = ENVS["highway"].policy_path  # any meta-policy drives the collection
+    result = CliRunner().invoke(
+        app, ["collect", "--env", "sumo", "--episodes", "1", "--policy", str(policy), "--out", str(out)]
+    )
+    assert result.exit_code == 0, result.output
+    data = OfflineData.load(out)
+    assert data.meta["env"] == "sumo" and set(data.modes) == {"well_behaved", "jaywalking"}
+    assert len(np.unique(data.episode)) == 6 and sorted(set(data.gap.tolist())) == [15, 25, 35]
+    assert data.done.sum() == 6 and data.obs.shape[1] == 10
+
