@@ -336,3 +336,46 @@ def register(app: typer.Typer) -> None:
         from numerla_dsl.lsp.server import main
 
         main()
+
+    @app.command("diff")
+    @_no_traceback
+    def diff_command(
+        old: str = typer.Argument(..., help="The original rule file."),
+        new: str = typer.Argument(..., help="The rewritten rule file."),
+        fmt: str = typer.Option("text", "--format", help="Output format: text or json."),
+        timeout: float = typer.Option(120.0, "--timeout", help="Solver time limit in seconds."),
+    ) -> None:
+        """Where two rule files allow different actions (a Z3 equivalence check), with a witness for
+        each region; exit 0 equivalent, 1 they differ (or the check is undecided), 2 unusable input."""
+        import json
+
+        from numerla_dsl.frontend import check, read_source
+        from numerla_dsl.lint import FileResult
+        from numerla_dsl.render import render_text
+
+        if fmt not in ("text", "json"):
+            typer.echo(f"error: unknown format {fmt!r}; choose text or json", err=True)
+            raise typer.Exit(2)
+        irs = []
+        for path in (old, new):
+            text, diags = read_source(path)
+            ir = None
+            if text is not None:
+                ir, diags = check(text, path)
+            if ir is None:
+                sys.stderr.write(render_text([FileResult(path, text, diags)]))
+                typer.echo(f"error: {path} does not compile; nothing to compare", err=True)
+                raise typer.Exit(2)
+            irs.append(ir)
+        from numerla_dsl.analysis.equivalence import Incomparable, diff, render_text as render_diff
+
+        try:
+            result = diff(irs[0], irs[1], timeout=timeout)
+        except Incomparable as e:
+            typer.echo(f"error: {e}", err=True)
+            raise typer.Exit(2) from None
+        if fmt == "json":
+            sys.stdout.write(json.dumps({"old": old, "new": new, **result.to_dict()}, indent=2) + "\n")
+        else:
+            _print(render_diff(result, old, new))
+        raise typer.Exit(0 if result.equivalent else 1)

@@ -1102,13 +1102,13 @@ class Ruleset:
 
         return first_call
 
-    def _plan_code(self, plan: _AllowPlan, k: int | None, env: dict[str, Any], args: str) -> str:
+    def _plan_code(self, plan: _AllowPlan, k: int | None, env: dict[str, Any], args: str, tag: str | None = None) -> str:
         """Generate `_dynK(args)`: the allowed set of a plan whose bounds move with the mode.
 
         Masks depend on the mode only through a few booleans (which moving choices survive), so the
         decisions (discrete only) or their mask dicts (with intervals) are cached by those booleans.
         """
-        tag = "O" if k is None else str(k)
+        tag = tag or ("O" if k is None else str(k))
         lines = [f"def _dyn{tag}({args}):"]
         key_parts: list[str] = []
         for j, ctl in enumerate(self.ir.controls):
@@ -1239,26 +1239,40 @@ class Ruleset:
         args = ", ".join(f"x{i}" if isinstance(v, I.RealVar) else f"i{i}" for i, v in enumerate(ir.mode))
         body = [f"def _core({args}):"]
         dyn: list[str] = []
+        # (v2) forbids: their conditions first; where one holds, the decision is the rule's set
+        # intersected with theirs (`_forbid_select`, generated once per combination)
+        self._forbid_cache: dict[tuple, Any] = {}
+        self._forbid_env: dict[str, Any] = {}
+        self._args = args
+        fsel = ""
+        if ir.forbids:
+            conds = ", ".join(self._tree_code(self._comp.nnf(f.when), env) for f in ir.forbids)
+            body.append(f"    fb = ({conds},)")
+            env["_NOFB"] = (False,) * len(ir.forbids)
+            env["_fsel"] = self._forbid_select
+            fsel = " if fb == _NOFB else _fsel({k}, fb, (" + args + ",))"
         for k, (tree, plan) in enumerate(zip(self._guards, self._plans)):
             cond = self._tree_code(tree, env)
+            alt = fsel.format(k=k)
             if plan.is_static:
                 env[f"_D{k}"] = self._static_decision(plan, k)
-                body.append(f"    if {cond}: return _D{k}")
+                body.append(f"    if {cond}: return _D{k}{alt}")
             elif self._lazy:
                 env[f"_dyn{k}"] = self._deferred(plan, k, env, args)
-                body.append(f"    if {cond}: return _dyn{k}({args})")
+                body.append(f"    if {cond}: return _dyn{k}({args}){alt}")
             else:
                 dyn.append(self._plan_code(plan, k, env, args))
-                body.append(f"    if {cond}: return _dyn{k}({args})")
+                body.append(f"    if {cond}: return _dyn{k}({args}){alt}")
+        alt = fsel.format(k=None)
         if self._other_plan is None:
             env["_DO"] = self._fallback("no_rule", reason_text("no_rule", None))
             body.append("    return _DO")
         elif self._other_plan.is_static:
             env["_DO"] = self._static_decision(self._other_plan, None)
-            body.append("    return _DO")
+            body.append(f"    return _DO{alt}")
         else:
             dyn.append(self._plan_code(self._other_plan, None, env, args))
-            body.append(f"    return _dynO({args})")
+            body.append(f"    return _dynO({args}){alt}")
         body = dyn + body
         n = len(ir.mode)
         # Entry points: anything unusual (missing key, non-float, out of range, unknown member)
@@ -1291,6 +1305,27 @@ class Ruleset:
         self._core = env["_core"]
         self._fast_map = env["_fast_map"]
         self._fast_vec = env["_fast_vec"]
+
+    def _forbid_select(self, k: int | None, fb: tuple[bool, ...], xs: tuple) -> Decision:
+        """(v2) The decision of rule k (None: otherwise) with the forbids `fb` in force: the plan of
+        the rule's constraints plus theirs, generated on the first use of this combination."""
+        fn = self._forbid_cache.get((k, fb))
+        if fn is None:
+            ir = self.ir
+            base = ir.otherwise.allow if k is None else ir.rules[k].allow  # type: ignore[union-attr]
+            cons = [*base.constraints, *(c for f, on in zip(ir.forbids, fb) if on for c in f.allow.constraints)]
+            label = "otherwise" if k is None else f"rule {ir.rules[k].name!r}"
+            plan = _plan_allow(self._comp, I.AllowSet.model_construct(constraints=cons), label)
+            if plan.is_static:
+                d = self._static_decision(plan, k)
+                fn = lambda *_: d  # noqa: E731
+            else:
+                tag = f"F{len(self._forbid_cache)}"
+                env = self._forbid_env
+                exec(compile(self._plan_code(plan, k, env, self._args, tag=tag), f"<numerla forbid {tag}>", "exec"), env)  # noqa: S102
+                fn = env[f"_dyn{tag}"]
+            self._forbid_cache[(k, fb)] = fn
+        return fn(*xs)
 
     def _slow(self, mode: Any) -> Decision:
         """Full checking of one mode: fallback with the reason, or ValueError for a programmer error."""
@@ -1334,7 +1369,8 @@ class Ruleset:
         plans = self._plans + ([self._other_plan] if self._other_plan else [])
         # Every literal (row or enum test) used by a guard or an allowed set.
         lit: dict[tuple, int] = {}
-        for t in self._guards:
+        self._forbid_trees = [comp.nnf(f.when) for f in ir.forbids]
+        for t in self._guards + self._forbid_trees:
             _walk_literals(t, lit)
         for plan in plans:
             for d in plan.discrete.values():
@@ -1617,6 +1653,24 @@ class Ruleset:
                     out_open[r] = (lo_o, hi_o)
                 intervals[name][rows] = out_iv
                 opens[name][rows] = out_open
+        if self._forbid_trees:
+            # (v2) where a forbid holds, the rule's set intersected with the forbids': those rows
+            # go through the single-mode code (the same exact plans), a loop over those rows only
+            held = np.zeros(N, dtype=bool)
+            for t in self._forbid_trees:
+                held |= self._tree_batch(t, T)
+            held &= (plan <= n_rules) & ~empty
+            if not all_valid:
+                held &= valid
+            for i in np.flatnonzero(held).tolist():
+                d = self._fast_vec(X[i].tolist())
+                for name in masks:
+                    masks[name][i] = d.masks[name]
+                for name in intervals:
+                    intervals[name][i] = d.intervals[name]
+                    opens[name][i] = d.interval_open[name]
+                if d.reason_code == "empty_set":
+                    empty[i] = True
         if empty.any():
             reason[empty] = 7
             plan[empty] = n_rules + 1

@@ -302,6 +302,17 @@ class FallbackDecl:
 
 
 @dataclass(frozen=True, slots=True)
+class ForbidDecl:
+    """(v2) `forbid NAME ["desc"]: CONSTRAINT, ... [when PRED]`."""
+
+    name: Name
+    description: str | None
+    constraints: list[Pred]  # each a Compare or a Membership about one control: what is forbidden
+    when: Pred | None  # None: everywhere
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
 class RequireDecl:
     name: Name
     pred: Pred

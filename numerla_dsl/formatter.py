@@ -287,6 +287,11 @@ def _units(item: cst.Item) -> list[_Unit]:
     if isinstance(item, cst.RequireDecl):
         head = f"require {item.name.text}: "
         return [_Unit(head + pred_text(item.pred), sp.line, sp.end_line, span=sp, layout=_breaking(item.pred, head))]
+    if isinstance(item, cst.ForbidDecl):  # (v2)
+        desc = f" {_string(item.description)}" if item.description is not None else ""
+        forbidden = ", ".join(pred_text(c, 4) for c in item.constraints)
+        when = f" when {pred_text(item.when)}" if item.when is not None else ""
+        return [_Unit(f"forbid {item.name.text}{desc}: {forbidden}{when}", sp.line, sp.end_line, span=sp)]
     if isinstance(item, cst.SAFETY_ITEMS):
         return _safety_units(item)
     raise TypeError(item)  # pragma: no cover
@@ -328,7 +333,7 @@ def _safety_units(item: cst.DynamicsDecl | cst.StateDecl) -> list[_Unit]:
     return units
 
 
-_GROUPED = (cst.ControlDecl, cst.LetDecl, cst.AssumeDecl, cst.RequireDecl, cst.FallbackDecl)
+_GROUPED = (cst.ControlDecl, cst.LetDecl, cst.AssumeDecl, cst.RequireDecl, cst.FallbackDecl, cst.ForbidDecl)
 
 
 def _kind(item: cst.Item) -> type:

@@ -55,9 +55,9 @@ class Interpreter:
         k = self.deciding_index(values)
         if k is not None:
             rule = self.ir.rules[k]
-            return self.allowed(rule.allow, values, k, f"rule {rule.name!r}")
+            return self.allowed(self.forbidding(rule.allow, values), values, k, f"rule {rule.name!r}")
         if self.ir.otherwise is not None:
-            return self.allowed(self.ir.otherwise.allow, values, None, "otherwise")
+            return self.allowed(self.forbidding(self.ir.otherwise.allow, values), values, None, "otherwise")
         return self.fallback("no_rule", reason_text("no_rule", None))
 
     def deciding_index(self, values: Values) -> int | None:
@@ -104,6 +104,11 @@ class Interpreter:
                 if not self.holds(a, values):
                     return self.first_failed(a, values) if isinstance(a, I.And) else a
         return when
+
+    def forbidding(self, allow: I.AllowSet, values: Values) -> I.AllowSet:
+        """(v2) The allowed set intersected with every `forbid` whose condition holds here."""
+        extra = [c for f in self.ir.forbids if self.holds(f.when, values) for c in f.allow.constraints]
+        return allow if not extra else I.AllowSet.model_construct(constraints=[*allow.constraints, *extra])
 
     # -- rule 3: the allowed set ---------------------------------------------------------------
     def allowed(self, allow: I.AllowSet, values: Values, index: int | None, label: str) -> Decision:

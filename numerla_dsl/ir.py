@@ -308,6 +308,20 @@ class Fallback(_Node):
     span: Span | None = None
 
 
+class Forbid(_Node):
+    """(v2) `forbid NAME: CONSTRAINT, ... when PRED`: wherever `when` holds, the allowed set of every
+    decision by a rule or `otherwise` (not the fallback's) is intersected with `allow`, the
+    complement of what is forbidden (each forbidden constraint complemented on its own). So no rule
+    order can drop it; an intersection that leaves nothing is the fallback ("empty_set")."""
+
+    name: str
+    description: str | None = None
+    when: Pred
+    allow: AllowSet
+    span: Span | None = None
+    text: str | None = None
+
+
 class Require(_Node):
     """Every allowed action, in every mode satisfying `pred` (and the assumes), satisfies `constraint`."""
 
@@ -330,6 +344,7 @@ class RulesetIR(_Node):
     otherwise: Otherwise | None = None
     fallback: Fallback
     requires: list[Require] = Field(default_factory=list)
+    forbids: list[Forbid] = Field(default_factory=list)  # (v2)
 
     def mode_var(self, name: str) -> RealVar | EnumVar:
         for v in self.mode:

@@ -18,7 +18,7 @@ from typing import Literal
 
 from numerla_dsl import cst, ir
 from numerla_dsl.diagnostics import Diagnostic
-from numerla_dsl.nonlinear import MAX_DEGREE, MAX_TERMS, Term
+from numerla_dsl.nonlinear import MAX_DEGREE, MAX_TERMS, Term, constant_value
 
 Context = Literal["when", "let", "assume", "require", "constraint", "bound"]
 _CONTEXT_WORDS = {
@@ -153,6 +153,7 @@ class Lowerer:
         assumes: list[ir.Assume] = []
         rules: list[ir.Rule] = []
         requires: list[ir.Require] = []
+        forbids: list[ir.Forbid] = []
         otherwise: ir.Otherwise | None = None
         otherwise_decl: cst.OtherwiseDecl | None = None
         fallback_decl: cst.FallbackDecl | None = None
@@ -226,6 +227,16 @@ class Lowerer:
                     continue
                 fallback_decl = item
                 fallback = self.fallback(item, controls)
+            elif isinstance(item, cst.ForbidDecl):
+                self.rule_name = item.name.text
+                if item.name.text in rule_names:
+                    self.error("SSC005", item.name.span, f"duplicate rule or forbid name `{item.name.text}`",
+                               [f"first defined at line {rule_names[item.name.text].line}"])
+                else:
+                    rule_names[item.name.text] = item.name.span
+                fb = self.forbid(item)
+                if fb is not None:
+                    forbids.append(fb)
             elif isinstance(item, cst.RequireDecl):
                 name = item.name.text
                 if name in require_names:
@@ -265,6 +276,7 @@ class Lowerer:
             otherwise=otherwise,
             fallback=fallback,
             requires=requires,
+            forbids=forbids,
         )
 
     # -- rules and rule families -------------------------------------------------------------
@@ -1072,6 +1084,47 @@ class Lowerer:
             ok = False
         return ir.Fallback(values=values, span=decl.span.to_ir()) if ok else None
 
+    def forbid(self, decl: cst.ForbidDecl) -> ir.Forbid | None:
+        """(v2) A forbid: its condition, and the complement of each forbidden constraint."""
+        when = self.pred(decl.when, "when") if decl.when is not None else ir.Const(value=True, text="true")
+        allowed: list[ir.Member | ir.Bound] = []
+        ok = when is not None
+        for c in decl.constraints:
+            got = self.allow_constraint(c)
+            if got is None:
+                ok = False
+                continue
+            rest = self.complement(c, got)
+            if rest is None:
+                ok = False
+            else:
+                allowed.extend(rest)
+        if not ok:
+            return None
+        first, last = decl.constraints[0].span, decl.constraints[-1].span
+        aspan = first.cover(last)
+        return ir.Forbid(name=decl.name.text, description=decl.description, when=when,  # type: ignore[arg-type]
+                         allow=ir.AllowSet(constraints=allowed, span=aspan.to_ir(), text=self._src(aspan)),
+                         span=decl.span.to_ir(), text=self._src(decl.span))
+
+    def complement(self, c: cst.Pred, parts: list[ir.Member | ir.Bound]) -> list[ir.Member | ir.Bound] | None:
+        """What stays allowed when the constraint `c` (lowered to `parts`) is forbidden."""
+        ctl = self.names[parts[0].control].node
+        span, text = c.span.to_ir(), f"not ({self._src(c.span)})"
+        if isinstance(ctl, (ir.NumericChoice, ir.SymbolicChoice)):
+            static = all(isinstance(p, ir.Member) or constant_value(p.bound) is not None for p in parts)
+            if static:  # a fixed set of choices: its complement
+                kept = [v for v in ctl.choices if not all(_member_allows(p, v) for p in parts)]
+                return [ir.Member(control=ctl.name, values=kept, span=span, text=text)]
+        if len(parts) == 1 and isinstance(parts[0], ir.Bound) and parts[0].op != "==":
+            b = parts[0]
+            return [ir.Bound(control=b.control, op=ir.NEGATED[b.op], bound=b.bound, span=span, text=text)]  # type: ignore[arg-type]
+        why = ("the rest of an interval around a point or a band is not an interval" if isinstance(ctl, ir.Interval)
+               else "a band that moves with the mode has no fixed complement")
+        self.error("SSC003", c.span, f"`{self._src(c.span)}` cannot be forbidden: {why}",
+                   ["forbid one side at a time (`forbid f: a > HI` and `forbid g: a < LO`), or forbid listed choices"])
+        return None
+
     def require(self, decl: cst.RequireDecl) -> ir.Require | None:
         self.rule_name = None
         p = decl.pred
@@ -1088,6 +1141,14 @@ class Lowerer:
 
 
 # ---------------------------------------------------------------------------------------------
+
+
+def _member_allows(p: ir.Member | ir.Bound, v: Fraction | str) -> bool:
+    """A fixed constraint (a member list, or a bound that does not move) holds for the choice v."""
+    if isinstance(p, ir.Member):
+        return v in p.values
+    value = constant_value(p.bound)
+    return not isinstance(v, str) and value is not None and ir.COMPARE[p.op](v, value)
 
 
 def _q(value: Fraction) -> str:

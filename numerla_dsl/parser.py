@@ -39,6 +39,7 @@ TOP_LEVEL_KEYWORDS = {
     "OTHERWISE": "otherwise",
     "FALLBACK": "fallback",
     "REQUIRE": "require",
+    "FORBID": "forbid",
     # the safety model (numerla_dsl/lower_dynamics.py)
     "DYNAMICS": "dynamics",
     "INIT": "init",
@@ -48,7 +49,7 @@ TOP_LEVEL_KEYWORDS = {
 }
 KEYWORDS = frozenset(
     "ruleset mode action param let assume rule when allow otherwise fallback require real and or "
-    "not in true false".split()
+    "not in true false forbid".split()
 ) | frozenset("dynamics init hazard safe invariant if then else".split())  # the safety model
 
 _HUMAN = {
@@ -721,6 +722,19 @@ class _CstBuilder:
 
     def fallback_item(self, meta, ch):
         return cst.FallbackItem(self._name(ch[0]), ch[1], self._span(meta))
+
+    def forbid_decl(self, meta, ch):
+        name, rest = ch[0], [c for c in ch[1:] if c is not None]
+        description = _string(rest.pop(0)) if rest and isinstance(rest[0], Token) else None
+        forbidden = rest[0]
+        when = rest[1][0] if len(rest) > 1 else None
+        return cst.ForbidDecl(self._name(name), description, forbidden, when, self._span(meta))
+
+    def forbidden(self, meta, ch):
+        return list(ch)
+
+    def forbid_when(self, meta, ch):
+        return (ch[0],)
 
     def require_decl(self, meta, ch):
         return cst.RequireDecl(self._name(ch[0]), ch[1], self._span(meta))

@@ -465,6 +465,23 @@ def rulesets(draw: Any, max_rules: int = 6, depth: int = 2, v2: bool = False) ->
         p, t = b.pred(1)
         assumes.append(I.Assume(pred=p))
         lines.append(f"assume {t}")
+    forbids: list[I.Forbid] = []
+    if v2:
+        for k in range(draw(st.integers(0, 2))):
+            ctl = draw(st.sampled_from(b.controls_))
+            p, t = b.pred(1)
+            if isinstance(ctl, I.SymbolicChoice) or (isinstance(ctl, I.NumericChoice) and draw(st.booleans())):
+                vs = draw(st.lists(st.sampled_from(ctl.choices), min_size=1, unique=True))
+                kept = [c for c in ctl.choices if c not in vs]
+                shown = ", ".join(v if isinstance(v, str) else dec(v) for v in vs)
+                con, ct = I.Member(control=ctl.name, values=kept), f"{ctl.name} in {{{shown}}}"
+            else:
+                op = draw(st.sampled_from(["<", "<=", ">", ">="]))
+                bound = b.linear(b.refs)
+                con = I.Bound(control=ctl.name, op=I.NEGATED[op], bound=bound.ir())
+                ct = f"{ctl.name} {op} {bound.text}"
+            forbids.append(I.Forbid(name=f"f{k}", when=p, allow=I.AllowSet(constraints=[con])))
+            lines.append(f"forbid f{k}: {ct} when {t}")
     lines.append("")
     rules: list[I.Rule] = []
     for k in range(draw(st.integers(0, max_rules))):
@@ -500,6 +517,7 @@ def rulesets(draw: Any, max_rules: int = 6, depth: int = 2, v2: bool = False) ->
         otherwise=otherwise,
         fallback=fb,
         requires=requires,
+        forbids=forbids,
     )
     return GeneratedRuleset(ir=ir, text="\n".join(lines) + "\n", thresholds=b.thresholds, forms=b.forms)
 

@@ -28,6 +28,7 @@ from numerla_dsl.ir import (
     Expr,
     Linear,
     Member,
+    Not,
     NumericChoice,
     Or,
     Pred,
@@ -125,10 +126,32 @@ def by_control(allow: AllowSet) -> dict[str, list[Member | Bound]]:
 
 
 def empty_pred(ir: RulesetIR, allow: AllowSet) -> Pred:
-    """At the mode, some control's allowed set is empty."""
-    return _any([control_empty(ir, name, ks) for name, ks in by_control(allow).items()])
+    """At the mode, some control's allowed set is empty (with the file's forbids in force: SSC104
+    is checked on the intersection)."""
+    return _any(list(empty_controls(ir, allow).values()))
 
 
 def empty_controls(ir: RulesetIR, allow: AllowSet) -> dict[str, Pred]:
     """Each constrained control with the predicate "its set is empty at the mode"."""
-    return {name: control_empty(ir, name, ks) for name, ks in by_control(allow).items()}
+    if not ir.forbids:
+        return {name: control_empty(ir, name, ks) for name, ks in by_control(allow).items()}
+    return forbid_empty_controls(ir, allow)
+
+
+def forbid_empty_controls(ir: RulesetIR, allow: AllowSet) -> dict[str, Pred]:
+    """(v2) `empty_controls` of the set intersected with each forbid where its condition holds:
+    every combination of the forbids that constrain a control (2^n for n such forbids; a file
+    has a few), each guarded by which of them hold."""
+    out: dict[str, Pred] = {}
+    own = by_control(allow)
+    names = list(dict.fromkeys([*own, *(k.control for f in ir.forbids for k in f.allow.constraints)]))
+    for name in names:
+        mine = [f for f in ir.forbids if any(k.control == name for k in f.allow.constraints)]
+        cases: list[Pred] = []
+        for bits in range(1 << len(mine)):
+            on = [f for i, f in enumerate(mine) if bits >> i & 1]
+            cons = [*own.get(name, []), *(k for f in on for k in f.allow.constraints if k.control == name)]
+            guard = [f.when if bits >> i & 1 else Not(arg=f.when) for i, f in enumerate(mine)]
+            cases.append(_all([*guard, control_empty(ir, name, cons)]))
+        out[name] = _any(cases)
+    return out

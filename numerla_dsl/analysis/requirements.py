@@ -118,15 +118,26 @@ def violation(p: "Pass", req: Require, allow: AllowSet | None) -> Pred:
         if allow is None:
             parts.append(_ctl_in(p, name, [p.ir.fallback.values[name]]))
     if allow is not None:
-        for k in allow.constraints:
-            if k.control not in mentioned:
-                continue
-            if isinstance(k, Member):
-                parts.append(_ctl_in(p, k.control, k.values))
-            else:
-                parts.append(Cmp(expr=_ctl_linear(k.control, k.bound), op=k.op))
+        parts.extend(_lifted(p, allow.constraints, mentioned))
+        for f in p.ir.forbids:  # (v2) a forbid narrows the set where its condition holds
+            mine = _lifted(p, f.allow.constraints, mentioned)
+            if mine:
+                parts.append(Or(args=[Not(arg=f.when), And(args=mine)]))
     parts.append(Not(arg=lift(p, req.constraint)))
     return And(args=parts)
+
+
+def _lifted(p: "Pass", constraints, mentioned: list[str]) -> list[Pred]:
+    """Allowed-set constraints on the mentioned controls, with the controls as variables."""
+    out: list[Pred] = []
+    for k in constraints:
+        if k.control not in mentioned:
+            continue
+        if isinstance(k, Member):
+            out.append(_ctl_in(p, k.control, k.values))
+        else:
+            out.append(Cmp(expr=_ctl_linear(k.control, k.bound), op=k.op))
+    return out
 
 
 def control_box(p: "Pass", box: bounds.Box, names: list[str]) -> tuple[bounds.Box, dict[str, list]]:

@@ -183,7 +183,14 @@ class SymbolicCompiler:
         return _any([f"(= {a} {num(Fraction(v))})" for v in values if not isinstance(v, str)])
 
     def allows(self, allow: AllowSet, margin: Fraction = Fraction(0)) -> str:
-        """The control values (value variables) lie in the allowed set at the mode."""
+        """The control values (value variables) lie in the allowed set at the mode, with every
+        forbid whose condition holds (v2) in force."""
+        plain = self._allows(allow, margin)
+        if not self.ir.forbids:
+            return plain
+        return _all([plain, *(f"(or {self.pred(f.when, False)} {self._allows(f.allow, margin)})" for f in self.ir.forbids)])
+
+    def _allows(self, allow: AllowSet, margin: Fraction) -> str:
         parts: list[str] = []
         for k in allow.constraints:
             if isinstance(k, Member):

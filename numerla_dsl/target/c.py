@@ -89,6 +89,10 @@ class _Generator:
         self.functions: list[str] = []
         if not _IDENT.fullmatch(prefix):
             raise TargetError([refusal("SSC042", f"{prefix!r} is not a C identifier; pass another --prefix", path=self.path)])
+        if self.ir.forbids:  # grammar v2: a decision intersected with the forbids that hold
+            f = self.ir.forbids[0]
+            raise TargetError([refusal("SSC040", f"the C target cannot express `forbid {f.name}` yet "
+                                       "(a decision intersected with every forbid that holds)", f, self.path, f.name)])
 
     # -- names -----------------------------------------------------------------------------------
     def field(self, name: str, node: Any) -> str:

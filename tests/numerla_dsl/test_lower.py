@@ -256,7 +256,8 @@ def test_v2_mistakes_say_what_to_write(body: str, code: str, fragment: str) -> N
 
 
 def test_version_1_files_lower_to_linear_ir_only() -> None:
-    for path in (ROOT / "rules").glob("*.ssc"):
+    v1 = [ROOT / "rules" / "example.ssc", ROOT / "tests" / "numerla_dsl" / "analysis" / "crosswalk_v1.ssc"]
+    for path in v1:
         r = parse_ir(path.read_text(), str(path))
         dump = r.model_dump_json()
         assert '"kind":"poly"' not in dump and '"kind":"call"' not in dump, path
@@ -294,3 +295,22 @@ def test_a_diagnostic_in_an_instance_points_at_the_family_and_names_it_once() ->
 def test_bad_family_ranges(family: str, code: str) -> None:
     result, diags = check(HEAD + f"rule r[{family}]: when d > 1 allow *\n" + TAIL)
     assert result is None and [d.code for d in diags] == [code]
+
+
+# -- grammar version 2: forbid -----------------------------------------------------------------
+
+
+def test_forbid_lowers_to_the_complement_of_each_forbidden_constraint() -> None:
+    r = lower("forbid no_push \"never towards red\": throttle > 0, lane == LEFT when light == red\n"
+              "forbid cap: speed > v when v > 10\nrule a: when true allow *\n")
+    f, g = r.forbids
+    assert f.name == "no_push" and f.description == "never towards red" and f.when.text == "light == red"
+    assert [c.values for c in f.allow.constraints] == [[Fraction(0), Fraction(-1, 2), Fraction(-1)], ["IDLE", "RIGHT"]]
+    (c,) = g.allow.constraints
+    assert (c.control, c.op, c.bound) == ("speed", "<=", ir.Linear(coeffs={"v": Fraction(1)}))
+
+
+@pytest.mark.parametrize("forbidden", ["speed == 3", "1 <= speed <= 2", "throttle <= v - 3 and x"])
+def test_what_has_no_complement_cannot_be_forbidden(forbidden: str) -> None:
+    result, diags = check(HEAD + f"forbid f: {forbidden}\nrule a: when true allow *\n" + TAIL)
+    assert result is None and diags and diags[0].code in ("SSC003", "SSC001")
