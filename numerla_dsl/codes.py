@@ -169,6 +169,23 @@ Fix: write the range from low to high with whole-number ends (`k in 0..19`; both
 included).
 """
 
+_SSC110 = """
+What it finds: (v2) a rule that holds at a mode where an earlier rule decides (first match) and
+allows none of what the later rule allows there; the counterexample gives the mode and an action
+the earlier rule allows. Instances of one rule family trapped by the same rule are one warning.
+
+Why it matters: moving a rule above an emergency-braking rule silently drops the braking where
+both hold; SSC102 only reports a rule that never decides at all.
+
+Example:
+    rule cruise: when v < 30 allow throttle >= 0
+    rule emergency: when gap < 5 allow throttle == -1.0     # SSC110: cruise decides first
+
+Fix: if the later rule must always apply, move it above, or write its restriction as a `forbid`
+(`forbid emergency: throttle > -1.0 when gap < 5`), which no rule order can drop. If the earlier
+rule is meant to win there (a deliberate override), the warning documents it.
+"""
+
 _SSC101 = """
 What it finds: with no `otherwise`, a mode in the mode space (satisfying every `assume`) where no
 rule's `when` holds. The diagnostic gives one such mode; `counterexample.exact` holds it as exact
@@ -393,6 +410,7 @@ _ENTRIES = [
     Code("SSC106", "warning", "otherwise never decides", _SSC106),
     Code("SSC107", "error", "analysis inconclusive", _SSC107),
     Code("SSC108", "error", "the assumptions leave no mode at all", _SSC108),
+    Code("SSC110", "warning", "first-match trap: an earlier rule drops a later rule's restriction", _SSC110),
     Code("SSC030", "warning", "unused `noqa` directive", _SSC030),
 ]
 

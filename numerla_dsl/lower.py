@@ -292,7 +292,8 @@ class Lowerer:
             before = len(self.diags)
             when = self.pred(item.when, "when")
             allow = self.allowed(item.allow)
-            if item.family is not None:
+            if item.family is not None and when is not None:
+                when = _fold(when)  # `k == 19` is a constant in each instance: drop what it decides
                 new, self.diags = self.diags[before:], self.diags[:before]
                 for d in new:
                     key = (d.code, d.line, d.column, d.message)
@@ -1141,6 +1142,26 @@ class Lowerer:
 
 
 # ---------------------------------------------------------------------------------------------
+
+
+def _fold(p: ir.Pred) -> ir.Pred:
+    """A predicate with its constant comparisons folded (family instances: `or k == 19`)."""
+    if isinstance(p, ir.Cmp):
+        value = constant_value(p.expr)
+        return p if value is None else ir.Const(value=ir.COMPARE[p.op](value, 0), span=p.span, text=p.text)
+    if isinstance(p, ir.Not):
+        arg = _fold(p.arg)
+        return ir.Const(value=not arg.value, span=p.span, text=p.text) if isinstance(arg, ir.Const) else p.model_copy(update={"arg": arg})
+    if isinstance(p, (ir.And, ir.Or)):
+        unit = isinstance(p, ir.And)  # the neutral value: True for and, False for or
+        args = [_fold(a) for a in p.args]
+        if any(isinstance(a, ir.Const) and a.value != unit for a in args):
+            return ir.Const(value=not unit, span=p.span, text=p.text)
+        args = [a for a in args if not isinstance(a, ir.Const)]
+        if not args:
+            return ir.Const(value=unit, span=p.span, text=p.text)
+        return args[0] if len(args) == 1 else p.model_copy(update={"args": args})
+    return p
 
 
 def _member_allows(p: ir.Member | ir.Bound, v: Fraction | str) -> bool:

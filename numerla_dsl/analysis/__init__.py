@@ -13,6 +13,7 @@ lives in its own module with its contract ("unsat iff the property holds") in th
 | SSC106 | `unreachable_otherwise` |
 | SSC107 | `inconclusive`          |
 | SSC108 | `no_mode`               |
+| SSC110 | `first_match_trap`      |
 
 The symbolic compiler is `smt`, the interval prefilters `bounds`, the solver session with deadline
 and witness search `session`, and the counterexamples and their replay `witness`. Importing this

@@ -75,6 +75,8 @@ class Pass:
     allow_reach: dict[tuple, bool] = field(default_factory=dict)  # (requirement, set) -> can break it
     control_sets: dict[tuple, Pred] = field(default_factory=dict)  # (control, values) -> "in values"
     box_table: sampling.BoxTable | None = None  # the exact-box rules as float thresholds
+    trap_sets: list | None = None  # (v2, SSC110) each rule's fixed allowed set, or None
+    traps: dict = field(default_factory=dict)  # (v2, SSC110) (line of j, line of i) -> (diagnostic, names)
     # The boxes as float arrays, rounded outwards, for a vectorised overlap test.
     _lo: np.ndarray | None = None
     _hi: np.ndarray | None = None
@@ -390,6 +392,7 @@ def run(ir: RulesetIR, timeout: float) -> list[Diagnostic]:
     from numerla_dsl.analysis import (
         coverage_gap,
         empty_set,
+        first_match_trap,
         inconclusive,
         no_mode,
         requirements,
@@ -427,6 +430,7 @@ def run(ir: RulesetIR, timeout: float) -> list[Diagnostic]:
             p.live.append(i)
             out += empty_set.check_rule(p, i)
             out += requirements.check_rule(p, i)
+            out += first_match_trap.check_rule(p, i)
         if stopped:
             out += inconclusive.report(p)
             return sorted(out, key=Diagnostic.sort_key)

@@ -95,6 +95,50 @@ def generate(n_rules: int, seed: int = 0) -> str:
     return "\n".join(lines)
 
 
+def poly_generate(n_rules: int, seed: int = 0) -> str:
+    """`generate` with polynomial guards (v2): a third of the cells also test a stopping distance
+    (`d_car - 0.05 * v_car^2`), a product (`v_car * v_ped`) or a distance `abs(d_ped - c)`."""
+    rng = random.Random(seed + 1)
+    out = []
+    for line in generate(n_rules, seed).split("\n"):
+        if line.startswith("  when ") and rng.random() < 1 / 3:
+            extra = rng.choice([f"d_car - 0.05 * v_car^2 > {_num(rng, -20, 100)}", f"v_car * v_ped < {_num(rng, -5, 60)}",
+                                f"abs(d_ped - {_num(rng, 0, 20)}) < {_num(rng, 1, 10)}"])
+            line = f"{line} and {extra}"
+        out.append(line)
+    return "\n".join(out)
+
+
+def _lint_v2(quick: bool) -> list[BenchResult]:
+    """(v2) Lint of the rewritten crosswalk against the version-1 file, and a 1000-rule file with
+    polynomial guards (its SSC107 count says where Z3 ran out of time: reported, never a pass)."""
+    from pathlib import Path
+
+    from numerla_dsl.lint import LintOptions, lint_text
+
+    root = Path(__file__).resolve().parents[2]
+    repeat = 1 if quick else 3
+    texts = {"v1": (root / "tests" / "numerla_dsl" / "analysis" / "crosswalk_v1.ssc").read_text(),
+             "v2": (root / "rules" / "crosswalk.ssc").read_text(),
+             "exact": (root / "rules" / "exact" / "crosswalk.ssc").read_text()}
+    times = {k: _time(lambda t=t: lint_text(t, f"{k}.ssc", LintOptions(timeout=60.0)), repeat) for k, t in texts.items()}
+    out = [BenchResult("analysis", "lint crosswalk v1 file", times["v1"], "s")]
+    out.append(BenchResult("analysis", "lint crosswalk v2 (rules/crosswalk.ssc)", times["v2"], "s", baseline=times["v1"],
+                           baseline_name="crosswalk v1 file, same run", goal="no slower than v1"))
+    out.append(BenchResult("analysis", "lint crosswalk v2 with v^2 (rules/exact/crosswalk.ssc)", times["exact"], "s",
+                           baseline=times["v1"], baseline_name="crosswalk v1 file, same run"))
+    linear = generate(1000)
+    poly = poly_generate(1000)
+    lin_s = _time(lambda: lint_text(linear, "g.ssc", LintOptions(timeout=60.0)), 1)
+    t0 = time.perf_counter()
+    diags = lint_text(poly, "poly.ssc", LintOptions(timeout=60.0))
+    poly_s = time.perf_counter() - t0
+    unknown = sum(d.code == "SSC107" for d in diags)
+    out.append(BenchResult("analysis", f"lint 1000 rules with polynomial guards ({unknown} SSC107 inconclusive)", poly_s, "s",
+                           baseline=lin_s, baseline_name="the same file without them", goal="<= 5 s"))
+    return out
+
+
 def naive(ir, stride: int = 1) -> float:
     """The baseline, in seconds: every query on a fresh solver, no prefilters, every earlier rule in
     the prefix. With `stride` k only every k-th rule's queries are run and their time is multiplied by
@@ -190,7 +234,8 @@ def run(quick: bool) -> list[BenchResult]:
     results.append(BenchResult("analysis", "growth exponent (time ~ rules^k), fit 10-1000", slope, "k"))
     last = math.log(times[-1] / times[-2]) / math.log(sizes[-1] / sizes[-2])
     results.append(BenchResult("analysis", "growth exponent, 100 -> 1000 rules", last, "k"))
+    results += _lint_v2(quick)
     return results
 
 
-__all__ = ["generate", "naive", "run"]
+__all__ = ["generate", "naive", "poly_generate", "run"]

@@ -4,6 +4,8 @@ Figures (each next to the interpreter measured in the same run):
 
 * single-mode decision latency, median and p99, for generated 20-rule and 200-rule files
   (goal: median <= 10 us at 20 rules, more than 20x faster than the interpreter);
+* (v2) single-mode decide on the rewritten crosswalk files (rule families; v^2) against the
+  version-1 file in the same run (goal: within 1.5x);
 * batch throughput in modes per second for 10^6 modes (goal: >= 5e6 modes/s at 20 rules on one
   core). The batch runs in a child process started with OPENBLAS/OMP/MKL threads = 1 (and torch
   threads = 1): the BLAS thread count is fixed when numpy loads, so it cannot be lowered later.
@@ -216,8 +218,44 @@ def _batch(n_rules: int, quick: bool) -> list[BenchResult]:
     ]
 
 
+def _crosswalk_modes(n: int, seed: int = 2) -> list[dict[str, Any]]:
+    """Modes of the shipped crosswalk's space (seen and unseen pedestrians, as the env gives them)."""
+    rng = random.Random(seed)
+    out = []
+    for _ in range(n):
+        d_car = rng.uniform(0, 80)
+        seen = d_car - 20 <= 15
+        out.append({"d_car": d_car, "v_car": rng.uniform(0, 20),
+                    "d_ped": rng.uniform(0, 10) if seen else -1.0, "v_ped": rng.choice([0.0, rng.uniform(0, 1.4)]) if seen else -1.0,
+                    "light": rng.choice(["red", "yellow", "green"]) if seen else "unseen"})
+    return out
+
+
+def _crosswalk(quick: bool) -> list[BenchResult]:
+    """Decide on the rewritten crosswalk files (grammar v2) against the version-1 file, same run."""
+    from pathlib import Path
+
+    import numerla_dsl
+
+    root = Path(__file__).resolve().parents[2]
+    v1 = numerla_dsl.load(root / "tests" / "numerla_dsl" / "analysis" / "crosswalk_v1.ssc")
+    modes = _crosswalk_modes(3000 if not quick else 500)
+    base = _pct(_latencies(v1.decide, modes, 5 if not quick else 2), 0.5)
+    out = [BenchResult(GROUP, "decide, crosswalk v1 file (66 rules), median", base, "us")]
+    for label, path in (("families + named predicates, rules/crosswalk.ssc", "rules/crosswalk.ssc"),
+                        ("v^2, rules/exact/crosswalk.ssc", "rules/exact/crosswalk.ssc")):
+        rs = numerla_dsl.load(root / path)
+        for m in modes[:200]:
+            rs.decide(m)
+        med = _pct(_latencies(rs.decide, modes, 5 if not quick else 2), 0.5)
+        out.append(BenchResult(GROUP, f"decide, crosswalk v2 ({label}), median", med, "us", baseline=base,
+                               baseline_name="crosswalk v1 file, same run", goal="within 1.5x of v1"))
+    return out
+
+
 def run(quick: bool) -> list[BenchResult]:
     results: list[BenchResult] = []
+    results += _crosswalk(quick)
     for n_rules in (20, 200):
         results += _single(n_rules, quick)
     for n_rules in (20, 200):

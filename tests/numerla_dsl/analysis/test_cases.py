@@ -20,6 +20,7 @@ EXPECTED = {
     "ssc106_unreachable.ssc": [("SSC106", 18, None)],
     "ssc107_timeout.ssc": [("SSC107", 11, "low")],
     "ssc108_no_mode.ssc": [("SSC108", 11, None)],
+    "ssc110_first_match_trap.ssc": [("SSC110", 21, "emergency")],
     "clean.ssc": [],
 }
 TIMEOUTS = {"ssc107_timeout.ssc": 1e-9}
@@ -43,7 +44,7 @@ def test_every_case_file_is_listed() -> None:
 
 def test_every_analysis_code_has_a_case() -> None:
     codes = {c for exp in EXPECTED.values() for c, _, _ in exp}
-    assert codes == {f"SSC10{k}" for k in range(1, 9)}
+    assert codes == {f"SSC10{k}" for k in range(1, 9)} | {"SSC110"}
 
 
 def test_messages_name_the_culprits() -> None:

@@ -1,0 +1,114 @@
+"""SSC110: the first-match trap (v2): an earlier rule decides where a later rule also holds, and
+allows none of what the later rule allows there.
+
+Moving a rule above an emergency-braking rule silently drops the braking: first match gives the
+earlier rule's set, and SSC102 (full shadowing) stays quiet while the later rule still decides
+elsewhere. This check makes it visible; a restriction that no order may drop is a `forbid`.
+
+Contract, for rules i < j: `space and assumes and (i decides) and when_j and (i's set is not
+empty) and (j's set is not empty) and (the intersection of the two sets is empty)` is unsat iff no
+mode exists where j holds, i decides, and every action i allows is one j rules out. (Sets are
+products over the controls, so the intersection is empty iff one control's is: the quantifier-free
+predicate of `emptiness.empty_pred` on both sets' constraints.) A model gives the mode and an
+action i allows. Each later rule is reported once (its first trapping rule), and the instances of
+a rule family trapped by the same declaration once. Only the earlier rules that may decide and
+whose boxes meet rule j's are queried (`Pass.prefix`). Limitation: only pairs of rules whose
+allowed sets do not move with the mode (and files without `forbid`) are checked, so the query is
+the overlap alone (two fixed sets that share an action need none); a set with a moving bound is
+not checked for the trap. An `unknown` or the time limit is SSC107, never a pass. Runs in the
+ordered pass.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from numerla_dsl.analysis.emptiness import empty_pred
+from numerla_dsl.analysis.reporting import action_text, diagnostic, mode_text
+from numerla_dsl.analysis.witness import counterexample
+from numerla_dsl.diagnostics import Diagnostic
+from numerla_dsl.ir import AllowSet, RulesetIR
+
+if TYPE_CHECKING:
+    from numerla_dsl.analysis.ordered_pass import Pass
+
+
+def check_rule(p: "Pass", j: int) -> list[Diagnostic]:
+    """SSC110 for rule j (it decides somewhere) against the earlier live rules whose boxes meet its."""
+    ir = p.ir
+    rj = ir.rules[j]
+    if p.trap_sets is None:
+        p.trap_sets = _fixed_sets(ir)
+    fixed = p.trap_sets
+    sc = p.compiler
+    if fixed[j] is None:
+        return []  # a set that moves with the mode: not checked (see the module doc)
+    for i in p.prefix(j):
+        if fixed[i] is None or not _disjoint(fixed[i], fixed[j]):
+            continue  # a moving set (not checked), or two fixed sets that share an action: no trap
+        ri = ir.rules[i]
+        both = AllowSet.model_construct(constraints=[*ri.allow.constraints, *rj.allow.constraints])
+        formulas = [*p.decides(i), p.when_text(j), sc.pred(empty_pred(ir, ri.allow), False),
+                    sc.pred(empty_pred(ir, rj.allow), False), sc.pred(empty_pred(ir, both)), sc.allows(ri.allow)]
+        out = p.session.query(formulas, check="SSC110", what=f"whether rule `{ri.name}` drops rule `{rj.name}`'s restriction",
+                              rule=rj.name, span=rj.span, want_model=True)
+        if out.status != "sat":
+            if out.status == "unknown":
+                return []  # recorded as inconclusive (SSC107)
+            continue
+        key = (rj.span.line if rj.span else j, ri.span.line if ri.span else i)
+        if key in p.traps:  # another instance of the same family, trapped by the same declaration
+            first, names = p.traps[key]
+            names.append(rj.name)
+            n = len(names)
+            note = f"so are {n} more instance(s) of this family: {', '.join(names[:3])}" + (", ..." if n > 3 else "")
+            first.notes[:] = [x for x in first.notes if not x.startswith("so are ")] + [note]
+            return []
+        cex = counterexample(sc.mode_of(out.model), sc.action_of(out.model, [c.name for c in ir.controls]))
+        d = diagnostic(
+            "SSC110",
+            f"rule `{rj.name}` holds at mode {mode_text(cex)}, but the earlier rule `{ri.name}` decides there "
+            f"and allows {action_text(cex)}, none of what `{rj.name}` allows: first match drops its restriction",
+            rj.span, path=p.path, rule=rj.name, counterexample=cex,
+            notes=[f"rule `{ri.name}` is at line {ri.span.line if ri.span else '?'}",
+                   f"if `{rj.name}` must always apply, move it above `{ri.name}` or write its restriction as a `forbid`"],
+        )
+        p.traps[key] = (d, [])
+        return [d]
+    return []
+
+
+def _fixed_sets(ir: RulesetIR) -> list[dict | None]:
+    """Each rule's allowed set where it does not move with the mode (per control: the allowed
+    choices, or the interval with open ends), else None; all None where forbids apply (they make
+    every set depend on the mode)."""
+    if ir.forbids:
+        return [None] * len(ir.rules)
+    from numerla_dsl.compiled import Ruleset
+
+    rs = Ruleset.from_ir(ir, lazy=True)
+    out: list[dict | None] = []
+    for plan in rs._plans:  # noqa: SLF001 - the compiled plans are what "does not move" means
+        if not plan.is_static:
+            out.append(None)
+            continue
+        d = rs._static_decision(plan, None)  # noqa: SLF001
+        out.append({**{k: v for k, v in d.masks.items()},
+                    **{k: (lo, hi, d.interval_open.get(k, (False, False))) for k, (lo, hi) in d.intervals.items()}}
+                   if d.reason_code is None else None)
+    return out
+
+
+def _disjoint(a: dict, b: dict) -> bool:
+    """Two fixed product sets share no action: some control's sets are disjoint."""
+    for name, x in a.items():
+        y = b[name]
+        if isinstance(x, tuple):
+            (lo1, hi1, (lo1o, hi1o)), (lo2, hi2, (lo2o, hi2o)) = x, y
+            lo, lo_open = max((lo1, lo1o), (lo2, lo2o))
+            hi, hi_open = min((hi1, not hi1o), (hi2, not hi2o))
+            if lo > hi or (lo == hi and (lo_open or not hi_open)):
+                return True
+        elif not (x & y).any():
+            return True
+    return False
