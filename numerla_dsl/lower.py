@@ -294,6 +294,7 @@ class Lowerer:
             allow = self.allowed(item.allow)
             if item.family is not None and when is not None:
                 when = _fold(when)  # `k == 19` is a constant in each instance: drop what it decides
+            if item.family is not None:
                 new, self.diags = self.diags[before:], self.diags[:before]
                 for d in new:
                     key = (d.code, d.line, d.column, d.message)

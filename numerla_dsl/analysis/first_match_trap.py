@@ -21,10 +21,12 @@ ordered pass.
 
 from __future__ import annotations
 
+from fractions import Fraction
 from typing import TYPE_CHECKING
 
 from numerla_dsl.analysis.emptiness import empty_pred
-from numerla_dsl.analysis.reporting import action_text, diagnostic, mode_text
+from numerla_dsl.analysis.reporting import action_text, diagnostic, mode_text, replay_note
+from numerla_dsl.analysis.session import MARGINS
 from numerla_dsl.analysis.witness import counterexample
 from numerla_dsl.diagnostics import Diagnostic
 from numerla_dsl.ir import AllowSet, RulesetIR
@@ -64,18 +66,45 @@ def check_rule(p: "Pass", j: int) -> list[Diagnostic]:
             note = f"so are {n} more instance(s) of this family: {', '.join(names[:3])}" + (", ..." if n > 3 else "")
             first.notes[:] = [x for x in first.notes if not x.startswith("so are ")] + [note]
             return []
-        cex = counterexample(sc.mode_of(out.model), sc.action_of(out.model, [c.name for c in ir.controls]))
+        controls = [c.name for c in ir.controls]
+        cex = counterexample(sc.mode_of(out.model), sc.action_of(out.model, controls))
+        replayed = _replays(p, i, j, cex)
+        for margin in MARGINS if not replayed else ():  # an interior witness, whose floats show it
+            strong = [*p.decides_region(i, margin), p.when_text(j, True, margin), *formulas[2:]]
+            again = p.session.query(strong, check="SSC110", what=f"an interior witness for rule `{rj.name}`",
+                                    rule=rj.name, span=rj.span, want_model=True)
+            if again.status == "sat":
+                c2 = counterexample(sc.mode_of(again.model), sc.action_of(again.model, controls))
+                if _replays(p, i, j, c2):
+                    cex, replayed = c2, True
+                    break
         d = diagnostic(
             "SSC110",
             f"rule `{rj.name}` holds at mode {mode_text(cex)}, but the earlier rule `{ri.name}` decides there "
             f"and allows {action_text(cex)}, none of what `{rj.name}` allows: first match drops its restriction",
             rj.span, path=p.path, rule=rj.name, counterexample=cex,
             notes=[f"rule `{ri.name}` is at line {ri.span.line if ri.span else '?'}",
-                   f"if `{rj.name}` must always apply, move it above `{ri.name}` or write its restriction as a `forbid`"],
+                   f"if `{rj.name}` must always apply, move it above `{ri.name}` or write its restriction as a `forbid`",
+                   *replay_note(replayed, None)],
         )
         p.traps[key] = (d, [])
         return [d]
     return []
+
+
+def _replays(p: "Pass", i: int, j: int, cex) -> bool:
+    """At the float witness the compiled function decides by rule i and allows the action, and
+    rule j holds there (its set, fixed, shares nothing with i's: checked before the query)."""
+    from numerla_dsl.analysis.exact_eval import holds
+    from numerla_dsl.analysis.witness import action_allowed, decide, decided_by
+
+    ruleset = p.compiled()
+    try:
+        decision = decide(ruleset, cex)
+    except ValueError:
+        return False
+    point = {k: (v if isinstance(v, str) else Fraction(v)) for k, v in cex.mode.items()}
+    return decided_by(decision, i) and action_allowed(ruleset, decision, cex.action or {}) and holds(p.ir.rules[j].when, point)
 
 
 def _fixed_sets(ir: RulesetIR) -> list[dict | None]:

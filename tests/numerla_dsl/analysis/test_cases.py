@@ -20,7 +20,7 @@ EXPECTED = {
     "ssc106_unreachable.ssc": [("SSC106", 18, None)],
     "ssc107_timeout.ssc": [("SSC107", 11, "low")],
     "ssc108_no_mode.ssc": [("SSC108", 11, None)],
-    "ssc110_first_match_trap.ssc": [("SSC110", 21, "emergency")],
+    "ssc110_first_match_trap.ssc": [("SSC110", 20, "emergency")],
     "clean.ssc": [],
 }
 TIMEOUTS = {"ssc107_timeout.ssc": 1e-9}

@@ -31,8 +31,32 @@ def test_every_counterexample_replays(name: str) -> None:
             assert d.counterexample is not None, d
             assert d.counterexample.exact, d  # the exact rationals travel with the floats
             assert replay_problem(ir, d, rs) is None, (d.message, replay_problem(ir, d, rs))
+        elif d.code == "SSC110":
+            _first_match_trap_replays(ir, d, rs)
         else:
             assert d.counterexample is None
+
+
+def _first_match_trap_replays(ir, d, rs: Ruleset) -> None:
+    """At the SSC110 witness the earlier rule decides and allows the action; the later rule holds
+    there and its own set shares no action with the decision (the reference interpreter checks)."""
+    import numpy as np
+
+    from numerla_dsl.interpreter import Interpreter
+
+    if any("no float mode near this witness" in n for n in d.notes):
+        return  # an exact witness on a boundary, said so in the diagnostic
+    it = Interpreter(ir)
+    mode = d.counterexample.mode
+    values = it.read(mode)
+    later = next(k for k, r in enumerate(ir.rules) if r.name == d.rule)
+    decided = rs.decide(mode)
+    assert decided.index is not None and decided.index < later, d.message
+    assert it.holds(ir.rules[later].when, values)
+    assert all(rs.allows(decided, k, v) for k, v in d.counterexample.action.items())
+    own = it.allowed(ir.rules[later].allow, values, later, "later")
+    shared = [bool((decided.masks[k] & own.masks[k]).any()) for k in decided.masks]
+    assert not all(shared) or not decided.masks, d.message
 
 
 def test_the_suite_has_counterexamples_of_every_kind() -> None:
