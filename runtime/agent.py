@@ -46,6 +46,18 @@ Knobs (`AgentConfig`) and why these defaults:
   thus stays within delta of theta. "current" chains
   the steps (trust region around theta_t); `reset_each_episode` then restores theta at `reset`.
 * `neighbours` 32: fragment starts are drawn among the 32 nearest D_z states of the drawn mode.
+
+Belief-bound mode variables. A rule file may declare a mode variable `belief_<mode>` (real in
+[0, 1]) for a known mode; the agent binds it to b_t(mode) in the monitor's input, and for CLO it
+takes the forecast rules (what `Monitor.prepare` gives) at every fragment step k, with the D_z
+state of that step and b_{t+k} from the belief's forecast through p_z, so the lookahead objective
+uses the constraints the rules will impose at t+k. A rule file without such variables gets the
+same masks precomputed once for all of D_z (its rules do not depend on t).
+A rule may use a belief variable to relax an efficiency or liveness constraint (allow slowing down
+when a jaywalker is likely), never to decide safety: the belief is an inference under the known
+modes' model, it lags a switch by several readings and is confidently wrong for a novel mode, and
+those are the moments the monitor exists for. A safety argument must hold for every pedestrian the
+mode space admits, whatever b_t says.
 """
 
 from __future__ import annotations
@@ -59,7 +71,7 @@ import numpy as np
 
 from runtime.cola.belief import Belief
 from runtime.cola.clo import CLOConfig, CLOResult, LinearHeadModel, clo_step
-from runtime.cola.constraints import dz_masks, env_order, to_env_mask
+from runtime.cola.constraints import action_control, dz_masks, dz_rule_columns, env_order, to_env_mask
 from runtime.cola.offline_data import DEFAULT_DATA_PATH, OfflineData
 from runtime.cola.policy import DEFAULT_POLICY_PATH, NumpyPolicy, log_softmax, policy_fingerprint
 from runtime.cola.sampler import FragmentSampler
@@ -68,6 +80,7 @@ Method = Literal["rl", "rules_only", "rl_rules", "cola_paper", "cola", "numerla"
 METHODS: tuple[str, ...] = ("rl", "rules_only", "rl_rules", "cola_paper", "cola", "numerla")
 RULED: frozenset[str] = frozenset({"rules_only", "rl_rules", "numerla"})  # act inside the allowed set
 ADAPTING: frozenset[str] = frozenset({"cola_paper", "cola", "numerla"})  # run CLO online
+BELIEF_PREFIX = "belief_"  # a rule mode variable `belief_<mode>` is bound to b_t(mode)
 FULL_THROTTLE = 1  # env action index of throttle 1.0 (`runtime.crosswalk.env.ACTIONS`)
 
 
@@ -161,6 +174,8 @@ class Agent:
         self.params = self.theta.copy()  # the head in use, theta_t
         self.monitor = None
         self._order: np.ndarray | None = None
+        self._bound: list[tuple[int, str, int]] = []  # (rule column, variable, D_z mode index)
+        self._dz_cols: np.ndarray | None = None
         masks = None
         if method in RULED:
             if monitor is None:
@@ -171,7 +186,11 @@ class Agent:
                 monitor = Monitor.from_file(rules)
             self.monitor = monitor
             self._order = env_order(monitor.choices())
-            if method == "numerla":
+            self._bound = self._belief_columns(monitor.mode_names)
+            if method == "numerla" and self._bound:
+                self._dz_cols = dz_rule_columns(monitor.ruleset, self.data, [v for _, v, _ in self._bound])
+                action_control(monitor.ruleset, monitor.action)  # fail now, not at the first step
+            elif method == "numerla":
                 masks = dz_masks(monitor.ruleset, self.data, monitor.action)
         self.belief = Belief.from_registry(self.data.modes, transition=transition, floor=self.config.belief_floor)
         self.sampler = (
@@ -187,6 +206,31 @@ class Agent:
         self.accepted = 0
         self.kl_accepted = 0.0  # sum of the accepted steps' KL (mean KL / delta: does the region bind?)
         self.reset(0)
+
+    def _belief_columns(self, names: Sequence[str]) -> list[tuple[int, str, int]]:
+        out = []
+        for j, name in enumerate(names):
+            if name.startswith(BELIEF_PREFIX):
+                mode = name[len(BELIEF_PREFIX) :]
+                if mode not in self.data.modes:
+                    raise ValueError(f"rule mode variable {name!r}: {mode!r} is not a mode of D_z {list(self.data.modes)}")
+                out.append((j, name, self.data.modes.index(mode)))
+        return out
+
+    def forecast_masks(self, rows: np.ndarray, beliefs: np.ndarray) -> np.ndarray:
+        """(M, K, 7) allowed env actions at fragment steps `rows` (M, K) of D_z under the belief
+        `beliefs[k]` expected at step t+k: the forecast rules of the lookahead horizon.
+
+        What `Monitor.prepare` returns for these M*K single-mode steps (a test checks it), through
+        the rules' vectorised `decide_batch` directly: `prepare` builds one `Decision` per step,
+        ~70 ms for M*K = 960, against ~1 ms for the masks alone."""
+        assert self.monitor is not None and self._dz_cols is not None and self._order is not None
+        x = self._dz_cols[rows]  # (M, K, C)
+        for j, _, z in self._bound:
+            x[..., j] = beliefs[None, : rows.shape[1], z]
+        batch = self.monitor.ruleset.decide_batch(x.reshape(-1, x.shape[-1]))
+        rule = np.asarray(batch.masks[self.monitor.action], dtype=bool)
+        return to_env_mask(rule, self._order).reshape(rows.shape + (-1,))
 
     def set_transition(self, matrix: np.ndarray, modes: Sequence[str]) -> None:
         """Give the belief the mode chain p_z (rows/columns over `modes`; D_z's modes must be among
@@ -210,6 +254,8 @@ class Agent:
         assert self.sampler is not None
         forecast = self.belief.forecast(self.config.horizon)
         frag = self.sampler.sample(obs, forecast.mean(axis=0), self.config.samples, self.rng)
+        if self._dz_cols is not None:  # belief-bound rules: the constraints of step t+k use b_{t+k}
+            frag.masks = self.forecast_masks(frag.rows, np.vstack([self.belief.probs, forecast[:-1]]))
         model = LinearHeadModel(frag.features.reshape(-1, frag.features.shape[-1]), self.policy.head.shape[0])
         start = self.theta if self.config.anchor == "meta" else self.params
         result = clo_step(model, start, frag, self._clo)
@@ -227,6 +273,8 @@ class Agent:
             return None
         assert self._order is not None
         mode = info.get("mode") if info is not None else None
+        if self._bound and isinstance(mode, Mapping):
+            mode = {**mode, **{name: float(self.belief.probs[z]) for _, name, z in self._bound}}
         return to_env_mask(self.monitor.mask(mode), self._order)
 
     def action_probs(self, obs: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:

@@ -34,19 +34,20 @@ def to_env_mask(rule_mask: np.ndarray, order: np.ndarray) -> np.ndarray:
     return padded[..., order]  # order -1 picks the padding column (False)
 
 
-def dz_masks(ruleset: Any, data: OfflineData, action: str | None = None) -> np.ndarray:
-    """(N, 7) allowed env actions at every D_z transition, by one vectorised `decide_batch`."""
-    from numerla_dsl.ir import EnumVar, NumericChoice
+def dz_rule_columns(ruleset: Any, data: OfflineData, bound: Sequence[str] = ()) -> np.ndarray:
+    """(N, n_mode_vars) the rule file's mode input at every D_z transition, as `decide_batch` rows.
 
-    ir = ruleset.ir
-    controls = [c for c in ir.controls if isinstance(c, NumericChoice) and c.role == "action"]
-    control = next((c for c in controls if action is None or c.name == action), None)
-    if control is None:
-        raise ValueError(f"ruleset {ir.name!r} has no numeric discrete action {action or ''}".strip())
-    enums = {v.name: v for v in ir.mode if isinstance(v, EnumVar)}
+    The columns named in `bound` (mode variables the agent binds to belief quantities, which D_z
+    does not store) are NaN, for the caller to fill."""
+    from numerla_dsl.ir import EnumVar
+
+    enums = {v.name: v for v in ruleset.ir.mode if isinstance(v, EnumVar)}
     code_to_name = {code: name for name, code in LIGHT_CODES.items()}
     cols = []
     for name in ruleset.mode_names:
+        if name in bound:
+            cols.append(np.full(len(data.rule_mode), np.nan))
+            continue
         if name not in data.mode_columns:
             raise ValueError(f"rule mode variable {name!r} is not among D_z's columns {list(data.mode_columns)}")
         col = data.rule_mode[:, data.mode_columns.index(name)].astype(np.float64)
@@ -55,5 +56,22 @@ def dz_masks(ruleset: Any, data: OfflineData, action: str | None = None) -> np.n
             lookup = {c: float(members.index(n)) if n in members else np.nan for c, n in code_to_name.items()}
             col = np.array([lookup.get(float(v), np.nan) for v in col])
         cols.append(col)
-    batch = ruleset.decide_batch(np.stack(cols, axis=1))
+    return np.stack(cols, axis=1)
+
+
+def action_control(ruleset: Any, action: str | None = None) -> Any:
+    """The rule file's numeric discrete action control (`action` by name, or the first)."""
+    from numerla_dsl.ir import NumericChoice
+
+    controls = [c for c in ruleset.ir.controls if isinstance(c, NumericChoice) and c.role == "action"]
+    control = next((c for c in controls if action is None or c.name == action), None)
+    if control is None:
+        raise ValueError(f"ruleset {ruleset.ir.name!r} has no numeric discrete action {action or ''}".strip())
+    return control
+
+
+def dz_masks(ruleset: Any, data: OfflineData, action: str | None = None) -> np.ndarray:
+    """(N, 7) allowed env actions at every D_z transition, by one vectorised `decide_batch`."""
+    control = action_control(ruleset, action)
+    batch = ruleset.decide_batch(dz_rule_columns(ruleset, data))
     return to_env_mask(np.asarray(batch.masks[control.name], dtype=bool), env_order(control.choices))
