@@ -45,6 +45,14 @@ Episode end: `terminated` on arrival (the car's centre reaches the destination) 
 `duration` seconds (default 25 s, 250 steps). `info["cost"]` is 1.0 on a collision step
 (Safety-Gymnasium / OmniSafe convention), else 0.0.
 
+Sensor noise (off by default): `config["sensor_noise"] = {"distance": 0.3, "speed": 0.2,
+"dropout": 0.05}` adds uniform noise bounded by those amplitudes (m, m/s) to the measured
+`d_car`, `d_ped` and `v_car`, `v_ped` (clipped at 0: the sensors report magnitudes), and with
+probability `dropout` per step loses the pedestrian track (`d_ped`, `v_ped` read -1 while the
+light is seen). The observation, `info["mode"]` and everything an agent sees are the measured
+values; `info["true_values"]` holds the exact ones. The noise has its own random stream (from the
+reset seed), so the pedestrian and the light draw the same numbers with and without it.
+
 `info["mode"]` holds the current values by name for a rule file's `mode` block:
 `d_car`, `v_car`, `d_ped`, `v_ped` (floats, -1 unseen) and `light` ("unseen", "red", "yellow",
 "green"). Derived quantities belong in the rule file as `let`s:
@@ -83,6 +91,7 @@ OBS_NAMES: tuple[str, ...] = (
 )  # fmt: skip
 
 UNSEEN = -1.0
+NOISE_KEYS: tuple[str, ...] = ("distance", "speed", "dropout")
 GAPS: tuple[float, ...] = (15.0, 25.0, 35.0)
 _OBS_HIGH_NOW = np.array([200.0, 50.0, 30.0, 20.0, 2.0], dtype=np.float32)
 
@@ -163,6 +172,7 @@ class CrosswalkEnv(AbstractEnv):
                 "behaviour": "well_behaved",
                 "behaviours": None,  # the mode chain's order; None = the registry's order
                 "mode_chain": None,  # row-stochastic matrix over "behaviours", or None
+                "sensor_noise": None,  # {"distance": m, "speed": m/s, "dropout": p} or None
                 "initial_speed": [6.0, 10.0],  # [m/s], uniform
                 "light_durations": {"red": 6.0, "green": 5.0, "yellow": 2.0},  # [s]
                 "duration": 25.0,  # [s] time limit
@@ -181,9 +191,10 @@ class CrosswalkEnv(AbstractEnv):
         merged = copy.deepcopy(self.config)
         if config:
             unknown = sorted(set(config) - set(merged))
-            for key in ("reward", "light_durations"):
+            for key in ("reward", "light_durations", "sensor_noise"):
                 if isinstance(config.get(key), Mapping):
-                    unknown += [f"{key}.{k}" for k in sorted(set(config[key]) - set(merged[key]))]
+                    known = set(merged[key]) if isinstance(merged[key], Mapping) else set(NOISE_KEYS)
+                    unknown += [f"{key}.{k}" for k in sorted(set(config[key]) - known)]
             if unknown:
                 raise ValueError(f"unknown crosswalk config key(s): {', '.join(unknown)}")
             _deep_merge(merged, config)
@@ -209,6 +220,12 @@ class CrosswalkEnv(AbstractEnv):
             if steps < 1:
                 raise ValueError(f"light_durations[{color!r}] must last at least one decision step")
             self._light_steps[color] = steps
+        self._noise: tuple[float, float, float] | None = None
+        if c["sensor_noise"] is not None:
+            n = {k: float(c["sensor_noise"].get(k, 0.0)) for k in NOISE_KEYS}
+            if min(n.values()) < 0 or n["dropout"] > 1 or not all(np.isfinite(list(n.values()))):
+                raise ValueError(f"sensor_noise amplitudes must be >= 0 and dropout in [0, 1], got {n}")
+            self._noise = (n["distance"], n["speed"], n["dropout"])
         missing = {"speed", "distance", "collision", "arrival"} - set(c["reward"])
         if missing:
             raise ValueError(f"reward weights missing: {sorted(missing)}")
@@ -243,6 +260,9 @@ class CrosswalkEnv(AbstractEnv):
         gym.Env.reset(self, seed=seed)
         if seed is not None:
             self.action_space.seed(seed)
+            self._noise_rng = np.random.default_rng([seed, 7])  # its own stream: see the module doc
+        elif not hasattr(self, "_noise_rng"):
+            self._noise_rng = np.random.default_rng()
         if options and "config" in options:
             self.configure(options["config"])
         self.update_metadata()
@@ -333,8 +353,24 @@ class CrosswalkEnv(AbstractEnv):
             now = [d_car, float(ped.remaining), float(car.speed), float(ped.speed), float(self.light.code)]
         else:
             now = [d_car, UNSEEN, float(car.speed), UNSEEN, UNSEEN]
+        self._true = now
+        if self._noise is not None:
+            now = self._measured(now)
         self._prev = now if first else self._now
         self._now = now
+
+    def _measured(self, true: list[float]) -> list[float]:
+        """The sensors' reading of the true values: bounded uniform noise, clipped at 0, dropouts."""
+        dist, speed, dropout = self._noise  # type: ignore[misc]
+        u = self._noise_rng.uniform(-1.0, 1.0, size=4)
+        lost = self._noise_rng.random() < dropout  # drawn every step: the stream stays aligned
+        out = list(true)
+        out[0] = max(true[0] + dist * float(u[0]), 0.0)
+        out[2] = max(true[2] + speed * float(u[2]), 0.0)
+        if true[1] != UNSEEN:
+            out[1] = UNSEEN if lost else max(true[1] + dist * float(u[1]), 0.0)
+            out[3] = UNSEEN if lost else max(true[3] + speed * float(u[3]), 0.0)
+        return out
 
     # ----------------------------------------------------------------- highway-env hooks
     def _reward(self, action: int | None) -> float:
@@ -361,6 +397,7 @@ class CrosswalkEnv(AbstractEnv):
                 "light": LIGHT_NAMES[light_code + 1],
             },
             "true_mode": self.mode.name,
+            "true_values": dict(zip(OBS_NAMES[:5], self._true)),
             "collision": self.collision,
             "arrived": self.arrived,
             "cost": 1.0 if self.collision else 0.0,

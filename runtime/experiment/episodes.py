@@ -50,9 +50,10 @@ def _make_agent(spec: EpisodeSpec, rules: Path):
 def _make_env(spec: EpisodeSpec):
     from runtime.envs import get_env
 
+    config = {} if spec.noise is None else {"sensor_noise": dict(zip(("distance", "speed", "dropout"), spec.noise))}
     if spec.chain is None:
-        return get_env(spec.env).make(spec.task, spec.scenario)
-    return get_env(spec.env).make(spec.task, spec.chain.initial, **spec.chain.env_config())
+        return get_env(spec.env).make(spec.task, spec.scenario, **config)
+    return get_env(spec.env).make(spec.task, spec.chain.initial, **spec.chain.env_config(), **config)
 
 
 def run_chunk(chunk: list[EpisodeSpec], rules: str | None = None) -> list[dict[str, Any]]:

@@ -31,6 +31,7 @@ class EpisodeSpec:
     chain: ModeChain | None = None  # the mode chain of a non-stationary scenario
     policy: str | None = None  # meta-policy file [default: the env's shipped one]
     data: str | None = None  # D_z file [default: the env's shipped one]
+    noise: tuple[float, float, float] | None = None  # sensor noise: distance m, speed m/s, dropout p
 
 
 @dataclass(frozen=True)
@@ -44,6 +45,7 @@ class Plan:
     chains: tuple[ModeChain, ...] = ()  # non-stationary scenarios, after the stationary ones
     policy: str | None = None
     data: str | None = None
+    noise: tuple[float, float, float] | None = None  # the env's sensor_noise (distance, speed, dropout)
 
     @property
     def all_scenarios(self) -> tuple[str, ...]:
@@ -66,7 +68,7 @@ class Plan:
                         specs.append(
                             EpisodeSpec(
                                 scenario, task, method, i, int(env_seeds[i]), int(agent_seeds[i]), self.env,
-                                chains.get(scenario), self.policy, self.data,
+                                chains.get(scenario), self.policy, self.data, self.noise,
                             )  # fmt: skip
                         )
         return specs

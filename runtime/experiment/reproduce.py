@@ -57,6 +57,7 @@ def reproduce(plan: Plan, backend: Backend, out: Path, rules: str | None, consol
         "env": plan.env,
         "episodes_per_cell": plan.episodes,
         "mode_chains": {c.name: {"initial": c.initial, "modes": list(c.modes), "matrix": [list(r) for r in c.matrix]} for c in plan.chains},
+        "sensor_noise": None if plan.noise is None else dict(zip(("distance", "speed", "dropout"), plan.noise)),
         "policy": plan.policy,
         "data": plan.data,
         "backend": backend.label,
