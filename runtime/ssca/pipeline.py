@@ -516,7 +516,12 @@ def _provenance(
             f"  estimated risk {est.unsafe}/{est.rollouts} = {est.mean_unsafe:.3f} (start states colliding within K); "
             f"upper bound {est.ucb:.4f} at {a.confidence:.0%} confidence (Clopper-Pearson) {bound} epsilon {a.epsilon}",
         ]
-        if not a.met:
+        if not a.met and est.ucb <= a.epsilon:  # a merged run: the pooled counts pass, a cell alone did not
+            lines.append(
+                "  the pooled estimate is within the bound, but not every merged cell had a set within it "
+                "alone: the fallback, as before SSCA"
+            )
+        elif not a.met:
             lines.append("  no set met the bound: the fallback, as before SSCA")
     return tuple(lines)
 

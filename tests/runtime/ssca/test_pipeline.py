@@ -165,3 +165,13 @@ def test_exploration_keeps_only_wanted_states_as_real_snapshots(learned):
     # the synthesis ran its sweeps and says whether they reached a fixed point
     assert report.sweeps >= 1 and isinstance(report.fixed_point, bool)
     assert any(c.old_rule == "walking_committed" for c in report.cells)
+
+
+def test_provenance_never_says_within_the_bound_and_no_set_met_it(learned):
+    """A merged run's pooled estimate may pass while one of its cells alone did not: say that."""
+    _, _, report, _ = learned
+    if report.candidate is None:
+        return
+    for rule in report.candidate.rules:
+        text = "\n".join(rule.provenance)
+        assert not ("<= epsilon" in text and "no set met the bound" in text), text
