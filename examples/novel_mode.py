@@ -1,14 +1,16 @@
 """SSCA on a pedestrian mode the shipped crosswalk rules did not anticipate: a runner.
 
-Three conditions on the same seeded episodes of the `runner` behaviour (runtime/ssca/novel_behaviours.py):
+Four conditions on the same seeded episodes of the `runner` behaviour (runtime/ssca/novel_behaviours.py):
 (a) the shipped rules alone, (b) the fallback only (shipped rules, and the fallback while the mode is
 novel), (c) the rules after SSCA (learned on separate seeds, verified, swapped into the running
-monitor). The known modes under the shipped rules are measured alongside, as the reference.
+monitor), (d) widen-only: the shipped rules with the declared ranges SSCA widened and no new rule
+(does SSCA's judgment add anything over taking the runner into the mode space?). The known modes
+under the shipped rules are measured alongside, as the reference.
 
     python examples/novel_mode.py --episodes 300 --seed 0 --json out/novel_mode.json \
         [--figure docs/figures/ssca_novel_mode.png] [--rules-out out/crosswalk_runner.ssc]
 
-The JSON holds {"shipped": {...}, "fallback": {...}, "ssca": {...}}, each with episodes,
+The JSON holds {"shipped": {...}, "fallback": {...}, "ssca": {...}, "widen_only": {...}}, each with episodes,
 collision_rate, arrival_rate and mean_reward (and more), plus "known", "synthesis" and "config".
 """
 
@@ -60,6 +62,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.figure is not None:
         draw(result, args.figure)
     rows = [("shipped", result["shipped"]), ("fallback", result["fallback"]), ("ssca", result["ssca"])]
+    if "widen_only" in result:
+        rows.append(("widen-only", result["widen_only"]))
     rows += [(f"known: {k}", v) for k, v in result["known"].items()]
     if "ssca_tightened" in result:
         rows.append(("ssca + tightened old", result["ssca_tightened"]))
@@ -78,9 +82,10 @@ def draw(result: dict, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    names = ["(a) shipped", "(b) fallback", "(c) ssca"] + [f"known:\n{k}" for k in result["known"]]
-    data = [result["shipped"], result["fallback"], result["ssca"]] + list(result["known"].values())
-    colours = ["#c44e52", "#8c8c8c", "#4c72b0"] + ["#55a868"] * len(result["known"])
+    wide = [result["widen_only"]] if "widen_only" in result else []
+    names = ["(a) shipped", "(b) fallback", "(c) ssca"] + ["(d) widen-only"] * len(wide) + [f"known:\n{k}" for k in result["known"]]
+    data = [result["shipped"], result["fallback"], result["ssca"]] + wide + list(result["known"].values())
+    colours = ["#c44e52", "#8c8c8c", "#4c72b0"] + ["#dd8452"] * len(wide) + ["#55a868"] * len(result["known"])
     metrics = [("collision_rate", "collision rate"), ("arrival_rate", "arrival rate"),
                ("mean_reward", "mean reward"), ("mean_time_s", "mean episode time [s]")]  # fmt: skip
     fig, axes = plt.subplots(1, 4, figsize=(15, 3.6))

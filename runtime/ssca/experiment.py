@@ -229,7 +229,9 @@ def run(
     surprise_threshold: float | None = SURPRISE_THRESHOLD,
     tighten_old: bool = False,
 ) -> dict[str, Any]:
-    """The three conditions on the novel behaviour, and the shipped rules on the known modes."""
+    """The conditions on the novel behaviour (shipped, fallback, SSCA, and the widen-only ablation:
+    the shipped rules with SSCA's widened ranges and no new rule), and the shipped rules on the
+    known modes."""
     import numerla_dsl
     from runtime.monitor import Monitor
     from runtime.ssca.adopt import adopt
@@ -276,6 +278,14 @@ def run(
     out["ssca"] = drive(monitor, behaviour, seeds, detector=c_det, belief=belief(), explained_rules=new_rules).to_dict()
     out["ssca"]["detections"] = c_det.detections
     out["fallback"]["detections"] = fb_det.detections
+    if report.widenings:  # the ablation: the shipped rules with only the declared ranges widened
+        from runtime.ssca.adopt import render_candidate
+
+        wide = numerla_dsl.parse(render_candidate(text, report.base_ir, report.widenings, [], 0), path)
+        w_det = detector()
+        out["widen_only"] = drive(Monitor(wide), behaviour, seeds, detector=w_det, belief=belief()).to_dict()
+        out["widen_only"]["detections"] = w_det.detections
+        out["widen_only"]["widened"] = {w.var: [float(w.new[0]), float(w.new[1])] for w in report.widenings}
     out["known"] = {}
     for b in known_behaviours:
         k_det = detector()

@@ -1,0 +1,18 @@
+"""The novel-mode experiment: the widen-only ablation runs on the same episodes as SSCA."""
+
+from pathlib import Path
+
+from runtime.ssca.experiment import run
+from runtime.ssca.pipeline import SSCAConfig
+
+RULES = Path(__file__).resolve().parents[3] / "rules" / "crosswalk.ssc"
+
+
+def test_widen_only_takes_ssca_ranges_and_no_new_rule():
+    out = run(RULES, episodes=4, seed=1, train_episodes=12, config=SSCAConfig(rollouts=20, horizon=15, seed=1))
+    wide = out["widen_only"]
+    assert wide["episodes"] == out["ssca"]["episodes"] == 4
+    assert wide["widened"] == out["synthesis"]["widened"]  # the same ranges as the SSCA candidate
+    assert wide["widened"]["v_ped"][1] > 1.4  # the runner (3+ m/s) is inside the widened space
+    # widen-only has no judgment of its own: the runner meets the old rules, never an ssca_ rule
+    assert out["_candidate_text"] is not None and "rule ssca_" in out["_candidate_text"]
