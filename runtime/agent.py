@@ -70,7 +70,7 @@ from typing import Any, Literal, Mapping, Sequence
 import numpy as np
 
 from runtime.cola.belief import Belief
-from runtime.cola.clo import CLOConfig, CLOResult, LinearHeadModel, clo_step
+from runtime.cola.clo import CLOConfig, CLOResult, LinearHeadModel, MLPModel, clo_step
 from runtime.cola.constraints import action_control, dz_masks, dz_rule_columns, env_order, to_env_mask
 from runtime.cola.offline_data import DEFAULT_DATA_PATH, OfflineData
 from runtime.cola.policy import DEFAULT_POLICY_PATH, NumpyPolicy, log_softmax, policy_fingerprint
@@ -100,6 +100,7 @@ class AgentConfig:
     belief_floor: float = 1e-3
     greedy: bool = False  # act by argmax instead of sampling
     estimator: Literal["per_decision", "trajectory"] = "per_decision"
+    adapt: Literal["head", "network"] = "head"  # what CLO adapts: the last layer, or every weight
 
     def __post_init__(self) -> None:
         for name in ("horizon", "samples", "adapt_every", "adapt_every_seen", "neighbours"):
@@ -107,6 +108,8 @@ class AgentConfig:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         if self.anchor not in ("meta", "current"):
             raise ValueError(f"anchor must be 'meta' or 'current', got {self.anchor!r}")
+        if self.adapt not in ("head", "network"):
+            raise ValueError(f"adapt must be 'head' or 'network', got {self.adapt!r}")
 
     def clo(self) -> CLOConfig:
         return CLOConfig(
@@ -170,7 +173,13 @@ class Agent:
             Path(policy_path) if policy_path else DEFAULT_POLICY_PATH,
             Path(data_path) if data_path else DEFAULT_DATA_PATH,
         )
-        self.theta = self.policy.head.ravel().astype(np.float32)  # the meta-policy's head (CLO's dtype)
+        self._shapes = tuple(w.shape for w in self.policy.weights)
+        if self.config.adapt == "network":  # every weight, in MLPModel's order
+            flat = [x for w, b in zip(self.policy.weights, self.policy.biases) for x in (w.ravel(), b)]
+            self.theta = np.concatenate([*flat, self.policy.head.ravel()]).astype(np.float32)
+            self._norm_obs = self.policy.normalise(self.data.obs).astype(np.float32)
+        else:
+            self.theta = self.policy.head.ravel().astype(np.float32)  # the meta-policy's head (CLO's dtype)
         self.params = self.theta.copy()  # the head in use, theta_t
         self.monitor = None
         self._order: np.ndarray | None = None
@@ -256,7 +265,7 @@ class Agent:
         frag = self.sampler.sample(obs, forecast.mean(axis=0), self.config.samples, self.rng)
         if self._dz_cols is not None:  # belief-bound rules: the constraints of step t+k use b_{t+k}
             frag.masks = self.forecast_masks(frag.rows, np.vstack([self.belief.probs, forecast[:-1]]))
-        model = LinearHeadModel(frag.features.reshape(-1, frag.features.shape[-1]), self.policy.head.shape[0])
+        model = self._model(frag)
         start = self.theta if self.config.anchor == "meta" else self.params
         result = clo_step(model, start, frag, self._clo)
         self.params = result.params
@@ -265,6 +274,12 @@ class Agent:
         self.kl_accepted += result.kl if result.accepted else 0.0
         self.last_result = result
         return result
+
+    def _model(self, frag: Any) -> LinearHeadModel | MLPModel:
+        n_actions = self.policy.head.shape[0]
+        if self.config.adapt == "network":
+            return MLPModel(self._norm_obs[frag.rows.ravel()], self._shapes, n_actions)
+        return LinearHeadModel(frag.features.reshape(-1, frag.features.shape[-1]), n_actions)
 
     def allowed(self, info: Mapping[str, Any] | None) -> np.ndarray | None:
         """The current mode's allowed env actions (NUMERLA), else None. A missing mode goes to the
@@ -278,6 +293,10 @@ class Agent:
         return to_env_mask(self.monitor.mask(mode), self._order)
 
     def action_probs(self, obs: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:
+        if self.config.adapt == "network":
+            x = self.policy.normalise(obs)[None].astype(np.float32)
+            logits = MLPModel(x, self._shapes, self.policy.head.shape[0]).logits(self.params)[0]
+            return np.exp(log_softmax(logits, mask))
         feats = self.policy.features(obs)
         return np.exp(log_softmax(feats @ self.params.reshape(self.policy.head.shape).T, mask))
 

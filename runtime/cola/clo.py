@@ -11,7 +11,8 @@ x = F^-1 g by conjugate gradient with Fisher-vector products F v (F is the Hessi
 theta' = theta), the largest step beta = sqrt(2 delta / x'Fx), then a backtracking line search that
 accepts the first step whose exact mean KL is <= delta and whose surrogate beats the start.
 
-What is adapted: the policy's last (linear) layer, on the frozen body features. Why: the body is the
+What is adapted (the agent's `adapt`): by default the policy's last (linear) layer, on the frozen
+body features (`LinearHeadModel`); `MLPModel` adapts the whole network. Why: the body is the
 representation meta-learned across modes, the head is where a mode changes the action preferences,
 and with a fixed body the features of every D_z state are precomputed once, so a CLO step at
 M=64, K=10 is a few small matrix products (well under the 5 ms budget) and the KL, its gradient and
@@ -122,6 +123,69 @@ class LinearHeadModel:
 
     def vjp(self, params: np.ndarray, u: np.ndarray) -> np.ndarray:
         return (u.T @ self.features).ravel()
+
+
+@dataclass
+class MLPModel:
+    """The whole tanh MLP as the adapted model (the paper adapts theta, not only a layer).
+
+    params = [W_1, b_1, ..., W_L, b_L, head] flattened (`flatten_policy`), inputs the normalised
+    states (N, 10); J v and J' u are the forward- and reverse-mode products of the network, written
+    out (two tanh layers: a few (N, 64) matrix products each), with the activations cached per
+    parameter vector, since CG calls them many times at one point. No torch: a single-state torch
+    forward costs more than the whole product here (see `runtime.cola.policy`).
+    """
+
+    inputs: np.ndarray  # (N, n_obs) normalised states
+    shapes: tuple[tuple[int, int], ...]  # (out, in) of each body layer
+    n_actions: int
+    _cache: tuple[np.ndarray, list[np.ndarray]] | None = field(default=None, repr=False)
+
+    def unpack(self, params: np.ndarray) -> tuple[list[np.ndarray], list[np.ndarray], np.ndarray]:
+        ws, bs, i = [], [], 0
+        for o, n in self.shapes:
+            ws.append(params[i : i + o * n].reshape(o, n))
+            i += o * n
+            bs.append(params[i : i + o])
+            i += o
+        head = params[i:].reshape(self.n_actions, self.shapes[-1][0] + 1)
+        return ws, bs, head
+
+    def _acts(self, params: np.ndarray) -> list[np.ndarray]:
+        if self._cache is not None and self._cache[0] is params:
+            return self._cache[1]
+        ws, bs, _ = self.unpack(params)
+        hs = [self.inputs]
+        for w, b in zip(ws, bs):
+            hs.append(np.tanh(hs[-1] @ w.T + b))
+        self._cache = (params, hs)
+        return hs
+
+    def logits(self, params: np.ndarray) -> np.ndarray:
+        h = self._acts(params)[-1]
+        head = self.unpack(params)[2]
+        return h @ head[:, :-1].T + head[:, -1]
+
+    def jvp(self, params: np.ndarray, v: np.ndarray) -> np.ndarray:
+        hs = self._acts(params)
+        ws, _, head = self.unpack(params)
+        dws, dbs, dhead = self.unpack(v)
+        dh = np.zeros_like(hs[0])
+        for l, (w, dw, db) in enumerate(zip(ws, dws, dbs)):
+            dh = (1.0 - hs[l + 1] ** 2) * (dh @ w.T + hs[l] @ dw.T + db)
+        return dh @ head[:, :-1].T + hs[-1] @ dhead[:, :-1].T + dhead[:, -1]
+
+    def vjp(self, params: np.ndarray, u: np.ndarray) -> np.ndarray:
+        hs = self._acts(params)
+        ws, _, head = self.unpack(params)
+        parts: list[np.ndarray] = [np.concatenate([u.T @ hs[-1], u.sum(axis=0)[:, None]], axis=1).ravel()]
+        g = u @ head[:, :-1]
+        for l in range(len(ws) - 1, -1, -1):
+            gz = g * (1.0 - hs[l + 1] ** 2)
+            parts.append(gz.sum(axis=0))
+            parts.append((gz.T @ hs[l]).ravel())
+            g = gz @ ws[l]
+        return np.concatenate(parts[::-1]).astype(params.dtype, copy=False)
 
 
 @dataclass

@@ -181,3 +181,24 @@ def test_set_transition_makes_the_belief_forecast_through_p_z() -> None:
     agent.reset(0)
     f = agent.belief.forecast(200)
     assert f[-1, jw] == pytest.approx(1 / 3, abs=1e-6)  # the chain's stationary distribution
+
+
+def test_network_adaptation_moves_the_body_and_keeps_the_trust_region() -> None:
+    agent = Agent("cola", adapt="network", delta=0.2)
+    theta = agent.theta.copy()
+    n_head = agent.policy.head.size
+    env = gym.make("numerla/Crosswalk-v0", config={"gap": 15, "behaviour": "jaywalking"})
+    obs, info = env.reset(seed=3)
+    agent.reset(3)
+    # At theta' = theta the network model gives the meta-policy's own probabilities.
+    np.testing.assert_allclose(agent.action_probs(obs), agent.policy.probs(obs), rtol=1e-4, atol=1e-6)
+    moved = False
+    for _ in range(40):
+        obs, _, term, trunc, info = env.step(agent.act(obs, info))
+        r = agent.last_result
+        if r is not None and r.accepted:
+            assert r.kl <= 0.2
+            moved |= bool(np.any(r.params[:-n_head] != theta[:-n_head]))  # a body weight changed
+        if term or trunc:
+            break
+    assert agent.accepted > 0 and moved

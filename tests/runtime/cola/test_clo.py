@@ -293,3 +293,50 @@ def test_clo_step_rejects_when_nothing_to_gain() -> None:
 def test_config_rejects_bad_knobs(kwargs) -> None:
     with pytest.raises(ValueError):
         CLOConfig(**kwargs)
+
+
+@settings(max_examples=10, deadline=None)
+@given(seed=st.integers(0, 10_000))
+def test_mlp_model_products_are_the_network_jacobian(seed: int) -> None:
+    """J v matches central differences of the logits, and J' u is its adjoint: <J v, u> = <v, J' u>."""
+    from runtime.cola.clo import MLPModel
+
+    rng = np.random.default_rng(seed)
+    shapes = ((5, 4), (3, 5))
+    model = MLPModel(rng.normal(size=(6, 4)), shapes, 7)
+    n = sum(o * i + o for o, i in shapes) + 7 * 4
+    p, v, u = rng.normal(size=n), rng.normal(size=n), rng.normal(size=(6, 7))
+    eps = 1e-6
+    num = (model.logits(p + eps * v) - model.logits(p - eps * v)) / (2 * eps)
+    np.testing.assert_allclose(model.jvp(p, v), num, rtol=1e-5, atol=1e-7)
+    assert abs(np.sum(model.jvp(p, v) * u) - model.vjp(p, u) @ v) < 1e-9 * (1 + abs(model.vjp(p, u) @ v))
+    # and the head block of the network is exactly the linear head model on the body features
+    ws, bs, head = model.unpack(p)
+    h = model.inputs
+    for w, b in zip(ws, bs):
+        h = np.tanh(h @ w.T + b)
+    lin = LinearHeadModel(np.concatenate([h, np.ones((6, 1))], axis=1), 7)
+    np.testing.assert_allclose(model.logits(p), lin.logits(head.ravel()), atol=1e-12)
+
+
+def test_clo_step_on_the_whole_network_raises_the_surrogate_within_the_region() -> None:
+    from runtime.cola.clo import MLPModel
+
+    rng = np.random.default_rng(5)
+    m, k = 32, 6
+    shapes = ((8, 4), (8, 8))
+    inputs = rng.normal(size=(m * k, 4))
+    n = sum(o * i + o for o, i in shapes) + 7 * 9
+    theta = 0.3 * rng.normal(size=n)
+    model = MLPModel(inputs, shapes, 7)
+    logp = log_softmax(model.logits(theta))
+    acts = np.array([rng.choice(7, p=np.exp(row)) for row in logp])
+    frag = Fragments(
+        features=inputs.reshape(m, k, 4), actions=acts.reshape(m, k),
+        behaviour_logp=logp[np.arange(m * k), acts].reshape(m, k),
+        rewards=(acts == 0).astype(float).reshape(m, k), valid=np.ones((m, k), dtype=bool),
+    )  # fmt: skip
+    res = clo_step(model, theta, frag, CLOConfig(delta=0.05))
+    b = _baseline(frag, "per_decision")
+    assert res.accepted and mean_kl(model, theta, res.params, frag) <= 0.05
+    assert surrogate(model, res.params, frag, b, "per_decision") > surrogate(model, theta, frag, b, "per_decision")
