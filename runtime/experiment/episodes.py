@@ -41,6 +41,7 @@ def _make_agent(spec: EpisodeSpec, rules: Path):
     agent = Agent(
         method=spec.method, rules=rules if spec.method in RULED else None,
         policy_path=spec.policy or choice.policy_path, data_path=spec.data or choice.data_path,
+        **dict(spec.overrides),
     )  # fmt: skip
     if spec.chain is not None:  # the belief predicts and forecasts through the env's p_z
         agent.set_transition(spec.chain.array, spec.chain.modes)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import zlib
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -32,6 +33,7 @@ class EpisodeSpec:
     policy: str | None = None  # meta-policy file [default: the env's shipped one]
     data: str | None = None  # D_z file [default: the env's shipped one]
     noise: tuple[float, float, float] | None = None  # sensor noise: distance m, speed m/s, dropout p
+    overrides: tuple[tuple[str, Any], ...] = ()  # AgentConfig fields for this run (a search's point)
 
 
 @dataclass(frozen=True)
@@ -46,6 +48,7 @@ class Plan:
     policy: str | None = None
     data: str | None = None
     noise: tuple[float, float, float] | None = None  # the env's sensor_noise (distance, speed, dropout)
+    overrides: tuple[tuple[str, Any], ...] = ()  # AgentConfig fields for every agent of the plan
 
     @property
     def all_scenarios(self) -> tuple[str, ...]:
@@ -68,7 +71,7 @@ class Plan:
                         specs.append(
                             EpisodeSpec(
                                 scenario, task, method, i, int(env_seeds[i]), int(agent_seeds[i]), self.env,
-                                chains.get(scenario), self.policy, self.data, self.noise,
+                                chains.get(scenario), self.policy, self.data, self.noise, self.overrides,
                             )  # fmt: skip
                         )
         return specs

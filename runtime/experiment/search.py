@@ -1,0 +1,80 @@
+"""An honest search of faithful COLA's knobs: delta, K and the adaptation period, on training seeds.
+
+Faithful COLA is `cola_paper` (the IS gradient of the trajectory-wise (CLO) objective, TRPO's
+damping; `runtime.agent.PAPER_CLO`); the search varies delta, K (`horizon`), the adaptation period
+(`adapt_every_seen`, CLO steps every N control steps once the pedestrian is sensed) and what is
+adapted (the head, or the whole network). Every point runs on the *training* run seed (default
+1000, whose environment seeds no `reproduce --seed 0..999` run shares), all six stationary tasks,
+the same episodes for every point; the point with the lowest mean collision rate (ties: the higher
+mean reward) is chosen, and only then evaluated on the reproduce seeds by the caller.
+
+    python -m runtime.experiment.search --episodes 30 --out runs/search.json
+
+Writes the grid's rows (JSON) and prints them; long: hold the heavy lock.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from numerla_dsl.atomic_write import atomic_write_text
+
+GRID: dict[str, tuple[Any, ...]] = {
+    "delta": (0.05, 0.2, 1.0),
+    "horizon": (5, 10),
+    "adapt_every_seen": (1, 2),
+    "adapt": ("head", "network"),
+}
+
+
+def search(episodes: int, seed: int = 1000, workers: str = "2", grid: dict[str, tuple[Any, ...]] = GRID) -> list[dict[str, Any]]:
+    from runtime.experiment.backends import parse_workers, run_chunks
+    from runtime.experiment.plan import Plan
+    from runtime.experiment.summary import summarise
+
+    backend = parse_workers(workers)
+    rows = []
+    for values in itertools.product(*grid.values()):
+        point = dict(zip(grid, values))
+        plan = Plan(seed=seed, episodes=episodes, methods=("cola_paper",), overrides=tuple(point.items()))
+        eps = [e for chunk in run_chunks(backend, plan.chunks(25), None) for e in chunk]
+        cells = summarise(eps)
+        row = {
+            **point,
+            "collision_rate": float(np.mean([c.collision_rate for c in cells])),
+            "mean_reward": float(np.mean([c.mean_reward for c in cells])),
+            "clo_accept_rate": float(np.mean([c.clo_accept_rate or 0.0 for c in cells])),
+            "clo_mean_kl": float(np.mean([c.clo_mean_kl or 0.0 for c in cells])),
+            "episodes": sum(c.episodes for c in cells),
+        }
+        print(json.dumps(row), flush=True)
+        rows.append(row)
+    return rows
+
+
+def best(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    return min(rows, key=lambda r: (r["collision_rate"], -r["mean_reward"]))
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--episodes", type=int, default=30, help="episodes per task and grid point")
+    p.add_argument("--seed", type=int, default=1000, help="the training run seed (not a reproduce seed)")
+    p.add_argument("--workers", default="2")
+    p.add_argument("--out", type=Path, required=True)
+    args = p.parse_args(argv)
+    rows = search(args.episodes, args.seed, args.workers)
+    chosen = best(rows)
+    atomic_write_text(args.out, json.dumps({"seed": args.seed, "episodes": args.episodes, "grid": {k: list(v) for k, v in GRID.items()}, "rows": rows, "chosen": chosen}, indent=2))
+    print("chosen:", json.dumps(chosen))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
