@@ -33,7 +33,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "diff": ("numerla_dsl.cli", "Where two rule files allow different actions (a Z3 equivalence check), with a witness for"),
     "conform": ("runtime.cli.conform", "Drive the environment and check every observed transition against the declared dynamics."),
     "bench": ("runtime.cli.bench", "Measure the hot paths; print each figure with the ratio to its in-run baseline."),
-    "reproduce": ("runtime.cli.reproduce", "RL vs COLA vs NUMERLA on the crosswalk: tables, figures, results.json and CSV."),
+    "reproduce": ("runtime.cli.reproduce", "RL, the ablations, COLA and NUMERLA on the crosswalk: tables, figures, results.json and CSV."),
     "train": ("runtime.cli.train", "Train the meta-policy theta = argmax E_z J_z(theta) with PPO; writes the weights and a learning curve."),
     "collect": ("runtime.cli.collect", "Run the meta-policy on every known mode and gap and store D_z with behaviour log-probabilities."),
     "replay": ("runtime.cli.replay", "Re-decide every logged mode with RULES; report every disagreement with the log."),
