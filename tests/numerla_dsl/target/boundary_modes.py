@@ -100,7 +100,8 @@ def assert_same_as_batch(got: np.ndarray, rs: Ruleset, X: np.ndarray, what: str,
         mode = {v.name: X[i, p] for p, v in enumerate(rs.ir.mode)}
         raise AssertionError(
             f"{what}: {int(bad.sum())} of {len(X)} modes differ; first: mode {mode!r} ({X[i].tolist()!r}):"
-            f" {what} {got[i]!r}; decide_batch rule {b.rule_index[i]}, reason {b.reason_index[i]},"
+            f" {what} rule {got['rule'][i]}, reason {got['reason'][i]}, bad column {got['bad_column'][i]},"
+            f" masks { {k: got['masks'][k][i].tolist() for k in b.masks} }; decide_batch rule {b.rule_index[i]}, reason {b.reason_index[i]},"
             f" bad column {b.bad_column[i]}, masks { {k: m[i].tolist() for k, m in b.masks.items()} }"
         )
 
