@@ -7,12 +7,18 @@ One event per line, flushed as it is written so that a crash loses at most the l
      "reason_code": CODE | null, "allowed": {CONTROL: [CHOICES...] | {"lo": LO, "hi": HI}},
      "proposed": {CONTROL: VALUE}, "applied": {CONTROL: VALUE}, "intervened": BOOL}          # the last three on "filter" only
 
-Non-finite mode values are written as the JSON extensions `NaN` / `Infinity` (Python's `json`
-reads them back), because a NaN input is exactly what an audit must be able to replay.
+Every line is strict JSON (RFC 8259: any JSON reader takes it). A non-finite number (a NaN or
+infinite mode value, which is exactly what an audit must be able to replay) is written as `null`,
+and the event's `"nonfinite"` object says what it was: `{"mode.gap": "nan"}` ("nan", "inf",
+"-inf"; the key is the value's path in the event). A clamped mode value (`Monitor(clamp=...)`) is
+listed in `"clamped"`: `["clamped gap 250 -> 150"]`; the logged mode is the one decided (clamped),
+so a replay re-decides what the monitor decided.
 
 `replay(log, ruleset)` re-decides every logged mode with another rule version and lists every
 disagreement: a different deciding rule or source, or a different allowed set. It is the check of a
-new rule version against recorded driving (`numerla replay LOG RULES`).
+new rule version against recorded driving (`numerla replay LOG RULES`). A log of another ruleset
+(its events name a different ruleset) or of other mode variables is refused with `ReplayMismatch`
+(`--force` replays it anyway): hundreds of "disagreements" would hide the real cause.
 """
 
 from __future__ import annotations
@@ -65,6 +71,9 @@ class AuditLog:
             "reason_code": d.reason_code,
             "allowed": allowed,
         }
+        clamped = getattr(assessment, "clamped", ())
+        if clamped:
+            event["clamped"] = list(clamped)
         if record is not None:
             proposed, applied = record.proposed_value, record.applied_value
             if not isinstance(applied, dict):  # a scalar is about the main control
@@ -77,7 +86,11 @@ class AuditLog:
     def write_event(self, event: dict[str, Any]) -> None:
         if self._fh is None:
             raise ValueError(f"audit log {self.path} is closed")
-        self._fh.write(json.dumps(event, separators=(",", ":"), default=repr) + "\n")
+        nonfinite: dict[str, str] = {}
+        event = _strict(event, "", nonfinite)
+        if nonfinite:
+            event["nonfinite"] = nonfinite
+        self._fh.write(json.dumps(event, separators=(",", ":"), default=repr, allow_nan=False) + "\n")
         self._fh.flush()
         if self._fsync:
             os.fsync(self._fh.fileno())
@@ -92,6 +105,35 @@ class AuditLog:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _strict(v: Any, path: str, nonfinite: dict[str, str]) -> Any:
+    """`v` with every non-finite float replaced by None, its path and kind noted in `nonfinite`."""
+    if isinstance(v, float) and not math.isfinite(v):
+        nonfinite[path] = "nan" if v != v else ("inf" if v > 0 else "-inf")
+        return None
+    if isinstance(v, dict):
+        return {k: _strict(x, f"{path}.{k}" if path else str(k), nonfinite) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_strict(x, f"{path}.{i}", nonfinite) for i, x in enumerate(v)]
+    return v
+
+
+def _restored_mode(event: dict[str, Any]) -> dict[str, Any] | None:
+    """The logged mode with its non-finite values put back (see `nonfinite`)."""
+    mode = event["mode"]
+    notes = event.get("nonfinite")
+    if mode is None or not isinstance(notes, dict):
+        return mode
+    mode = dict(mode)
+    for key, what in notes.items():
+        if isinstance(key, str) and key.startswith("mode.") and what in ("nan", "inf", "-inf"):
+            mode[key[len("mode."):]] = float(what)
+    return mode
+
+
+class ReplayMismatch(ValueError):
+    """The log was written for another ruleset or other mode variables."""
 
 
 def _plain(v: Any) -> Any:
@@ -170,10 +212,46 @@ def read_events(path: str | os.PathLike[str]) -> Iterator[tuple[int, dict[str, A
             yield n, event, None
 
 
-def replay(path: str | os.PathLike[str], ruleset: "Ruleset") -> ReplayReport:
-    """Re-decide every logged mode with `ruleset`; report each disagreement and each bad line."""
+def check_compatible(path: str | os.PathLike[str], ruleset: "Ruleset") -> None:
+    """Raise `ReplayMismatch` if the log's events name another ruleset, or its modes use variables
+    the rule file does not declare (or lack some it declares)."""
+    names = set(ruleset.mode_names)
+    fits, first_misfit = 0, None
+    for n, event, error in read_events(path):
+        if error is not None or event is None:
+            continue
+        logged = event.get("ruleset")
+        if isinstance(logged, str) and logged != ruleset.ir.name:
+            raise ReplayMismatch(
+                f"{path}:{n}: the log was written by ruleset {logged!r}, not {ruleset.ir.name!r}; "
+                "replay it with that ruleset's rule file (or --force to compare anyway)"
+            )
+        mode = event["mode"]
+        if not isinstance(mode, dict) or not mode:
+            continue
+        if set(mode) <= names:  # a mode may lack a variable (a feature failed at that step)
+            fits += 1
+        elif first_misfit is None:
+            first_misfit = (n, sorted(set(mode) - names), sorted(names - set(mode)))
+    # one odd step (an unknown key passed once) is data; a log none of whose modes fit is not
+    if first_misfit is not None and not fits:
+        n, extra, missing = first_misfit
+        what = "; ".join(p for p in (f"not in the rule file: {', '.join(extra)}",
+                                     f"not in the log: {', '.join(missing)}" if missing else "") if p)
+        raise ReplayMismatch(
+            f"{path}:{n}: the log's mode variables differ from the rule file's ({what}); "
+            "replay with the rule file the log was recorded with (or --force to compare anyway)"
+        )
+
+
+def replay(path: str | os.PathLike[str], ruleset: "Ruleset", force: bool = False) -> ReplayReport:
+    """Re-decide every logged mode with `ruleset`; report each disagreement and each bad line.
+
+    Raises `ReplayMismatch` for a log of another ruleset or variable set, unless `force`."""
     from runtime.monitor import Monitor, _allowed_sets
 
+    if not force:
+        check_compatible(path, ruleset)
     monitor = Monitor(ruleset)
     state = monitor._state
     report = ReplayReport()
@@ -182,7 +260,7 @@ def replay(path: str | os.PathLike[str], ruleset: "Ruleset") -> ReplayReport:
         if error is not None or event is None:
             report.errors.append(LineError(n, error or "unreadable"))
             continue
-        mode = event["mode"]
+        mode = _restored_mode(event)
         if mode is None:
             report.skipped += 1
             continue

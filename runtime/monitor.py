@@ -29,6 +29,22 @@ sets of its modes with weight >= eps, or the most probable mode's set where that
 Wrappers that decide once per step and filter later use `assess` / `assess_from` and `enforce`
 (`SafetyShield` does); `decide`, `mask` and `filter` are those two halves in one call.
 
+Env units (`units={control: (scale, offset)}`): the env's value of a control is
+`scale * rule_value + offset` (highway-env's `ContinuousAction` takes an acceleration in [-1, 1]
+for [-5, 5] m/s^2: `units={"accel": (0.2, 0.0)}`). `filter` then takes and returns env units,
+`interval` gives the allowed interval in env units, and the record keeps both (`proposed` /
+`applied` in env units, `*_value` in the rule file's).
+
+Saturation (`clamp=("gap", ...)`, opt-in per real mode variable): a finite value outside the
+declared range is moved to the nearest end before deciding, and the step records it
+(`Assessment.clamped`, `FilterRecord.clamped`, the audit log, `stats.clamped`): "clamped gap 250
+-> 150". Clamp where the range is a sensor's range (a lead car beyond the sensing distance is as
+far as the rules need to know); never where out of range means something is wrong. NaN and
+infinities are never clamped: they stay fail-safe.
+
+Configuration errors warn once (`RuntimeWarning`, naming the fix): a feature function that
+raises, a mode variable missing from the mode, an argument that is not a mode.
+
 Concurrency: everything that depends on the rule version lives in one immutable `_Compiled`
 object. Each public call reads `self._state` exactly once, so `swap` (a single reference
 assignment) takes effect between two calls and never half-way through one.
@@ -39,6 +55,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import warnings
 from collections import Counter, deque
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -80,6 +97,7 @@ class FilterRecord:
     applied: Any
     proposed_value: Any
     applied_value: Any
+    clamped: tuple[str, ...] = ()  # mode values saturated before deciding (Monitor(clamp=...))
 
     def to_dict(self) -> dict[str, Any]:
         return {f.name: _jsonable(getattr(self, f.name)) for f in dataclasses.fields(self)}
@@ -102,6 +120,7 @@ class Assessment:
     decision: "Decision"
     mode: dict[str, Any] | None
     step: int
+    clamped: tuple[str, ...] = ()  # "clamped gap 250 -> 150" for each saturated value
 
 
 @dataclass
@@ -116,6 +135,7 @@ class MonitorStats:
     fallbacks: int = 0
     fallback_reasons: Counter[str] = field(default_factory=Counter)
     audit_errors: int = 0  # audit events that could not be written
+    clamped: Counter[str] = field(default_factory=Counter)  # saturated values per mode variable
 
     def as_dict(self) -> dict[str, Any]:
         return {
@@ -126,6 +146,7 @@ class MonitorStats:
             "fallbacks": self.fallbacks,
             "fallback_reasons": dict(self.fallback_reasons),
             "audit_errors": self.audit_errors,
+            "clamped": dict(self.clamped),
         }
 
 
@@ -145,6 +166,8 @@ class _Compiled:
     nearest: Mapping[str, tuple[tuple[int, ...], ...]] = field(default_factory=dict)
     """discrete control -> for each proposal index, every index by replacement preference"""
     checked: dict[int, "Decision"] = field(default_factory=dict)  # id -> decisions already checked
+    clamp: Mapping[str, tuple[int, float, float]] = field(default_factory=dict)  # name -> (column, lo, hi)
+    units: Mapping[str, tuple[float, float]] = field(default_factory=dict)  # control -> (scale, offset)
 
 
 class Monitor:
@@ -157,11 +180,18 @@ class Monitor:
         audit: "AuditLog | str | os.PathLike[str] | None" = None,
         action: str | None = None,
         max_novel: int = 10_000,
+        clamp: "Sequence[str]" = (),
+        units: Mapping[str, tuple[float, float]] | None = None,
     ) -> None:
         """`features` maps the argument of `decide`/`mask`/`filter` to a mode (when None, the
         argument is the mode). `action` names the control a scalar action is about (default: the
-        first `action` control). `audit` is an `AuditLog` or a path to append JSONL events to."""
-        self._state = _compile(ruleset, action)
+        first `action` control). `audit` is an `AuditLog` or a path to append JSONL events to.
+        `clamp` names real mode variables to saturate into their declared range; `units` maps a
+        control to (scale, offset) with env value = scale * rule value + offset (module doc)."""
+        self._clamp_names = tuple(clamp)
+        self._units = dict(units or {})
+        self._state = _compile(ruleset, action, self._clamp_names, self._units)
+        self._warned: set[str] = set()
         self.features = features
         if audit is not None and not hasattr(audit, "write"):
             from runtime.audit import AuditLog
@@ -179,12 +209,13 @@ class Monitor:
         features: Features | None = None,
         audit: "AuditLog | str | os.PathLike[str] | None" = None,
         action: str | None = None,
+        **options: Any,
     ) -> "Monitor":
         """Load and compile a rule file; raises `RulesetError` if it has errors (at start-up, not
-        in the control loop)."""
+        in the control loop). `options`: `clamp`, `units`, `max_novel` as for the constructor."""
         import numerla_dsl
 
-        return cls(numerla_dsl.load(path), features=features, audit=audit, action=action)
+        return cls(numerla_dsl.load(path), features=features, audit=audit, action=action, **options)
 
     def close(self) -> None:
         """Close the audit log, if any (the monitor keeps working without one)."""
@@ -279,13 +310,29 @@ class Monitor:
         record says what would have happened, without counting it as an intervention."""
         return self._enforce(self._state, assessment, action, probs, dry_run)
 
+    def interval(self, mode: Any, action: str | None = None) -> tuple[float, float, bool, bool]:
+        """The allowed interval of an interval control in env units: (lo, hi, lo_open, hi_open)
+        (the fallback's point when the decision is the fallback). Never raises for a bad mode."""
+        state = self._state
+        name = action or state.action
+        if name in state.choices:
+            raise ValueError(f"{name!r} is a discrete control; use mask()")
+        a = self._assess(state, mode, self.features)
+        self._log_decision(a)
+        lo, hi = a.decision.intervals[name]
+        lo_open, hi_open = _opens(a.decision, name)
+        scale, offset = state.units.get(name, (1.0, 0.0))
+        elo, ehi = scale * lo + offset, scale * hi + offset
+        return (elo, ehi, lo_open, hi_open) if scale > 0 else (ehi, elo, hi_open, lo_open)
+
     def fallback_action(self, action: str | None = None) -> Any:
         """The fallback of a control: its index for a discrete control, its value for an interval."""
         state = self._state
         name = action or state.action
         if name in state.choices:
             return state.fallback_index[name]
-        return state.fallback_values[name]
+        scale, offset = state.units.get(name, (1.0, 0.0))
+        return scale * state.fallback_values[name] + offset
 
     def prepare(self, forecast: Sequence[ForecastStep], eps: float = 1e-3) -> list["Decision"]:
         """The allowed sets the rules would impose at each of the next K steps.
@@ -315,7 +362,7 @@ class Monitor:
     def swap(self, ruleset: "Ruleset") -> None:
         """Adopt a new rule version; takes effect at the next call. Raises `ValueError` (at swap
         time, not in the loop) if the new version's controls differ from the current ones."""
-        new = _compile(ruleset, self._state.action)
+        new = _compile(ruleset, self._state.action, self._clamp_names, self._units)
         old = self._state
         if dict(new.choices) != dict(old.choices) or set(new.fallback_values) != set(old.fallback_values):
             raise ValueError(
@@ -340,6 +387,11 @@ class Monitor:
         reason = f"feature function failed: {type(exc).__name__}: {exc}"
         return self._count(Assessment(_fallback(state, reason, "features"), None, step))
 
+    def _warn_once(self, key: str, message: str) -> None:
+        if key not in self._warned:
+            self._warned.add(key)
+            warnings.warn(message, RuntimeWarning, stacklevel=4)
+
     def _decide_mode(self, state: _Compiled, mode: Any, step: int) -> Assessment:
         """The hot path: one compiled decision, checked, counted. Never raises."""
         try:
@@ -350,6 +402,11 @@ class Monitor:
             ):
                 d = _fallback(state, f"mode is a {type(mode).__name__}, not a mapping or vector", "error")
                 return self._count(Assessment(d, None, step))
+            clamped: tuple[str, ...] = ()
+            if state.clamp:
+                mode, clamped = _saturate(state, mode)
+                for note in clamped:
+                    self.stats.clamped[note.split(" ", 2)[1]] += 1
             d = state.ruleset.decide(mode)
             # Static allowed sets come back as the same Decision object every time: check each once.
             if state.checked.get(id(d)) is not d:
@@ -359,10 +416,11 @@ class Monitor:
                 d = checked
         except Exception as exc:  # any internal error: fall back, never raise into the loop
             d = _fallback(state, f"internal error: {type(exc).__name__}: {exc}", "error")
+            clamped = ()
         if d.source != "fallback" and self.audit is None:  # the common case, kept lean
             self.stats.decisions += 1
-            return Assessment(d, None, step)
-        return self._count(Assessment(d, _mode_dict(state, mode), step))
+            return Assessment(d, None, step, clamped)
+        return self._count(Assessment(d, _mode_dict(state, mode), step, clamped))
 
     def _count(self, a: Assessment) -> Assessment:
         d = a.decision
@@ -370,6 +428,20 @@ class Monitor:
         if d.source == "fallback":
             self.stats.fallbacks += 1
             self.stats.fallback_reasons[d.reason_code or "unknown"] += 1
+            code = d.reason_code
+            if code == "features":
+                self._warn_once("features", (
+                    f"numerla monitor: {d.reason}; every such step applies the fallback. Check the "
+                    "feature function (features=...); for highway-env bind features=HighwayFeatures(env) "
+                    "from runtime.highway_features."))
+            elif code == "missing":
+                self._warn_once(f"missing:{d.reason}", (
+                    f"numerla monitor: {d.reason}; every such step applies the fallback. Put it in the "
+                    "mode, or bind a feature function (features=...) that computes it."))
+            elif code == "error" and d.reason and "not a mapping or vector" in d.reason:
+                self._warn_once("not a mode", (
+                    f"numerla monitor: {d.reason}; the fallback applies. Pass a mode ({', '.join(self.mode_names)}) "
+                    "or bind features=... that maps your argument to one."))
         if d.out_of_space:
             self._novel.append(NovelCandidate(a.step, a.mode or {}, d.reason, d.reason_code))
         return a
@@ -384,7 +456,7 @@ class Monitor:
             if 0 <= action < len(mask) and mask[action]:  # allowed: the common case, kept lean
                 value = state.choices[name][action]
                 self.stats.filtered += 1
-                rec = FilterRecord(a.step, d.rule, d.source, d.reason, d.reason_code, False, True, action, action, value, value)
+                rec = FilterRecord(a.step, d.rule, d.source, d.reason, d.reason_code, False, True, action, action, value, value, a.clamped)
                 return action, rec
         try:
             if type(action) is dict or (type(action) is not int and isinstance(action, Mapping)):
@@ -403,7 +475,7 @@ class Monitor:
                 applied = state.fallback_index.get(state.action, state.fallback_values[state.action])
                 av = state.fallback_values[state.action]
             pv, intervened, allowed = None, True, False
-        rec = FilterRecord(a.step, d.rule, d.source, d.reason, d.reason_code, intervened, allowed, action, applied, pv, av)
+        rec = FilterRecord(a.step, d.rule, d.source, d.reason, d.reason_code, intervened, allowed, action, applied, pv, av, a.clamped)
         if dry_run:
             if self.audit is not None:
                 self._write(state, "observe", a, rec)
@@ -433,7 +505,8 @@ class Monitor:
 # ---------------------------------------------------------------------- compile-time helpers
 
 
-def _compile(ruleset: "Ruleset", action: str | None) -> _Compiled:
+def _compile(ruleset: "Ruleset", action: str | None, clamp: Sequence[str] = (),
+             units: Mapping[str, tuple[float, float]] | None = None) -> _Compiled:
     ir: RulesetIR = ruleset.ir
     choices: dict[str, tuple[Any, ...]] = {}
     numeric: dict[str, np.ndarray | None] = {}
@@ -477,8 +550,63 @@ def _compile(ruleset: "Ruleset", action: str | None) -> _Compiled:
             nearest[name] = tuple(tuple(range(n)) for _ in range(n))
         else:  # numeric: nearest in value, ties in declaration order
             nearest[name] = tuple(tuple(sorted(range(n), key=lambda j: (abs(vals[j] - vals[i]), j))) for i in range(n))
-    state = dataclasses.replace(state, nearest=nearest)
+    state = dataclasses.replace(state, nearest=nearest, clamp=_clamp_table(ir, clamp), units=_units_table(ir, units))
     return dataclasses.replace(state, fallback_decision=_fallback_template(state))
+
+
+def _clamp_table(ir: RulesetIR, names: Sequence[str]) -> dict[str, tuple[int, float, float]]:
+    """name -> (column, lo, hi) with lo / hi the floats nearest inside the declared range."""
+    from fractions import Fraction
+
+    out = {}
+    for name in names:
+        col = next((i for i, v in enumerate(ir.mode) if v.name == name), None)
+        if col is None or ir.mode[col].kind != "real":
+            real = [v.name for v in ir.mode if v.kind == "real"]
+            raise ValueError(f"clamp: {name!r} is not a real mode variable of {ir.name!r} ({', '.join(real)})")
+        v = ir.mode[col]
+        lo, hi = float(v.lo), float(v.hi)
+        if Fraction(lo) < v.lo:
+            lo = math.nextafter(lo, math.inf)
+        if Fraction(hi) > v.hi:
+            hi = math.nextafter(hi, -math.inf)
+        out[name] = (col, lo, hi)
+    return out
+
+
+def _units_table(ir: RulesetIR, units: Mapping[str, tuple[float, float]] | None) -> dict[str, tuple[float, float]]:
+    out = {}
+    for name, pair in (units or {}).items():
+        if name not in {c.name for c in ir.controls if isinstance(c, Interval)}:
+            raise ValueError(f"units: {name!r} is not an interval control of {ir.name!r}")
+        scale, offset = (float(x) for x in pair)
+        if not (math.isfinite(scale) and math.isfinite(offset)) or scale == 0:
+            raise ValueError(f"units: {name!r} needs a finite non-zero scale and a finite offset, not {pair!r}")
+        out[name] = (scale, offset)
+    return out
+
+
+def _saturate(state: _Compiled, mode: Any) -> tuple[Any, tuple[str, ...]]:
+    """The mode with the clamped variables' finite out-of-range values moved to the range ends."""
+    notes = []
+    is_map = isinstance(mode, Mapping)
+    if not is_map and not isinstance(mode, (list, tuple, np.ndarray)):
+        return mode, ()
+    out = dict(mode) if is_map else list(np.asarray(mode).tolist() if isinstance(mode, np.ndarray) else mode)
+    for name, (col, lo, hi) in state.clamp.items():
+        key: Any = name if is_map else col
+        if (is_map and name not in out) or (not is_map and col >= len(out)):
+            continue
+        v = out[key]
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+            continue
+        x = float(v)
+        if not math.isfinite(x) or lo <= x <= hi:
+            continue  # NaN and infinities stay fail-safe
+        y = lo if x < lo else hi
+        out[key] = y
+        notes.append(f"clamped {name} {x:g} -> {y:g}")
+    return (out if notes else mode), tuple(notes)
 
 
 def _fallback_template(state: _Compiled) -> "Decision":
@@ -577,19 +705,23 @@ def _allowed_sets(state: _Compiled, d: "Decision") -> dict[str, Any]:
 
 def _filter_one(state: _Compiled, d: "Decision", name: str, action: Any, probs: Any) -> tuple[Any, bool, Any, Any]:
     """(applied, proposal allowed?, proposed value, applied value) for one control."""
-    if name not in state.choices:  # interval: clip
+    if name not in state.choices:  # interval: clip (in rule units; env units through `units`)
         lo, hi = d.intervals[name]
         lo_open, hi_open = _opens(d, name)
         if lo_open:  # a strict end: the nearest float inside
             lo = math.nextafter(lo, math.inf)
         if hi_open:
             hi = math.nextafter(hi, -math.inf)
-        x = float(np.asarray(action, dtype=float).reshape(-1)[0])
+        raw = float(np.asarray(action, dtype=float).reshape(-1)[0])
+        scale, offset = state.units.get(name, (1.0, 0.0))
+        x = raw if name not in state.units else (raw - offset) / scale
         if math.isnan(x):
             y = min(max(state.fallback_values[name], lo), hi)
-            return y, False, x, y
+            return scale * y + offset, False, x, y
         y = min(max(x, lo), hi)
-        return y, y == x, x, y
+        if y == x:
+            return raw, True, x, y
+        return (y if name not in state.units else scale * y + offset), False, x, y
     vals = state.choices[name]
     mask = d.masks[name]
     idx = action if type(action) is int and 0 <= action < len(vals) else _as_index(action, len(vals))

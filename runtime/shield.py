@@ -21,6 +21,11 @@ and `eval()` switch the phase. An inactive shield still reports what it would ha
 
 `action_values` maps env action indices to rule-file choices when their orders differ (for the
 crosswalk: `runtime.crosswalk.env.ACTIONS`); by default env index i is the rule file's choice i.
+For a Box action space (a continuous control), the monitor's `units` map env values to rule-file
+units and back (`Monitor(..., units={"accel": (0.2, 0.0)})` for highway-env's ContinuousAction).
+
+Without a feature binding on an env whose info has no "mode" (highway-env's own envs), every
+step falls back and the monitor warns once, naming the fix (`features=HighwayFeatures(env)`).
 """
 
 from __future__ import annotations
@@ -48,6 +53,11 @@ class InfoMode:
         self.monitor = monitor
 
     def __call__(self, obs: Any, info: dict[str, Any]) -> dict[str, Any]:
+        if "mode" not in info:  # the env does not report its mode: say how to bind one
+            raise LookupError(
+                "the env's info has no 'mode'; bind the mode with SafetyShield(env, monitor, features=...), "
+                "for highway-env features=HighwayFeatures(env) (runtime.highway_features)"
+            )
         mode = info["mode"]
         names = self.monitor.mode_names
         if len(mode) == len(names):

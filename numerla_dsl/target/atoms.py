@@ -36,3 +36,45 @@ def columns(node: Node) -> set[int]:
     if kind == "abs":
         return columns(node[1])
     return set().union(*(columns(k) for k in node[1]))
+
+
+def poly_tree(expr: Any, pos: dict[str, int]) -> Node:
+    """(v2) The tree of an `ir.Poly`: monomials `coeff * f1 * f2 ...` (a factor is a variable or a
+    `min` / `max` / `abs` call of polynomials) plus the constant."""
+    terms: list[Node] = []
+    for m in expr.terms:
+        factors = [("const", Fraction(m.coeff))]
+        factors += [("var", pos[f]) if isinstance(f, str) else _call_tree(f, pos) for f in m.factors]
+        terms.append(("mul", factors))
+    terms.append(("const", Fraction(expr.const)))
+    return ("add", terms)
+
+
+def _call_tree(call: Any, pos: dict[str, int]) -> Node:
+    args = [poly_tree(a, pos) for a in call.args]
+    return ("abs", args[0]) if call.fn == "abs" else (call.fn, args)
+
+
+def c_float(expr: Any, var: Any, const: Any) -> str:
+    """A C double expression for an `ir.Poly` in the operation order of `nonlinear.py_code` (products
+    left to right from the coefficient, then the sum left to right, then the constant); `var(name)`
+    and `const(float)` give the C text of a variable and a constant. Calls use `nl_min` / `nl_max`
+    / `nl_abs`."""
+    parts = []
+    for m in expr.terms:
+        code = const(float(Fraction(m.coeff)))
+        for f in m.factors:
+            if isinstance(f, str):
+                code = f"({code} * {var(f)})"
+            else:
+                args = [c_float(a, var, const) for a in f.args]
+                call = f"nl_abs({args[0]})" if f.fn == "abs" else args[0]
+                for a in args[1:]:
+                    call = f"nl_{f.fn}({call}, {a})"
+                code = f"({code} * {call})"
+        parts.append(code)
+    parts.append(const(float(Fraction(expr.const))))
+    out = parts[0]
+    for p in parts[1:]:
+        out = f"({out} + {p})"
+    return out

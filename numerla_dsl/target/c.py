@@ -33,10 +33,9 @@ from typing import Any
 import numpy as np
 
 from numerla_dsl import ir as I
-from numerla_dsl.nonlinear import text as nonlinear_text
 from numerla_dsl.compiled import REASON_CODES, Ruleset, float_threshold
 from numerla_dsl.target import TargetError, refusal
-from numerla_dsl.target.atoms import row_tree
+from numerla_dsl.target.atoms import c_float, poly_tree, row_tree
 from numerla_dsl.target.c_exact import ExactC, runtime
 
 _C_KEYWORDS = frozenset(
@@ -85,7 +84,7 @@ class _Generator:
         self.path = path or rs.ir.source_path
         mags = {i: max(abs(v.lo), abs(v.hi)) for i, v in enumerate(self.ir.mode) if isinstance(v, I.RealVar)}
         self.exact = ExactC(prefix, mags)
-        self.row_funcs: dict[int, str] = {}
+        self.row_funcs: dict[Any, str] = {}
         self.functions: list[str] = []
         if not _IDENT.fullmatch(prefix):
             raise TargetError([refusal("SSC042", f"{prefix!r} is not a C identifier; pass another --prefix", path=self.path)])
@@ -137,18 +136,35 @@ class _Generator:
         lines += [f"    if (r > {eps}) return 1;", f"    if (r < -{eps}) return -1;", f"    return {exact_name}(x);", "}"]
         return "\n".join(lines)
 
+    def poly(self, pid: int) -> str:
+        """(v2) A polynomial / min-max-abs atom: float with its error bound, exact inside the band."""
+        atom = self.low.polys[pid]
+        name = self.row_funcs.get(("poly", pid))
+        if name is None:
+            name = self.row_funcs[("poly", pid)] = f"{self.P}_poly{pid}"
+            pos = {v.name: i for i, v in enumerate(self.ir.mode)}
+            exact_name = f"{self.P}_pexact{pid}"
+            self.functions.append(self.exact.function(exact_name, poly_tree(atom.expr, pos)))
+            lines = [f"static int {name}(const double *x)", "{"]
+            if atom.eps is None:  # magnitudes too large for a float path: always exact
+                lines.append(f"    return {exact_name}(x);")
+            else:
+                expr = c_float(atom.expr, lambda n: f"x[{pos[n]}]", hexf)
+                eps = hexf(float(atom.eps))
+                lines += [f"    double r = {expr};", f"    if (r > {eps}) return 1;", f"    if (r < -{eps}) return -1;",
+                          f"    return {exact_name}(x);"]
+            lines.append("}")
+            self.functions.append("\n".join(lines))
+        return f"({name}(x) {'>' if atom.strict else '>='} 0)"
+
     def tree(self, t: tuple) -> str:
         kind = t[0]
         if kind == "const":
             return "1" if t[1] else "0"
         if kind == "row":
             return self.row(t[1])
-        if kind == "poly":  # grammar v2: a product, power or min/max/abs (no exact C evaluation yet)
-            atom = self.low.polys[t[1]]
-            raise TargetError([refusal(
-                "SSC040", "the C target cannot express a polynomial or min/max/abs comparison "
-                f"(`{nonlinear_text(atom.expr)} {'>' if atom.strict else '>='} 0`) exactly yet; the Python "
-                "compiled function decides it exactly", None, self.path)])
+        if kind == "poly":
+            return self.poly(t[1])
         if kind == "enum":
             _, p, idx = t
             members = sorted(idx)
@@ -472,6 +488,13 @@ class _Generator:
         exact_rt = runtime(self.exact.used) if self.exact.used else ""
         if exact_rt:
             out += ["/* exact integer arithmetic for near-ties (numerla_dsl.target.c_exact) */", exact_rt, ""]
+        helpers = {
+            "nl_min": "static double nl_min(double a, double b) { return b < a ? b : a; }",
+            "nl_max": "static double nl_max(double a, double b) { return b > a ? b : a; }",
+            "nl_abs": "static double nl_abs(double a) { return a < 0.0 ? -a : a; }",
+        }
+        used = [h for name, h in helpers.items() if any(f"{name}(" in f for f in self.functions)]
+        out += used + ([""] if used else [])
         out += self.exact.constants
         if self.exact.constants:
             out.append("")

@@ -134,6 +134,7 @@ class _Generator:
         self.g = _Graph(self.onnx)
         self.rows: dict[int, str] = {}
         self.splits: dict[int, tuple[str, str]] = {}
+        self._owner: Any = None  # the rule being translated, for the position of a refusal
 
     def refuse(self, message: str, node: Any = None, rule: str | None = None) -> TargetError:
         return TargetError([refusal("SSC041", message, node, self.path, rule)])
@@ -211,6 +212,16 @@ class _Generator:
             return self.true if t[1] else self.false
         if kind == "row":
             return self.row(t[1])
+        if kind == "poly":  # (v2) products of inputs have no error-free float64 form here
+            from numerla_dsl.nonlinear import text
+
+            atom = self.low.polys[t[1]]
+            owner = self._owner
+            raise self.refuse(
+                f"the ONNX target cannot express `{text(atom.expr)} {'>' if atom.strict else '>='} 0` exactly: "
+                "a product of mode variables or a min/max/abs call; use --target c for this file",
+                owner, getattr(owner, "name", None),
+            )
         if kind == "enum":
             _, p, idx = t
             out = None
@@ -274,6 +285,7 @@ class _Generator:
         # 2. guards: the first rule that holds
         plan = g.op("Add", zeros_i, g.const(n_rules, np.int64))
         for k in reversed(range(n_rules)):
+            self._owner = ir.rules[k]
             plan = g.op("Where", self.tree(self.low.guards[k]), g.const(k, np.int64), plan)
         if self.low.otherwise is None:
             none = g.op("And", g.op("Equal", plan, g.const(n_rules, np.int64)), valid)
@@ -303,6 +315,7 @@ class _Generator:
             for k, p in enumerate(plans):
                 if p is None or static_empty[k] or not p.discrete[ctl.name].dynamic:
                     continue
+                self._owner = ir.rules[k] if k < n_rules else ir.otherwise
                 dynamic_plans.append(k)
                 at_k = g.op("Equal", plan, g.const(k, np.int64))
                 for choice, atoms in p.discrete[ctl.name].dynamic:

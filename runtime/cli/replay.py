@@ -1,7 +1,8 @@
 """`numerla replay LOG RULES`: re-decide a recorded audit log with a rule file.
 
 Exit codes: 0 no disagreement, 1 disagreements found, 2 bad input (an unreadable log or rule
-file, a rule file with errors, or malformed log lines; each bad line is reported with its number).
+file, a rule file with errors, malformed log lines, each reported with its number, or a log of
+another ruleset or variable set, unless `--force`).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ def register(app: typer.Typer) -> None:
         rules: Path = typer.Argument(..., help="The rule file to re-decide the log with."),
         fmt: str = typer.Option("text", "--format", help="Output format: text or json."),
         limit: int = typer.Option(50, "--limit", help="Show at most this many disagreements in the table."),
+        force: bool = typer.Option(False, "--force", help="Replay a log of another ruleset or variable set anyway."),
     ) -> None:
         """Re-decide every logged mode with RULES; report every disagreement with the log."""
         from rich.console import Console
@@ -37,10 +39,13 @@ def register(app: typer.Typer) -> None:
         if not log.is_file():
             err.print(f"error: cannot read audit log {log}: no such file", markup=False)
             raise typer.Exit(2)
-        from runtime.audit import replay
+        from runtime.audit import ReplayMismatch, replay
 
         try:
-            report = replay(log, ruleset)
+            report = replay(log, ruleset, force=force)
+        except ReplayMismatch as exc:
+            err.print(f"error: {exc}", markup=False)
+            raise typer.Exit(2)
         except OSError as exc:
             err.print(f"error: cannot read audit log {log}: {exc.strerror or exc}", markup=False)
             raise typer.Exit(2)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 
 import pytest
@@ -71,7 +70,7 @@ def test_events_are_flushed_as_they_happen(tmp_path: Path) -> None:
     assert event["allowed"] == {"throttle": [-1.0], "speed": {"lo": 0.0, "hi": 2.0}}
     nan_event = json.loads(lines[3])
     assert nan_event["source"] == "fallback" and nan_event["reason_code"] == "nan"
-    assert math.isnan(nan_event["mode"]["d"])
+    assert nan_event["mode"]["d"] is None and nan_event["nonfinite"] == {"mode.d": "nan"}  # strict JSON
 
 
 def test_log_is_append_only(tmp_path: Path) -> None:
@@ -170,3 +169,47 @@ def test_cli_bad_input_exits_2_without_a_traceback(tmp_path: Path, case: str) ->
         assert ":7: error:" in result.output
     if case == "broken_rules":
         assert "broken.ssc:" in result.output and "SSC001" in result.output
+
+
+def _strict_json(line: str) -> dict:
+    def refuse(token: str) -> None:
+        raise ValueError(f"not strict JSON: {token}")
+
+    return json.loads(line, parse_constant=refuse)
+
+
+def test_the_log_is_strict_json_with_null_and_a_reason_for_nan(tmp_path: Path) -> None:
+    log = record(tmp_path)
+    events = [_strict_json(line) for line in log.read_text().splitlines()]
+    nan_event = events[3]
+    assert nan_event["mode"]["d"] is None and nan_event["nonfinite"] == {"mode.d": "nan"}
+    assert nan_event["reason_code"] == "nan"
+    report = replay(log, numerla_dsl.parse(RULES))  # the NaN is put back: the same fallback
+    assert report.exit_code == 0 and report.compared == len(MODES) + 1
+
+
+def test_replay_refuses_a_log_of_another_ruleset_unless_forced(tmp_path: Path) -> None:
+    log = record(tmp_path)
+    other = RULES.replace("ruleset audited", "ruleset other")
+    from runtime.audit import ReplayMismatch
+
+    with pytest.raises(ReplayMismatch, match="written by ruleset 'audited', not 'other'"):
+        replay(log, numerla_dsl.parse(other))
+    renamed = RULES.replace("  d : real", "  dist : real").replace(" d < ", " dist < ")
+    with pytest.raises(ReplayMismatch, match="not in the rule file: d"):
+        replay(log, numerla_dsl.parse(renamed))
+    assert replay(log, numerla_dsl.parse(other), force=True).compared == len(MODES) + 1
+    path = write_rules(tmp_path, other, "other.ssc")
+    r = CliRunner().invoke(app, ["replay", str(log), str(path)])
+    assert r.exit_code == 2 and "written by ruleset 'audited'" in r.output and "--force" in r.output
+    r = CliRunner().invoke(app, ["replay", str(log), str(path), "--force"])
+    assert r.exit_code in (0, 1) and "decision(s) compared" in r.output
+
+
+def test_a_clamped_value_is_logged_with_its_note(tmp_path: Path) -> None:
+    log = tmp_path / "audit.jsonl"
+    m = Monitor(numerla_dsl.parse(RULES), audit=log, clamp=("d",))
+    m.filter({"d": 250.0, "light": "red"}, 0)
+    m.close()
+    (event,) = [_strict_json(line) for line in log.read_text().splitlines()]
+    assert event["clamped"] == ["clamped d 250 -> 100"] and event["mode"]["d"] == 100.0  # as decided

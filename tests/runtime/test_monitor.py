@@ -427,3 +427,52 @@ def test_from_file(tmp_path) -> None:
         bad = tmp_path / "bad.ssc"
         bad.write_text("ruleset broken\nmode {")
         Monitor.from_file(bad)
+
+
+# ---------------------------------------------------------------------- the sharp edges (issue 15)
+
+
+def test_clamp_is_opt_in_saturates_finite_values_and_records_why(ruleset: Ruleset) -> None:
+    far = {"d": 250.0, "v": 5.0, "light": "red"}
+    assert Monitor(ruleset).decide(far).reason_code == "out_of_range"  # the default stays fail-safe
+    m = Monitor(ruleset, clamp=("d",))
+    a = m.assess(far)
+    assert a.decision.rule == "squeeze" and a.clamped == ("clamped d 250 -> 100",)  # d >= 90
+    _, rec = m.filter(far, 1)
+    assert rec.clamped == ("clamped d 250 -> 100",) and m.stats.clamped["d"] == 2
+    assert m.decide([250.0, 5.0, 1.0]).rule == "squeeze"  # vectors too
+    for bad in (math.nan, math.inf):  # never clamped: NaN and infinities stay fail-safe
+        assert m.decide({**far, "d": bad}).source == "fallback"
+    with pytest.raises(ValueError, match="not a real mode variable"):
+        Monitor(ruleset, clamp=("light",))
+
+
+def test_units_map_env_values_of_an_interval_control_to_rule_units_and_back(ruleset: Ruleset) -> None:
+    # env value = 0.1 * rule value: the env's speed is in [0, 1] for the rule file's [0, 10]
+    m = Monitor(ruleset, action="speed", units={"speed": (0.1, 0.0)})
+    near = {"d": 5.0, "v": 5.0, "light": "red"}  # rule `near`: speed <= 5
+    applied, rec = m.filter(near, 0.9)
+    assert applied == pytest.approx(0.5) and rec.intervened
+    assert (rec.proposed, rec.proposed_value, rec.applied_value) == (0.9, pytest.approx(9.0), 5.0)
+    applied, rec = m.filter(near, 0.3)
+    assert applied == 0.3 and not rec.intervened
+    assert m.interval(near) == (0.0, 0.5, False, False)
+    assert m.fallback_action() == 0.0
+    with pytest.raises(ValueError, match="not an interval control"):
+        Monitor(ruleset, units={"throttle": (1.0, 0.0)})
+
+
+def test_a_missing_feature_warns_once_naming_the_variable_and_the_fix(ruleset: Ruleset) -> None:
+    m = Monitor(ruleset)
+    with pytest.warns(RuntimeWarning, match=r"'v' is missing.*features=") as caught:
+        for _ in range(5):
+            assert m.decide({"d": 50.0, "light": "red"}).reason_code == "missing"
+    assert len([w for w in caught if issubclass(w.category, RuntimeWarning)]) == 1
+
+
+def test_a_failing_feature_function_warns_once(ruleset: Ruleset) -> None:
+    m = Monitor(ruleset, features=lambda obs: obs["mode"])
+    with pytest.warns(RuntimeWarning, match="feature function failed.*HighwayFeatures") as caught:
+        for _ in range(3):
+            m.decide({"no": "mode"})
+    assert len(caught) == 1

@@ -280,3 +280,36 @@ def test_invalid_proposals_execute_an_allowed_action(ruleset, proposal) -> None:
     allowed = env_mask(ruleset, info["mode"])
     _, _, _, _, info = shield.step(proposal)
     assert allowed[info["shield"]["applied"]] and info["shield"]["intervened"]
+
+
+def test_highway_without_a_feature_binding_warns_once_naming_the_fix() -> None:
+    env = gym.make("highway-fast-v0")
+    shield = SafetyShield(env, Monitor.from_file("rules/highway.ssc"))  # forgot features=
+    with pytest.warns(RuntimeWarning, match=r"no 'mode'.*HighwayFeatures\(env\)") as caught:
+        shield.reset(seed=0)
+        for _ in range(3):
+            _, _, _, _, info = shield.step(1)
+            assert info["shield"]["source"] == "fallback"
+    assert len([w for w in caught if issubclass(w.category, RuntimeWarning)]) == 1
+    env.close()
+
+
+def test_a_continuous_highway_action_is_clipped_in_env_units() -> None:
+    from runtime.highway_features import HighwayFeatures
+
+    env = gym.make("highway-fast-v0", config={"action": {"type": "ContinuousAction", "lateral": False}})
+    monitor = Monitor.from_file("examples/highway_continuous.ssc", units={"accel": (0.2, 0.0)})
+    shield = SafetyShield(env, monitor, features=HighwayFeatures(env))
+    shield.reset(seed=0)
+    seen = set()
+    for _ in range(40):
+        d = shield._pending.decision
+        lo, hi = d.intervals["accel"]
+        _, _, terminated, truncated, info = shield.step(np.array([1.0], dtype=np.float32))
+        applied = float(np.asarray(info["shield"]["applied"]).reshape(-1)[0])
+        assert applied == pytest.approx(min(1.0, 0.2 * hi)) and applied >= 0.2 * lo - 1e-12  # env units
+        seen.add(d.rule)
+        if terminated or truncated:
+            break
+    assert seen & {"brake", "ease"}, seen  # the shield acted
+    env.close()
