@@ -110,10 +110,11 @@ SETTINGS = settings(max_examples=25, deadline=None, suppress_health_check=[Healt
 
 
 @SETTINGS
-@given(st.data())
-def test_random_rule_files_compile_to_c_that_decides_like_decide_batch(data: st.DataObject) -> None:
+@given(st.data(), st.booleans())
+def test_random_rule_files_compile_to_c_that_decides_like_decide_batch(data: st.DataObject, v2: bool) -> None:
+    """Random rule files, half of them with grammar v2's products, powers and min/max/abs."""
     _gcc()
-    gen = data.draw(rulesets())
+    gen = data.draw(rulesets(v2=v2))
     rs = Ruleset.from_ir(gen.ir)
     try:
         src = generate(rs, prefix="r")
@@ -158,3 +159,38 @@ def test_the_c_example_builds_with_make_and_decides_its_csv_like_python(tmp_path
         rule, reason, allowed = line.split(",")
         assert rule == (d.rule or d.source) and reason == (d.reason_code or "")
         assert [float(v) for v in allowed.split("|")] == values
+
+
+POLY_RULES = """
+ruleset poly
+mode {
+  v : real [0, 20]
+  d : real [-5, 80]
+  w : real [-3, 3]
+  light : {red, green}
+}
+action throttle : {1.0, 0.0, -1.0}
+rule stop: when d - 2.9 < v^2 / 16 and light == red allow throttle == -1.0
+rule wide: when abs(w) * v >= 1.5 and min(d, 3 * v) > 10 allow throttle <= 0
+rule box: when max(v * w, d / 3) < 2.25 allow throttle in {0.0, -1.0}
+otherwise allow *
+fallback throttle = -1.0
+"""
+
+
+def test_polynomial_and_min_max_abs_atoms_decide_exactly_in_c(tmp_path: Path) -> None:
+    """(v2) Products, powers and calls: float with the proven bound, exact integers in the band;
+    exact ties placed on purpose (v^2 / 16 = d - 2.9 on dyadic values, |w| v = 1.5, v w = 2.25)."""
+    _gcc()
+    rs = numerla_dsl.parse(POLY_RULES)
+    src = generate(rs)
+    lib = CLibrary(build(src, tmp_path), src)
+    rng = np.random.default_rng(0)
+    X = boundary_modes(rs, 300_000, seed=5)
+    n = 60_000
+    v = rng.integers(0, 81, n) / 4.0  # quarters: v^2 / 16 is exact
+    ties = np.stack([v, v * v / 16 + 2.9, np.where(v > 0, 1.5 / np.maximum(v, 0.25), 0.0), rng.integers(0, 2, n)], axis=1)
+    ties[: n // 2, 2] = np.where(v[: n // 2] > 0, 2.25 / np.maximum(v[: n // 2], 0.25), 0.0)
+    ties[:, 1] = np.where(rng.random(n) < 0.5, np.nextafter(ties[:, 1], rng.choice([-np.inf, np.inf], n)), ties[:, 1])
+    X = np.concatenate([X, ties])
+    assert_same_as_batch(lib.decide_batch(X), rs, X, "C (polynomial atoms)")
