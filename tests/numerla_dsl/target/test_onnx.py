@@ -43,6 +43,13 @@ def _run(model, X: np.ndarray) -> dict:
 @pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
 def test_onnxruntime_decides_100k_boundary_modes_bit_for_bit_like_decide_batch(path: Path) -> None:
     rs = numerla_dsl.load(path)
+    if any(True for _ in rs.lowered().polys) and path.stem != "highway":
+        # grammar v2's products / calls have no exact ONNX form here: refused at the rule, by name
+        with pytest.raises(TargetError) as exc:
+            generate(rs)
+        (d,) = exc.value.diagnostics
+        assert d.code == "SSC041" and "cannot express" in d.message and d.rule and d.line > 1
+        return
     model = generate(rs)
     X = boundary_modes(rs, 100_000, seed=7)
     assert_same_as_batch(_run(model, X), rs, X, f"ONNX ({path.name})")
@@ -101,3 +108,15 @@ def test_compile_target_onnx_writes_a_model_and_reports_refusals(tmp_path: Path)
     assert r.exit_code == 1 and "SSC041" in r.output and ":6:" in r.output
     r = CliRunner().invoke(app, ["compile", str(bad), "--target", "c", "-o", str(tmp_path / "c")])
     assert r.exit_code == 1 and "SSC040" in r.output
+
+
+def test_a_polynomial_atom_is_refused_naming_it_and_its_rule() -> None:
+    text = (
+        "ruleset r\nmode { v : real [0, 20]  d : real [0, 80] }\naction throttle : {1.0, -1.0}\n"
+        "rule far: when d > 50 allow *\nrule stop:\n  when d - 2.9 < v^2 / 16\n  allow throttle == -1.0\n"
+        "otherwise allow *\nfallback throttle = -1.0\n"
+    )
+    with pytest.raises(TargetError) as exc:
+        generate(numerla_dsl.parse(text, "r.ssc"))
+    (d,) = exc.value.diagnostics
+    assert (d.code, d.rule, d.line) == ("SSC041", "stop", 5) and "v" in d.message and "--target c" in d.message
