@@ -33,7 +33,11 @@ from tests.numerla_dsl.target.boundary_modes import (
 from tests.strategies import as_vector, modes, rulesets
 
 ROOT = Path(__file__).resolve().parents[3]
-SHIPPED = sorted((ROOT / "rules").glob("*.ssc"))
+SHIPPED = sorted((ROOT / "rules").rglob("*.ssc"))  # rules/exact/ too
+
+
+def _key(path: Path) -> str:
+    return "_".join(path.relative_to(ROOT / "rules").with_suffix("").parts)
 N_MODES = 1_000_000
 
 
@@ -50,14 +54,14 @@ def built(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[Ruleset, 
     out = {}
     for path in SHIPPED:
         rs = numerla_dsl.load(path)
-        src = generate(rs, prefix=path.stem)
-        out[path.stem] = (rs, CLibrary(build(src, folder, "gcc"), src))
+        src = generate(rs, prefix=_key(path))
+        out[_key(path)] = (rs, CLibrary(build(src, folder, "gcc"), src))
     return out
 
 
-@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
+@pytest.mark.parametrize("path", SHIPPED, ids=_key)
 def test_a_million_boundary_modes_decide_bit_for_bit_like_decide_batch(built, path: Path) -> None:
-    rs, lib = built[path.stem]
+    rs, lib = built[_key(path)]
     X = boundary_modes(rs, N_MODES, seed=len(path.stem))
     b = rs.decide_batch(X)
     assert_same_as_batch(lib.decide_batch(X), rs, X, f"C ({path.name})", b)
@@ -73,7 +77,7 @@ def test_every_shipped_file_compiles_cleanly_under_strict_flags(cc: str, tmp_pat
         pytest.skip("clang is not installed (only gcc is required)")
     for path in SHIPPED:
         rs = numerla_dsl.load(path)
-        src = generate(rs, prefix=path.stem)
+        src = generate(rs, prefix=_key(path))
         lib = CLibrary(build(src, tmp_path, cc, opt="-O1"), src)
         X = boundary_modes(rs, 20_000, seed=1)
         assert_same_as_batch(lib.decide_batch(X), rs, X, f"{cc} ({path.name})")
@@ -120,7 +124,7 @@ def test_random_rule_files_compile_to_c_that_decides_like_decide_batch(data: st.
         src = generate(rs, prefix="r")
     except TargetError as exc:  # a construct the C target refuses: it says which, with a position
         (d,) = exc.diagnostics
-        assert d.code == "SSC040" and "moves with the mode" in d.message
+        assert d.code == "SSC040" and ("moves with the mode" in d.message or "forbid" in d.message)
         event("refused: a moving interval bound")
         return
     event("compiled")

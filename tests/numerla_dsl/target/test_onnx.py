@@ -23,7 +23,11 @@ except ImportError:  # the [embed] extra is part of the [test] extra: CI has it,
 from numerla_dsl.target.onnx_graph import append_mask, generate  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[3]
-SHIPPED = sorted((ROOT / "rules").glob("*.ssc"))
+SHIPPED = sorted((ROOT / "rules").rglob("*.ssc"))  # rules/exact/ too
+
+
+def _key(path: Path) -> str:
+    return "_".join(path.relative_to(ROOT / "rules").with_suffix("").parts)
 
 
 def _run(model, X: np.ndarray) -> dict:
@@ -40,7 +44,7 @@ def _run(model, X: np.ndarray) -> dict:
             "out_of_space": res["out_of_space"], "masks": masks, "intervals": intervals}
 
 
-@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
+@pytest.mark.parametrize("path", SHIPPED, ids=_key)
 def test_onnxruntime_decides_100k_boundary_modes_bit_for_bit_like_decide_batch(path: Path) -> None:
     rs = numerla_dsl.load(path)
     if any(True for _ in rs.lowered().polys) and path.stem != "highway":
