@@ -131,6 +131,14 @@ Fix: declare an inductive `invariant` (the SSC109 counterexample shows where it 
 `--horizon` or `--timeout`.
 """
 
+_SSC117 = """
+What it finds (with `numerla verify --onward N`): from the mode of an SSC109 counterexample, a run
+of at most N steps into the hazard. The notes list it.
+
+Why it matters: it shows the fault of the rule concretely; but the starting mode lies in the
+invariant, not necessarily in the reachable modes, so the verdict stays `unknown`.
+"""
+
 ENTRIES = [
     Code("SSC020", "error", "malformed safety model", _SSC020),
     Code("SSC021", "error", "undefined or misplaced name in the safety model", _SSC021),
@@ -144,4 +152,5 @@ ENTRIES = [
     Code("SSC114", "error", "incomplete safety model", _SSC114),
     Code("SSC115", "error", "hazard reachable", _SSC115),
     Code("SSC116", "warning", "safety not proved", _SSC116),
+    Code("SSC117", "warning", "hazard reached from inside the invariant", _SSC117),
 ]

@@ -212,8 +212,9 @@ def _put(env, mode: dict[str, Any], pace: float) -> None:
     e.vehicle.position[0] = scene.DESTINATION_X - float(mode["d_car"])
     e.vehicle.speed = float(mode["v_car"])
     ped = e.pedestrian
-    e.mode = Behaviour("replay", "starts when the replay says", {"red": 0.0, "yellow": 0.0, "green": 0.0}, walking_speed=pace)
     d_ped, v_ped = float(mode["d_ped"]), float(mode["v_ped"])
+    pace = v_ped if v_ped > 0 else pace  # a walker keeps its pace (the env resets it every step)
+    e.mode = Behaviour("replay", "starts when the replay says", {"red": 0.0, "yellow": 0.0, "green": 0.0}, walking_speed=pace)
     if d_ped >= 0:
         ped.travelled = ped.path_length - d_ped
         ped.position[1] = (scene.NEAR_KERB_Y + ped.path_length - 9.0) + ped.sign * ped.travelled
@@ -301,7 +302,7 @@ class Row:
     first_collision: dict[str, Any] | None = field(default=None)
 
 
-def run_mutant(text: str, m: Mutant, episodes: int, timeout: float = 20.0, seed: int = 0) -> Row:
+def run_mutant(text: str, m: Mutant, episodes: int, timeout: float = 20.0, seed: int = 0, horizon: int = 3) -> Row:
     from numerla_dsl.compiled import Ruleset
     from numerla_dsl.frontend import check_with_safety
     from numerla_dsl.verify.pipeline import VerifyOptions, verify
@@ -310,7 +311,7 @@ def run_mutant(text: str, m: Mutant, episodes: int, timeout: float = 20.0, seed:
     ruleset_ir, model, diags = check_with_safety(mutated, f"{m.name}.ssc")
     if ruleset_ir is None:
         raise ValueError(f"mutant {m.name} does not compile: {[d.message for d in diags]}")
-    result = verify(ruleset_ir, model, f"{m.name}.ssc", VerifyOptions(horizon=4, k=2, timeout=timeout))
+    result = verify(ruleset_ir, model, f"{m.name}.ssc", VerifyOptions(horizon=horizon, k=2, timeout=timeout))
     ruleset = Ruleset.from_ir(ruleset_ir)
     sim = simulate(ruleset, episodes, seed)
     row = Row(m.name, m.kind, result.verdict, result.method, round(result.seconds, 2), sim.episodes, sim.collisions,

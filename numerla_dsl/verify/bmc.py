@@ -5,6 +5,9 @@ and not Safe(s_n)` is unsat iff no run of n steps from an initial mode reaches i
 (a hazard, a broken `safe`, or a mode outside the mode space) at step n. Depths are checked in
 order on one incremental solver, so the first counterexample found is a shortest one. A sat
 answer gives the trace: per step the mode, the deciding rule, the action and the inputs.
+The same search from one given mode (`start`) continues an SSC109 counterexample: from a mode
+inside the invariant, a run into the hazard shows the rule's fault concretely (that mode may still
+be unreachable from `init`, so the verdict stays unknown).
 """
 
 from __future__ import annotations
@@ -25,9 +28,11 @@ class Bmc:
     u: Unrolling
     solver: DeadlineSolver
     depth: int = -1  # the deepest depth known clean (-1: none yet)
+    start: list | None = None  # where runs start: `init` (None), or formulas over step 0 (one mode)
 
     def __post_init__(self) -> None:
-        self.solver.add([self.u.holds(self.u.model.init, 0), *self.u.enums_valid(0)])
+        first = self.start if self.start is not None else [self.u.holds(self.u.model.init, 0)]
+        self.solver.add([*first, *self.u.enums_valid(0)])
 
     def next_depth(self) -> tuple[Status, Trace | None, str | None]:
         """Check depth `self.depth + 1`: unsat (clean), sat with the trace, or unknown."""

@@ -38,6 +38,7 @@ class VerifyOptions:
     horizon: int = 30  # bounded model checking depth
     k: int = 10  # the largest k of k-induction
     timeout: float = 60.0  # seconds for the whole file
+    onward: int = 0  # decision steps searched onward from a counterexample to induction (0: off)
 
 
 @dataclass
@@ -156,11 +157,52 @@ def verify(ruleset: RulesetIR, model: D.SafetyModel, path: str | None = None, op
     if not model.invariants and first_cti is not None:
         cti = first_cti
         diags.append(_induction_diag(first_cti, (model.safe or model.hazard)[0].span, path, "the safe set"))
+    if cti is not None and options.onward > 0:
+        onward = _continue(u, solver(), cti, options.onward)
+        if onward is not None:
+            cti = onward
+            diags.append(_diag("SSC117", "warning", f"from a mode inside the invariant the hazard is reached in {len(onward.steps) - 1} steps",
+                               model.invariants[0].span if model.invariants else init_span, path,
+                               ["that mode may be unreachable from `init`: the verdict stays unknown", *onward.lines()]))
     notes = [f"bounded model checking found no hazard within {base.depth} steps" if base.depth >= 0 else "bounded model checking did not finish depth 0"]
     notes += [f"k-induction did not close up to k={steps.k}" if steps.k else "k-induction was not reached"]
     notes += [f"undecided: {r}" for r in unknown_reasons]
     d = _diag("SSC116", "warning", "not proved: no counterexample, but no proof either", init_span, path, notes)
     return done(VerifyResult("unknown", "no proof within the limits", diags + [d], cti, depth=base.depth))
+
+
+def _continue(u: Unrolling, s: DeadlineSolver, cti: Trace, horizon: int) -> Trace | None:
+    """Bounded model checking from the mode a counterexample to induction starts in: the CTI's step
+    (its rule, action and inputs pinned) and then any run, until an unsafe mode (or the horizon)."""
+    from numerla_dsl.verify.trace import Trace as _Trace, read_trace
+
+    first = cti.steps[0]
+    pins = [u.mode(0)[n] == _pin(u, n, v) for n, v in first.mode.items()]
+    pins += [u.controls(0)[n] == _pin(u, n, v) for n, v in (first.action or {}).items()]
+    search = bmc.Bmc(u, s, start=pins)
+    search.next_depth()  # depth 0: the CTI's mode is safe (it is in the invariant)
+    for _ in range(horizon):
+        if s.time_left() <= 0:
+            return None
+        status, trace, _ = search.next_depth()
+        if status == "sat":
+            assert trace is not None
+            return _Trace(trace.steps)
+        if status == "unknown":
+            return None
+    del read_trace
+    return None
+
+
+def _pin(u: Unrolling, name: str, value):
+    from numerla_dsl.verify.encode import _q
+
+    if name in u.enums:
+        return u.enums[name].members.index(value)
+    c = next((c for c in u.ir.controls if c.name == name), None)
+    if c is not None and c.kind == "symbolic_choice":
+        return c.choices.index(value)
+    return _q(value, u.ctx)
 
 
 def _mode_note(mode) -> str:
