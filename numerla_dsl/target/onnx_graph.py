@@ -237,6 +237,11 @@ class _Generator:
 
     # -- the graph -----------------------------------------------------------------------------
     def check(self) -> None:
+        forbids = getattr(self.ir, "forbids", None)
+        if forbids:  # (v2) every decision is intersected with the forbids that hold: not built here
+            f = forbids[0]
+            raise self.refuse(f"the ONNX target cannot express `forbid {f.name}` yet (a decision intersected "
+                              "with every forbid that holds)", f, getattr(f, "name", None))
         for plan, owner in list(zip(self.low.plans, self.ir.rules)) + [(self.low.otherwise, self.ir.otherwise)]:
             if plan is None:
                 continue

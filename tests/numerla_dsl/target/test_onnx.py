@@ -124,3 +124,14 @@ def test_a_polynomial_atom_is_refused_naming_it_and_its_rule() -> None:
         generate(numerla_dsl.parse(text, "r.ssc"))
     (d,) = exc.value.diagnostics
     assert (d.code, d.rule, d.line) == ("SSC041", "stop", 5) and "v" in d.message and "--target c" in d.message
+
+
+def test_a_forbid_is_refused_not_ignored() -> None:
+    text = (
+        "ruleset r\nmode { v : real [0, 20] }\naction throttle : {1.0, -1.0}\n"
+        "forbid fast: throttle > 0 when v > 10\notherwise allow *\nfallback throttle = -1.0\n"
+    )
+    with pytest.raises(TargetError) as exc:
+        generate(numerla_dsl.parse(text, "r.ssc"))
+    (d,) = exc.value.diagnostics
+    assert d.code == "SSC041" and "forbid fast" in d.message
