@@ -345,8 +345,10 @@ def register(app: typer.Typer) -> None:
         fmt: str = typer.Option("text", "--format", help="Output format: text or json."),
         timeout: float = typer.Option(120.0, "--timeout", help="Solver time limit in seconds."),
     ) -> None:
-        """Where two rule files allow different actions (a Z3 equivalence check), with a witness for
-        each region; exit 0 equivalent, 1 they differ (or the check is undecided), 2 unusable input."""
+        """Where two rule files allow different actions (a Z3 equivalence check), with witnesses.
+
+        Every mode region where the decisions differ gets a witness; exit 0 equivalent, 1 they
+        differ (or the check is undecided), 2 unusable input."""
         import json
 
         from numerla_dsl.frontend import check, read_source

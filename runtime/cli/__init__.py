@@ -30,7 +30,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "compile": ("numerla_dsl.cli", "The compiled function as JSON (schema: numerla_dsl/schema/ruleset.schema.json), C99 or ONNX."),
     "verify": ("numerla_dsl.verify.cli", "Prove that the rules keep the declared dynamics out of the hazard (or give a counterexample)."),
     "lsp": ("numerla_dsl.cli", "Run the language server (LSP over stdio) for editors."),
-    "diff": ("numerla_dsl.cli", "Where two rule files allow different actions (a Z3 equivalence check), with a witness for"),
+    "diff": ("numerla_dsl.cli", "Where two rule files allow different actions (a Z3 equivalence check), with witnesses."),
     "conform": ("runtime.cli.conform", "Drive the environment and check every observed transition against the declared dynamics."),
     "bench": ("runtime.cli.bench", "Measure the hot paths; print each figure with the ratio to its in-run baseline."),
     "reproduce": ("runtime.cli.reproduce", "RL, the ablations, COLA and NUMERLA on the crosswalk: tables, figures, results.json and CSV."),
