@@ -78,6 +78,7 @@ from highway_env.envs.common.observation import ObservationType
 
 from runtime.crosswalk import scene
 from runtime.crosswalk.behaviours import BEHAVIOURS, LIGHTS, Behaviour, get_behaviour
+from runtime.crosswalk.reward import fill_reward_terms
 
 ACTIONS: tuple[float, ...] = (0.0, 1.0, 0.5, 0.25, -1.0, -0.5, -0.25)
 """Action index -> throttle (positive) or brake (negative) strength, the paper's table order."""
@@ -334,13 +335,8 @@ class CrosswalkEnv(AbstractEnv):
             order, cumulative = self._chain
             row = order.index(self.mode)
             self.mode = order[bisect_right(cumulative[row], rng.random())]
-        ws, wd, wc, wa = self._w
-        terms = self._reward_terms
-        terms["speed"] = ws * car.speed / scene.CAR_MAX_SPEED
-        terms["distance"] = -wd * max(d_after, 0.0) / self._d0
-        terms["collision"] = wc if self.collision else 0.0
-        terms["arrival"] = wa if self.arrived else 0.0
-        self._last_reward = terms["speed"] + terms["distance"] + terms["collision"] + terms["arrival"]
+        self._last_reward = fill_reward_terms(self._reward_terms, self._w, car.speed, d_after, self._d0,
+                                              self.collision, self.arrived)
         self._update_observation(first=False)
         self.enable_auto_render = False
 

@@ -60,6 +60,7 @@ import gymnasium as gym
 import numpy as np
 
 from runtime.crosswalk import scene
+from runtime.crosswalk.reward import fill_reward_terms
 from runtime.crosswalk.behaviours import JAYWALK_START_PROBABILITY, KNOWN_MODES
 from runtime.crosswalk.env import ACTIONS, LIGHT_NAMES, UNSEEN, CrosswalkObservation
 from runtime.sumo_crosswalk import network
@@ -321,13 +322,8 @@ class SumoCrosswalkEnv(gym.Env):
         self.decision_steps += 1
         d_after = self.destination_x - self.car_x
         self.arrived = (not self.collision) and d_after <= 0.0
-        ws, wd, wc, wa = self._w
-        terms = self._reward_terms
-        terms["speed"] = ws * self.car_speed / scene.CAR_MAX_SPEED
-        terms["distance"] = -wd * max(d_after, 0.0) / self._d0
-        terms["collision"] = wc if self.collision else 0.0
-        terms["arrival"] = wa if self.arrived else 0.0
-        reward = terms["speed"] + terms["distance"] + terms["collision"] + terms["arrival"]
+        reward = fill_reward_terms(self._reward_terms, self._w, self.car_speed, d_after, self._d0,
+                                   self.collision, self.arrived)
         self._update_observation(first=False)
         terminated = self.collision or self.arrived
         truncated = (not terminated) and self.decision_steps >= self._max_steps
