@@ -1,7 +1,9 @@
-"""`numerla explain FILE --mode NAME=VALUE ...`: the deciding rule, why earlier rules failed, the allowed set.
+"""Explaining a decision: the deciding rule, why earlier rules failed, the allowed set.
 
-The evaluation itself is `Ruleset.explain` (numerla_dsl.compiled); this module reads the command
-line's `NAME=VALUE` pairs against the file's mode space and renders the answer as text or JSON.
+`explain(ruleset, mode)` is the evaluation (the compiled decision, plus the first failed conjunct
+of each earlier rule from the exact interpreter); `run` is `numerla explain FILE --mode
+NAME=VALUE ...`, which reads the command line's pairs against the file's mode space and renders
+the answer as text or JSON.
 """
 
 from __future__ import annotations
@@ -10,9 +12,63 @@ import difflib
 import json
 import math
 from fractions import Fraction
-from typing import Any
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Mapping, Sequence
+
+import numpy as np
 
 from numerla_dsl import ir as I
+from numerla_dsl.compiled.decision import Decision
+
+if TYPE_CHECKING:
+    from numerla_dsl.compiled import Ruleset
+
+
+@dataclass(frozen=True)
+class FailedConjunct:
+    """Why an earlier rule did not decide: the first conjunct of its `when` that is false."""
+
+    rule: str
+    index: int
+    text: str | None
+    span: I.Span | None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "rule": self.rule,
+            "index": self.index,
+            "text": self.text,
+            "span": None if self.span is None else self.span.model_dump(),
+        }
+
+
+@dataclass(frozen=True)
+class Explanation:
+    decision: Decision
+    failed: list[FailedConjunct]  # every rule tried before the deciding one, in order
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"decision": self.decision.to_dict(), "failed": [f.to_dict() for f in self.failed]}
+
+
+def explain(ruleset: "Ruleset", mode: Mapping[str, Any] | Sequence[float] | np.ndarray) -> Explanation:
+    """The decision plus, for each rule tried before the deciding one, its first failed conjunct."""
+    from numerla_dsl.interpreter import Interpreter
+
+    decision = ruleset.decide(mode)
+    failed: list[FailedConjunct] = []
+    if not decision.out_of_space:
+        ir = ruleset.ir
+        interp = Interpreter(ir)
+        values = interp.read(mode)
+        assert not isinstance(values, Decision)
+        stop = decision.index if decision.source == "rule" else len(ir.rules)
+        if decision.reason_code == "empty_set":
+            stop = interp.deciding_index(values)
+        for i, rule in enumerate(ir.rules[:stop]):
+            node = interp.first_failed(rule.when, values)
+            failed.append(FailedConjunct(rule.name, i, getattr(node, "text", None), getattr(node, "span", None) or rule.span))
+    return Explanation(decision, failed)
 
 
 def _q(value: Fraction | str) -> str:
@@ -110,7 +166,7 @@ def run(path: str, pairs: list[str], fmt: str = "text") -> tuple[int, str, str]:
     if errors:
         return 2, "", "".join(f"error: {e}\n" for e in errors)
     ruleset = Ruleset.from_ir(ruleset_ir)
-    explanation = ruleset.explain(mode)
+    explanation = explain(ruleset, mode)
     decision = explanation.decision
     rules = {r.name: r for r in ruleset_ir.rules}
     if fmt == "json":

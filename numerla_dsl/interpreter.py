@@ -18,7 +18,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from numerla_dsl import ir as I
-from numerla_dsl.compiled import _MISSING, Decision, raw_values, read_value, reason_text
+from numerla_dsl.compiled.decision import _MISSING, Decision, raw_values, read_value, reason_text
 from numerla_dsl.nonlinear import exact
 
 Values = dict[str, Fraction | int]  # real -> exact value, enum -> member index

@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 
 from numerla_dsl import ir as I
 from numerla_dsl.compiled import REASON_CODES, BatchDecision, Ruleset
+from numerla_dsl.explain import explain
 from numerla_dsl.frontend import parse
 from numerla_dsl.interpreter import Interpreter
 from tests.strategies import as_vector, assert_same_decision, modes, rulesets
@@ -241,16 +242,16 @@ def test_mask_logits_rejects_bad_shapes_and_names(rs: Ruleset) -> None:
 
 
 def test_explain_names_the_deciding_rule_and_the_first_failed_conjunct(rs: Ruleset) -> None:
-    ex = rs.explain({"x": 5.0, "y": 0.0, "light": "red"})
+    ex = explain(rs, {"x": 5.0, "y": 0.0, "light": "red"})
     assert ex.decision.rule == "pair"
     assert [(f.rule, f.text) for f in ex.failed] == [("slow", "x < 2")]
     assert ex.failed[0].span is not None and ex.failed[0].span.line == 12
-    ex = rs.explain({"x": 1.0, "y": 0.0, "light": "green"})
+    ex = explain(rs, {"x": 1.0, "y": 0.0, "light": "green"})
     assert ex.decision.source == "otherwise"
     assert [(f.rule, f.text) for f in ex.failed] == [("slow", "light == red"), ("pair", "x + y >= 3")]
     as_json = ex.to_dict()
     assert as_json["decision"]["source"] == "otherwise" and as_json["failed"][1]["span"]["line"] == 15
-    ex = rs.explain({"x": 1.0, "y": 0.0, "light": "blue"})
+    ex = explain(rs, {"x": 1.0, "y": 0.0, "light": "blue"})
     assert ex.decision.reason_code == "unknown_member" and ex.failed == []
 
 
@@ -282,7 +283,7 @@ def test_from_json_rejects_a_broken_file() -> None:
 
 def test_explain_looks_inside_a_chained_comparison() -> None:
     rs = parse(SRC.replace("when x + y >= 3", "when 0 <= y < 1 and x > 5"), "t.ssc")
-    ex = rs.explain({"x": 9.0, "y": 2.0, "light": "green"})
+    ex = explain(rs, {"x": 9.0, "y": 2.0, "light": "green"})
     assert [(f.rule, f.text) for f in ex.failed] == [("slow", "x < 2"), ("pair", "y < 1")]
 
 

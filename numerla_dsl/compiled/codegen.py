@@ -1,0 +1,378 @@
+"""Single-mode code generation: `Ruleset.decide` runs a Python function generated for the rule
+file (`if guard0: return ...`, straight-line float comparisons, exact near ties).
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+import sys
+from fractions import Fraction
+from typing import Any, Sequence
+
+import numpy as np
+
+from numerla_dsl import ir as I
+from numerla_dsl import nonlinear as NL
+from numerla_dsl.compiled.decision import _MISSING, _NUMBER_TYPES, Decision, raw_values, read_value, reason_text
+from numerla_dsl.compiled.guards import _TINY, _U, _and, _Row, _Tree, float_threshold
+from numerla_dsl.compiled.plans import _AllowPlan, _IntervalPlan, _plan_allow, _Side
+
+
+class SingleModeCodegen:
+    """The single-mode evaluator of `Ruleset` (a mixin: it reads the compiled guards and plans)."""
+
+    # -- single mode ---------------------------------------------------------------------------
+    def _row_code(self, rid: int, env: dict[str, Any]) -> str:
+        """A Python boolean expression for row `rid` over locals x0, x1, ... (exact, see module doc)."""
+        row = self._comp.rows[rid]
+        if len(row.coeffs) == 1:
+            p, c = row.coeffs[0]  # c is +1 or -1 (canonical rows)
+            up = c.numerator > 0
+            t = -row.const if up else row.const
+            op = (">" if row.strict else ">=") if up else ("<" if row.strict else "<=")
+            th = float_threshold(t, op)
+            assert not isinstance(th, bool)  # constant rows were folded at compile time
+            return f"(x{p} {th[0]} {th[1]!r})"
+        terms = []
+        for p, c in row.coeffs:
+            cf = float(c)
+            terms.append(f"+ x{p}" if cf == 1.0 else f"- x{p}" if cf == -1.0 else f"+ {cf!r}*x{p}")
+        expr = " ".join(terms)
+        expr = (expr[2:] if expr.startswith("+ ") else expr) + f" + {float(row.const)!r}"
+        eps = self._eps(row)
+        env[f"_row{rid}"] = row
+        args = "(" + ", ".join(f"x{i}" if isinstance(v, I.RealVar) else "0" for i, v in enumerate(self.ir.mode)) + ",)"
+        return f"((_r := {expr}) > {eps!r} or (_r >= {-eps!r} and _row{rid}.exact({args})))"
+
+    def _args_tuple(self) -> str:
+        return "(" + ", ".join(f"x{i}" if isinstance(v, I.RealVar) else "0" for i, v in enumerate(self.ir.mode)) + ",)"
+
+    def _poly_code(self, pid: int, env: dict[str, Any]) -> str:
+        """(v2) A non-linear atom: the float value against its error bound, exactly inside the band."""
+        atom = self._comp.polys[pid]
+        env[f"_poly{pid}"] = atom
+        if atom.eps is None:
+            return f"_poly{pid}.exact({self._args_tuple()})"
+        pos = self._comp.pos
+        expr = NL.py_code(atom.expr, lambda n: f"x{pos[n]}")
+        return f"((_r := {expr}) > {atom.eps!r} or (_r >= {-atom.eps!r} and _poly{pid}.exact({self._args_tuple()})))"
+
+    def _eps(self, row: _Row) -> float:
+        """A bound on |float(row value) - exact value| for in-space modes, for any summation order."""
+        n_real = sum(1 for v in self.ir.mode if isinstance(v, I.RealVar))
+        mag = sum(abs(float(c)) * self._comp.mag[p] for p, c in row.coeffs) + abs(float(row.const))
+        return 2.0 * (n_real + 4) * _U * mag * (1 + 1e-6) + _TINY
+
+    def _tree_code(self, tree: _Tree, env: dict[str, Any]) -> str:
+        kind = tree[0]
+        if kind == "const":
+            return "True" if tree[1] else "False"
+        if kind == "row":
+            return self._row_code(tree[1], env)
+        if kind == "poly":
+            return self._poly_code(tree[1], env)
+        if kind == "enum":
+            _, p, idx = tree
+            if len(idx) == 1:
+                return f"(i{p} == {next(iter(idx))})"
+            name = f"_set{len(env)}"
+            env[name] = idx
+            return f"(i{p} in {name})"
+        joiner = " and " if kind == "and" else " or "
+        return "(" + joiner.join(self._tree_code(k, env) for k in tree[1]) + ")"
+
+    def _static_decision(self, plan: _AllowPlan, index: int | None) -> Decision:
+        """The decision of an allowed set that does not move with the mode (or its empty-set fallback)."""
+        for ctl in self.ir.controls:  # declaration order: the first empty control is the reason
+            name = ctl.name
+            if (name in plan.discrete and not plan.discrete[name].static.any()) or (
+                name in plan.intervals and plan.intervals[name].static_empty
+            ):
+                return self._fallback("empty_set", reason_text("empty_set", None, rule=plan.label, control=name))
+        masks = {}
+        for name, d in plan.discrete.items():
+            m = d.static.copy()
+            m.flags.writeable = False
+            masks[name] = m
+        return self._decided(
+            index,
+            masks,
+            {n: (float(iv.lo), float(iv.hi)) for n, iv in plan.intervals.items()},
+            {n: (iv.lo_open, iv.hi_open) for n, iv in plan.intervals.items()},
+        )
+
+    def _side_code(self, side: _Side) -> str:
+        """A float expression for a moving bound, in the same operation order as `_side_values`."""
+        if side.poly is not None:
+            pos = self._comp.pos
+            return NL.py_code(side.poly, lambda n: f"x{pos[n]}")
+        expr = repr(float(side.const))
+        for p, c in side.coeffs.items():
+            expr = f"{float(c)!r}*x{p} + ({expr})"
+        return expr
+
+    def _deferred(self, plan: _AllowPlan, k: int, env: dict[str, Any], args: str):
+        """A stand-in for `_dynK` that generates and compiles it on its first call, then replaces
+        itself in the generated code's globals (later calls go straight to the real function)."""
+        def first_call(*xs: Any) -> Decision:
+            source = self._plan_code(plan, k, env, args)
+            exec(compile(source, f"<numerla ruleset {self.ir.name} rule {k}>", "exec"), env)  # noqa: S102
+            return env[f"_dyn{k}"](*xs)
+
+        return first_call
+
+    def _plan_code(self, plan: _AllowPlan, k: int | None, env: dict[str, Any], args: str, tag: str | None = None) -> str:
+        """Generate `_dynK(args)`: the allowed set of a plan whose bounds move with the mode.
+
+        Masks depend on the mode only through a few booleans (which moving choices survive), so the
+        decisions (discrete only) or their mask dicts (with intervals) are cached by those booleans.
+        """
+        tag = tag or ("O" if k is None else str(k))
+        lines = [f"def _dyn{tag}({args}):"]
+        key_parts: list[str] = []
+        for j, ctl in enumerate(self.ir.controls):
+            name = ctl.name
+            empty_name = f"_EMPTY{tag}_{len(env)}"
+            env[empty_name] = self._fallback("empty_set", reason_text("empty_set", None, rule=plan.label, control=name))
+            if name in plan.discrete:
+                d = plan.discrete[name]
+                if not d.static.any():
+                    lines.append(f"    return {empty_name}")
+                    break
+                bits = []
+                for _, atoms in d.dynamic:
+                    var = f"b{len(key_parts) + len(bits)}"
+                    lines.append(f"    {var} = {self._tree_code(_and(list(atoms)), env)}")
+                    bits.append(var)
+                key_parts += bits
+                dyn_choices = {c for c, _ in d.dynamic}
+                if bits and all(c in dyn_choices for c in np.nonzero(d.static)[0].tolist()):
+                    lines.append(f"    if not ({' or '.join(bits)}): return {empty_name}")
+                continue
+            iv = plan.intervals[name]
+            if iv.static_empty:
+                lines.append(f"    return {empty_name}")
+                break
+            if iv.nonempty:
+                lines.append(f"    if not {self._tree_code(_and(list(iv.nonempty)), env)}: return {empty_name}")
+            if not (iv.lowers or iv.uppers):
+                lines.append(f"    lo_{j} = {float(iv.lo)!r}; loo_{j} = {iv.lo_open}; hi_{j} = {float(iv.hi)!r}; hio_{j} = {iv.hi_open}")
+                continue
+            # Float endpoints; where two candidate endpoints are within their error bounds of each
+            # other (a near-tie: which one wins, or whether the end is open, may differ from the
+            # exact answer) the interval is recomputed with Fractions.
+            lo_vals, hi_vals = [repr(float(iv.lo))], [repr(float(iv.hi))]
+            for end, sides, vals in (("l", iv.lowers, lo_vals), ("h", iv.uppers, hi_vals)):
+                for i, sd in enumerate(sides):
+                    lines.append(f"    v{end}{j}_{i} = {self._side_code(sd)}")
+                    vals.append(f"v{end}{j}_{i}")
+            tol = repr(self._tie_tolerance(iv))
+            pairs = [(a, b) for g in (lo_vals, hi_vals) for ia, a in enumerate(g) for b in g[ia + 1 :]]
+            pairs += [(a, b) for a in lo_vals for b in hi_vals if (a, b) != (lo_vals[0], hi_vals[0])]
+            env[f"_IV{tag}_{j}"] = iv
+            lines.append(f"    if {' or '.join(f'abs({a} - {b}) <= {tol}' for a, b in pairs)}:")
+            lines.append(f"        lo_{j}, hi_{j}, loo_{j}, hio_{j} = _exiv(_IV{tag}_{j}, ({args},))")
+            lines.append("    else:")
+            for end, sides, vals, better in (("lo", iv.lowers, lo_vals, ">"), ("hi", iv.uppers, hi_vals, "<")):
+                lines.append(f"        {end}_{j} = {vals[0]}; {end}o_{j} = {getattr(iv, end + '_open')}")
+                for sd, v in zip(sides, vals[1:]):
+                    lines.append(f"        if {v} {better} {end}_{j}: {end}_{j} = {v}; {end}o_{j} = {sd.strict}")
+            env["_exiv"] = self._exact_interval
+        else:
+            key = "(" + "".join(f"{b}, " for b in key_parts) + ")"
+            env[f"_P{tag}"] = plan
+            env[f"_C{tag}"] = {}
+            rule = None if k is None else self.ir.rules[k].name
+            source = "otherwise" if k is None else "rule"
+            if not plan.intervals:
+                lines.append(f"    key = {key}")
+                lines.append(f"    d = _C{tag}.get(key)")
+                lines.append(f"    if d is None: d = _C{tag}[key] = _mk(_P{tag}, {k}, key, True)")
+                lines.append("    return d")
+            else:
+                lines.append(f"    key = {key}")
+                lines.append(f"    ms = _C{tag}.get(key)")
+                lines.append(f"    if ms is None: ms = _C{tag}[key] = _mk(_P{tag}, {k}, key, False)")
+                ivj = [(j, c.name) for j, c in enumerate(self.ir.controls) if c.name in plan.intervals]
+                ivs = ", ".join(f"{n!r}: (lo_{j}, hi_{j})" for j, n in ivj)
+                ops = ", ".join(f"{n!r}: (loo_{j}, hio_{j})" for j, n in ivj)
+                lines.append(
+                    f"    return _Decision({rule!r}, {k}, {source!r}, None, None, False, ms, {{{ivs}}}, {{{ops}}})"
+                )
+        env["_mk"] = self._from_key
+        env["_Decision"] = Decision
+        return "\n".join(lines)
+
+    def _side_err(self, sd: _Side) -> float:
+        """A bound on |float value - exact value| of a moving bound, for in-space modes."""
+        if sd.poly is not None:
+            comp = self._comp
+            got = NL.float_error(sd.poly, {n: comp.mag[i] for i, n in enumerate(comp.real_names) if n is not None})
+            return math.inf if got is None else got[1]
+        mag = sum(abs(float(c)) * self._comp.mag[p] for p, c in sd.coeffs.items()) + abs(float(sd.const))
+        return 2.0 * (len(sd.coeffs) + 4) * _U * mag * (1 + 1e-6) + _TINY
+
+    def _tie_tolerance(self, iv: _IntervalPlan) -> float:
+        """Two candidate endpoints closer than this may be ordered differently than exactly."""
+        errs = [self._side_err(sd) for sd in iv.lowers + iv.uppers]
+        errs += [_U * abs(float(iv.lo)), _U * abs(float(iv.hi))]
+        return min(2.01 * max(errs) + _TINY, sys.float_info.max)  # (max: every pair is a near-tie)
+
+    def _exact_interval(self, iv: _IntervalPlan, xs: Sequence[float]) -> tuple[float, float, bool, bool]:
+        """The interval with Fractions (as the interpreter computes it), at an in-space mode."""
+        lo, lo_open, hi, hi_open = iv.lo, iv.lo_open, iv.hi, iv.hi_open
+        names = self._comp.real_names
+        for sd in iv.lowers:
+            b = sd.exact(xs, names)
+            if b > lo:
+                lo, lo_open = b, sd.strict
+            elif b == lo:
+                lo_open = lo_open or sd.strict
+        for sd in iv.uppers:
+            b = sd.exact(xs, names)
+            if b < hi:
+                hi, hi_open = b, sd.strict
+            elif b == hi:
+                hi_open = hi_open or sd.strict
+        return float(lo), float(hi), lo_open, hi_open
+
+    def _from_key(self, plan: _AllowPlan, index: int | None, key: tuple[bool, ...], whole: bool) -> Any:
+        """The masks (or, without intervals, the whole decision) for one combination of moving choices."""
+        masks: dict[str, np.ndarray] = {}
+        it = iter(key)
+        for name, d in plan.discrete.items():
+            m = d.static.copy()
+            for choice, _ in d.dynamic:
+                if not next(it):
+                    m[choice] = False
+            m.flags.writeable = False
+            masks[name] = m
+        if not whole:
+            return masks
+        return self._decided(index, masks, {}, {})
+
+    def _build_single(self) -> None:
+        """Generate the single-mode Python functions for this rule file (numbers only, via repr)."""
+        ir = self.ir
+        env: dict[str, Any] = {"_slow": self._slow}
+        args = ", ".join(f"x{i}" if isinstance(v, I.RealVar) else f"i{i}" for i, v in enumerate(ir.mode))
+        body = [f"def _core({args}):"]
+        dyn: list[str] = []
+        # (v2) forbids: their conditions first; where one holds, the decision is the rule's set
+        # intersected with theirs (`_forbid_select`, generated once per combination)
+        self._forbid_cache: dict[tuple, Any] = {}
+        self._forbid_env: dict[str, Any] = {}
+        self._args = args
+        fsel = ""
+        if ir.forbids:
+            conds = ", ".join(self._tree_code(self._comp.nnf(f.when), env) for f in ir.forbids)
+            body.append(f"    fb = ({conds},)")
+            env["_NOFB"] = (False,) * len(ir.forbids)
+            env["_fsel"] = self._forbid_select
+            fsel = " if fb == _NOFB else _fsel({k}, fb, (" + args + ",))"
+        for k, (tree, plan) in enumerate(zip(self._guards, self._plans)):
+            cond = self._tree_code(tree, env)
+            alt = fsel.format(k=k)
+            if plan.is_static:
+                env[f"_D{k}"] = self._static_decision(plan, k)
+                body.append(f"    if {cond}: return _D{k}{alt}")
+            elif self._lazy:
+                env[f"_dyn{k}"] = self._deferred(plan, k, env, args)
+                body.append(f"    if {cond}: return _dyn{k}({args}){alt}")
+            else:
+                dyn.append(self._plan_code(plan, k, env, args))
+                body.append(f"    if {cond}: return _dyn{k}({args}){alt}")
+        alt = fsel.format(k=None)
+        if self._other_plan is None:
+            env["_DO"] = self._fallback("no_rule", reason_text("no_rule", None))
+            body.append("    return _DO")
+        elif self._other_plan.is_static:
+            env["_DO"] = self._static_decision(self._other_plan, None)
+            body.append(f"    return _DO{alt}")
+        else:
+            dyn.append(self._plan_code(self._other_plan, None, env, args))
+            body.append(f"    return _dynO({args}){alt}")
+        body = dyn + body
+        n = len(ir.mode)
+        # Entry points: anything unusual (missing key, non-float, out of range, unknown member)
+        # goes to `_slow`, which classifies it exactly (fallback) or raises ValueError.
+        for entry, fetch in (("_fast_map", "m[{name!r}]"), ("_fast_vec", "m[{i}]")):
+            lines = [f"def {entry}(m):", f"    if len(m) != {n}: return _slow(m)", "    try:"]
+            for i, v in enumerate(ir.mode):
+                lines.append(f"        v{i} = " + fetch.format(name=v.name, i=i))
+            lines.append("    except KeyError: return _slow(m)")
+            checks = []
+            for i, v in enumerate(ir.mode):
+                if isinstance(v, I.RealVar):
+                    lo = float_threshold(Fraction(v.lo), ">=")
+                    hi = float_threshold(Fraction(v.hi), "<=")
+                    assert not isinstance(lo, bool) and not isinstance(hi, bool)
+                    lines.append(f"    if v{i}.__class__ is not float: return _slow(m)")
+                    checks.append(f"v{i} {lo[0]} {lo[1]!r} and v{i} {hi[0]} {hi[1]!r}")
+            if checks:
+                lines.append(f"    if not ({' and '.join(checks)}): return _slow(m)")
+            for i, v in enumerate(ir.mode):
+                if isinstance(v, I.EnumVar):
+                    env[f"_E{i}"] = {**{m: k for k, m in enumerate(v.members)}, **{k: k for k in range(len(v.members))}}
+                    lines.append("    try:")
+                    lines.append(f"        v{i} = _E{i}[v{i}]")
+                    lines.append("    except (KeyError, TypeError): return _slow(m)")
+            lines.append("    return _core(" + ", ".join(f"v{i}" for i in range(n)) + ")")
+            body += [""] + lines
+        self._source = "\n".join(body) + "\n"
+        exec(compile(self._source, f"<numerla ruleset {ir.name}>", "exec"), env)  # noqa: S102 - numbers only
+        self._core = env["_core"]
+        self._fast_map = env["_fast_map"]
+        self._fast_vec = env["_fast_vec"]
+
+    def _forbid_select(self, k: int | None, fb: tuple[bool, ...], xs: tuple) -> Decision:
+        """(v2) The decision of rule k (None: otherwise) with the forbids `fb` in force: the plan of
+        the rule's constraints plus theirs, generated on the first use of this combination."""
+        fn = self._forbid_cache.get((k, fb))
+        if fn is None:
+            ir = self.ir
+            base = ir.otherwise.allow if k is None else ir.rules[k].allow  # type: ignore[union-attr]
+            cons = [*base.constraints, *(c for f, on in zip(ir.forbids, fb) if on for c in f.allow.constraints)]
+            label = "otherwise" if k is None else f"rule {ir.rules[k].name!r}"
+            plan = _plan_allow(self._comp, I.AllowSet.model_construct(constraints=cons), label)
+            if plan.is_static:
+                d = self._static_decision(plan, k)
+                fn = lambda *_: d  # noqa: E731
+            else:
+                tag = f"F{len(self._forbid_cache)}"
+                env = self._forbid_env
+                exec(compile(self._plan_code(plan, k, env, self._args, tag=tag), f"<numerla forbid {tag}>", "exec"), env)  # noqa: S102
+                fn = env[f"_dyn{tag}"]
+            self._forbid_cache[(k, fb)] = fn
+        return fn(*xs)
+
+    def _slow(self, mode: Any) -> Decision:
+        """Full checking of one mode: fallback with the reason, or ValueError for a programmer error."""
+        # Python ints (and numpy scalars) for real variables are common: convert, take the fast path.
+        t = type(mode)
+        try:
+            if t is dict and len(mode) == len(self.mode_names):
+                conv = {k: (float(v) if type(v) in _NUMBER_TYPES and k in self._real_names else v) for k, v in mode.items()}
+                if any(type(v) is not type(conv[k]) for k, v in mode.items()):
+                    return self._fast_map(conv)
+            elif (t is list or t is tuple) and len(mode) == len(self.mode_names):
+                conv_v = [float(v) if type(v) in _NUMBER_TYPES and real else v for v, real in zip(mode, self._is_real)]
+                if any(type(a) is not type(b) for a, b in zip(mode, conv_v)):
+                    return self._fast_vec(conv_v)
+        except OverflowError:  # an int beyond float64: the full check says out of range
+            pass
+        raws = raw_values(self.ir.mode, mode)
+        vals: list[float | int] = []
+        for var, raw in zip(self.ir.mode, raws):
+            v, code = read_value(var, raw)
+            if code is not None:
+                shown = raw if raw is not _MISSING else None
+                if isinstance(shown, (numbers.Real, np.bool_)) and not isinstance(shown, str):
+                    try:
+                        shown = float(shown)
+                    except OverflowError:
+                        pass
+                return self._fallback(code, reason_text(code, var, shown))
+            vals.append(v)  # type: ignore[arg-type]
+        return self._core(*vals)

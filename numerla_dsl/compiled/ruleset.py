@@ -1,0 +1,172 @@
+"""`Ruleset`: the compiled SSC function of one rule file, over the guard, plan and evaluator
+modules of this package.
+"""
+
+from __future__ import annotations
+
+from fractions import Fraction
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from numerla_dsl import ir as I
+from numerla_dsl.compiled.batch import BatchEvaluator
+from numerla_dsl.compiled.codegen import SingleModeCodegen
+from numerla_dsl.compiled.decision import Decision
+from numerla_dsl.compiled.guards import _Compiler
+from numerla_dsl.compiled.plans import Lowered, _plan_allow
+from numerla_dsl.compiled.torch_mask import TorchMask
+
+
+# ----------------------------------------------------------------------------------------------
+# The compiled function
+# ----------------------------------------------------------------------------------------------
+
+
+class Ruleset(SingleModeCodegen, BatchEvaluator, TorchMask):
+    """The compiled SSC function of one rule file (see the module doc for the exactness argument)."""
+
+    ir: I.RulesetIR
+    mode_names: list[str]
+
+    def __init__(self, ir: I.RulesetIR, *, lazy: bool = False):
+        """`lazy`: generate each rule's code for a mode-dependent allowed set on the first decision
+        by that rule (the same code; a one-off cost at that decision). For one-shot users that
+        decide a few modes (the analyses' replays); a monitor keeps the default, all code up front."""
+        self.ir = ir
+        self.mode_names = [v.name for v in ir.mode]
+        self._lazy = lazy
+        self._compile()
+
+    # -- construction / serialisation ---------------------------------------------------------
+    @classmethod
+    def from_ir(cls, ir: I.RulesetIR, *, lazy: bool = False) -> "Ruleset":
+        return cls(ir, lazy=lazy)
+
+    def to_json(self) -> str:
+        return self.ir.model_dump_json(indent=2)
+
+    @classmethod
+    def from_json(cls, text: str | bytes) -> "Ruleset":
+        """Load `numerla compile` output; ValueError (pydantic's ValidationError) on bad JSON."""
+        return cls(I.RulesetIR.model_validate_json(text))
+
+    def __repr__(self) -> str:
+        return f"Ruleset({self.ir.name!r}, {len(self.ir.rules)} rules, mode={self.mode_names})"
+
+    # -- public evaluation --------------------------------------------------------------------
+    def decide(self, mode: Mapping[str, float | str | int] | Sequence[float] | np.ndarray) -> Decision:
+        """The decision for one mode (a mapping, or a vector in declaration order).
+
+        Values outside the mode space give the fallback with a reason; a wrong shape, an unknown
+        name or a value of the wrong type raises ValueError.
+        """
+        t = type(mode)
+        if t is dict:
+            return self._fast_map(mode)
+        if t is list or t is tuple:
+            return self._fast_vec(mode)
+        if isinstance(mode, np.ndarray) and mode.ndim == 1 and mode.dtype.kind in "biuf":
+            return self._fast_vec(mode.tolist())
+        return self._slow(mode)
+
+    def allows(self, decision: Decision, control: str, value: float | str) -> bool:
+        """Whether `value` of `control` is in `decision`'s allowed set."""
+        ctl = self._controls.get(control)
+        if ctl is None:
+            raise ValueError(f"unknown control {control!r}; known: {', '.join(self._controls)}")
+        if isinstance(ctl, I.Interval):
+            return decision.allows(control, value)
+        try:
+            k = self.choice_index(control, value)
+        except ValueError:
+            return False
+        return bool(decision.masks[control][k])
+
+    def choice_index(self, control: str, value: float | str) -> int:
+        """Position of `value` among a discrete control's choices (ValueError when it is not one)."""
+        ctl = self._controls.get(control)
+        if ctl is None or isinstance(ctl, I.Interval):
+            raise ValueError(f"{control!r} is not a discrete control")
+        for k, c in enumerate(ctl.choices):
+            if isinstance(ctl, I.SymbolicChoice):
+                hit = c == value
+            elif isinstance(value, str):
+                hit = False
+            elif isinstance(value, float):
+                # A float stands for the decimal it was written as: 0.1 is the choice 1/10.
+                hit = float(c) == value
+            else:
+                hit = c == Fraction(value)
+            if hit:
+                return k
+        raise ValueError(f"{value!r} is not a choice of {control!r}")
+
+    def lowered(self) -> "Lowered":
+        """The compiled form that the code generators (`numerla_dsl.target`: C, ONNX) translate, so
+        that every target decides from the same rows, guard trees and allowed-set plans as this one."""
+        return Lowered(
+            rows=tuple(self._comp.rows),
+            guards=tuple(self._guards),
+            plans=tuple(self._plans),
+            otherwise=self._other_plan,
+            fallback_masks=dict(self._fallback_masks),
+            fallback_intervals=dict(self._fallback_intervals),
+            eps=self._eps,
+            polys=tuple(self._comp.polys),
+        )
+
+    # -- compilation ----------------------------------------------------------------------------
+    def _compile(self) -> None:
+        ir = self.ir
+        self._is_real = [isinstance(v, I.RealVar) for v in ir.mode]
+        self._real_names = frozenset(v.name for v in ir.mode if isinstance(v, I.RealVar))
+        comp = _Compiler(ir)
+        self._comp = comp
+        self._controls = {c.name: c for c in ir.controls}
+        if len(self._controls) != len(ir.controls):
+            raise ValueError("duplicate control names")
+        if len(set(self.mode_names)) != len(self.mode_names):
+            raise ValueError("duplicate mode variable names")
+        self._fallback_masks, self._fallback_intervals = self._fallback_sets()
+        self._guards = [comp.nnf(r.when) for r in ir.rules]
+        self._plans = [_plan_allow(comp, r.allow, f"rule {r.name!r}") for r in ir.rules]
+        self._other_plan = _plan_allow(comp, ir.otherwise.allow, "otherwise") if ir.otherwise else None
+        self._build_single()
+        self._batch_built = False  # the batch tables are built on the first batch call (`_batch`)
+
+    def _fallback_sets(self) -> tuple[dict[str, np.ndarray], dict[str, tuple[float, float]]]:
+        masks: dict[str, np.ndarray] = {}
+        intervals: dict[str, tuple[float, float]] = {}
+        values = self.ir.fallback.values
+        for ctl in self.ir.controls:
+            if ctl.name not in values:
+                raise ValueError(f"the fallback gives no value for {ctl.name!r}")
+            v = values[ctl.name]
+            if isinstance(ctl, I.Interval):
+                if isinstance(v, str) or not (ctl.lo <= v <= ctl.hi):
+                    raise ValueError(f"the fallback value {v} of {ctl.name!r} is outside [{ctl.lo}, {ctl.hi}]")
+                intervals[ctl.name] = (float(v), float(v))
+            else:
+                k = self.choice_index(ctl.name, v if isinstance(v, str) else Fraction(v))
+                m = np.zeros(len(ctl.choices), dtype=bool)
+                m[k] = True
+                m.flags.writeable = False
+                masks[ctl.name] = m
+        unknown = set(values) - set(self._controls)
+        if unknown:
+            raise ValueError(f"the fallback names unknown control {sorted(unknown)[0]!r}")
+        return masks, intervals
+
+    def _decided(
+        self,
+        index: int | None,
+        masks: dict[str, np.ndarray],
+        intervals: dict[str, tuple[float, float]],
+        interval_open: dict[str, tuple[bool, bool]],
+    ) -> Decision:
+        """The decision of rule `index`, or of `otherwise` when `index` is None."""
+        return Decision.of_rule(self.ir, index, masks, intervals, interval_open)
+
+    def _fallback(self, code: str, reason: str) -> Decision:
+        return Decision.of_fallback(code, reason, self._fallback_masks, self._fallback_intervals)
