@@ -1,0 +1,293 @@
+"""`Lowerer`: the whole-file pass (items in order, rule families, SSC005 ordering) over the
+scope, expression and allowed-set mixins; `lower_module` is the entry point.
+"""
+
+from __future__ import annotations
+
+import itertools
+from fractions import Fraction
+
+from numerla_dsl import cst, ir
+from numerla_dsl.diagnostics import Diagnostic
+from numerla_dsl.nonlinear import constant_value
+from numerla_dsl.lower.allowed import AllowedSetLowering
+from numerla_dsl.lower.expressions import ExpressionLowering
+from numerla_dsl.lower.scope import MAX_INSTANCES, ScopeLowering, _Decl
+
+
+class Lowerer(ScopeLowering, ExpressionLowering, AllowedSetLowering):
+    def __init__(self, text: str, path: str | None, broken_names: set[str] | None = None,
+                 broken_items: set[str] | None = None):
+        self.broken_names = broken_names or set()
+        self.broken_items = broken_items or set()
+        self.text = text
+        self.path = path
+        self.diags: list[Diagnostic] = []
+        self.names: dict[str, _Decl] = {}
+        self.member_of: dict[str, list[str]] = {}  # enum member -> the enum variables having it
+        self.item_index = 0
+        self.rule_name: str | None = None
+        self.index_values: dict[str, Fraction] = {}  # (v2) the indices of the family instance being lowered
+
+    # -- entry point ------------------------------------------------------------------------
+    def lower(self, module: cst.Module) -> ir.RulesetIR | None:
+        items = module.items
+        header: cst.RulesetDecl | None = None
+        mode: list[ir.RealVar | ir.EnumVar] = []
+        controls: list[ir.NumericChoice | ir.SymbolicChoice | ir.Interval] = []
+
+        # Pass 1: the header and every declared name, so that later items may use any of them.
+        for index, item in enumerate(items):
+            if isinstance(item, cst.RulesetDecl):
+                if header is None:
+                    header = item
+                else:
+                    self.error(
+                        "SSC005",
+                        item.span,
+                        "a second `ruleset` header",
+                        [f"the file is already named `{header.name.text}` at line {header.span.line}"],
+                    )
+            elif isinstance(item, cst.ModeDecl):
+                for var in item.vars:
+                    node = self.mode_var(var)
+                    kind = "broken" if node is None else "enum" if isinstance(node, ir.EnumVar) else "real"
+                    if self.declare(var.name, kind, node, index) and node is not None:
+                        mode.append(node)
+            elif isinstance(item, cst.ControlDecl):
+                node = self.control(item)
+                if self.declare(item.name, "control" if node is not None else "broken", node, index) and node is not None:
+                    controls.append(node)
+        for index, item in enumerate(items):
+            if isinstance(item, cst.LetDecl):
+                self.declare(item.name, "let", None, index)
+
+        # Pass 2: lets in order (each may use the earlier ones), then everything else.
+        lets: list[ir.Let] = []
+        assumes: list[ir.Assume] = []
+        rules: list[ir.Rule] = []
+        requires: list[ir.Require] = []
+        forbids: list[ir.Forbid] = []
+        otherwise: ir.Otherwise | None = None
+        otherwise_decl: cst.OtherwiseDecl | None = None
+        fallback_decl: cst.FallbackDecl | None = None
+        fallback: ir.Fallback | None = None
+        rule_names: dict[str, cst.Span] = {}
+        late_rule_reported = False
+        require_names: dict[str, cst.Span] = {}
+        for index, item in enumerate(items):
+            self.item_index = index
+            self.rule_name = None
+            if isinstance(item, cst.LetDecl):
+                decl = self.names.get(item.name.text)
+                mine = decl is not None and decl.kind == "let" and decl.span == item.name.span
+                if self._is_pred(item.expr):
+                    # a named predicate: inlined where it is used; its nodes keep the spans of
+                    # this definition, so a diagnostic or an explanation points into it
+                    pred = self.pred(item.expr, "let")
+                    if mine:
+                        decl.node, decl.is_pred = pred, True  # type: ignore[union-attr]
+                        if pred is not None:
+                            lets.append(ir.Let(name=item.name.text, pred=pred, span=item.span.to_ir(),
+                                               text=self._src(item.expr.span)))
+                else:
+                    lin = self.linear(item.expr, "let")
+                    if mine:
+                        decl.node = lin  # type: ignore[union-attr]
+                        if lin is not None:
+                            lets.append(
+                                ir.Let(name=item.name.text, expr=lin.to_ir(), span=item.span.to_ir(), text=self._src(item.expr.span))
+                            )
+            elif isinstance(item, cst.AssumeDecl):
+                pred = self.pred(item.pred, "assume")
+                if pred is not None:
+                    assumes.append(ir.Assume(pred=pred, span=item.span.to_ir()))
+            elif isinstance(item, cst.RuleDecl):
+                self.rule_name = item.name.text
+                if item.name.text in rule_names:
+                    self.error(
+                        "SSC005",
+                        item.name.span,
+                        f"duplicate rule name `{item.name.text}`",
+                        [f"first defined at line {rule_names[item.name.text].line}"],
+                    )
+                else:
+                    rule_names[item.name.text] = item.name.span
+                if otherwise_decl is not None and not late_rule_reported:
+                    late_rule_reported = True  # once: the fix (move `otherwise` down) is one edit
+                    self.error(
+                        "SSC001",
+                        item.name.span,
+                        f"rule `{item.name.text}` comes after `otherwise`",
+                        [f"`otherwise` (line {otherwise_decl.span.line}) must follow the last rule"],
+                    )
+                rules.extend(self.rule(item))
+            elif isinstance(item, cst.OtherwiseDecl):
+                if otherwise_decl is not None and not late_rule_reported:
+                    late_rule_reported = True  # once: the fix (move `otherwise` down) is one edit
+                    self.error(
+                        "SSC005", item.span, "a second `otherwise`", [f"the first is at line {otherwise_decl.span.line}"]
+                    )
+                    continue
+                otherwise_decl = item
+                allow = self.allowed(item.allow)
+                if allow is not None:
+                    otherwise = ir.Otherwise(allow=allow, span=item.span.to_ir())
+            elif isinstance(item, cst.FallbackDecl):
+                if fallback_decl is not None:
+                    self.error(
+                        "SSC005", item.span, "a second `fallback`", [f"the first is at line {fallback_decl.span.line}"]
+                    )
+                    continue
+                fallback_decl = item
+                fallback = self.fallback(item, controls)
+            elif isinstance(item, cst.ForbidDecl):
+                self.rule_name = item.name.text
+                if item.name.text in rule_names:
+                    self.error("SSC005", item.name.span, f"duplicate rule or forbid name `{item.name.text}`",
+                               [f"first defined at line {rule_names[item.name.text].line}"])
+                else:
+                    rule_names[item.name.text] = item.name.span
+                fb = self.forbid(item)
+                if fb is not None:
+                    forbids.append(fb)
+            elif isinstance(item, cst.RequireDecl):
+                name = item.name.text
+                if name in require_names:
+                    self.error(
+                        "SSC005",
+                        item.name.span,
+                        f"duplicate requirement name `{name}`",
+                        [f"first defined at line {require_names[name].line}"],
+                    )
+                else:
+                    require_names[name] = item.name.span
+                req = self.require(item)
+                if req is not None:
+                    requires.append(req)
+
+        if fallback_decl is None and header is not None and "fallback" not in self.broken_items:
+            where = header.span if header is not None else cst.Span(1, 1, 1, 2, 0, 1)
+            listed = ", ".join(f"{c.name} = ..." for c in controls)
+            self.error(
+                "SSC007",
+                where,
+                "no `fallback`: the rule file must say what applies outside the mode space",
+                [f"add `fallback {listed}`" if controls else "add a `fallback` line with one value per action and param"],
+            )
+
+        if fallback is None or any(d.severity == "error" for d in self.diags):
+            return None  # (a broken fallback item is a syntax error, reported by the parser)
+        return ir.RulesetIR(
+            name=header.name.text if header is not None else "unnamed",
+            description=header.description if header is not None else None,
+            source_path=self.path,
+            mode=mode,
+            controls=controls,
+            lets=lets,
+            assumes=assumes,
+            rules=rules,
+            otherwise=otherwise,
+            fallback=fallback,
+            requires=requires,
+            forbids=forbids,
+        )
+
+    # -- rules and rule families -------------------------------------------------------------
+    def rule(self, item: cst.RuleDecl) -> list[ir.Rule]:
+        """The rule, or (v2) the instances of a rule family in order. A diagnostic in an instance
+        points at the family and names the instance; the same diagnostic in several instances is
+        reported once (naming the first)."""
+        out: list[ir.Rule] = []
+        instances = self.instances(item)
+        seen: dict[tuple, Diagnostic] = {}
+        for name, values in instances:
+            self.rule_name, self.index_values = name, values
+            before = len(self.diags)
+            when = self.pred(item.when, "when")
+            allow = self.allowed(item.allow)
+            if item.family is not None and when is not None:
+                when = _fold(when)  # `k == 19` is a constant in each instance: drop what it decides
+            if item.family is not None:
+                new, self.diags = self.diags[before:], self.diags[:before]
+                for d in new:
+                    key = (d.code, d.line, d.column, d.message)
+                    if key in seen:
+                        continue
+                    seen[key] = d
+                    self.diags.append(d.model_copy(update={"notes": [f"in the instance `{name}` of the rule family `{item.name.text}`"] + list(d.notes)}))
+            if when is not None and allow is not None:
+                out.append(ir.Rule(name=name, description=item.description, when=when, allow=allow, span=item.span.to_ir()))
+        self.index_values = {}
+        return out
+
+    def instances(self, item: cst.RuleDecl) -> list[tuple[str, dict[str, Fraction]]]:
+        """(name, index values) of each rule the declaration stands for; [] after an SSC009."""
+        if item.family is None:
+            return [(item.name.text, {})]
+        ranges: list[tuple[str, list[int]]] = []
+        for idx in item.family:
+            name = idx.name.text
+            if name in self.names or any(name == n for n, _ in ranges):
+                first = self.names[name].span.line if name in self.names else idx.span.line
+                self.error("SSC005", idx.name.span, f"the family index `{name}` is already defined",
+                           [f"first defined at line {first}; pick another index name"])
+                return []
+            lo, hi = self.number(idx.lo.text, idx.lo.span), self.number(idx.hi.text, idx.hi.span)
+            if lo is None or hi is None:
+                return []
+            if lo.denominator != 1 or hi.denominator != 1:
+                self.error("SSC009", idx.span, f"the range of `{name}` must have whole-number ends",
+                           [f"e.g. `{name} in 0..19` (both ends included)"])
+                return []
+            if lo > hi:
+                self.error("SSC009", idx.span, f"the range `{idx.lo.text}..{idx.hi.text}` of `{name}` is empty",
+                           [f"write `{name} in {idx.hi.text}..{idx.lo.text}`; both ends are included"])
+                return []
+            ranges.append((name, list(range(int(lo), int(hi) + 1))))
+        total = 1
+        for _, r in ranges:
+            total *= len(r)
+        if total > MAX_INSTANCES:
+            self.error("SSC009", item.family[0].span.cover(item.family[-1].span),
+                       f"the rule family `{item.name.text}` stands for {total} rules", [f"at most {MAX_INSTANCES} per family"])
+            return []
+        out = []
+        for combo in itertools.product(*(r for _, r in ranges)):
+            label = f"{item.name.text}[{','.join(str(v) for v in combo)}]"
+            out.append((label, {n: Fraction(v) for (n, _), v in zip(ranges, combo)}))
+        return out
+
+
+
+def _fold(p: ir.Pred) -> ir.Pred:
+    """A predicate with its constant comparisons folded (family instances: `or k == 19`)."""
+    if isinstance(p, ir.Cmp):
+        value = constant_value(p.expr)
+        return p if value is None else ir.Const(value=ir.COMPARE[p.op](value, 0), span=p.span, text=p.text)
+    if isinstance(p, ir.Not):
+        arg = _fold(p.arg)
+        return ir.Const(value=not arg.value, span=p.span, text=p.text) if isinstance(arg, ir.Const) else p.model_copy(update={"arg": arg})
+    if isinstance(p, (ir.And, ir.Or)):
+        unit = isinstance(p, ir.And)  # the neutral value: True for and, False for or
+        args = [_fold(a) for a in p.args]
+        if any(isinstance(a, ir.Const) and a.value != unit for a in args):
+            return ir.Const(value=not unit, span=p.span, text=p.text)
+        args = [a for a in args if not isinstance(a, ir.Const)]
+        if not args:
+            return ir.Const(value=unit, span=p.span, text=p.text)
+        return args[0] if len(args) == 1 else p.model_copy(update={"args": args})
+    return p
+
+
+
+def lower_module(
+    module: cst.Module,
+    text: str,
+    path: str | None = None,
+    broken_names: set[str] | None = None,
+    broken_items: set[str] | None = None,
+) -> tuple[ir.RulesetIR | None, list[Diagnostic]]:
+    lowerer = Lowerer(text, path, broken_names, broken_items)
+    result = lowerer.lower(module)
+    return result, lowerer.diags
