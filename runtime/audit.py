@@ -137,9 +137,9 @@ class ReplayMismatch(ValueError):
 
 
 def _plain(v: Any) -> Any:
-    from runtime.monitor import _jsonable
+    from runtime.monitor.serialise import jsonable
 
-    return _jsonable(v)
+    return jsonable(v)
 
 
 # ---------------------------------------------------------------------- replay
@@ -248,12 +248,11 @@ def replay(path: str | os.PathLike[str], ruleset: "Ruleset", force: bool = False
     """Re-decide every logged mode with `ruleset`; report each disagreement and each bad line.
 
     Raises `ReplayMismatch` for a log of another ruleset or variable set, unless `force`."""
-    from runtime.monitor import Monitor, _allowed_sets
+    from runtime.monitor import Monitor
 
     if not force:
         check_compatible(path, ruleset)
     monitor = Monitor(ruleset)
-    state = monitor._state
     report = ReplayReport()
     for n, event, error in read_events(path):
         report.events += 1
@@ -265,7 +264,7 @@ def replay(path: str | os.PathLike[str], ruleset: "Ruleset", force: bool = False
             report.skipped += 1
             continue
         decision = monitor.decide(mode)
-        new_allowed = _allowed_sets(state, decision)
+        new_allowed = monitor.allowed_sets(decision)
         report.compared += 1
         what = _difference(event, decision.rule, decision.source, new_allowed)
         if what is None:

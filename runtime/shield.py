@@ -230,10 +230,10 @@ class SafetyShield(gym.Wrapper, gym.utils.RecordConstructorArgs):
             return action
         if not self._discrete:
             return action
-        from runtime.monitor import _as_index
+        from runtime.monitor.policy import action_index
 
         n = int(self.env.action_space.n)
-        i = _as_index(action, n)
+        i = action_index(action, n)
         if i is None:
             return -1  # not an env action (1.5, "x", [1, 2]): the monitor replaces it
         return i if self._to_rule_list is None else self._to_rule_list[i]

@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import numerla_dsl
-import runtime.monitor as monitor_module
+import runtime.monitor.lookahead as monitor_module
 from numerla_dsl.compiled import Ruleset
 from runtime import Monitor
 
