@@ -352,7 +352,10 @@ def fisher_vector_product(
 def conjugate_gradient(
     matvec: Callable[[np.ndarray], np.ndarray], b: np.ndarray, iters: int, tol: float = 1e-10
 ) -> np.ndarray:
-    """Solve A x = b for symmetric positive-definite A given only x -> A x."""
+    """Solve A x = b for symmetric positive-definite A given only x -> A x.
+
+    Stops after `iters` steps or once the squared residual norm |b - A x|^2 is below `tol`.
+    """
     x = np.zeros_like(b)
     r = b.copy()
     d = r.copy()

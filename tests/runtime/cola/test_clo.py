@@ -203,8 +203,13 @@ def test_conjugate_gradient_solves_spd_system() -> None:
     a = rng.normal(size=(20, 20))
     a = a @ a.T + 0.5 * np.eye(20)
     b = rng.normal(size=20)
-    x = conjugate_gradient(lambda v: a @ v, b, iters=60)
-    np.testing.assert_allclose(a @ x, b, atol=1e-6)
+    x = conjugate_gradient(lambda v: a @ v, b, iters=60, tol=1e-10)
+    # the contract: the squared residual is below tol (|r| < 1e-5), and x is the solution to that accuracy
+    assert float((b - a @ x) @ (b - a @ x)) < 1e-10
+    np.testing.assert_allclose(x, np.linalg.solve(a, b), atol=1e-5 / 0.5)
+    # a tighter tol gives a tighter residual
+    x_tight = conjugate_gradient(lambda v: a @ v, b, iters=200, tol=1e-20)
+    np.testing.assert_allclose(a @ x_tight, b, atol=1e-9)
 
 
 @settings(max_examples=25, deadline=None)
