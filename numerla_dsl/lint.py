@@ -4,7 +4,8 @@ After the analyses: an inconclusive analysis (SSC107) is an error unless `allow_
 file must not pass unverified), then `--select` / `--ignore` and `# noqa` (numerla_dsl.suppress).
 
 Analyses plug in by appending to `ANALYSES` (the Z3 package `numerla_dsl.analysis` registers its
-`run_all` when imported). They run only on files without front-end errors. `lint_paths` fans the
+`run_all` when imported). They run only on files without front-end errors, and only when `--select`
+/ `--ignore` leave some analysis code (SSC1xx) to report: `--select SSC0` is the front end alone. `lint_paths` fans the
 files out to a process pool when analyses are registered and there are several files, since the
 solver work is per file and independent.
 """
@@ -99,6 +100,14 @@ def lint_ir(ir: RulesetIR, path: str | None, options: LintOptions) -> list[Diagn
 INCONCLUSIVE = "SSC107"
 
 
+def analyses_wanted(options: LintOptions) -> bool:
+    """Some analysis code (SSC1xx) can be reported under the options' `select` / `ignore`."""
+    from numerla_dsl.codes import CODES
+    from numerla_dsl.suppress import selected
+
+    return any(selected(c, options.select, options.ignore) for c in CODES if c.startswith("SSC1"))
+
+
 def lint_text_result(text: str, path: str | None, options: LintOptions | None = None) -> FileResult:
     from numerla_dsl.frontend import check
     from numerla_dsl.suppress import filter_diagnostics
@@ -110,7 +119,7 @@ def lint_text_result(text: str, path: str | None, options: LintOptions | None = 
     if ir is None:
         if any(d.code != "SSC000" for d in diags):
             notes.append(SKIPPED_NOTE)
-    else:
+    elif analyses_wanted(options):
         diags = diags + lint_ir(ir, path, options)
     if options.allow_unknown:
         diags = [d.model_copy(update={"severity": "warning"}) if d.code == INCONCLUSIVE else d for d in diags]

@@ -1,6 +1,6 @@
 """Benchmark groups for `numerla bench`.
 
-Each group is a module `runtime.bench.<group>` with `run(quick: bool) -> list[BenchResult]`. A
+Each group is a module `runtime.bench.<group>` (a `-` in the group's name is `_` in the module's) with `run(quick: bool) -> list[BenchResult]`. A
 figure always comes with a baseline measured in the same run (these machines are noisy), and
 `ratio = value / baseline`.
 """
@@ -15,7 +15,7 @@ from pathlib import Path
 from rich.console import Console
 from rich.table import Table
 
-GROUPS = ("dsl", "analysis", "env", "monitor", "cola", "sumo", "verify", "codegen", "startup")
+GROUPS = ("dsl", "analysis", "env", "monitor", "cola", "sumo", "verify", "codegen", "startup", "lint-cli")
 
 
 @dataclass
@@ -45,9 +45,10 @@ def run_groups(only: list[str] | None, json_path: Path | None, quick: bool) -> i
     results: list[BenchResult] = []
     for group in wanted:
         try:
-            module = importlib.import_module(f"runtime.bench.{group}")
+            name = f"runtime.bench.{group.replace('-', '_')}"
+            module = importlib.import_module(name)
         except ModuleNotFoundError as exc:
-            if exc.name == f"runtime.bench.{group}":
+            if exc.name == name:
                 console.print(f"[yellow]bench group {group!r} is not built yet; skipped")
                 continue
             raise
