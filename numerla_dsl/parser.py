@@ -383,15 +383,17 @@ class _CstBuilder:
     def sum(self, meta, ch):
         left, op, right = ch
         if isinstance(left, cst.Sum):
-            node = cst.Sum(left.first, left.rest + [(str(op), right)], self._span(meta))
-            return self._nest(node, right, absorbed=left)
+            # The chain's list is extended in place (the left node is used only here): a copy per
+            # step made a 30,000-term sum quadratic (97 s, 3.6 GB).
+            left.rest.append((str(op), right))
+            return self._nest(cst.Sum(left.first, left.rest, self._span(meta)), right, absorbed=left)
         return self._nest(cst.Sum(left, [(str(op), right)], self._span(meta)), left, right)
 
     def product(self, meta, ch):
         left, op, right = ch
         if isinstance(left, cst.Product):
-            node = cst.Product(left.first, left.rest + [(str(op), right)], self._span(meta))
-            return self._nest(node, right, absorbed=left)
+            left.rest.append((str(op), right))  # the list extended in place, as in `sum`
+            return self._nest(cst.Product(left.first, left.rest, self._span(meta)), right, absorbed=left)
         return self._nest(cst.Product(left, [(str(op), right)], self._span(meta)), left, right)
 
     def power(self, meta, ch):
@@ -432,13 +434,15 @@ class _CstBuilder:
     def and_(self, meta, ch):
         left, right = ch
         if isinstance(left, cst.AndP):
-            return self._nest(cst.AndP(left.args + [right], self._span(meta)), right, absorbed=left)
+            left.args.append(right)  # the list extended in place, as in `sum`
+            return self._nest(cst.AndP(left.args, self._span(meta)), right, absorbed=left)
         return self._nest(cst.AndP([left, right], self._span(meta)), left, right)
 
     def or_(self, meta, ch):
         left, right = ch
         if isinstance(left, cst.OrP):
-            return self._nest(cst.OrP(left.args + [right], self._span(meta)), right, absorbed=left)
+            left.args.append(right)  # the list extended in place, as in `sum`
+            return self._nest(cst.OrP(left.args, self._span(meta)), right, absorbed=left)
         return self._nest(cst.OrP([left, right], self._span(meta)), left, right)
 
     def implies(self, meta, ch):

@@ -12,7 +12,7 @@ products over the controls, so the intersection is empty iff one control's is: t
 predicate of `emptiness.empty_pred` on both sets' constraints.) A model gives the mode and an
 action i allows. Each later rule is reported once (its first trapping rule), and the instances of
 a rule family trapped by the same declaration once. Only the earlier rules that may decide and
-whose boxes meet rule j's are queried (`Pass.prefix`). Limitation: only pairs of rules whose
+whose boxes meet rule j's are queried (`Pass.overlapping_live`). Limitation: only pairs of rules whose
 allowed sets do not move with the mode (and files without `forbid`) are checked, so the query is
 the overlap alone (two fixed sets that share an action need none); a set with a moving bound is
 not checked for the trap. An `unknown` or the time limit is SSC107, never a pass. Runs in the
@@ -23,6 +23,8 @@ from __future__ import annotations
 
 from fractions import Fraction
 from typing import TYPE_CHECKING
+
+import numpy as np
 
 from numerla_dsl.analysis.emptiness import empty_pred
 from numerla_dsl.analysis.reporting import action_text, diagnostic, mode_text, replay_note
@@ -40,14 +42,15 @@ def check_rule(p: "Pass", j: int) -> list[Diagnostic]:
     ir = p.ir
     rj = ir.rules[j]
     if p.trap_sets is None:
-        p.trap_sets = _fixed_sets(ir)
-    fixed = p.trap_sets
+        p.trap_sets = _SetTable(_fixed_sets(ir, p.compiled))
+    table = p.trap_sets
     sc = p.compiler
-    if fixed[j] is None:
+    if table.sets[j] is None:
         return []  # a set that moves with the mode: not checked (see the module doc)
-    for i in p.prefix(j):
-        if fixed[i] is None or not _disjoint(fixed[i], fixed[j]):
-            continue  # a moving set (not checked), or two fixed sets that share an action: no trap
+    # Moving sets (not checked) and fixed sets that share an action with j's (no trap) are dropped
+    # at once: each distinct set has an id, and the disjoint pairs of ids form a small table.
+    earlier = np.asarray(p.overlapping_live(j), dtype=np.int64)
+    for i in earlier[table.disjoint_from(j, earlier)].tolist():
         ri = ir.rules[i]
         both = AllowSet.model_construct(constraints=[*ri.allow.constraints, *rj.allow.constraints])
         formulas = [*p.decides(i), p.when_text(j), sc.pred(empty_pred(ir, ri.allow), False),
@@ -107,15 +110,13 @@ def _replays(p: "Pass", i: int, j: int, cex) -> bool:
     return decided_by(decision, i) and action_allowed(ruleset, decision, cex.action or {}) and holds(p.ir.rules[j].when, point)
 
 
-def _fixed_sets(ir: RulesetIR) -> list[dict | None]:
+def _fixed_sets(ir: RulesetIR, compiled) -> list[dict | None]:
     """Each rule's allowed set where it does not move with the mode (per control: the allowed
     choices, or the interval with open ends), else None; all None where forbids apply (they make
     every set depend on the mode)."""
     if ir.forbids:
         return [None] * len(ir.rules)
-    from numerla_dsl.compiled import Ruleset
-
-    rs = Ruleset.from_ir(ir, lazy=True)
+    rs = compiled()  # the pass's compiled function (lazy), shared with the replays
     out: list[dict | None] = []
     for plan in rs._plans:  # noqa: SLF001 - the compiled plans are what "does not move" means
         if not plan.is_static:
@@ -126,6 +127,42 @@ def _fixed_sets(ir: RulesetIR) -> list[dict | None]:
                     **{k: (lo, hi, d.interval_open.get(k, (False, False))) for k, (lo, hi) in d.intervals.items()}}
                    if d.reason_code is None else None)
     return out
+
+
+class _SetTable:
+    """The rules' fixed sets with an id per distinct set, and which pairs of ids are disjoint."""
+
+    def __init__(self, sets: list[dict | None]):
+        self.sets = sets
+        self.distinct: list[dict] = []
+        keys: dict[str, int] = {}
+        ids = []
+        for s in sets:
+            if s is None:
+                ids.append(-1)
+                continue
+            key = repr(sorted((k, v.tolist() if isinstance(v, np.ndarray) else v) for k, v in s.items()))
+            if key not in keys:
+                keys[key] = len(self.distinct)
+                self.distinct.append(s)
+            ids.append(keys[key])
+        self.ids = np.asarray(ids, dtype=np.int64)
+        # id -> (distinct + 1,) int8: 1 disjoint from that set, 0 not, -1 not computed yet; the
+        # last entry stands for id -1 (a moving set) and is 0
+        self._rows: dict[int, np.ndarray] = {}
+
+    def disjoint_from(self, j: int, earlier: np.ndarray) -> np.ndarray:
+        """(len(earlier),) bool: rule `earlier[k]` has a fixed set that shares no action with j's
+        (each pair of distinct sets compared once, and only when it occurs)."""
+        sid = int(self.ids[j])
+        row = self._rows.get(sid)
+        if row is None:
+            row = self._rows[sid] = np.full(len(self.distinct) + 1, -1, np.int8)
+            row[-1] = 0
+        wanted = self.ids[earlier]
+        for t in np.unique(wanted[row[wanted] < 0]).tolist():
+            row[t] = _disjoint(self.distinct[t], self.distinct[sid])
+        return row[wanted] == 1
 
 
 def _disjoint(a: dict, b: dict) -> bool:

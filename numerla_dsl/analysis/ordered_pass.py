@@ -67,6 +67,12 @@ class Pass:
     rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
     _when: dict[tuple[int, bool, Fraction], str] = field(default_factory=dict)
     _prefix: dict[int, tuple[int, list[int]]] = field(default_factory=dict)
+    # covered_by[j]: the first later live rule whose guard implies rule j's (`implication`), or the
+    # rule count: from that rule on, `not when_j` adds nothing to a prefix (the later one's implies it)
+    covered_by: np.ndarray | None = None
+    reduce_prefix: bool = True  # False: every earlier live rule stays in the prefixes (the reference)
+    _literals: dict[int, z3.BoolRef] = field(default_factory=dict)
+    _conjunctions: dict[int, object] = field(default_factory=dict)
     _overlap: np.ndarray | None = None  # [i, j]: the boxes of rules i and j meet
     _live_mask: np.ndarray | None = None  # rule j is in `live` (the first `_live_marked` entries)
     _live_marked: int = 0
@@ -103,7 +109,11 @@ class Pass:
         return text
 
     def fails_literal(self, j: int) -> z3.BoolRef:
-        return self.session.literal(f"fails!{j}")
+        """The assumption literal of `not when_j`, built once per rule (z3.Bool costs ~40 us)."""
+        lit = self._literals.get(j)
+        if lit is None:
+            lit = self._literals[j] = self.session.literal(f"fails!{j}")
+        return lit
 
     def container(self, i: int, candidates: list[int]) -> int | None:
         """The first candidate whose guard is exactly its box and whose box contains rule i's box:
@@ -123,19 +133,78 @@ class Pass:
         return None
 
     def prefix(self, i: int) -> list[int]:
-        """The earlier rules that may decide and whose boxes meet rule i's: the only ones that can
-        take a mode of rule i away from it."""
+        """The earlier rules that may decide, whose boxes meet rule i's, and whose guard implies no
+        earlier live rule's before i (`covered_by`): `when_i and not when_j` over them is exactly
+        the region where rule i decides, and they are the only rules that can take a mode of rule
+        i away from it."""
         known = bisect.bisect_left(self.live, i)  # live rules before i (`live` is ascending)
         cached = self._prefix.get(i)
         if cached is None or cached[0] != known:
-            if self._live_mask is None or len(self._live_mask) != len(self.boxes):
-                self._live_mask, self._live_marked = np.zeros(len(self.boxes), bool), 0
-            if self._live_marked < len(self.live):  # `live` only grows at its end
-                self._live_mask[self.live[self._live_marked:]] = True
-                self._live_marked = len(self.live)
-            ok = self._live_mask[:i] & self._overlaps(i)
+            ok = self._live_before(i) & self._overlaps(i)
+            if self.covered_by is not None:
+                ok &= self.covered_by[:i] >= i
             cached = self._prefix[i] = (known, np.flatnonzero(ok).tolist())
         return cached[1]
+
+    def overlapping_live(self, i: int) -> list[int]:
+        """Every earlier rule that may decide and whose box meets rule i's (no implication
+        dropped: SSC110 asks which earlier rule decides where rule i holds, not the region)."""
+        return np.flatnonzero(self._live_before(i) & self._overlaps(i)).tolist()
+
+    def _live_before(self, i: int) -> np.ndarray:
+        if self._live_mask is None or len(self._live_mask) != len(self.boxes):
+            self._live_mask, self._live_marked = np.zeros(len(self.boxes), bool), 0
+        if self._live_marked < len(self.live):  # `live` only grows at its end
+            self._live_mask[self.live[self._live_marked:]] = True
+            self._live_marked = len(self.live)
+        return self._live_mask[:i]
+
+    def go_live(self, i: int) -> None:
+        """Rule i may decide (it is neither vacuous nor shadowed): it joins `live`, and each rule of
+        its prefix whose guard implies rule i's leaves every later prefix (`covered_by`). The
+        candidates are rule i's own prefix, so the cost is that of rule i's own queries."""
+        candidates = self.prefix(i)
+        self.live.append(i)
+        if not self.reduce_prefix:
+            return
+        from numerla_dsl.analysis.implication import implies, implies_conj
+
+        n = len(self.ir.rules)
+        if self.covered_by is None:
+            self.covered_by = np.full(n, n, dtype=np.int64)
+        if not candidates:
+            return
+        # If when_j implies when_i, propagating j's tighter atoms gives a box inside rule i's: a
+        # float test on the outward-rounded hulls (rounding is monotone) keeps only those j.
+        idx = np.asarray(candidates, dtype=np.int64)
+        ok = np.all(self._lo[idx] >= self._lo[i], axis=1) & np.all(self._hi[idx] <= self._hi[i], axis=1)
+        if self._enum.shape[1]:
+            ok &= np.all((self._enum[idx] & ~self._enum[i]) == 0, axis=1)
+        mine = self._conjunction(i)
+        for j in idx[ok].tolist():
+            if self.exact[i] and self.boxes[j].within(self.boxes[i]):
+                self.covered_by[j] = i  # i's guard is exactly its box, and j's box lies inside it
+                continue
+            theirs = self._conjunction(j)
+            if (implies_conj(theirs, mine) if mine is not None and theirs is not None
+                    else implies(self.ir.rules[j].when, self.ir.rules[i].when)):
+                self.covered_by[j] = i
+
+    def _conjunction(self, i: int):
+        """Rule i's guard indexed for `implication.implies_conj` (None: not a conjunction of atoms)."""
+        from numerla_dsl.analysis.implication import Conjunction
+
+        if i not in self._conjunctions:
+            self._conjunctions[i] = Conjunction.of(self.ir.rules[i].when)
+        return self._conjunctions[i]
+
+    def frontier(self) -> list[int]:
+        """The live rules that no later live rule covers: `not when_j` over them is "no rule
+        holds" (after the pass)."""
+        if self.covered_by is None:
+            return list(self.live)
+        n = len(self.ir.rules)
+        return [j for j in self.live if self.covered_by[j] == n]
 
     _OVERLAP_MATRIX_MAX = 4000  # rules; beyond, the overlap rows are computed one rule at a time
 
@@ -189,10 +258,10 @@ class Pass:
 
     def none_holds(self) -> list[str]:
         """Formulas for "no rule holds" (where `otherwise` or the fallback decides)."""
-        return [self.when_text(j, False) for j in self.live]
+        return [self.when_text(j, False) for j in self.frontier()]
 
     def none_holds_region(self, margin: Fraction) -> list[str]:
-        return self.assumes_text(margin) + [self.when_text(j, False, margin) for j in self.live]
+        return self.assumes_text(margin) + [self.when_text(j, False, margin) for j in self.frontier()]
 
     # --- a cheap witness: a point of the rule's box -------------------------------------------
 
@@ -260,7 +329,7 @@ class Pass:
         `extra` certainly hold and rule i certainly decides (None: no rule holds), or None. With
         `prefix` False, rule i need only hold there."""
         if i is None:
-            true, earlier = [a.pred for a in self.ir.assumes], self.live
+            true, earlier = [a.pred for a in self.ir.assumes], self.frontier()
         else:
             true = [a.pred for a in self.ir.assumes] + [self.ir.rules[i].when]
             earlier = self.prefix(i) if prefix else []
@@ -427,7 +496,7 @@ def run(ir: RulesetIR, timeout: float) -> list[Diagnostic]:
             if found is not None:
                 out += found
                 continue
-            p.live.append(i)
+            p.go_live(i)
             out += empty_set.check_rule(p, i)
             out += requirements.check_rule(p, i)
             out += first_match_trap.check_rule(p, i)
