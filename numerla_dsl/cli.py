@@ -178,7 +178,12 @@ def register(app: typer.Typer) -> None:
         options = LintOptions.from_settings(settings)
         problems: list[str] = []
         if paths == ["-"]:
-            results = [lint_text_result(sys.stdin.read(), stdin_filename or "-", options)]
+            from numerla_dsl.frontend import read_stream
+            from numerla_dsl.lint import FileResult
+
+            shown = stdin_filename or "-"
+            text, read_diags = read_stream(sys.stdin.buffer, shown)
+            results = [lint_text_result(text, shown, options) if text is not None else FileResult(shown, None, read_diags)]
         elif "-" in paths:
             _usage("`-` (stdin) cannot be mixed with files")
         else:

@@ -7,8 +7,9 @@
 from __future__ import annotations
 
 import os
+import stat
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, BinaryIO
 
 from numerla_dsl import ir
 from numerla_dsl.diagnostics import Diagnostic, RulesetError
@@ -16,7 +17,9 @@ from numerla_dsl.diagnostics import Diagnostic, RulesetError
 if TYPE_CHECKING:  # the compiled function is imported lazily: `check` does not need numpy
     from numerla_dsl.compiled import Ruleset
 
-MAX_FILE_BYTES = 512 * 1024  # a rule file is a few KB; one this big is a mistake (and slow to lex)
+# A hand-written rule file is a few KB; a generated table of 10,000 rules is about 1.3 MB. The limit
+# bounds the front end's time and memory (it is linear in the text: about 10 s for the largest file).
+MAX_FILE_BYTES = 2 * 1024 * 1024
 READ_ERROR = "SSC000"
 
 
@@ -34,24 +37,60 @@ def _read_error(path: str, message: str, line: int = 1, column: int = 1, notes: 
     )
 
 
+def _too_large(path: str, what: str = "file") -> Diagnostic:
+    return _read_error(path, f"{what} too large (more than {MAX_FILE_BYTES // 1024} KiB; rule files are limited to that)")
+
+
 def read_source(path: str | os.PathLike[str]) -> tuple[str | None, list[Diagnostic]]:
-    """The text of a rule file, or an SSC000 diagnostic saying why it cannot be read as one."""
+    """The text of a rule file, or an SSC000 diagnostic saying why it cannot be read as one.
+
+    Only a regular file (or a symlink to one) is read: a FIFO would block and a device (`/dev/zero`)
+    never ends, and `st_size` says 0 for both. The file is opened without blocking, checked on
+    the open descriptor (no race with a rename), and read up to one byte past the limit, so the
+    limit holds for whatever the file is."""
     shown = str(path)
-    p = Path(path)
+    if shown == "":
+        return None, [_read_error("<empty path>", "the empty path names no file")]
     try:
-        if p.is_dir():
-            return None, [_read_error(shown, "is a directory, not a rule file")]
-        size = p.stat().st_size
-        if size > MAX_FILE_BYTES:
-            return None, [
-                _read_error(shown, f"file too large ({size / 1e6:.1f} MB; rule files are limited to {MAX_FILE_BYTES // 1024} KiB)")
-            ]
-        data = p.read_bytes()
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0))
     except FileNotFoundError:
         return None, [_read_error(shown, "no such file")]
+    except IsADirectoryError:
+        return None, [_read_error(shown, "is a directory, not a rule file")]
     except OSError as e:
         return None, [_read_error(shown, f"cannot read the file: {e.strerror or e}")]
+    try:
+        mode = os.fstat(fd).st_mode
+        if stat.S_ISDIR(mode):
+            return None, [_read_error(shown, "is a directory, not a rule file")]
+        if not stat.S_ISREG(mode):
+            kind = ("a FIFO (named pipe)" if stat.S_ISFIFO(mode) else "a device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode)
+                    else "a socket" if stat.S_ISSOCK(mode) else "not a regular file")
+            return None, [_read_error(shown, f"is {kind}, not a rule file", notes=["only regular files are linted"])]
+        chunks: list[bytes] = []
+        left = MAX_FILE_BYTES + 1
+        while left > 0:
+            chunk = os.read(fd, min(left, 1 << 20))
+            if not chunk:
+                break
+            chunks.append(chunk)
+            left -= len(chunk)
+        if left <= 0:
+            return None, [_too_large(shown)]
+        data = b"".join(chunks)
+    except OSError as e:
+        return None, [_read_error(shown, f"cannot read the file: {e.strerror or e}")]
+    finally:
+        os.close(fd)
     return decode_source(data, shown)
+
+
+def read_stream(stream: "BinaryIO", path: str) -> tuple[str | None, list[Diagnostic]]:
+    """`read_source` for a stream (stdin): read up to one byte past the limit, never more."""
+    data = stream.read(MAX_FILE_BYTES + 1)
+    if len(data) > MAX_FILE_BYTES:
+        return None, [_too_large(path, "input")]
+    return decode_source(data, path)
 
 
 def decode_source(data: bytes, path: str) -> tuple[str | None, list[Diagnostic]]:

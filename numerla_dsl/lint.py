@@ -147,7 +147,7 @@ def expand_paths(paths: list[str]) -> tuple[list[str], list[str]]:
     problems: list[str] = []
     for raw in paths:
         p = Path(raw)
-        if p.is_dir():
+        if raw and p.is_dir():  # (`Path("")` is the current folder: the empty path is no file, SSC000)
             found = sorted(str(f) for f in p.rglob("*.ssc") if f.is_file())
             if not found:
                 problems.append(f"{raw}: no .ssc files in this folder")

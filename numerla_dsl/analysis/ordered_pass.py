@@ -29,6 +29,7 @@ from __future__ import annotations
 import bisect
 import functools
 import math
+import time
 from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Literal
@@ -373,17 +374,21 @@ class Pass:
 
     # --- boxes --------------------------------------------------------------------------------
 
-    def build_boxes(self, assumed: bounds.Box) -> None:
+    def build_boxes(self, assumed: bounds.Box, deadline: float | None = None) -> bool:
         """One box per rule: its guard propagated over the assumed box, then the assumptions
         propagated again inside it (an assumption like `light == unseen => d_ped == -1` empties
         the box of a rule on `light == unseen and d_ped > 0`, which is then vacuous without the
         solver). Each box over-approximates the assumed modes where the rule holds; for a rule whose
         guard is exactly its box (`exact`), a mode satisfying the assumptions is in the box iff the
-        guard holds there."""
-        self.boxes = [bounds.pred_box(r.when, assumed) for r in self.ir.rules]
-        if self.ir.assumes:
-            assume = And(args=[a.pred for a in self.ir.assumes])
-            self.boxes = [b if b.is_empty() else bounds.pred_box(assume, b) for b in self.boxes]
+        guard holds there. False (nothing built) when the `deadline` (`time.monotonic()`) passed."""
+        assume = And(args=[a.pred for a in self.ir.assumes]) if self.ir.assumes else None
+        self.boxes = []
+        for k, r in enumerate(self.ir.rules):
+            if deadline is not None and k % 64 == 0 and time.monotonic() > deadline:
+                return False
+            b = bounds.pred_box(r.when, assumed)
+            self.boxes.append(b if assume is None or b.is_empty() else bounds.pred_box(assume, b))
+        if assume is not None:
             assumed = bounds.pred_box(assume, assumed)
         self.exact = [bounds.is_exact(r.when) for r in self.ir.rules]
         reals = [v.name for v in self.ir.mode if not isinstance(v, EnumVar)]
@@ -395,6 +400,7 @@ class Pass:
         self._lo, self._hi, self._enum = lo[:-1], hi[:-1], enum[:-1]
         self._assumed = (lo[-1], hi[-1], enum[-1])
         self._build_box_table()
+        return True
 
     def _build_box_table(self) -> None:
         """Exact float thresholds of the rules whose guard is exactly their box (`sampling.BoxTable`)."""
@@ -477,17 +483,20 @@ def run(ir: RulesetIR, timeout: float) -> list[Diagnostic]:
         assumed = p.space
         if ir.assumes:
             assumed = bounds.pred_box(And(args=[a.pred for a in ir.assumes]), p.space)
-        p.build_boxes(assumed)
-        p.sample = sampling.sample(ir, p.boxes, assumed, atoms=p.atoms, table=p.box_table,
-                                   overlap=p.overlap_matrix())
         p.status = ["live"] * len(ir.rules)
-        stopped = False
+        # The time-out bounds the whole pass, the boxes and the sample included (`--timeout` is a
+        # wall-clock limit): what is cut short is SSC107, never a pass.
+        stopped = not p.build_boxes(assumed, p.session.deadline)
+        if not stopped:
+            p.sample = sampling.sample(ir, p.boxes, assumed, atoms=p.atoms, table=p.box_table,
+                                       overlap=p.overlap_matrix(), deadline=p.session.deadline)
         for i in range(len(ir.rules)):
-            if p.session.time_left() <= 0:  # the time-out also bounds the prefilters' work
+            if stopped or p.session.time_left() <= 0:
                 rest = ir.rules[i:]
-                p.session.inconclusive.append(Inconclusive(
-                    "SSC102", f"every check of rules `{rest[0].name}` to `{rest[-1].name}` ({len(rest)} rules)",
-                    rest[0].name, rest[0].span, "timeout"))
+                if rest:
+                    p.session.inconclusive.append(Inconclusive(
+                        "SSC102", f"every check of rules `{rest[0].name}` to `{rest[-1].name}` ({len(rest)} rules)",
+                        rest[0].name, rest[0].span, "timeout"))
                 stopped = True
                 break
             found = vacuous.check(p, i)

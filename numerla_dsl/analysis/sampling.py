@@ -21,6 +21,7 @@ operations.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Sequence
@@ -268,12 +269,22 @@ class BoxTable:
         return hit
 
 
+BUDGET_PER_RULE = 2048  # point evaluations per rule, on average, for the whole sample
+
+
 def sample(ir: RulesetIR, boxes: Sequence[bounds.Box], space: bounds.Box, per_rule: int = 16,
            uniform: int = 512, seed: int = 0, atoms: dict | None = None,
-           table: BoxTable | None = None, overlap: np.ndarray | None = None) -> Sample:
+           table: BoxTable | None = None, overlap: np.ndarray | None = None,
+           deadline: float | None = None, budget: int | None = None) -> Sample:
     """Which rule decides at each sample point. `table` (exact-box rules) gives tighter draws;
     `overlap[i, j]` (the boxes of rules i and j meet, conservatively) lets each rule be evaluated
-    only on the points of boxes that meet its own."""
+    only on the points of boxes that meet its own.
+
+    Bounded: the rules are evaluated in order until `budget` point evaluations (default
+    `BUDGET_PER_RULE` per rule: nested rules keep most points open to the end, which made the
+    sample quadratic in the rule count) or the `deadline` (`time.monotonic()`) are spent; the points
+    still open then are unsure (-1). A prefilter cut short proves less, never something false."""
+    budget = BUDGET_PER_RULE * max(1, len(ir.rules)) if budget is None else budget
     rng = np.random.default_rng(seed)
     reals = [v.name for v in ir.mode if isinstance(v, RealVar)]
     enums = [v.name for v in ir.mode if isinstance(v, EnumVar)]
@@ -332,9 +343,13 @@ def sample(ir: RulesetIR, boxes: Sequence[bounds.Box], space: bounds.Box, per_ru
         meets = np.concatenate([overlap, np.ones((n, 1), bool)], axis=1)  # column n: the uniform points
         open_ = ok.copy()  # still looking for their first rule
         for i, rule in enumerate(ir.rules):
+            if budget <= 0 or (deadline is not None and i % 16 == 0 and time.monotonic() > deadline):
+                decider[open_] = -1
+                break
             idx = np.flatnonzero(meets[i][owner] & open_)
             if idx.size == 0:
                 continue
+            budget -= idx.size
             if table is not None and table.listed[i]:
                 # the remaining points satisfy the assumptions: in the box iff the guard holds
                 hit = table.holds_at(i, X, E, idx, space_bounds)
@@ -353,6 +368,10 @@ def sample(ir: RulesetIR, boxes: Sequence[bounds.Box], space: bounds.Box, per_ru
     for i, rule in enumerate(ir.rules):
         if idx.size == 0:
             break
+        if budget <= 0 or (deadline is not None and i % 16 == 0 and time.monotonic() > deadline):
+            decider[idx] = -1
+            break
+        budget -= idx.size
         sub = _Evaluator(reals, enums, X[idx], E[idx], members, atoms)
         v, c = sub.eval(rule.when)
         if c is None:
