@@ -209,6 +209,17 @@ def _parse_chunk(
                   ["split it with `let` or remove redundant parentheses"])
         )
         return None, False
+    key = tuple(t.type for t in chunk)
+    program = _TEMPLATES.get(key)
+    if program is not None:  # this item's token types parsed before: replay that parse
+        try:
+            return builder.run(program, chunk), False
+        except _TooDeep as e:
+            diags.append(
+                _diag(path, e.span, f"expression nested too deeply (more than {MAX_DEPTH} levels)",
+                      ["split it with `let` or remove redundant parentheses"])
+            )
+            return None, False
     ip = lark.parse_interactive()
     fed = 0
     try:
@@ -267,6 +278,10 @@ def _parse_chunk(
     except UnexpectedInput as e:  # pragma: no cover - the basic lexer already ran
         diags.append(_diag(path, _tok_span(head), f"syntax error: {e}"))
         return None, False
+    if len(chunk) <= _TEMPLATE_MAX_TOKENS and len(_TEMPLATES) < _TEMPLATE_MAX_ITEMS:
+        program = _template(tree, chunk)
+        if program is not None:
+            _TEMPLATES[key] = program
     try:
         return builder.build(tree), False
     except _TooDeep as e:
@@ -301,6 +316,68 @@ def _complete_item(lark: Lark, builder: "_CstBuilder", tokens: list[Token]) -> c
 
 
 # ---------------------------------------------------------------------------------------------
+# Parse templates: an LALR parse depends on the token types alone
+# ---------------------------------------------------------------------------------------------
+
+# A generated table repeats a few item shapes thousands of times (`rule rK: when A <= x < B and ...`),
+# and Lark's LALR parse of an item (about 60 % of the front end's time) depends only on the sequence
+# of its token types. So the first parse of each sequence is recorded as a post-order program over
+# the item's token indices (`_template`), and a later item with the same types replays it
+# (`_CstBuilder.run`): the same tree, built from its own tokens and positions, with no parser
+# step. A differential test checks that replayed and parsed CSTs are equal.
+_TEMPLATE_MAX_TOKENS = 4096  # longer items are rare and parse once anyway
+_TEMPLATE_MAX_ITEMS = 8192
+_TEMPLATES: dict[tuple[str, ...], tuple] = {}
+
+
+@dataclass(slots=True)
+class _Meta:
+    """The positions `_CstBuilder` reads from a Lark tree node's meta."""
+
+    line: int
+    column: int
+    end_line: int
+    end_column: int
+    start_pos: int
+    end_pos: int
+
+
+def _template(tree: Tree, chunk: list[Token]) -> tuple | None:
+    """The tree as a post-order program: ("t", k) pushes token k of the item, ("n",) a None
+    placeholder, (rule, arity, first, last) reduces `arity` results by `rule` with the positions of
+    tokens first..last. None when some piece is not one of the item's tokens (not replayable)."""
+    index = {id(t): k for k, t in enumerate(chunk)}
+    first = {}
+    last = {}
+    for k, t in enumerate(chunk):
+        first.setdefault(t.start_pos, k)
+        last[t.end_pos] = k
+    program: list[tuple] = []
+    stack: list[tuple[object, bool]] = [(tree, False)]
+    while stack:
+        node, done = stack.pop()
+        if node is None:
+            program.append(("n",))
+        elif not isinstance(node, Tree):
+            k = index.get(id(node))
+            if k is None:
+                return None
+            program.append(("t", k))
+        elif not done:
+            stack.append((node, True))
+            stack.extend((child, False) for child in reversed(node.children))
+        else:
+            m = node.meta
+            if getattr(m, "empty", True):
+                return None
+            a, b = first.get(m.start_pos), last.get(m.end_pos)
+            if a is None or b is None:
+                return None
+            program.append((str(node.data), len(node.children), a, b))
+    return tuple(program)
+
+
+# ---------------------------------------------------------------------------------------------
 # Lark tree -> CST (non-recursive, so deep input cannot overflow the Python stack)
 # ---------------------------------------------------------------------------------------------
 
@@ -330,6 +407,25 @@ class _CstBuilder:
                 args = results[len(results) - n :] if n else []
                 del results[len(results) - n :]
                 results.append(getattr(self, str(node.data))(node.meta, args))
+        return results[0]  # type: ignore[return-value]
+
+    def run(self, program: tuple, chunk: list[Token]) -> cst.Item:
+        """`build` of the tree that `program` (`_template`) records, over this item's tokens."""
+        self.depth.clear()
+        results: list[object] = []
+        for step in program:
+            kind = step[0]
+            if kind == "t":
+                results.append(chunk[step[1]])
+            elif kind == "n":
+                results.append(None)
+            else:
+                _, n, a, b = step
+                args = results[len(results) - n :] if n else []
+                del results[len(results) - n :]
+                ta, tb = chunk[a], chunk[b]
+                meta = _Meta(ta.line, ta.column, tb.end_line, tb.end_column, ta.start_pos, tb.end_pos)
+                results.append(getattr(self, kind)(meta, args))
         return results[0]  # type: ignore[return-value]
 
     def start(self, meta, ch):

@@ -453,17 +453,21 @@ class Pass:
         return [int(j) for j in idx[ok]]
 
 
-def new_pass(ir: RulesetIR, ruleset: object, timeout: float) -> Pass:
+def new_pass(ir: RulesetIR, ruleset: object, timeout: float, reduce_prefix: bool = True) -> Pass:
     compiler = SymbolicCompiler(ir)
     literals = [f"fails!{j}" for j in range(len(ir.rules))] + [f"assume!{k}" for k in range(len(ir.assumes))]
     session = Session(compiler, timeout, literals)
     members = {v.name: list(v.members) for v in ir.mode if isinstance(v, EnumVar)}
     choice_names = {c.name: list(c.choices) for c in ir.controls if isinstance(c, SymbolicChoice)}
-    return Pass(ir, compiler, session, ruleset, bounds.space_box(ir), members, choice_names=choice_names)
+    return Pass(ir, compiler, session, ruleset, bounds.space_box(ir), members, choice_names=choice_names,
+                reduce_prefix=reduce_prefix)
 
 
-def run(ir: RulesetIR, timeout: float) -> list[Diagnostic]:
-    """Every analysis of one ruleset, in one pass. Never raises on a well-formed IR."""
+def run(ir: RulesetIR, timeout: float, reduce_prefix: bool = True) -> list[Diagnostic]:
+    """Every analysis of one ruleset, in one pass. Never raises on a well-formed IR.
+
+    `reduce_prefix=False` keeps every earlier live rule in the prefixes (no `implication`): the
+    straightforward pass, the reference the differential tests compare the verdicts with."""
     from numerla_dsl.analysis import (
         coverage_gap,
         empty_set,
@@ -475,7 +479,7 @@ def run(ir: RulesetIR, timeout: float) -> list[Diagnostic]:
         unreachable_otherwise,
         vacuous,
     )
-    p = new_pass(ir, None, timeout)
+    p = new_pass(ir, None, timeout, reduce_prefix)
     out: list[Diagnostic] = []
     found, satisfiable = no_mode.check(p)
     out += found

@@ -8,6 +8,9 @@ the same run: `python -c pass` (the interpreter's start), and the same file with
 (`--select SSC0`: read, parse, type-check and lower only), next to each figure. The growth exponent
 per shape is the least-squares slope of log(wall time) against log(rules) over the sizes.
 
+Also the front end on one 130,000-term sum in a child process (issue 19: linear chains), with its
+peak memory.
+
 Goals (issue 20, on the bench's machine; `docs/performance.md` has the figures of this machine):
 every 1000-rule shape <= 1.5 s with a conclusive verdict (no SSC107), 10,000 rules <= 15 s, growth
 exponent <= 1.2.
@@ -65,6 +68,28 @@ def growth(sizes: list[int], times: list[float]) -> float:
     return sum((x - mx) * (y - my) for x, y in zip(xs, ys)) / sum((x - mx) ** 2 for x in xs)
 
 
+LONG_SUM_TERMS = 130_000
+
+_LONG_SUM = """
+import json, resource, time
+from numerla_dsl.frontend import check
+text = ("ruleset long\\nmode {{ x : real [0, 1] }}\\naction a : {{0, 1}}\\nrule r: when " + "+".join(["x"] * {n})
+        + " < 1 allow *\\notherwise allow a == 0\\nfallback a = 0\\n")
+start = time.perf_counter()
+ir, _ = check(text, "long.ssc")
+print(json.dumps([time.perf_counter() - start, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, ir is not None]))
+"""
+
+
+def long_sum(n: int = LONG_SUM_TERMS) -> tuple[float, float, bool]:
+    """The front end on one rule whose guard is an n-term sum (issue 19): seconds and peak MB of a
+    child process (`resource`), and whether it lowered."""
+    done = subprocess.run([sys.executable, "-c", _LONG_SUM.format(n=n)], cwd=ROOT, capture_output=True, text=True,
+                          check=False, env={**os.environ, "PYTHONPATH": os.environ.get("PYTHONPATH", str(ROOT))})
+    seconds, mb, ok = json.loads(done.stdout)
+    return seconds, mb, ok
+
+
 def _rules(text: str) -> int:
     from numerla_dsl.frontend import check
 
@@ -104,6 +129,12 @@ def run(quick: bool) -> list[BenchResult]:
                 times.append(wall)
             out.append(BenchResult(GROUP, f"{shape}: growth exponent (wall ~ rules^k), {counts[0]}-{counts[-1]}",
                                    growth(counts, times), "k", goal="<= 1.2"))
+    if not shapes:
+        seconds, mb, ok = long_sum()
+        ok_text = "" if ok else " (did not lower!)"
+        out.append(BenchResult(GROUP, f"front end, one {LONG_SUM_TERMS}-term sum{ok_text}", seconds, "s",
+                               baseline=python, baseline_name="python -c pass", goal="<= 5 s"))
+        out.append(BenchResult(GROUP, f"front end, one {LONG_SUM_TERMS}-term sum, peak memory", mb, "MB", goal="<= 500 MB"))
     return out
 
 

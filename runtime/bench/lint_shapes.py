@@ -44,7 +44,7 @@ def family(n: int, seed: int = 0) -> str:
         "",
         "mode {",
         f"  v : real [0, {n}]",
-        f"  room : real [0, {2 * n}]",
+        f"  room : real [0, {n * n // 8 + n}]",  # above every band's threshold: no band is vacuous
         "  light : {red, yellow, green}",
         "}",
         "",

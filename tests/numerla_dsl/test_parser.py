@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import pytest
+from hypothesis import HealthCheck, given, settings
 
 from numerla_dsl import cst
 from numerla_dsl.frontend import check
 from numerla_dsl.parser import MAX_DEPTH, parse_module
+from tests.strategies import rulesets
 
 GOOD = """ruleset t
 mode { x : real [0, 10]  light : {red, green} }
@@ -153,3 +155,42 @@ def test_a_syntax_error_inside_mode_is_one_diagnostic() -> None:
 def test_a_broken_control_declaration_is_one_diagnostic() -> None:
     _, diags = check((CASCADE % "").replace("real [-1, 1]", "real [-1, ]"))
     assert [d.code for d in diags] == ["SSC001"], [d.message for d in diags]
+
+
+# --- parse templates (issue 20): a replayed parse builds the CST a fresh Lark parse builds ---------
+
+
+def _fresh_and_replayed(text: str):
+    from numerla_dsl import parser as P
+
+    P._TEMPLATES.clear()
+    fresh = P.parse_module(text, "t.ssc")
+    replayed = P.parse_module(text, "t.ssc")  # every item's token types are now in the templates
+    return fresh, replayed
+
+
+def test_replayed_parses_equal_fresh_ones_on_every_shipped_file() -> None:
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    files = [p for p in root.rglob("*.ssc") if ".git" not in p.parts]
+    assert len(files) > 20
+    for path in files:
+        text = path.read_text(encoding="utf-8")
+        fresh, replayed = _fresh_and_replayed(text)
+        assert replayed.module == fresh.module, path
+        assert [d.model_dump() for d in replayed.diagnostics] == [d.model_dump() for d in fresh.diagnostics], path
+        assert replayed.broken_names == fresh.broken_names and replayed.broken_items == fresh.broken_items
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(gen=rulesets(max_rules=8, v2=True))
+def test_replayed_parses_equal_fresh_ones_on_random_files(gen) -> None:
+    from numerla_dsl import parser as P
+
+    fresh, replayed = _fresh_and_replayed(gen.text)
+    assert replayed.module == fresh.module
+    # and a template recorded on one file replays on another with the same item shapes
+    other = P.parse_module(gen.text.replace("r0", "q0"), "t.ssc")
+    P._TEMPLATES.clear()
+    assert other.module == P.parse_module(gen.text.replace("r0", "q0"), "t.ssc").module
