@@ -5,7 +5,9 @@ For every shape of `runtime.bench.lint_shapes` at 100, 1000 and 10,000 rules (`-
 json` process with `--timeout` at its default: the figure is the wall time, startup included, and
 its name carries the verdict (`clean`, or the codes found with their counts). Baselines measured in
 the same run: `python -c pass` (the interpreter's start), and the same file with the analyses off
-(`--select SSC0`: read, parse, type-check and lower only), next to each figure. The growth exponent
+(`--select SSC0`: read, parse, type-check and lower only), next to each figure. The process's CPU
+time is reported too: on a shared machine the wall time also counts other processes' turns (and
+`--timeout` is wall-clock, so a loaded machine can turn a verdict into SSC107). The growth exponent
 per shape is the least-squares slope of log(wall time) against log(rules) over the sizes.
 
 Also the front end on one 130,000-term sum in a child process (issue 19: linear chains), with its
@@ -21,6 +23,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -38,14 +41,18 @@ QUICK_SIZES = (100, 1000)
 GOALS = {1000: "<= 1.5 s, conclusive", 10000: "<= 15 s"}
 
 
-def lint_run(path: Path, extra: list[str] = ()) -> tuple[float, str]:
-    """Wall time of one `numerla lint PATH --format json` process, and its verdict."""
+def lint_run(path: Path, extra: list[str] = ()) -> tuple[float, float, str]:
+    """Wall time and CPU time (user + system: on a shared machine the wall time also counts the
+    other processes' turns) of one `numerla lint PATH --format json` process, and its verdict."""
     env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     done = subprocess.run([*numerla_command(), "lint", str(path), "--format", "json", *extra], cwd=ROOT, env=env,
                           capture_output=True, text=True, check=False)
     wall = time.perf_counter() - start
-    return wall, verdict(done.stdout, done.returncode)
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall, cpu, verdict(done.stdout, done.returncode)
 
 
 def verdict(stdout: str, returncode: int) -> str:
@@ -119,12 +126,14 @@ def run(quick: bool) -> list[BenchResult]:
                 path = Path(tmp) / f"{shape}_{n}.ssc"
                 path.write_text(text, encoding="utf-8")
                 rules = _rules(text)
-                off, off_verdict = lint_run(path, ["--select", "SSC0"])
-                wall, found = lint_run(path)
+                off, off_cpu, off_verdict = lint_run(path, ["--select", "SSC0"])
+                wall, cpu, found = lint_run(path)
                 out.append(BenchResult(GROUP, f"{shape}, {rules} rules, analyses off [{off_verdict}]", off, "s",
                                        baseline=python, baseline_name="python -c pass"))
                 out.append(BenchResult(GROUP, f"{shape}, {rules} rules [{found}]", wall, "s", baseline=off,
                                        baseline_name="analyses off", goal=GOALS.get(n)))
+                out.append(BenchResult(GROUP, f"  {shape}, {rules} rules, CPU time", cpu, "s", baseline=off_cpu,
+                                       baseline_name="analyses off, CPU"))
                 counts.append(rules)
                 times.append(wall)
             out.append(BenchResult(GROUP, f"{shape}: growth exponent (wall ~ rules^k), {counts[0]}-{counts[-1]}",
