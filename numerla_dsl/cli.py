@@ -309,7 +309,7 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """The compiled function as JSON (schema: numerla_dsl/schema/ruleset.schema.json), C99 or ONNX."""
         from numerla_dsl.atomic_write import atomic_write_text
-        from numerla_dsl.frontend import check, read_source
+        from numerla_dsl.frontend import check_with_safety, read_source
         from numerla_dsl.lint import FileResult
         from numerla_dsl.render import render_text
 
@@ -317,7 +317,7 @@ def register(app: typer.Typer) -> None:
         if text is None:
             sys.stderr.write(render_text([FileResult(file, None, diags)], summary=False))
             raise typer.Exit(2)
-        ir, diags = check(text, file)
+        ir, model, diags = check_with_safety(text, file)
         if ir is None:
             sys.stderr.write(render_text([FileResult(file, text, diags)]))
             raise typer.Exit(2 if any(d.code == "SSC000" for d in diags) else 1)
@@ -326,6 +326,10 @@ def register(app: typer.Typer) -> None:
 
             raise typer.Exit(compile_target(ir, text, file, target, output, prefix))
         doc = ir.model_dump_json(indent=2) + "\n"
+        if model is not None and not model.empty:  # the safety model rides along (schema: `safety_model`)
+            import json
+
+            doc = json.dumps({**json.loads(doc), "safety_model": json.loads(model.model_dump_json())}, indent=2) + "\n"
         if output:
             atomic_write_text(output, doc)
         else:

@@ -48,7 +48,20 @@ class Ruleset(SingleModeCodegen, BatchEvaluator, TorchMask):
 
     @classmethod
     def from_json(cls, text: str | bytes) -> "Ruleset":
-        """Load `numerla compile` output; ValueError (pydantic's ValidationError) on bad JSON."""
+        """Load `numerla compile` output; ValueError (pydantic's ValidationError) on bad JSON. A
+        `safety_model` key (a file with `dynamics`) is validated too, and left out: the compiled
+        function does not use it."""
+        import json
+
+        from numerla_dsl.dynamics_ir import SafetyModel
+
+        try:
+            doc = json.loads(text)
+        except json.JSONDecodeError:
+            doc = None
+        if isinstance(doc, dict) and "safety_model" in doc:
+            SafetyModel.model_validate_json(json.dumps(doc.pop("safety_model")))
+            text = json.dumps(doc)
         return cls(I.RulesetIR.model_validate_json(text))
 
     def __repr__(self) -> str:

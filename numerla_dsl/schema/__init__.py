@@ -2,17 +2,35 @@
 
 The shipped file `ruleset.schema.json` is package data; `python -m numerla_dsl.schema` regenerates
 it after an IR change (a test fails while it is stale). Rationals are strings "p/q" (format
-"fraction").
+"fraction"). A file with a safety model (`dynamics`, `init`, `hazard`/`safe`, `invariant`) adds
+the optional key `safety_model` (`dynamics_ir.SafetyModel`), which the compiled function ignores.
 """
 
 from __future__ import annotations
 
+import functools
 import json
 from pathlib import Path
 from typing import Any
 
 SCHEMA_PATH = Path(__file__).with_name("ruleset.schema.json")
 SCHEMA_ID = "https://numerla.invalid/schema/ruleset.schema.json"
+
+
+@functools.cache
+def compiled_file_model() -> type:
+    """`numerla compile`'s document: the ruleset IR plus, optionally, the file's safety model. A
+    subclass made here, not a field of `RulesetIR`, so that the IR does not import the model's IR
+    (which imports the IR) and the compiled function's IR stays what it was."""
+    from pydantic import ConfigDict
+
+    from numerla_dsl import dynamics_ir, ir
+
+    class CompiledFile(ir.RulesetIR):
+        model_config = ConfigDict(title="RulesetIR")
+        safety_model: dynamics_ir.SafetyModel | None = None
+
+    return CompiledFile
 
 
 def ruleset_schema() -> dict[str, Any]:
@@ -22,7 +40,7 @@ def ruleset_schema() -> dict[str, Any]:
     # Serialisation mode: the schema of what `numerla compile` prints (rationals as "p/q" strings).
     # It is also stable across pydantic releases, where the validation schema is not (2.14 added
     # "or a number" to every Fraction, since validation accepts numbers too).
-    schema = ir.RulesetIR.model_json_schema(mode="serialization")
+    schema = compiled_file_model().model_json_schema(mode="serialization")
     return {
         "$schema": "https://json-schema.org/draft/2020-12/schema",
         "$id": SCHEMA_ID,

@@ -193,6 +193,31 @@ def test_compile_round_trips_through_the_json(tmp_path: Path) -> None:
     assert runner.invoke(app, ["compile", str(CASES / "SSC004" / "division.ssc")]).exit_code == 1
 
 
+def test_compile_carries_the_safety_model_and_the_schema_describes_it(tmp_path: Path) -> None:
+    import json
+
+    import jsonschema
+
+    from numerla_dsl.compiled import Ruleset
+    from numerla_dsl.dynamics_ir import SafetyModel
+    from numerla_dsl.frontend import check_with_safety
+    from numerla_dsl.schema import SCHEMA_PATH
+
+    shipped = EXAMPLE.parents[0] / "crosswalk.ssc"
+    out = tmp_path / "out.json"
+    assert runner.invoke(app, ["compile", str(shipped), "-o", str(out)]).exit_code == 0
+    doc = json.loads(out.read_text())
+    jsonschema.validate(doc, json.loads(SCHEMA_PATH.read_text()))
+    ruleset, model, _ = check_with_safety(shipped.read_text(), str(shipped))
+    assert SafetyModel.model_validate_json(json.dumps(doc["safety_model"])) == model
+    assert Ruleset.from_json(out.read_text()).ir == ruleset
+    doc["safety_model"]["dynamics"]["hold"] = "often"
+    with pytest.raises(ValueError):
+        Ruleset.from_json(json.dumps(doc))
+    # a file without a model prints no `safety_model` key
+    assert "safety_model" not in json.loads(runner.invoke(app, ["compile", str(EXAMPLE)]).output)
+
+
 def test_parallel_lint_gives_the_serial_results() -> None:
     from numerla_dsl.lint import LintOptions, lint_paths
 

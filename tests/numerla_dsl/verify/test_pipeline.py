@@ -81,9 +81,26 @@ def test_a_wrong_invariant_is_ssc109_with_the_step_that_leaves_it() -> None:
     replay(ruleset, model, result.trace)
 
 
-def test_the_crosswalk_rules_are_proved_by_their_invariant() -> None:
-    result = run("crosswalk_v1.ssc", timeout=60)[2]
+ROOT = HERE.parents[2]
+
+
+@pytest.mark.parametrize("path", ["tests/numerla_dsl/verify/crosswalk_v1.ssc", "rules/crosswalk.ssc", "rules/exact/crosswalk.ssc"])
+def test_the_crosswalk_rules_are_proved_by_their_invariant(path: str) -> None:
+    result = run((ROOT / path).read_text(), timeout=60)[2]
     assert (result.verdict, result.method) == ("proved", "invariant"), result.diagnostics
+
+
+def test_the_shipped_crosswalk_carries_the_fixtures_model() -> None:
+    """The shipped file's safety model is the fixture's (on which the mutation test and conform ran)."""
+    def without_places(x):  # where a declaration stands and how it is spelt are not what it means
+        if isinstance(x, dict):
+            return {k: without_places(v) for k, v in x.items() if k not in ("span", "text")}
+        return [without_places(v) for v in x] if isinstance(x, list) else x
+
+    def meaning(path: Path) -> dict:
+        return without_places(check_with_safety(path.read_text())[1].model_dump())
+
+    assert meaning(ROOT / "rules" / "crosswalk.ssc") == meaning(HERE / "crosswalk_v1.ssc")
 
 
 @pytest.mark.parametrize(
