@@ -236,6 +236,60 @@ class Replay:
     start: int | None  # the step at which the pedestrian was made to start (None: as in the trace)
 
 
+def _walk(env, pace: float) -> None:
+    """Start the (waiting) pedestrian now at `pace` and keep that pace (the env resets a walker's
+    pace to its behaviour's every step)."""
+    from runtime.crosswalk.behaviours import Behaviour
+
+    e = env.unwrapped
+    e.mode = Behaviour("replay", "starts when the replay says", {"red": 0.0, "yellow": 0.0, "green": 0.0}, walking_speed=pace)
+    e.pedestrian.start(pace)
+
+
+def replay_counterexample(ruleset, trace_json: list[dict[str, Any]], after: int = 5) -> Replay:
+    """Replay a run from `init` (bounded model checking or falsification) as it is: the env is put
+    into the trace's mode at the first step the pedestrian is seen (before that the model leaves the
+    pedestrian unobserved, and the env cannot be told where an unseen one is), then every step
+    applies the trace's action and starts the waiting pedestrian when the trace's input says so
+    (`go = walk` at its `pace`), then `after` steps of full throttle behind the rules follow. The
+    light is left to the env's cycle: no crosswalk rule reads its colour."""
+    import gymnasium as gym
+
+    import runtime  # noqa: F401
+    from runtime.monitor import Monitor
+
+    monitor = Monitor(ruleset)
+    control = ruleset.ir.controls[0]
+    full = max(range(len(control.choices)), key=lambda i: control.choices[i])
+    seen = next((t for t, s in enumerate(trace_json) if s["mode"]["light"] != "unseen"), 0)
+    env = gym.make("numerla/Crosswalk-v0", config={"gap": 35.0})
+    env.reset(seed=0)
+    first = trace_json[seen]
+    _put(env, first["mode"], float((first.get("inputs") or {}).get("pace", 1.4)))
+    e = env.unwrapped
+    info = e._info(None)
+    gap, start, pending = box_gap(env), None, None
+    steps = trace_json[seen:-1]
+    for t in range(len(steps) + after):
+        if t < len(steps):
+            inputs = steps[t].get("inputs") or {}
+            if not e.pedestrian.started and (inputs.get("go") == "walk" or pending is not None):
+                _walk(env, float(inputs.get("pace", 1.4)) if inputs.get("go") == "walk" else pending)
+                start = seen + t
+            # a start inside the decision step (`go@1`: bounded model checking) waits for the next one
+            pending = float(inputs.get("pace@1", 1.4)) if inputs.get("go@1") == "walk" and not e.pedestrian.started else None
+            value = float(steps[t]["action"][control.name])
+            applied = min(range(len(control.choices)), key=lambda i: abs(float(control.choices[i]) - value))
+        else:
+            applied, _ = monitor.filter(info["mode"], full)
+        _, _, terminated, truncated, info = env.step(applied)
+        gap = min(gap, box_gap(env))
+        if info["collision"] or terminated or truncated:
+            break
+    env.close()
+    return Replay(bool(info["collision"]), gap, start)
+
+
 def replay(ruleset, trace_json: list[dict[str, Any]], horizon: int = 80) -> Replay:
     """Replay a trace (its first mode, its actions, then full throttle behind the rules); a waiting
     pedestrian is made to start at each step 0..horizon/2 in turn; the closest approach wins."""
@@ -296,13 +350,15 @@ class Row:
     near_misses: int
     arrivals: int
     min_gap: float
-    trace_kind: str | None = None  # "bmc" or "induction"
+    trace_kind: str | None = None  # "falsification" / "bmc" (runs from init) or "induction" (a counterexample to induction)
+    trace_steps: int | None = None
     replay_collided: bool | None = None
     replay_min_gap: float | None = None
     first_collision: dict[str, Any] | None = field(default=None)
 
 
-def run_mutant(text: str, m: Mutant, episodes: int, timeout: float = 20.0, seed: int = 0, horizon: int = 3) -> Row:
+def run_mutant(text: str, m: Mutant, episodes: int, timeout: float = 40.0, seed: int = 0, horizon: int = 3,
+               falsify: int = 1000) -> Row:
     from numerla_dsl.compiled import Ruleset
     from numerla_dsl.frontend import check_with_safety
     from numerla_dsl.verify.pipeline import VerifyOptions, verify
@@ -311,15 +367,22 @@ def run_mutant(text: str, m: Mutant, episodes: int, timeout: float = 20.0, seed:
     ruleset_ir, model, diags = check_with_safety(mutated, f"{m.name}.ssc")
     if ruleset_ir is None:
         raise ValueError(f"mutant {m.name} does not compile: {[d.message for d in diags]}")
-    result = verify(ruleset_ir, model, f"{m.name}.ssc", VerifyOptions(horizon=horizon, k=2, timeout=timeout))
+    result = verify(ruleset_ir, model, f"{m.name}.ssc",
+                    VerifyOptions(horizon=horizon, k=2, timeout=timeout, falsify=falsify, seed=seed))
     ruleset = Ruleset.from_ir(ruleset_ir)
     sim = simulate(ruleset, episodes, seed)
     row = Row(m.name, m.kind, result.verdict, result.method, round(result.seconds, 2), sim.episodes, sim.collisions,
               sim.near_misses, sim.arrivals, round(sim.min_gap, 3), first_collision=sim.first_collision)
     if result.verdict != "proved" and result.trace is not None:
-        row.trace_kind = "bmc" if result.verdict == "counterexample" else "induction"
-        rep = replay(ruleset, result.trace.to_json())
+        trace = result.trace.to_json()
+        if result.verdict == "counterexample":  # a run from init into the hazard: replayed as it is
+            row.trace_kind = "falsification" if result.method.startswith("falsification") else "bmc"
+            rep = replay_counterexample(ruleset, trace)
+        else:  # a counterexample to induction: its mode may be unreachable; the pedestrian starts adversarially
+            row.trace_kind = "induction"
+            rep = replay(ruleset, trace)
         row.replay_collided, row.replay_min_gap = rep.collided, round(rep.min_gap, 3)
+        row.trace_steps = len(trace) - 1
     return row
 
 

@@ -16,7 +16,8 @@ import typer
 FORMATS = ("text", "json", "sarif")
 
 
-def run(path: str, horizon: int, k: int, timeout: float, fmt: str, onward: int = 0) -> tuple[int, str, str]:
+def run(path: str, horizon: int, k: int, timeout: float, fmt: str, onward: int = 0, falsify: int = 200,
+        seed: int = 0) -> tuple[int, str, str]:
     """(exit code, stdout, stderr)."""
     from numerla_dsl.frontend import check_with_safety, read_source
     from numerla_dsl.lint import FileResult
@@ -29,7 +30,8 @@ def run(path: str, horizon: int, k: int, timeout: float, fmt: str, onward: int =
     ruleset, model, diags = check_with_safety(text, path)
     if ruleset is None:
         return (2 if any(d.code == "SSC000" for d in diags) else 1), "", render_text([FileResult(path, text, diags)])
-    result = verify(ruleset, model, path, VerifyOptions(horizon=horizon, k=k, timeout=timeout, onward=onward))
+    result = verify(ruleset, model, path, VerifyOptions(horizon=horizon, k=k, timeout=timeout, onward=onward,
+                                                                   falsify=falsify, seed=seed))
     if result.method == "incomplete model":
         return 2, "", render_text([FileResult(path, text, result.diagnostics)], summary=False)
     code = 0 if result.verdict == "proved" else 1
@@ -65,15 +67,17 @@ def register(app: typer.Typer) -> None:
         timeout: float = typer.Option(60.0, "--timeout", help="Solver time limit for the file, in seconds."),
         fmt: str = typer.Option("text", "--format", help="Output format: text, json or sarif."),
         onward: int = typer.Option(0, "--onward", help="Search this many steps on from an SSC109 counterexample for the hazard (SSC117)."),
+        falsify: int = typer.Option(200, "--falsify", help="Random runs of the model from `init` before bounded model checking (0: none)."),
+        seed: int = typer.Option(0, "--seed", help="The falsification's random seed."),
     ) -> None:
         """Prove that the rules keep the declared dynamics out of the hazard (or give a counterexample)."""
         if fmt not in FORMATS:
             typer.echo(f"error: unknown format {fmt!r}; choose one of {', '.join(FORMATS)}", err=True)
             raise typer.Exit(2)
-        if horizon < 0 or k < 1 or onward < 0 or not timeout > 0:
-            typer.echo("error: --horizon must be >= 0, --k >= 1 and --timeout a positive number of seconds", err=True)
+        if horizon < 0 or k < 1 or onward < 0 or falsify < 0 or not timeout > 0:
+            typer.echo("error: --horizon, --onward and --falsify must be >= 0, --k >= 1 and --timeout a positive number of seconds", err=True)
             raise typer.Exit(2)
-        code, out, err = run(file, horizon, k, timeout, fmt, onward)
+        code, out, err = run(file, horizon, k, timeout, fmt, onward, falsify, seed)
         if err:
             sys.stderr.write(err)
         if out:

@@ -107,7 +107,19 @@ class Unrolling:
         return z3.substitute(self._decision, *pairs)
 
     # -- the dynamics ----------------------------------------------------------------------------
-    def term(self, t: D.Term, env: Mapping[str, z3.ExprRef]) -> z3.ArithRef:
+    def term(self, t: D.Term, env: Mapping[str, z3.ExprRef], memo: dict | None = None) -> z3.ArithRef:
+        """The Z3 term of `t` over `env`. The lowering shares a definition's node wherever it is
+        used; `memo` (one per `env`) builds each shared node once, so the cost is the DAG's, not
+        the tree's it unfolds to (which grows exponentially with nested definitions)."""
+        memo = {} if memo is None else memo
+        hit = memo.get(id(t))
+        if hit is not None and hit[0] is t:
+            return hit[1]
+        out = self._term(t, env, memo)
+        memo[id(t)] = (t, out)
+        return out
+
+    def _term(self, t: D.Term, env: Mapping[str, z3.ExprRef], memo: dict) -> z3.ArithRef:
         if isinstance(t, D.Num):
             return _q(t.value, self.ctx)
         if isinstance(t, D.EnumConst):
@@ -115,28 +127,37 @@ class Unrolling:
         if isinstance(t, D.Var):
             return env[t.name]  # type: ignore[return-value]
         if isinstance(t, D.Add):
-            return z3.Sum([self.term(a, env) for a in t.args])
+            return z3.Sum([self.term(a, env, memo) for a in t.args])
         if isinstance(t, D.Mul):
-            return z3.Product([self.term(a, env) for a in t.args])
+            return z3.Product([self.term(a, env, memo) for a in t.args])
         if isinstance(t, D.Ite):
-            return z3.If(self.cond(t.cond, env), self.term(t.then, env), self.term(t.other, env))
+            return z3.If(self.cond(t.cond, env, memo), self.term(t.then, env, memo), self.term(t.other, env, memo))
         raise TypeError(f"unknown term {type(t).__name__}")
 
-    def cond(self, c: D.Cond, env: Mapping[str, z3.ExprRef]) -> z3.BoolRef:
+    def cond(self, c: D.Cond, env: Mapping[str, z3.ExprRef], memo: dict | None = None) -> z3.BoolRef:
+        memo = {} if memo is None else memo
+        hit = memo.get(id(c))
+        if hit is not None and hit[0] is c:
+            return hit[1]
+        out = self._cond(c, env, memo)
+        memo[id(c)] = (c, out)
+        return out
+
+    def _cond(self, c: D.Cond, env: Mapping[str, z3.ExprRef], memo: dict) -> z3.BoolRef:
         if isinstance(c, D.Bool):
             return z3.BoolVal(c.value, self.ctx)
         if isinstance(c, D.Compare):
-            a, b = self.term(c.left, env), self.term(c.right, env)
+            a, b = self.term(c.left, env, memo), self.term(c.right, env, memo)
             return {"<": a < b, "<=": a <= b, ">": a > b, ">=": a >= b, "==": a == b, "!=": a != b}[c.op]
         if isinstance(c, D.EnumIs):
-            x = self.term(c.term, env)
+            x = self.term(c.term, env, memo)
             return z3.Or([x == k for k in c.indices]) if c.indices else z3.BoolVal(False, self.ctx)
         if isinstance(c, D.All):
-            return z3.And([self.cond(a, env) for a in c.args]) if c.args else z3.BoolVal(True, self.ctx)
+            return z3.And([self.cond(a, env, memo) for a in c.args]) if c.args else z3.BoolVal(True, self.ctx)
         if isinstance(c, D.Any_):
-            return z3.Or([self.cond(a, env) for a in c.args]) if c.args else z3.BoolVal(False, self.ctx)
+            return z3.Or([self.cond(a, env, memo) for a in c.args]) if c.args else z3.BoolVal(False, self.ctx)
         if isinstance(c, D.Neg):
-            return z3.Not(self.cond(c.arg, env))
+            return z3.Not(self.cond(c.arg, env, memo))
         raise TypeError(f"unknown condition {type(c).__name__}")
 
     def inputs_in_range(self, t: int, j: int = 0) -> list[z3.BoolRef]:
@@ -168,10 +189,11 @@ class Unrolling:
         nxt = self.mode(t, j + 1)
         out = [*self.inputs_in_range(t, j), *self.enums_valid(t, j + 1)]
         updated = set()
+        memo: dict = {}
         for u in self.dynamics.updates:
             updated.add(u.var)
             if u.term is not None:
-                out.append(nxt[u.var] == self.term(u.term, env))
+                out.append(nxt[u.var] == self.term(u.term, env, memo))
             else:
                 out.append(z3.Or([nxt[u.var] == k for k in u.members or []]))
         for name, v in self.reals.items():

@@ -6,7 +6,10 @@ Stages, on one Z3 context and one deadline (`--timeout`):
    some mode (SSC113; an empty `init` would prove anything);
 2. with declared invariants: SSC111 (init inside), SSC112 (no hazard inside), SSC109 (inductive).
    All three unsat: **proved**, for every horizon;
-3. otherwise bounded model checking (`bmc`, depth 0..horizon) interleaved with k-induction on
+3. otherwise falsification (`falsify`: seeded random runs of the model from `init`, up to a
+   quarter of the time left): a run into the hazard, confirmed exactly and by Z3, is a
+   **counterexample** (SSC115) however deep it lies;
+4. then bounded model checking (`bmc`, depth 0..horizon) interleaved with k-induction on
    `safe` (`kinduction`, k = 1..K): a trace that reaches the hazard is a **counterexample**; a step
    case unsat at k with the base case clean to k-1 is **proved**; anything else is **unknown**
    (the SSC109 counterexample to induction, and why the search stopped, are reported).
@@ -31,6 +34,7 @@ from numerla_dsl.verify.solver import DeadlineSolver
 from numerla_dsl.verify.trace import Trace
 
 Verdict = Literal["proved", "counterexample", "unknown"]
+FALSIFY_SHARE = 0.25  # of the time left after the invariant checks
 
 
 @dataclass
@@ -39,6 +43,9 @@ class VerifyOptions:
     k: int = 10  # the largest k of k-induction
     timeout: float = 60.0  # seconds for the whole file
     onward: int = 0  # decision steps searched onward from a counterexample to induction (0: off)
+    falsify: int = 200  # random runs of the model before bmc (0: off)
+    falsify_horizon: int = 300  # decision steps per run
+    seed: int = 0  # the falsification's random stream
 
 
 @dataclass
@@ -125,6 +132,21 @@ def verify(ruleset: RulesetIR, model: D.SafetyModel, path: str | None = None, op
             unknown_reasons.append(f"whether the invariant is inductive: {step.reason}")
         if empty.status == "sat" and inside.status == safe.status == step.status == "unsat":
             return done(VerifyResult("proved", "invariant", diags))
+
+    if options.falsify > 0 and empty.status == "sat":
+        from numerla_dsl.verify import falsify
+
+        share = time.monotonic() + max(deadline - time.monotonic(), 0.0) * FALSIFY_SHARE
+        found = falsify.search(u, share, options.falsify, options.falsify_horizon, options.seed)
+        if found is not None:
+            trace = found.trace
+            d = _diag("SSC115", "error", f"the hazard is reachable: a run from `init` breaks safety at step {len(trace.steps) - 1}",
+                      (model.hazard or model.safe)[0].span, path,
+                      [f"it breaks: {b}" for b in trace.steps[-1].broken if not b.startswith("invariant")]
+                      + [f"found by falsification (random run {found.run + 1} of the model; confirmed exactly and by Z3)"]
+                      + trace.lines())
+            return done(VerifyResult("counterexample", f"falsification (run {found.run + 1}, depth {len(trace.steps) - 1})",
+                                     diags + [d], trace))
 
     # Bounded model checking from init, interleaved with k-induction on `safe`.
     base = bmc.Bmc(u, solver())

@@ -24,8 +24,8 @@ class Answer:
 
 
 class DeadlineSolver:
-    def __init__(self, ctx: z3.Context, deadline: float):
-        self.solver = z3.Solver(ctx=ctx)
+    def __init__(self, ctx: z3.Context, deadline: float, logic: str | None = None):
+        self.solver = z3.SolverFor(logic, ctx=ctx) if logic else z3.Solver(ctx=ctx)
         self.deadline = deadline
         self.checks = 0
 

@@ -52,7 +52,7 @@ def replay(ruleset, model, trace) -> None:
 
 
 def test_an_unsafe_braking_rule_gives_a_shortest_counterexample_that_replays() -> None:
-    ruleset, model, result = run("braking_unsafe.ssc", horizon=20)
+    ruleset, model, result = run("braking_unsafe.ssc", horizon=20, falsify=0)
     assert result.verdict == "counterexample" and result.method == "bmc (depth 12)"
     assert [d.code for d in result.diagnostics] == ["SSC115"]
     trace = result.trace
@@ -60,6 +60,33 @@ def test_an_unsafe_braking_rule_gives_a_shortest_counterexample_that_replays() -
     assert trace.steps[-1].broken == ["hazard `x > 60`"]
     assert all(not s.broken for s in trace.steps[:-1])
     replay(ruleset, model, trace)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_falsification_finds_a_deep_crosswalk_collision_that_replays_exactly(seed: int) -> None:
+    """A crosswalk mutant (coasting allowed 0.6 m too late in band 7) collides 15-60 decisions into
+    an episode, far beyond bounded model checking's reach; falsification's run from `init` is a run
+    of the model (the exact replay below) that ends in the hazard."""
+    text = (HERE / "crosswalk_v1.ssc").read_text()
+    mutated = text.replace("1.0625 * v_car - 0.6", "1.0625 * v_car - 1.2", 1)
+    assert mutated != text
+    ruleset, model, result = run(mutated, horizon=2, k=1, timeout=60, falsify=2000, seed=seed)
+    assert result.verdict == "counterexample" and result.method.startswith("falsification"), result.diagnostics
+    trace = result.trace
+    assert len(trace.steps) > 10
+    assert holds(model.init, encode_values(ruleset, trace.steps[0].mode))
+    assert any(b.startswith("hazard") for b in trace.steps[-1].broken)
+    assert all(not any(b.startswith("hazard") for b in s.broken) for s in trace.steps[:-1])
+    replay(ruleset, model, trace)
+    assert [d.code for d in result.diagnostics] == ["SSC109", "SSC115"]
+
+
+def test_falsification_and_bmc_agree_on_the_braking_file() -> None:
+    ruleset, model, result = run("braking_unsafe.ssc", horizon=20)
+    assert result.method.startswith("falsification")
+    replay(ruleset, model, result.trace)
+    assert result.trace.steps[-1].broken == ["hazard `x > 60`"]
+    assert len(result.trace.steps) - 1 >= 12  # never shorter than the shortest run bmc finds
 
 
 def test_a_declared_inductive_invariant_proves_and_k_induction_proves_without_it() -> None:
