@@ -6,6 +6,10 @@
   (`tests/numerla_dsl/verify/crosswalk_v1.ssc`) is measured and named in the result.
 * SSC109 alone on a generated 100-rule file with linear dynamics (a car on a line, speed bands; see
   `generate`), best of 3, next to lint of that file in the same run.
+* A deep counterexample: the crosswalk mutant `coast_7_short` (`runtime.mutation`) collides 15-60
+  decisions into an episode. Falsification's time to a confirmed counterexample from `init`, next to
+  bounded model checking from `init` to depth 5 (quick: 4) in the same run, which is still clean
+  there (its cost roughly doubles per decision step).
 """
 
 from __future__ import annotations
@@ -83,4 +87,33 @@ def run(quick: bool) -> list[BenchResult]:
     t_lint100, _ = _best(lambda: lint_text(bands, "bands.ssc", LintOptions(timeout=60)), repeat)
     out.append(BenchResult("verify", f"SSC109 on 100 rules, linear dynamics ({'inductive' if answer.status == 'unsat' else answer.status})",
                            t_109, "s", t_lint100, None, "lint of the same file", "<= 2 s"))
+    out.append(_deep_counterexample(quick))
     return out
+
+
+def _deep_counterexample(quick: bool) -> BenchResult:
+    from numerla_dsl.frontend import check_with_safety
+    from numerla_dsl.verify import bmc, falsify
+    from numerla_dsl.verify.encode import Unrolling
+    from numerla_dsl.verify.solver import DeadlineSolver
+    from runtime.mutation import MUTANTS, apply
+
+    mutant = next(m for m in MUTANTS if m.name == "coast_7_short")
+    text = apply((ROOT / "tests" / "numerla_dsl" / "verify" / "crosswalk_v1.ssc").read_text(), mutant)
+    ruleset, model, _ = check_with_safety(text, "coast_7_short.ssc")
+    u = Unrolling(ruleset, model)
+    start = time.perf_counter()
+    found = falsify.search(u, time.monotonic() + 120, runs=5000, horizon=300, seed=0)
+    t_falsify = time.perf_counter() - start
+    depth = 4 if quick else 5
+    u = Unrolling(ruleset, model)
+    search = bmc.Bmc(u, DeadlineSolver(u.ctx, time.monotonic() + 300))
+    start = time.perf_counter()
+    for _ in range(depth + 1):
+        status, _, _ = search.next_depth()
+        if status != "unsat":
+            break
+    t_bmc = time.perf_counter() - start
+    what = f"counterexample at depth {len(found.trace.steps) - 1}, run {found.run + 1}" if found else "none found"
+    return BenchResult("verify", f"falsification, crosswalk mutant coast_7_short ({what})", t_falsify, "s", t_bmc, None,
+                       f"bmc from init to depth {search.depth} (clean)", "")
