@@ -3,14 +3,19 @@
 Each mutant is one textual edit of the rules (a constant nudged, a rule moved, a bound loosened);
 the safety model (dynamics, init, hazard, invariant) is left as it is. For every mutant:
 
-* `verify` gives a verdict (proved / counterexample / unknown) and, when not proved, a trace: the
-  bounded-model-checking run, or the SSC109 counterexample to induction;
+* `verify` gives a verdict (proved / counterexample / unknown) and, when not proved, a trace: a run
+  from `init` into the hazard (falsification or bounded model checking: `counterexample`), or else
+  the SSC109 counterexample to induction (`unknown`);
 * the simulation drives `numerla/Crosswalk-v0` behind the mutant's rules (`runtime.monitor`) with a
   full-throttle and a random policy, both pedestrian behaviours and all three gaps, and counts
   collisions and near misses (boxes closer than `NEAR_MISS` m);
-* a trace is replayed in the env: the env is put into the trace's first mode, the trace's actions
-  are applied, then full throttle behind the mutant's rules, with the pedestrian starting at each
-  of the next steps in turn (adversarially); the replay reports the smallest box gap it saw.
+* a trace is replayed in the env. A run from `init` is replayed as it is (`replay_counterexample`:
+  the env put into the trace's mode when the pedestrian is first seen, then the trace's actions, the
+  pedestrian starting when the trace's input says). A counterexample to induction starts in a mode
+  that may be unreachable and ends merely outside the invariant, not in the hazard, so it is
+  replayed adversarially (`replay`): the env is put into its first mode, the trace's actions are
+  applied, then full throttle behind the mutant's rules, with the pedestrian starting at each of the
+  next steps in turn. Either replay reports the smallest box gap it saw.
 
 The contract checked (`tests/runtime/test_mutation.py`, the full run in `python -m runtime.mutation`):
 no proved mutant collides, and every colliding mutant is not proved and has a trace that replays
@@ -419,14 +424,25 @@ def markdown(doc: dict[str, Any]) -> str:
         "|---|---|---|",
         *[f"| {v} | {c['collides']} | {c['no collision']} |" for v, c in t.items()],
         "",
-        "| mutant | kind | verdict | collisions | near misses | arrivals | trace | replay: collided / min gap (m) |",
+        "Traces: `falsification` / `bmc` are runs from `init` into the hazard (verdict counterexample), replayed in the env "
+        "as they are; `induction` is the SSC109 counterexample to induction (verdict unknown): a mode inside the invariant "
+        "(possibly unreachable) whose next mode leaves the invariant, which need not be a collision, replayed with the "
+        "pedestrian starting adversarially. Depth: decision steps of the trace.",
+        "",
+        "| mutant | kind | verdict | collisions | near misses | arrivals | trace (depth) | replay: collided / min gap (m) |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for r in doc["rows"]:
         rep = "" if r["replay_collided"] is None else f"{r['replay_collided']} / {r['replay_min_gap']}"
         lines.append(f"| {r['mutant']} | {r['kind']} | {r['verdict']} | {r['collisions']} | {r['near_misses']} | "
-                     f"{r['arrivals']}/{r['episodes']} | {r['trace_kind'] or ''} | {rep} |")
+                     f"{r['arrivals']}/{r['episodes']} | {_trace_cell(r)} | {rep} |")
     return "\n".join(lines) + "\n"
+
+
+def _trace_cell(r: dict[str, Any]) -> str:
+    if not r["trace_kind"]:
+        return ""
+    return f"{r['trace_kind']} ({r['trace_steps']})" if r.get("trace_steps") is not None else r["trace_kind"]
 
 
 def main() -> None:
