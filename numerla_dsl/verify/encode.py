@@ -111,12 +111,16 @@ class Unrolling:
         """The Z3 term of `t` over `env`. The lowering shares a definition's node wherever it is
         used; `memo` (one per `env`) builds each shared node once, so the cost is the DAG's, not
         the tree's it unfolds to (which grows exponentially with nested definitions)."""
+        return self._shared(t, env, memo, self._term)
+
+    def _shared(self, node, env, memo: dict | None, build):
+        """`build(node, env, memo)`, once per node (by identity) and `memo`."""
         memo = {} if memo is None else memo
-        hit = memo.get(id(t))
-        if hit is not None and hit[0] is t:
+        hit = memo.get(id(node))
+        if hit is not None and hit[0] is node:
             return hit[1]
-        out = self._term(t, env, memo)
-        memo[id(t)] = (t, out)
+        out = build(node, env, memo)
+        memo[id(node)] = (node, out)
         return out
 
     def _term(self, t: D.Term, env: Mapping[str, z3.ExprRef], memo: dict) -> z3.ArithRef:
@@ -135,13 +139,7 @@ class Unrolling:
         raise TypeError(f"unknown term {type(t).__name__}")
 
     def cond(self, c: D.Cond, env: Mapping[str, z3.ExprRef], memo: dict | None = None) -> z3.BoolRef:
-        memo = {} if memo is None else memo
-        hit = memo.get(id(c))
-        if hit is not None and hit[0] is c:
-            return hit[1]
-        out = self._cond(c, env, memo)
-        memo[id(c)] = (c, out)
-        return out
+        return self._shared(c, env, memo, self._cond)
 
     def _cond(self, c: D.Cond, env: Mapping[str, z3.ExprRef], memo: dict) -> z3.BoolRef:
         if isinstance(c, D.Bool):
