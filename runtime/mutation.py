@@ -362,8 +362,8 @@ class Row:
     first_collision: dict[str, Any] | None = field(default=None)
 
 
-def run_mutant(text: str, m: Mutant, episodes: int, timeout: float = 40.0, seed: int = 0, horizon: int = 3,
-               falsify: int = 1000) -> Row:
+def run_mutant(text: str, m: Mutant, episodes: int, timeout: float = 60.0, seed: int = 0, horizon: int = 3,
+               falsify: int = 3000) -> Row:
     from numerla_dsl.compiled import Ruleset
     from numerla_dsl.frontend import check_with_safety
     from numerla_dsl.verify.pipeline import VerifyOptions, verify
