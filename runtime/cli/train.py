@@ -15,19 +15,22 @@ def register(app: typer.Typer) -> None:
     def train_command(
         env: EnvName = typer.Option(DEFAULT_ENV, "--env", help="Simulator: highway (highway-env) or sumo (Eclipse SUMO)."),
         seed: int = typer.Option(0, "--seed", help="Seed of the whole run (envs, init, sampling)."),
-        steps: int = typer.Option(200_000, "--steps", help="Environment steps in total (all tasks)."),
+        steps: int = typer.Option(1_000_000, "--steps", help="Environment steps in total (all tasks)."),
+        eval_every: int = typer.Option(100_000, "--eval-every", min=0, help="Steps between evaluations of the sampled policy against full throttle (0: none)."),
         out: Optional[Path] = typer.Option(None, "--out", help="Weights file (default: the shipped one of --env, runtime/data/[sumo/]meta_policy.pt)."),
         curve: Optional[Path] = typer.Option(None, "--curve", help="Learning-curve PNG (default: docs/figures/meta_policy_learning_curve[_sumo].png)."),
     ) -> None:
-        """Train the meta-policy theta = argmax E_z J_z(theta) with PPO; writes the weights and a learning curve."""
+        """Train the meta-policy theta = argmax E_z J_z(theta) with PPO; writes the weights and a learning curve (PNG, CSV)."""
         import json
 
         import torch
         from rich.console import Console
+        from rich.table import Table
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
         from runtime.cola.policy import NumpyPolicy, policy_fingerprint, save_policy
-        from runtime.cola.ppo import PPOConfig, plot_learning_curve, train
+        from numerla_dsl.atomic_write import atomic_write_text
+        from runtime.cola.ppo import PPOConfig, curve_csv, plot_learning_curve, train
         from runtime.envs import get_env
 
         console = Console()
@@ -36,7 +39,7 @@ def register(app: typer.Typer) -> None:
             console.print("[red]--steps must be positive")
             raise typer.Exit(2)
         torch.set_num_threads(1)
-        config = PPOConfig(total_steps=steps, env=env.value)
+        config = PPOConfig(total_steps=steps, env=env.value, eval_every=eval_every)
         target = out or choice.policy_path
         png = curve or choice.curve_path
         columns = (
@@ -59,6 +62,16 @@ def register(app: typer.Typer) -> None:
         save_policy(policy, target, json.loads(json.dumps(meta, default=list)))
         plot_learning_curve(log, png, title=f"meta-policy training on {choice.label} (PPO, seed {seed}, {steps} steps)")
         console.print(f"weights -> {target} (policy {fingerprint}, {log.elapsed_s:.0f} s)")
-        console.print(f"learning curve -> {png}")
+        atomic_write_text(png.with_suffix(".csv"), curve_csv(log))
+        console.print(f"learning curve -> {png} and {png.with_suffix('.csv')}")
+        if log.eval_steps:
+            table = Table(title=f"final policy (sampled) against full throttle, {config.eval_episodes} episodes per task")
+            for name in ("task", "collisions: policy", "full throttle", "reward: policy", "full throttle"):
+                table.add_column(name, no_wrap=True)
+            for task, rate in log.eval_collision_rate[-1].items():
+                full = log.full_throttle[task]
+                table.add_row(task, f"{rate:.2f}", f"{full['collision_rate']:.2f}",
+                              f"{log.eval_mean_reward[-1][task]:.2f}", f"{full['mean_reward']:.2f}")  # fmt: skip
+            console.print(table)
         if target == choice.policy_path:
             console.print(f"[yellow]the shipped D_z belongs to the old policy: run `numerla collect --env {env.value}` next")

@@ -18,9 +18,10 @@ def test_train_is_reproducible_and_collect_uses_the_new_policy(tmp_path: Path) -
     fingerprints = []
     for i in range(2):
         out, png = tmp_path / f"p{i}.pt", tmp_path / f"c{i}.png"
-        res = runner.invoke(app, ["train", "--seed", "5", "--steps", "3000", "--out", str(out), "--curve", str(png)])
+        res = runner.invoke(app, ["train", "--seed", "5", "--steps", "3000", "--eval-every", "0", "--out", str(out), "--curve", str(png)])
         assert res.exit_code == 0, res.output
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 1000
+        assert png.with_suffix(".csv").read_text().startswith("steps,mean_return")
         fingerprints.append(policy_fingerprint(NumpyPolicy.load(out)))
         assert load_policy(out).meta["seed"] == 5
     assert fingerprints[0] == fingerprints[1]
