@@ -1,13 +1,15 @@
-"""SSCA on a pedestrian mode the shipped crosswalk rules did not anticipate: a runner.
+"""SSCA on a pedestrian mode the shipped crosswalk rules did not anticipate: a runner or a sprinter.
 
-Four conditions on the same seeded episodes of the `runner` behaviour (runtime/ssca/novel_behaviours.py):
+Four conditions on the same seeded episodes of the novel behaviour (runtime/ssca/novel_behaviours.py;
+`runner`, whom the shipped judgments already cover once the ranges take it in, or `sprinter`, who
+reaches the lane before `commit` clears, so that widening the ranges is not enough):
 (a) the shipped rules alone, (b) the fallback only (shipped rules, and the fallback while the mode is
 novel), (c) the rules after SSCA (learned on separate seeds, verified, swapped into the running
 monitor), (d) widen-only: the shipped rules with the declared ranges SSCA widened and no new rule
 (does SSCA's judgment add anything over taking the runner into the mode space?). The known modes
 under the shipped rules are measured alongside, as the reference.
 
-    python examples/novel_mode.py --episodes 300 --seed 0 --json out/novel_mode.json \
+    python examples/novel_mode.py --episodes 300 --seed 0 --json out/novel_mode.json [--behaviour sprinter] \
         [--figure docs/figures/ssca_novel_mode.png] [--rules-out out/crosswalk_runner.ssc]
 
 The JSON holds {"shipped": {...}, "fallback": {...}, "ssca": {...}, "widen_only": {...}}, each with episodes,
@@ -35,6 +37,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--episodes", type=int, default=300, help="evaluation episodes per condition")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", type=Path, required=True, help="where to write the results")
+    p.add_argument(
+        "--behaviour", default="runner", choices=("runner", "sprinter"),
+        help="the novel mode (runtime/ssca/novel_behaviours.py): runner (the shipped judgments cover it) "
+        "or sprinter (it reaches the lane before `commit` clears: a new judgment is needed)",
+    )  # fmt: skip
     p.add_argument("--rules", type=Path, default=ROOT / "rules" / "crosswalk.ssc", help="the shipped rule file")
     p.add_argument("--learn-episodes", type=int, default=200, help="episodes SSCA learns from (separate seeds)")
     p.add_argument("--window", type=int, default=3, help="W, steps out of space before a mode is novel")
@@ -51,7 +58,7 @@ def main(argv: list[str] | None = None) -> int:
     from runtime.ssca.experiment import run
 
     result = run(
-        args.rules, episodes=args.episodes, seed=args.seed, train_episodes=args.learn_episodes,
+        args.rules, behaviour=args.behaviour, episodes=args.episodes, seed=args.seed, train_episodes=args.learn_episodes,
         window=args.window, tighten_old=args.tighten_old,
     )  # fmt: skip
     candidate = result.pop("_candidate_text")
@@ -108,7 +115,7 @@ def draw(result: dict, path: Path) -> None:
         )  # fmt: skip
     cfg = result["config"]
     fig.suptitle(
-        f"runner (novel mode), {result['ssca']['episodes']} episodes per condition, seed {cfg['seed']}; "
+        f"{cfg['behaviour']} (novel mode), {result['ssca']['episodes']} episodes per condition, seed {cfg['seed']}; "
         "SSCA learned on separate seeds",
         fontsize=10,
     )

@@ -43,7 +43,25 @@ RUNNER = Behaviour(
     kerb_offset=RUNNER_KERB_OFFSET,
 )
 
-NOVEL_BEHAVIOURS: tuple[Behaviour, ...] = (RUNNER,)
+SPRINTER_KERB_OFFSET = 2.0
+"""[m] behind the near kerb while it waits: half the runner's distance, so it reaches the lane sooner."""
+
+SPRINTER = Behaviour(
+    "sprinter",
+    f"waits {SPRINTER_KERB_OFFSET:g} m back from the kerb, starts at a random time whatever the light "
+    f"(probability {RUNNER_START_PROBABILITY} per step) and runs across at {RUNNER_SPEED:g} m/s",
+    {light: RUNNER_START_PROBABILITY for light in LIGHTS},
+    walking_speed=RUNNER_SPEED,
+    kerb_offset=SPRINTER_KERB_OFFSET,
+)
+"""The mode that needs a new judgment. Like the runner it is out of space at first sight (`d_ped`
+reads 8 + 2 + 1 = 11 m while it waits), but it reaches the car's lane (2 + 0.7) / 4 = 0.675 s
+after it starts, well inside the 1.15 s in which the shipped `commit` rule clears the crossing.
+So `commit`'s safety argument does not cover it: the shipped rules with the ranges widened to take
+it in (widen-only) commit past a waiting sprinter and collide when it starts. SSCA must judge the
+commit cell anew (its rollouts see the collisions) and keep the car stoppable there."""
+
+NOVEL_BEHAVIOURS: tuple[Behaviour, ...] = (RUNNER, SPRINTER)
 
 
 def register_novel_behaviours() -> None:
