@@ -253,8 +253,9 @@ class _Generator:
             core.append(f"    {P}_fallback(out, 6, -1); /* no rule matches and there is no otherwise */")
         core.append("}")
         core_text = "\n".join(core)
-        uses_x = "x[" in core_text or "(x)" in core_text
-        uses_e = "e[" in core_text
+        # word-bounded: a rule name in a comment ("free[2]") must not count as a use of e[
+        uses_x = re.search(r"\bx\[|\(x\)", core_text) is not None
+        uses_e = re.search(r"\be\[", core_text) is not None
         if not uses_x:
             core_text = core_text.replace("{\n", "{\n    (void)x;\n", 1)
         if not uses_e:
