@@ -15,7 +15,7 @@ def register(app: typer.Typer) -> None:
     def train_command(
         env: EnvName = typer.Option(DEFAULT_ENV, "--env", help="Simulator: highway (highway-env) or sumo (Eclipse SUMO)."),
         seed: int = typer.Option(0, "--seed", help="Seed of the whole run (envs, init, sampling)."),
-        steps: int = typer.Option(1_000_000, "--steps", help="Environment steps in total (all tasks)."),
+        steps: int = typer.Option(500_000, "--steps", help="Environment steps in total (all tasks)."),
         eval_every: int = typer.Option(100_000, "--eval-every", min=0, help="Steps between evaluations of the sampled policy against full throttle (0: none)."),
         out: Optional[Path] = typer.Option(None, "--out", help="Weights file (default: the shipped one of --env, runtime/data/[sumo/]meta_policy.pt)."),
         curve: Optional[Path] = typer.Option(None, "--curve", help="Learning-curve PNG (default: docs/figures/meta_policy_learning_curve[_sumo].png)."),

@@ -38,7 +38,7 @@ EVAL_SEED = 77_000  # evaluation env seeds EVAL_SEED + i: no reproduce or collec
 
 @dataclass(frozen=True)
 class PPOConfig:
-    total_steps: int = 1_000_000
+    total_steps: int = 500_000
     rollout_steps: int = 256  # per environment, per update (SB3 `n_steps`)
     epochs: int = 10
     minibatch: int = 256
