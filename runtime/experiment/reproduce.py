@@ -59,6 +59,7 @@ def reproduce(plan: Plan, backend: Backend, out: Path, rules: str | None, consol
         "mode_chains": {c.name: {"initial": c.initial, "modes": list(c.modes), "matrix": [list(r) for r in c.matrix]} for c in plan.chains},
         "sensor_noise": None if plan.noise is None else dict(zip(("distance", "speed", "dropout"), plan.noise)),
         "policy": plan.policy,
+        "overrides": dict(plan.overrides),  # AgentConfig fields set for every agent (a search's point)
         "data": plan.data,
         "backend": backend.label,
         "rules": rules,

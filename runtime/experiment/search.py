@@ -82,6 +82,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--policy", default=None, help="meta-policy file [default: the shipped one]")
     p.add_argument("--data", default=None, help="its D_z [default: the shipped one]")
+    p.add_argument(
+        "--evaluate", type=Path, default=None,
+        help="then run the chosen point on the reproduce plan (seed 0, every scenario and task) into this folder",
+    )  # fmt: skip
+    p.add_argument("--evaluate-episodes", type=int, default=100, help="episodes per cell of that evaluation")
     args = p.parse_args(argv)
     rows = search(args.episodes, args.seed, args.workers, policy=args.policy, data=args.data)
     head = best(rows)
@@ -91,7 +96,27 @@ def main(argv: list[str] | None = None) -> int:
     grids = {"head": {k: list(v) for k, v in GRID.items()}, "network": {k: list(v) for k, v in network.items()}}
     atomic_write_text(args.out, json.dumps({"seed": args.seed, "episodes": args.episodes, "grid": grids, "rows": rows, "chosen": chosen}, indent=2))
     print("chosen:", json.dumps(chosen))
+    if args.evaluate is not None:
+        evaluate(chosen, args.evaluate_episodes, args.evaluate, args.workers, args.policy, args.data)
     return 0
+
+
+KNOBS = ("delta", "horizon", "adapt_every_seen", "adapt")
+
+
+def evaluate(chosen: dict[str, Any], episodes: int, out: Path, workers: str = "1",
+             policy: str | None = None, data: str | None = None) -> Any:
+    """`cola_paper` at the chosen point on `numerla reproduce --seed 0`'s plan (its environment
+    seeds, so its rows pair with the reproduce run's episode for episode)."""
+    from runtime.experiment.backends import parse_workers
+    from runtime.experiment.chains import PRESETS
+    from runtime.experiment.plan import Plan
+    from runtime.experiment.reproduce import reproduce
+
+    point = tuple((k, chosen[k]) for k in KNOBS)
+    plan = Plan(seed=0, episodes=episodes, methods=("cola_paper",), chains=tuple(PRESETS.values()),
+                overrides=point, policy=policy, data=data)  # fmt: skip
+    return reproduce(plan, parse_workers(workers), out, None)
 
 
 if __name__ == "__main__":
