@@ -12,7 +12,7 @@ from runtime.envs import ENVS
 
 def test_train_runs_ppo_on_six_sumo_envs_over_traci(tmp_path):
     out, curve = tmp_path / "policy.pt", tmp_path / "curve.png"
-    result = CliRunner().invoke(app, ["train", "--env", "sumo", "--steps", "1536", "--out", str(out), "--curve", str(curve)])
+    result = CliRunner().invoke(app, ["train", "--env", "sumo", "--steps", "1536", "--eval-every", "0", "--out", str(out), "--curve", str(curve)])
     assert result.exit_code == 0, result.output
     assert out.stat().st_size > 0 and curve.stat().st_size > 0
 
