@@ -23,7 +23,7 @@ def _split(text: str | None, allowed: tuple, cast=str) -> tuple:
 def register(app: typer.Typer) -> None:
     @app.command("reproduce")
     def reproduce_command(
-        episodes: Optional[int] = typer.Option(None, "--episodes", min=1, help="Episodes per task and method [default: 400]."),
+        episodes: Optional[int] = typer.Option(None, "--episodes", min=1, help="Episodes per task and method [default: 200]."),
         quick: bool = typer.Option(False, "--quick", help="A first look: 30 episodes per task and method (about 30 s on 2 cores)."),
         tasks: Optional[str] = typer.Option(None, "--tasks", help="Comma-separated gaps, from 15,25,35."),
         scenarios: Optional[str] = typer.Option(None, "--scenarios", help="Stationary scenarios, comma-separated, from well_behaved,jaywalking [default: both, or none with --mode-chain]."),

@@ -18,7 +18,10 @@ from runtime.experiment.plan import Plan
 from runtime.experiment.summary import summarise
 
 QUICK_EPISODES = 30
-DEFAULT_EPISODES = 400  # per cell: 6 methods x 12 cells (stationary and non-stationary) in ~15 min on 2 cores
+# Per cell: 6 methods x 12 cells (stationary and non-stationary) = 14,400 episodes. Sized by CPU time,
+# not measured at full length: `reproduce --quick --tasks 25` took 74 s of CPU for 720 episodes
+# (0.10 s each, the average over the six methods), so 14,400 take ~1,500 CPU-s, ~12.5 min on 2 cores.
+DEFAULT_EPISODES = 200
 CHUNK_SIZE = 25  # episodes per task: big enough to amortise env/agent set-up, small enough to balance
 
 
