@@ -52,8 +52,11 @@ _OPS = {"<": "<", "<=": "<=", ">": ">", ">=": ">=", "==": "==", "!=": "!="}
 
 @dataclass
 class Found:
-    trace: Trace
-    run: int  # which run (0-based) met the hazard
+    """A search's outcome: the confirmed trace (None: no run met the hazard), which run found it,
+    how many runs were tried and how long it took."""
+
+    trace: Trace | None
+    run: int  # which run (0-based) met the hazard; -1 without a trace
     runs: int  # runs tried
     seconds: float
 
@@ -266,15 +269,15 @@ POOL = 32  # distinct initial modes drawn by Z3 per search
 SETTLED = 10  # decisions with an unchanged mode that end a run (nothing moves any more)
 
 
-def search(u: Unrolling, deadline: float, runs: int, horizon: int, seed: int = 0) -> Found | None:
+def search(u: Unrolling, deadline: float, runs: int, horizon: int, seed: int = 0) -> Found:
     """Up to `runs` random runs of at most `horizon` decisions (or until the deadline); the first
-    run that meets an unsafe mode and is confirmed exactly and by Z3 is returned. A run also ends
+    run that meets an unsafe mode and is confirmed exactly and by Z3 is the outcome's trace. A run also ends
     once its mode has not changed for `SETTLED` decisions (a search heuristic, not a claim)."""
     from numerla_dsl.compiled import Ruleset
 
-    if u.dynamics is None or not u.model.init:
-        return None
     start = time.monotonic()
+    if u.dynamics is None or not u.model.init:
+        return Found(None, -1, 0, 0.0)
     compiled = _Compiled(u)
     ruleset = Ruleset.from_ir(u.ir)
     rng = random.Random(seed)
@@ -286,12 +289,12 @@ def search(u: Unrolling, deadline: float, runs: int, horizon: int, seed: int = 0
     pool: list[Exact] = []
     for run in range(runs):
         if time.monotonic() >= deadline:
-            return None
+            return Found(None, -1, run, time.monotonic() - start)
         # A fresh initial mode for the first POOL runs, then one of them again (Z3 takes longer
         # to pin one than a run takes).
         init = initial_mode(u, rng, inits) if run < POOL else rng.choice(pool)
         if init is None:
-            return None
+            return Found(None, -1, run, time.monotonic() - start)
         if run < POOL:
             pool.append(init)
         inputs = _Inputs(u, rng)
@@ -328,7 +331,7 @@ def search(u: Unrolling, deadline: float, runs: int, horizon: int, seed: int = 0
             trace = _exact(u, init, choices)
             if trace is not None and confirm(u, trace, deadline):
                 return Found(trace, run, run + 1, time.monotonic() - start)
-    return None
+    return Found(None, -1, runs, time.monotonic() - start)
 
 
 def _has_free(u: Unrolling) -> bool:

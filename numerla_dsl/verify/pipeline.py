@@ -133,12 +133,14 @@ def verify(ruleset: RulesetIR, model: D.SafetyModel, path: str | None = None, op
         if empty.status == "sat" and inside.status == safe.status == step.status == "unsat":
             return done(VerifyResult("proved", "invariant", diags))
 
+    searched = ""
     if options.falsify > 0 and empty.status == "sat":
         from numerla_dsl.verify import falsify
 
         share = time.monotonic() + max(deadline - time.monotonic(), 0.0) * FALSIFY_SHARE
         found = falsify.search(u, share, options.falsify, options.falsify_horizon, options.seed)
-        if found is not None:
+        searched = f"falsification met no hazard in {found.runs} random runs of the model ({found.seconds:.1f} s)"
+        if found.trace is not None:
             trace = found.trace
             d = _diag("SSC115", "error", f"the hazard is reachable: a run from `init` breaks safety at step {len(trace.steps) - 1}",
                       (model.hazard or model.safe)[0].span, path,
@@ -186,7 +188,8 @@ def verify(ruleset: RulesetIR, model: D.SafetyModel, path: str | None = None, op
             diags.append(_diag("SSC117", "warning", f"from a mode inside the invariant the hazard is reached in {len(onward.steps) - 1} steps",
                                model.invariants[0].span if model.invariants else init_span, path,
                                ["that mode may be unreachable from `init`: the verdict stays unknown", *onward.lines()]))
-    notes = [f"bounded model checking found no hazard within {base.depth} steps" if base.depth >= 0 else "bounded model checking did not finish depth 0"]
+    notes = [searched] if searched else []
+    notes += [f"bounded model checking found no hazard within {base.depth} steps" if base.depth >= 0 else "bounded model checking did not finish depth 0"]
     notes += [f"k-induction did not close up to k={steps.k}" if steps.k else "k-induction was not reached"]
     notes += [f"undecided: {r}" for r in unknown_reasons]
     d = _diag("SSC116", "warning", "not proved: no counterexample, but no proof either", init_span, path, notes)

@@ -114,6 +114,6 @@ def _deep_counterexample(quick: bool) -> BenchResult:
         if status != "unsat":
             break
     t_bmc = time.perf_counter() - start
-    what = f"counterexample at depth {len(found.trace.steps) - 1}, run {found.run + 1}" if found else "none found"
+    what = f"counterexample at depth {len(found.trace.steps) - 1}, run {found.run + 1}" if found.trace else f"none in {found.runs} runs"
     return BenchResult("verify", f"falsification, crosswalk mutant coast_7_short ({what})", t_falsify, "s", t_bmc, None,
                        f"bmc from init to depth {search.depth} (clean)", "")
