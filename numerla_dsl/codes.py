@@ -23,7 +23,7 @@ class Code:
 
 _SSC000 = """
 What it finds: a file that cannot be read as a rule file: it does not exist, is a folder, is
-larger than 512 KiB, contains a NUL byte (binary), or is not valid UTF-8 (the diagnostic gives the
+larger than 2 MiB, is not a regular file (a FIFO, a device), contains a NUL byte (binary), or is not valid UTF-8 (the diagnostic gives the
 line and column of the first bad byte). Also an internal failure of the checker.
 
 Why it matters: nothing in the file can be checked. `numerla lint` exits with 2 for it, like a
