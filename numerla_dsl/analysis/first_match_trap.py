@@ -42,7 +42,7 @@ def check_rule(p: "Pass", j: int) -> list[Diagnostic]:
     ir = p.ir
     rj = ir.rules[j]
     if p.trap_sets is None:
-        p.trap_sets = _SetTable(_fixed_sets(ir, p.compiled))
+        p.trap_sets = _SetTable(_fixed_sets(ir, p.session.time_left))
     table = p.trap_sets
     sc = p.compiler
     if table.sets[j] is None:
@@ -110,22 +110,33 @@ def _replays(p: "Pass", i: int, j: int, cex) -> bool:
     return decided_by(decision, i) and action_allowed(ruleset, decision, cex.action or {}) and holds(p.ir.rules[j].when, point)
 
 
-def _fixed_sets(ir: RulesetIR, compiled) -> list[dict | None]:
+def _fixed_sets(ir: RulesetIR, time_left) -> list[dict | None]:
     """Each rule's allowed set where it does not move with the mode (per control: the allowed
-    choices, or the interval with open ends), else None; all None where forbids apply (they make
-    every set depend on the mode)."""
+    choices, or the interval with its exact ends and open flags), else None; all None where forbids
+    apply (they make every set depend on the mode), and None for the rules not reached before the
+    time-out (`time_left() <= 0`; the pass then reports them inconclusive).
+
+    From the compiled function's allowed-set plans alone (what "does not move" means there): the
+    whole compiled function (guards and generated code) cost 5 s for 10,000 rules, and only a
+    witness replay needs it."""
     if ir.forbids:
         return [None] * len(ir.rules)
-    rs = compiled()  # the pass's compiled function (lazy), shared with the replays
+    from numerla_dsl.compiled.guards import _Compiler
+    from numerla_dsl.compiled.plans import _plan_allow
+
+    comp = _Compiler(ir)
     out: list[dict | None] = []
-    for plan in rs._plans:  # noqa: SLF001 - the compiled plans are what "does not move" means
-        if not plan.is_static:
-            out.append(None)
+    for k, r in enumerate(ir.rules):
+        if k % 64 == 0 and time_left() <= 0:
+            out += [None] * (len(ir.rules) - k)
+            break
+        plan = _plan_allow(comp, r.allow, f"rule {r.name!r}")
+        if not plan.is_static or any(not d.static.any() for d in plan.discrete.values()) or any(
+                iv.static_empty for iv in plan.intervals.values()):
+            out.append(None)  # moving, or empty (SSC104's business)
             continue
-        d = rs._static_decision(plan, None)  # noqa: SLF001
-        out.append({**{k: v for k, v in d.masks.items()},
-                    **{k: (lo, hi, d.interval_open.get(k, (False, False))) for k, (lo, hi) in d.intervals.items()}}
-                   if d.reason_code is None else None)
+        out.append({**{n: d.static for n, d in plan.discrete.items()},
+                    **{n: (iv.lo, iv.hi, (iv.lo_open, iv.hi_open)) for n, iv in plan.intervals.items()}})
     return out
 
 
