@@ -128,9 +128,9 @@ def run(quick: bool) -> list[BenchResult]:
                 rules = _rules(text)
                 off, off_cpu, off_verdict = lint_run(path, ["--select", "SSC0"])
                 wall, cpu, found = lint_run(path)
-                out.append(BenchResult(GROUP, f"{shape}, {rules} rules, analyses off [{off_verdict}]", off, "s",
+                out.append(BenchResult(GROUP, f"{shape}, {rules} rules, analyses off: {off_verdict}", off, "s",
                                        baseline=python, baseline_name="python -c pass"))
-                out.append(BenchResult(GROUP, f"{shape}, {rules} rules [{found}]", wall, "s", baseline=off,
+                out.append(BenchResult(GROUP, f"{shape}, {rules} rules: {found}", wall, "s", baseline=off,
                                        baseline_name="analyses off", goal=GOALS.get(n)))
                 out.append(BenchResult(GROUP, f"  {shape}, {rules} rules, CPU time", cpu, "s", baseline=off_cpu,
                                        baseline_name="analyses off, CPU"))
