@@ -5,6 +5,7 @@ scope, expression and allowed-set mixins; `lower_module` is the entry point.
 from __future__ import annotations
 
 import itertools
+from dataclasses import dataclass, field
 from fractions import Fraction
 
 from numerla_dsl import cst, ir
@@ -13,6 +14,25 @@ from numerla_dsl.nonlinear import constant_value
 from numerla_dsl.lower.allowed import AllowedSetLowering
 from numerla_dsl.lower.expressions import ExpressionLowering
 from numerla_dsl.lower.scope import MAX_INSTANCES, ScopeLowering, _Decl
+
+
+@dataclass
+class _Items:
+    """What pass 2 of `Lowerer.lower` collects, item by item."""
+
+    controls: list
+    lets: list[ir.Let] = field(default_factory=list)
+    assumes: list[ir.Assume] = field(default_factory=list)
+    rules: list[ir.Rule] = field(default_factory=list)
+    requires: list[ir.Require] = field(default_factory=list)
+    forbids: list[ir.Forbid] = field(default_factory=list)
+    otherwise: ir.Otherwise | None = None
+    otherwise_decl: cst.OtherwiseDecl | None = None
+    fallback_decl: cst.FallbackDecl | None = None
+    fallback: ir.Fallback | None = None
+    rule_names: dict[str, cst.Span] = field(default_factory=dict)  # rules and forbids
+    require_names: dict[str, cst.Span] = field(default_factory=dict)
+    late_rule_reported: bool = False  # "rule after otherwise" is reported once per file
 
 
 class Lowerer(ScopeLowering, ExpressionLowering, AllowedSetLowering):
@@ -63,111 +83,18 @@ class Lowerer(ScopeLowering, ExpressionLowering, AllowedSetLowering):
                 self.declare(item.name, "let", None, index)
 
         # Pass 2: lets in order (each may use the earlier ones), then everything else.
-        lets: list[ir.Let] = []
-        assumes: list[ir.Assume] = []
-        rules: list[ir.Rule] = []
-        requires: list[ir.Require] = []
-        forbids: list[ir.Forbid] = []
-        otherwise: ir.Otherwise | None = None
-        otherwise_decl: cst.OtherwiseDecl | None = None
-        fallback_decl: cst.FallbackDecl | None = None
-        fallback: ir.Fallback | None = None
-        rule_names: dict[str, cst.Span] = {}
-        late_rule_reported = False
-        require_names: dict[str, cst.Span] = {}
+        acc = _Items(controls)
         for index, item in enumerate(items):
             self.item_index = index
             self.rule_name = None
-            if isinstance(item, cst.LetDecl):
-                decl = self.names.get(item.name.text)
-                mine = decl is not None and decl.kind == "let" and decl.span == item.name.span
-                if self._is_pred(item.expr):
-                    # a named predicate: inlined where it is used; its nodes keep the spans of
-                    # this definition, so a diagnostic or an explanation points into it
-                    pred = self.pred(item.expr, "let")
-                    if mine:
-                        decl.node, decl.is_pred = pred, True  # type: ignore[union-attr]
-                        if pred is not None:
-                            lets.append(ir.Let(name=item.name.text, pred=pred, span=item.span.to_ir(),
-                                               text=self._src(item.expr.span)))
-                else:
-                    lin = self.linear(item.expr, "let")
-                    if mine:
-                        decl.node = lin  # type: ignore[union-attr]
-                        if lin is not None:
-                            lets.append(
-                                ir.Let(name=item.name.text, expr=lin.to_ir(), span=item.span.to_ir(), text=self._src(item.expr.span))
-                            )
-            elif isinstance(item, cst.AssumeDecl):
-                pred = self.pred(item.pred, "assume")
-                if pred is not None:
-                    assumes.append(ir.Assume(pred=pred, span=item.span.to_ir()))
-            elif isinstance(item, cst.RuleDecl):
-                self.rule_name = item.name.text
-                if item.name.text in rule_names:
-                    self.error(
-                        "SSC005",
-                        item.name.span,
-                        f"duplicate rule name `{item.name.text}`",
-                        [f"first defined at line {rule_names[item.name.text].line}"],
-                    )
-                else:
-                    rule_names[item.name.text] = item.name.span
-                if otherwise_decl is not None and not late_rule_reported:
-                    late_rule_reported = True  # once: the fix (move `otherwise` down) is one edit
-                    self.error(
-                        "SSC001",
-                        item.name.span,
-                        f"rule `{item.name.text}` comes after `otherwise`",
-                        [f"`otherwise` (line {otherwise_decl.span.line}) must follow the last rule"],
-                    )
-                rules.extend(self.rule(item))
-            elif isinstance(item, cst.OtherwiseDecl):
-                if otherwise_decl is not None and not late_rule_reported:
-                    late_rule_reported = True  # once: the fix (move `otherwise` down) is one edit
-                    self.error(
-                        "SSC005", item.span, "a second `otherwise`", [f"the first is at line {otherwise_decl.span.line}"]
-                    )
-                    continue
-                otherwise_decl = item
-                allow = self.allowed(item.allow)
-                if allow is not None:
-                    otherwise = ir.Otherwise(allow=allow, span=item.span.to_ir())
-            elif isinstance(item, cst.FallbackDecl):
-                if fallback_decl is not None:
-                    self.error(
-                        "SSC005", item.span, "a second `fallback`", [f"the first is at line {fallback_decl.span.line}"]
-                    )
-                    continue
-                fallback_decl = item
-                fallback = self.fallback(item, controls)
-            elif isinstance(item, cst.ForbidDecl):
-                self.rule_name = item.name.text
-                if item.name.text in rule_names:
-                    self.error("SSC005", item.name.span, f"duplicate rule or forbid name `{item.name.text}`",
-                               [f"first defined at line {rule_names[item.name.text].line}"])
-                else:
-                    rule_names[item.name.text] = item.name.span
-                fb = self.forbid(item)
-                if fb is not None:
-                    forbids.append(fb)
-            elif isinstance(item, cst.RequireDecl):
-                name = item.name.text
-                if name in require_names:
-                    self.error(
-                        "SSC005",
-                        item.name.span,
-                        f"duplicate requirement name `{name}`",
-                        [f"first defined at line {require_names[name].line}"],
-                    )
-                else:
-                    require_names[name] = item.name.span
-                req = self.require(item)
-                if req is not None:
-                    requires.append(req)
+            lower_item = self._ITEM_KINDS.get(type(item))
+            if lower_item is not None:
+                lower_item(self, item, acc)
+        lets, assumes, rules, requires, forbids = acc.lets, acc.assumes, acc.rules, acc.requires, acc.forbids
+        otherwise, fallback_decl, fallback = acc.otherwise, acc.fallback_decl, acc.fallback
 
         if fallback_decl is None and header is not None and "fallback" not in self.broken_items:
-            where = header.span if header is not None else cst.Span(1, 1, 1, 2, 0, 1)
+            where = header.span
             listed = ", ".join(f"{c.name} = ..." for c in controls)
             self.error(
                 "SSC007",
@@ -192,6 +119,112 @@ class Lowerer(ScopeLowering, ExpressionLowering, AllowedSetLowering):
             requires=requires,
             forbids=forbids,
         )
+
+    # -- items of pass 2 (one method per kind; `_ITEM_KINDS` dispatches) ---------------------
+    def _let(self, item: cst.LetDecl, acc: "_Items") -> None:
+        decl = self.names.get(item.name.text)
+        mine = decl is not None and decl.kind == "let" and decl.span == item.name.span
+        if self._is_pred(item.expr):
+            # a named predicate: inlined where it is used; its nodes keep the spans of
+            # this definition, so a diagnostic or an explanation points into it
+            pred = self.pred(item.expr, "let")
+            if mine:
+                decl.node, decl.is_pred = pred, True  # type: ignore[union-attr]
+                if pred is not None:
+                    acc.lets.append(ir.Let(name=item.name.text, pred=pred, span=item.span.to_ir(),
+                                           text=self._src(item.expr.span)))
+        else:
+            lin = self.linear(item.expr, "let")
+            if mine:
+                decl.node = lin  # type: ignore[union-attr]
+                if lin is not None:
+                    acc.lets.append(
+                        ir.Let(name=item.name.text, expr=lin.to_ir(), span=item.span.to_ir(), text=self._src(item.expr.span))
+                    )
+
+    def _assume(self, item: cst.AssumeDecl, acc: "_Items") -> None:
+        pred = self.pred(item.pred, "assume")
+        if pred is not None:
+            acc.assumes.append(ir.Assume(pred=pred, span=item.span.to_ir()))
+
+    def _rule(self, item: cst.RuleDecl, acc: "_Items") -> None:
+        self.rule_name = item.name.text
+        if item.name.text in acc.rule_names:
+            self.error(
+                "SSC005",
+                item.name.span,
+                f"duplicate rule name `{item.name.text}`",
+                [f"first defined at line {acc.rule_names[item.name.text].line}"],
+            )
+        else:
+            acc.rule_names[item.name.text] = item.name.span
+        if acc.otherwise_decl is not None and not acc.late_rule_reported:
+            acc.late_rule_reported = True  # once: the fix (move `otherwise` down) is one edit
+            self.error(
+                "SSC001",
+                item.name.span,
+                f"rule `{item.name.text}` comes after `otherwise`",
+                [f"`otherwise` (line {acc.otherwise_decl.span.line}) must follow the last rule"],
+            )
+        acc.rules.extend(self.rule(item))
+
+    def _otherwise(self, item: cst.OtherwiseDecl, acc: "_Items") -> None:
+        # Every `otherwise` after the first is an SSC005, whatever came between (a late rule is
+        # reported on its own, once); the first one stays the file's `otherwise`.
+        if acc.otherwise_decl is not None:
+            self.error(
+                "SSC005", item.span, "a second `otherwise`", [f"the first is at line {acc.otherwise_decl.span.line}"]
+            )
+            return
+        acc.otherwise_decl = item
+        allow = self.allowed(item.allow)
+        if allow is not None:
+            acc.otherwise = ir.Otherwise(allow=allow, span=item.span.to_ir())
+
+    def _fallback_item(self, item: cst.FallbackDecl, acc: "_Items") -> None:
+        if acc.fallback_decl is not None:
+            self.error(
+                "SSC005", item.span, "a second `fallback`", [f"the first is at line {acc.fallback_decl.span.line}"]
+            )
+            return
+        acc.fallback_decl = item
+        acc.fallback = self.fallback(item, acc.controls)
+
+    def _forbid(self, item: cst.ForbidDecl, acc: "_Items") -> None:
+        self.rule_name = item.name.text
+        if item.name.text in acc.rule_names:
+            self.error("SSC005", item.name.span, f"duplicate rule or forbid name `{item.name.text}`",
+                       [f"first defined at line {acc.rule_names[item.name.text].line}"])
+        else:
+            acc.rule_names[item.name.text] = item.name.span
+        fb = self.forbid(item)
+        if fb is not None:
+            acc.forbids.append(fb)
+
+    def _require(self, item: cst.RequireDecl, acc: "_Items") -> None:
+        name = item.name.text
+        if name in acc.require_names:
+            self.error(
+                "SSC005",
+                item.name.span,
+                f"duplicate requirement name `{name}`",
+                [f"first defined at line {acc.require_names[name].line}"],
+            )
+        else:
+            acc.require_names[name] = item.name.span
+        req = self.require(item)
+        if req is not None:
+            acc.requires.append(req)
+
+    _ITEM_KINDS = {
+        cst.LetDecl: _let,
+        cst.AssumeDecl: _assume,
+        cst.RuleDecl: _rule,
+        cst.OtherwiseDecl: _otherwise,
+        cst.FallbackDecl: _fallback_item,
+        cst.ForbidDecl: _forbid,
+        cst.RequireDecl: _require,
+    }
 
     # -- rules and rule families -------------------------------------------------------------
     def rule(self, item: cst.RuleDecl) -> list[ir.Rule]:

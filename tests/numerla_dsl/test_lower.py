@@ -314,3 +314,37 @@ def test_forbid_lowers_to_the_complement_of_each_forbidden_constraint() -> None:
 def test_what_has_no_complement_cannot_be_forbidden(forbidden: str) -> None:
     result, diags = check(HEAD + f"forbid f: {forbidden}\nrule a: when true allow *\n" + TAIL)
     assert result is None and diags and diags[0].code in ("SSC003", "SSC001")
+
+
+def _diags(body: str) -> list[tuple[str, int, str]]:
+    _, diags = check(HEAD + body + TAIL)
+    return [(d.code, d.line, d.message) for d in diags]
+
+
+def test_every_otherwise_after_the_first_is_an_ssc005() -> None:
+    body = ("rule a: when d > 1 allow *\n"
+            "otherwise allow *\n"
+            "otherwise allow throttle <= 0\n"
+            "otherwise allow throttle <= 0.5\n")
+    first = HEAD.count("\n") + 2
+    found = [(c, line) for c, line, m in _diags(body) if "otherwise" in m]
+    assert found == [("SSC005", first + 1), ("SSC005", first + 2)]
+
+
+def test_an_otherwise_after_a_late_rule_is_still_an_ssc005() -> None:
+    body = ("otherwise allow *\n"
+            "rule late: when d > 1 allow *\n"
+            "otherwise allow throttle <= 0\n")
+    first = HEAD.count("\n") + 1
+    diags = _diags(body)
+    assert ("SSC001", first + 1, "rule `late` comes after `otherwise`") in diags
+    assert ("SSC005", first + 2, "a second `otherwise`") in diags
+    # a second late rule is not reported again: the fix (move `otherwise` down) is one edit
+    more = _diags(body + "rule later: when d > 2 allow *\n")
+    assert [c for c, _, m in more if "comes after `otherwise`" in m] == ["SSC001"]
+
+
+def test_the_first_otherwise_stays_the_files_otherwise() -> None:
+    # with the duplicates removed, the file's `otherwise` is the first one written
+    text = HEAD + "rule a: when d > 1 allow *\notherwise allow throttle <= 0\n" + TAIL
+    assert [c.op for c in parse_ir(text).otherwise.allow.constraints] == ["<="]
