@@ -3,11 +3,12 @@
 After the analyses: an inconclusive analysis (SSC107) is an error unless `allow_unknown` (a safety
 file must not pass unverified), then `--select` / `--ignore` and `# noqa` (numerla_dsl.suppress).
 
-Analyses plug in by appending to `ANALYSES` (the Z3 package `numerla_dsl.analysis` registers its
-`run_all` when imported). They run only on files without front-end errors, and only when `--select`
-/ `--ignore` leave some analysis code (SSC1xx) to report: `--select SSC0` is the front end alone. `lint_paths` fans the
-files out to a process pool when analyses are registered and there are several files, since the
-solver work is per file and independent.
+The analyses are an argument: `LintOptions.analyses`, by default `standard_analyses()` (the Z3
+analyses, `numerla_dsl.analysis.run_all`); `()` lints with the front end only. Nothing registers
+itself at import time. They run only on files without front-end errors, and only when `--select`
+/ `--ignore` leave some analysis code (SSC1xx) to report: `--select SSC0` is the front end alone.
+`lint_paths` fans the files out to a process pool when there are analyses to run and several
+files, since the solver work is per file and independent.
 """
 
 from __future__ import annotations
@@ -25,6 +26,16 @@ if TYPE_CHECKING:
     from numerla_dsl.config import Settings
 
 
+Analysis = Callable[[RulesetIR, "LintOptions"], list[Diagnostic]]
+
+
+def standard_analyses() -> tuple[Analysis, ...]:
+    """The analyses `numerla lint` runs: every Z3 check, in one solver pass (imports z3)."""
+    from numerla_dsl.analysis import run_all
+
+    return (run_all,)
+
+
 @dataclass
 class LintOptions:
     timeout: float = 10.0  # seconds per file, for the solver
@@ -33,15 +44,16 @@ class LintOptions:
     select: tuple[str, ...] = ()  # code prefixes to report (empty: every code)
     ignore: tuple[str, ...] = ()  # code prefixes not to report
     allow_unknown: bool = False  # SSC107 (inconclusive) is a warning instead of an error
+    analyses: tuple[Analysis, ...] | None = None  # None: standard_analyses(); (): front end only
+
+    def chosen_analyses(self) -> tuple[Analysis, ...]:
+        return standard_analyses() if self.analyses is None else tuple(self.analyses)
 
     @classmethod
     def from_settings(cls, settings: "Settings") -> "LintOptions":
         return cls(timeout=settings.timeout, strict=settings.strict, select=settings.select,
                    ignore=settings.ignore, allow_unknown=settings.allow_unknown)
 
-
-Analysis = Callable[[RulesetIR, LintOptions], list[Diagnostic]]
-ANALYSES: list[Analysis] = []
 
 SKIPPED_NOTE = "the analyses (SSC101-SSC108) were skipped because of the front-end errors above"
 
@@ -62,31 +74,14 @@ class FileResult:
         return sum(d.severity == "warning" for d in self.diagnostics)
 
 
-_loaded = False
-
-
-def load_analyses() -> None:
-    """Import the analysis package once, so that it registers itself in `ANALYSES`."""
-    global _loaded
-    if _loaded:
-        return
-    _loaded = True
-    try:
-        import numerla_dsl.analysis  # noqa: F401
-    except ModuleNotFoundError as e:
-        if not (e.name or "").startswith("numerla_dsl.analysis"):
-            raise
-
-
 def _internal(path: str | None, message: str) -> Diagnostic:
     return Diagnostic(code="SSC000", severity="error", message=message, path=path,
                       notes=["please report this with the rule file attached"])
 
 
 def lint_ir(ir: RulesetIR, path: str | None, options: LintOptions) -> list[Diagnostic]:
-    load_analyses()
     out: list[Diagnostic] = []
-    for analysis in ANALYSES:
+    for analysis in options.chosen_analyses():
         try:
             found = analysis(ir, options)
         except Exception as e:  # an analysis bug is an internal failure (exit 2), not a traceback
@@ -162,9 +157,8 @@ def expand_paths(paths: list[str]) -> tuple[list[str], list[str]]:
 def lint_paths(paths: list[str], options: LintOptions | None = None) -> list[FileResult]:
     """Lint already-expanded files, in their order; in parallel when the analyses are heavy."""
     options = options or LintOptions()
-    load_analyses()
     jobs = options.jobs or (os.cpu_count() or 1)
-    if len(paths) < 2 or jobs < 2 or not ANALYSES:
+    if len(paths) < 2 or jobs < 2 or not options.chosen_analyses():
         return [lint_file(p, options) for p in paths]
     results: list[FileResult] = []
     with ProcessPoolExecutor(max_workers=min(jobs, len(paths))) as pool:

@@ -17,7 +17,8 @@ lives in its own module with its contract ("unsat iff the property holds") in th
 
 The symbolic compiler is `smt`, the interval prefilters `bounds`, the solver session with deadline
 and witness search `session`, and the counterexamples and their replay `witness`. Importing this
-package does not import z3; `run_all` does.
+package does not import z3; `run_all` does. The lint pipeline takes `run_all` as one of its
+analyses (`numerla_dsl.lint.standard_analyses`); this package knows nothing of lint.
 """
 
 from __future__ import annotations
@@ -46,18 +47,3 @@ def run_all(ir: "RulesetIR", options: object = None) -> list["Diagnostic"]:
     finally:
         if was_enabled:
             gc.enable()
-
-
-def register(analyses: list) -> None:
-    """Add `run_all` to a lint pipeline's list of analyses (once)."""
-    if run_all not in analyses:
-        analyses.append(run_all)
-
-
-def _register_with_lint() -> None:
-    from numerla_dsl import lint  # light: lint imports neither z3 nor this package's modules
-
-    register(lint.ANALYSES)
-
-
-_register_with_lint()

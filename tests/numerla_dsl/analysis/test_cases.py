@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from numerla_dsl.frontend import check
-from numerla_dsl.lint import SKIPPED_NOTE, LintOptions, lint_text_result, load_analyses, ANALYSES
+from numerla_dsl.lint import SKIPPED_NOTE, LintOptions, lint_text_result, standard_analyses
 
 CASES = Path(__file__).parent / "cases"
 
@@ -74,11 +74,25 @@ def test_front_end_errors_skip_the_analyses_and_say_so() -> None:
     assert SKIPPED_NOTE in result.notes
 
 
-def test_run_all_is_registered_in_the_lint_pipeline() -> None:
+def test_lint_runs_the_analyses_it_is_given() -> None:
     from numerla_dsl.analysis import run_all
 
-    load_analyses()
-    assert ANALYSES.count(run_all) == 1
+    assert standard_analyses() == (run_all,)
+    text = (CASES / "ssc101_gap.ssc").read_text()
+    standard = {d.code for d in lint_text_result(text, "g.ssc").diagnostics}
+    assert "SSC101" in standard
+    # no analyses: the front end only (the file is clean there)
+    assert lint_text_result(text, "g.ssc", LintOptions(analyses=())).diagnostics == []
+    # an analysis of one's own runs in their place, and its findings get the path
+    seen: list[str] = []
+
+    def mine(ir, options):  # noqa: ANN001, ANN202
+        seen.append(ir.name)
+        return [d for d in run_all(ir, options) if d.code == "SSC101"]
+
+    result = lint_text_result(text, "g.ssc", LintOptions(analyses=(mine,)))
+    assert seen and {d.code for d in result.diagnostics} == {"SSC101"}
+    assert all(d.path == "g.ssc" for d in result.diagnostics)
 
 
 def test_cases_parse_without_front_end_diagnostics() -> None:
