@@ -7,16 +7,8 @@ matters, an example, and how to fix it, the way ruff documents its rules.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Literal
-
-
-@dataclass(frozen=True)
-class Code:
-    code: str
-    severity: Literal["error", "warning"]
-    title: str
-    doc: str = ""
+from numerla_dsl.diagnostics import Code
+from numerla_dsl.safety_codes import ENTRIES as _SAFETY  # the safety model's codes, in their own module
 
 
 # -- the front end (numerla_dsl.frontend / parser / lower) -------------------------------------
@@ -414,8 +406,4 @@ _ENTRIES = [
     Code("SSC030", "warning", "unused `noqa` directive", _SSC030),
 ]
 
-CODES: dict[str, Code] = {c.code: c for c in _ENTRIES}
-
-from numerla_dsl.safety_codes import ENTRIES as _SAFETY  # noqa: E402 - the safety model's codes (issue 13)
-
-CODES.update({c.code: c for c in _SAFETY})
+CODES: dict[str, Code] = {c.code: c for c in (*_ENTRIES, *_SAFETY)}

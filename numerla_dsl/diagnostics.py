@@ -6,11 +6,23 @@ defines the values, so that every stage can produce them without importing the o
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
 Severity = Literal["error", "warning"]
+
+
+@dataclass(frozen=True)
+class Code:
+    """One diagnostic code: its severity, title and the doc `numerla lint --explain` prints (the
+    registry of all codes is `numerla_dsl.codes.CODES`)."""
+
+    code: str
+    severity: Severity
+    title: str
+    doc: str = ""
 
 
 class Counterexample(BaseModel):

@@ -1,12 +1,12 @@
 """The codes of the safety model: front end SSC020-SSC024, analyses SSC109 and SSC111-SSC116.
 
-Registered into `numerla_dsl.codes.CODES` (so `numerla lint --explain SSC109` documents them); kept in
+Part of `numerla_dsl.codes.CODES` (so `numerla lint --explain SSC109` documents them); kept in
 their own module so that the shared registry changes by two lines only.
 """
 
 from __future__ import annotations
 
-from numerla_dsl.codes import Code
+from numerla_dsl.diagnostics import Code
 
 _SSC020 = """
 What it finds: a malformed safety model: a second `dynamics` block, a `dynamics` block without

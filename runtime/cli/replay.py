@@ -39,7 +39,7 @@ def register(app: typer.Typer) -> None:
         if not log.is_file():
             err.print(f"error: cannot read audit log {log}: no such file", markup=False)
             raise typer.Exit(2)
-        from runtime.audit import ReplayMismatch, replay
+        from runtime.replay import ReplayMismatch, replay
 
         try:
             report = replay(log, ruleset, force=force)

@@ -10,7 +10,8 @@ from typer.testing import CliRunner
 
 import numerla_dsl
 from runtime import Monitor
-from runtime.audit import AuditLog, replay
+from runtime.audit import AuditLog
+from runtime.replay import replay
 from runtime.cli import app
 
 RULES = """
@@ -191,7 +192,7 @@ def test_the_log_is_strict_json_with_null_and_a_reason_for_nan(tmp_path: Path) -
 def test_replay_refuses_a_log_of_another_ruleset_unless_forced(tmp_path: Path) -> None:
     log = record(tmp_path)
     other = RULES.replace("ruleset audited", "ruleset other")
-    from runtime.audit import ReplayMismatch
+    from runtime.replay import ReplayMismatch
 
     with pytest.raises(ReplayMismatch, match="written by ruleset 'audited', not 'other'"):
         replay(log, numerla_dsl.parse(other))
