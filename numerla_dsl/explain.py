@@ -11,14 +11,14 @@ from __future__ import annotations
 import difflib
 import json
 import math
-from fractions import Fraction
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 import numpy as np
 
 from numerla_dsl import ir as I
-from numerla_dsl.compiled.decision import Decision
+from numerla_dsl.decision import Decision
+from numerla_dsl.rational import rational_text
 
 if TYPE_CHECKING:
     from numerla_dsl.compiled import Ruleset
@@ -69,15 +69,6 @@ def explain(ruleset: "Ruleset", mode: Mapping[str, Any] | Sequence[float] | np.n
             node = interp.first_failed(rule.when, values)
             failed.append(FailedConjunct(rule.name, i, getattr(node, "text", None), getattr(node, "span", None) or rule.span))
     return Explanation(decision, failed)
-
-
-def _q(value: Fraction | str) -> str:
-    if isinstance(value, str):
-        return value
-    if value.denominator == 1:
-        return str(value.numerator)
-    f = float(value)
-    return repr(f) if Fraction(f) == value else f"{value.numerator}/{value.denominator}"
 
 
 def parse_mode_args(ruleset_ir: I.RulesetIR, pairs: list[str]) -> tuple[dict[str, Any], list[str]]:
@@ -137,7 +128,7 @@ def _allowed_lines(ruleset_ir: I.RulesetIR, decision: Any) -> list[str]:
                 lines.append(f"  {ctl.name} in {'(' if lo_open else '['}{_num(lo)}, {_num(hi)}{')' if hi_open else ']'}")
         else:
             mask = decision.masks[ctl.name]
-            chosen = [_q(c) for c, ok in zip(ctl.choices, mask) if ok]
+            chosen = [c if isinstance(c, str) else rational_text(c) for c, ok in zip(ctl.choices, mask) if ok]
             lines.append(f"  {ctl.name} in {{{', '.join(chosen)}}}" if chosen else f"  {ctl.name}: nothing")
     return lines
 

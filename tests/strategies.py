@@ -21,6 +21,7 @@ from typing import Any
 from hypothesis import strategies as st
 
 from numerla_dsl import ir as I
+from numerla_dsl.rational import rational_text
 from numerla_dsl.nonlinear import Term
 
 Q = Fraction
@@ -30,11 +31,7 @@ def dec(q: Fraction) -> str:
     """A multiple of 1/100 as an exact decimal literal."""
     q = Fraction(q)
     assert (q * 100).denominator == 1, q
-    n = int(q * 100)
-    sign = "-" if n < 0 else ""
-    n = abs(n)
-    whole, frac = divmod(n, 100)
-    return f"{sign}{whole}" if frac == 0 else f"{sign}{whole}.{frac:02d}".rstrip("0")
+    return rational_text(q)
 
 
 @dataclass

@@ -7,7 +7,7 @@ An allowed set is a product of per-control sets, so it is empty iff some control
   some upper bound (`hi`, `<`, `<=`, `==`), or meets it while one of the two is strict.
 
 Being IR, the one predicate serves the solver (`smt`), the interval prefilter (`bounds.truth`) and
-the exact point evaluation (`exact_eval`).
+the exact point evaluation (`numerla_dsl.interpreter.holds`).
 """
 
 from __future__ import annotations

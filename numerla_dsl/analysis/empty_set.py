@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 
 from numerla_dsl.analysis import bounds
 from numerla_dsl.analysis.emptiness import allow_key, empty_controls, empty_pred
-from numerla_dsl.analysis.exact_eval import holds
+from numerla_dsl.interpreter import holds
 from numerla_dsl.analysis.reporting import diagnostic, mode_text, replay_note
 from numerla_dsl.analysis.session import Witness
 from numerla_dsl.analysis.witness import (

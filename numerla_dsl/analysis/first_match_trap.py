@@ -98,7 +98,7 @@ def check_rule(p: "Pass", j: int) -> list[Diagnostic]:
 def _replays(p: "Pass", i: int, j: int, cex) -> bool:
     """At the float witness the compiled function decides by rule i and allows the action, and
     rule j holds there (its set, fixed, shares nothing with i's: checked before the query)."""
-    from numerla_dsl.analysis.exact_eval import holds
+    from numerla_dsl.interpreter import holds
     from numerla_dsl.analysis.witness import action_allowed, decide, decided_by
 
     ruleset = p.compiled()

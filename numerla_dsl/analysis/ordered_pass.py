@@ -38,7 +38,7 @@ import numpy as np
 import z3
 
 from numerla_dsl.analysis import bounds, sampling
-from numerla_dsl.analysis.exact_eval import holds
+from numerla_dsl.interpreter import holds
 from numerla_dsl.analysis.session import Inconclusive, Session
 from numerla_dsl.analysis.smt import SymbolicCompiler
 from numerla_dsl.diagnostics import Diagnostic

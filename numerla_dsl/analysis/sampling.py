@@ -29,7 +29,7 @@ from typing import Sequence
 import numpy as np
 
 from numerla_dsl.analysis import bounds
-from numerla_dsl.analysis.exact_eval import compare
+from numerla_dsl.interpreter import compare
 from numerla_dsl.ir import COMPARE, FLIPPED, And, Cmp, Const, EnumIn, EnumVar, Linear, Not, Or, Pred, RealVar, RulesetIR
 from numerla_dsl.nonlinear import float_error, np_value
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 from fractions import Fraction
 from typing import Callable, Mapping
 
-from numerla_dsl.analysis.exact_eval import holds
+from numerla_dsl.interpreter import holds
 from numerla_dsl.diagnostics import Counterexample
 from numerla_dsl.ir import NumericChoice, Pred, RulesetIR
 

@@ -31,19 +31,12 @@ value (a bound over one variable with unit coefficient, or a constant, is exact)
 empty is decided exactly.
 """
 
-from numerla_dsl.compiled.decision import (
-    REASON_CODES,
-    SOURCES,
-    BatchDecision,
-    Decision,
-    Source,
-    raw_values,
-    read_value,
-    reason_text,
-)
+from numerla_dsl.compiled.batch import BatchDecision
 from numerla_dsl.compiled.guards import float_threshold
+from numerla_dsl.compiled.mode_input import raw_values, read_value
 from numerla_dsl.compiled.plans import Lowered
 from numerla_dsl.compiled.ruleset import Ruleset
+from numerla_dsl.decision import REASON_CODES, SOURCES, Decision, Source, reason_text
 
 __all__ = [
     "REASON_CODES",

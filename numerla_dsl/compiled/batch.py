@@ -5,16 +5,65 @@ over modes (literals as column comparisons and one matrix product, guards as DNF
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from fractions import Fraction
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from numerla_dsl import ir as I
 from numerla_dsl import nonlinear as NL
-from numerla_dsl.compiled.decision import BatchDecision
+from numerla_dsl.decision import OUT_OF_SPACE_CODES, REASON_CODES, REASON_INDEX, SOURCES, Decision
 from numerla_dsl.compiled.guards import _dnf, _lit_key, _Tree, _walk_literals, float_threshold
 from numerla_dsl.compiled.plans import _side_values
+
+if TYPE_CHECKING:
+    from numerla_dsl.compiled.ruleset import Ruleset
+
+# `BatchDecision.reason_index` values, by name
+_NAN, _INFINITE, _OUT_OF_RANGE, _UNKNOWN_MEMBER, _NO_RULE, _EMPTY_SET = (
+    REASON_INDEX[c] for c in ("nan", "infinite", "out_of_range", "unknown_member", "no_rule", "empty_set")
+)
+_OUT_OF_SPACE = np.array(sorted(REASON_INDEX[c] for c in OUT_OF_SPACE_CODES), dtype=np.int8)
+
+
+@dataclass(eq=False)
+class BatchDecision:
+    """`decide_batch` for N modes, as arrays (row i is mode i)."""
+
+    rule_index: np.ndarray  # int: rule position, -1 otherwise, -2 fallback
+    reason_index: np.ndarray  # int8 index into REASON_CODES (0: no fallback)
+    out_of_space: np.ndarray  # bool
+    masks: dict[str, np.ndarray]  # (N, n_choices) bool
+    intervals: dict[str, np.ndarray]  # (N, 2) float
+    interval_open: dict[str, np.ndarray]  # (N, 2) bool
+    bad_column: np.ndarray  # int: first out-of-space column, -1 if none
+    _ruleset: "Ruleset"
+    _modes: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.rule_index.shape[0])
+
+    @property
+    def source(self) -> np.ndarray:
+        """'rule' / 'otherwise' / 'fallback' per mode."""
+        code = np.where(self.rule_index >= 0, 0, np.where(self.rule_index == -1, 1, 2))
+        return np.asarray(SOURCES)[code]
+
+    @property
+    def reason_code(self) -> np.ndarray:
+        """The reason code per mode ('' when no fallback applied)."""
+        return np.asarray(REASON_CODES)[self.reason_index]
+
+    @property
+    def rule(self) -> np.ndarray:
+        """The deciding rule's name per mode (None for otherwise / fallback), as an object array."""
+        names = np.asarray([r.name for r in self._ruleset.ir.rules] + [None, None], dtype=object)
+        return names[self.rule_index]
+
+    def decision(self, i: int) -> Decision:
+        """The full `Decision` (with the reason text) for mode i."""
+        return self._ruleset.decide(self._modes[i])
 
 
 class BatchEvaluator:
@@ -195,7 +244,7 @@ class BatchEvaluator:
                               {k: v[s:e] for k, v in masks.items()},
                               {k: v[s:e] for k, v in intervals.items()},
                               {k: v[s:e] for k, v in opens.items()})
-        oos = (reason >= 1) & (reason <= 5)
+        oos = np.isin(reason, _OUT_OF_SPACE)
         return BatchDecision(rule_index, reason, oos, masks, intervals, opens, bad_col, self, X)
 
     def _check_batch(self, modes: Any) -> np.ndarray:
@@ -237,8 +286,8 @@ class BatchEvaluator:
                 if not bad.any():
                     continue
                 col = X[:, p]
-                default = 4 if isinstance(ir.mode[p], I.RealVar) else 5
-                code = np.where(np.isnan(col), 2, np.where(np.isinf(col), 3, default)).astype(np.int8)
+                default = _OUT_OF_RANGE if isinstance(ir.mode[p], I.RealVar) else _UNKNOWN_MEMBER
+                code = np.where(np.isnan(col), _NAN, np.where(np.isinf(col), _INFINITE, default)).astype(np.int8)
                 reason[bad] = code[bad]
                 bad_col[bad] = p
         # 3. Guards: OR of ANDs of literal rows, then the first rule that holds.
@@ -253,7 +302,7 @@ class BatchEvaluator:
             none = plan == n_rules
             if not all_valid:
                 none &= valid
-            reason[none] = 6
+            reason[none] = _NO_RULE
             plan[none] = n_rules + 1
         if not all_valid:
             plan[~valid] = n_rules + 1
@@ -335,7 +384,7 @@ class BatchEvaluator:
                 if d.reason_code == "empty_set":
                     empty[i] = True
         if empty.any():
-            reason[empty] = 7
+            reason[empty] = _EMPTY_SET
             plan[empty] = n_rules + 1
             for name, tab in self._mask_tables.items():
                 masks[name][empty] = tab[-1]

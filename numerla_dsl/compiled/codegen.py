@@ -14,7 +14,8 @@ import numpy as np
 
 from numerla_dsl import ir as I
 from numerla_dsl import nonlinear as NL
-from numerla_dsl.compiled.decision import _MISSING, _NUMBER_TYPES, Decision, raw_values, read_value, reason_text
+from numerla_dsl.compiled.mode_input import _MISSING, _NUMBER_TYPES, raw_values, read_value
+from numerla_dsl.decision import Decision, reason_text
 from numerla_dsl.compiled.guards import _TINY, _U, _and, _Row, _Tree, float_threshold
 from numerla_dsl.compiled.plans import _AllowPlan, _IntervalPlan, _plan_allow, _Side
 

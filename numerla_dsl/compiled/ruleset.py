@@ -12,7 +12,7 @@ import numpy as np
 from numerla_dsl import ir as I
 from numerla_dsl.compiled.batch import BatchEvaluator
 from numerla_dsl.compiled.codegen import SingleModeCodegen
-from numerla_dsl.compiled.decision import Decision
+from numerla_dsl.decision import Decision
 from numerla_dsl.compiled.guards import _Compiler
 from numerla_dsl.compiled.plans import Lowered, _plan_allow
 from numerla_dsl.compiled.torch_mask import TorchMask

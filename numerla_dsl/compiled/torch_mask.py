@@ -8,7 +8,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from numerla_dsl import ir as I
-from numerla_dsl.compiled.decision import BatchDecision, Decision
+from numerla_dsl.compiled.batch import BatchDecision
+from numerla_dsl.decision import Decision
 
 if TYPE_CHECKING:  # torch is imported lazily: `import numerla_dsl` must stay cheap
     import torch

@@ -13,6 +13,7 @@ from typing import Literal
 from numerla_dsl import cst, ir
 from numerla_dsl.diagnostics import Diagnostic
 from numerla_dsl.nonlinear import Term
+from numerla_dsl.rational import rational_text as _q
 
 
 Context = Literal["when", "let", "assume", "require", "constraint", "bound"]
@@ -197,21 +198,6 @@ class ScopeLowering:
             return ir.SymbolicChoice(role=role, name=decl.name.text, choices=[str(v) for v, _ in values], span=span)
         return ir.NumericChoice(role=role, name=decl.name.text, choices=[v for v, _ in values], span=span)
 
-
-
-def _q(value: Fraction) -> str:
-    """A rational as the user would write it (exact; decimal when it terminates)."""
-    if value.denominator == 1:
-        return str(value.numerator)
-    d = value.denominator
-    for p in (2, 5):
-        while d % p == 0:
-            d //= p
-    if d == 1:
-        from decimal import Decimal
-
-        return format(Decimal(value.numerator) / Decimal(value.denominator), "f")
-    return f"{value.numerator}/{value.denominator}"
 
 
 def _members(members: list[str]) -> str:

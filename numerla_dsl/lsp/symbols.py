@@ -20,6 +20,7 @@ from typing import Any, Iterator
 from numerla_dsl import cst
 from numerla_dsl.formatter import allowed_text, domain_text, expr_text, pred_text
 from numerla_dsl.ir import RulesetIR
+from numerla_dsl.rational import rational_text
 
 
 @dataclass
@@ -46,9 +47,7 @@ def _walk(node: Any) -> Iterator[Any]:
 
 
 def _q(v: Any) -> str:
-    if isinstance(v, Fraction):
-        return str(v.numerator) if v.denominator == 1 else str(float(v))
-    return str(v)
+    return rational_text(v) if isinstance(v, Fraction) else str(v)
 
 
 def _linear_text(lin: Any) -> str | None:

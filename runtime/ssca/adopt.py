@@ -38,7 +38,7 @@ from numerla_dsl.ir import (
     RealVar,
     RulesetIR,
 )
-from runtime.ssca.guard import format_number
+from numerla_dsl.rational import rational_text
 from runtime.ssca.regions import satisfiable
 
 if TYPE_CHECKING:
@@ -61,8 +61,8 @@ class Widening:
     def comment(self) -> str:
         lo, hi = self.observed
         return (
-            f"SSCA widened {self.var} from [{format_number(self.old[0])}, {format_number(self.old[1])}] "
-            f"to [{format_number(self.new[0])}, {format_number(self.new[1])}]: observed {lo:.4g} .. {hi:.4g}"
+            f"SSCA widened {self.var} from [{rational_text(self.old[0], source=True)}, {rational_text(self.old[1], source=True)}] "
+            f"to [{rational_text(self.new[0], source=True)}, {rational_text(self.new[1], source=True)}]: observed {lo:.4g} .. {hi:.4g}"
         )
 
 
@@ -154,9 +154,9 @@ def outside_old_source(widenings: Sequence[Widening]) -> str:
     atoms: list[str] = []
     for w in widenings:
         if w.new[1] > w.old[1]:
-            atoms.append(f"{w.var} > {format_number(w.old[1])}")
+            atoms.append(f"{w.var} > {rational_text(w.old[1], source=True)}")
         if w.new[0] < w.old[0]:
-            atoms.append(f"{w.var} < {format_number(w.old[0])}")
+            atoms.append(f"{w.var} < {rational_text(w.old[0], source=True)}")
     return " or ".join(atoms) if atoms else "false"
 
 
@@ -165,7 +165,7 @@ def fallback_allow_source(ir: RulesetIR) -> str:
     parts = []
     for c in ir.controls:
         v = ir.fallback.values[c.name]
-        parts.append(f"{c.name} == {v if isinstance(v, str) else format_number(Fraction(v))}")
+        parts.append(f"{c.name} == {v if isinstance(v, str) else rational_text(Fraction(v), source=True)}")
     return ", ".join(parts)
 
 
@@ -215,7 +215,7 @@ def render_candidate(
         start, end = var.span.column - 1, var.span.end_column - 1 if var.span.end_line == var.span.line else len(line)
         decl = line[start:end]
         new_decl, n = re.subn(
-            r"\[[^\]]*\]", f"[{format_number(w.new[0])}, {format_number(w.new[1])}]", decl, count=1
+            r"\[[^\]]*\]", f"[{rational_text(w.new[0], source=True)}, {rational_text(w.new[1], source=True)}]", decl, count=1
         )
         if n != 1:
             raise ValueError(f"cannot find the range of {var.name!r} in {decl!r}")
@@ -361,11 +361,11 @@ def control_allow_source(ir: RulesetIR, control: str, values: Sequence[Fraction]
         return "*"
     top, bottom = max(chosen), min(chosen)
     if chosen == {v for v in all_values if v <= top}:
-        return f"{control} <= {format_number(top)}"
+        return f"{control} <= {rational_text(top, source=True)}"
     if chosen == {v for v in all_values if v >= bottom}:
-        return f"{control} >= {format_number(bottom)}"
+        return f"{control} >= {rational_text(bottom, source=True)}"
     ordered = [v for v in c.choices if v in chosen]
-    return f"{control} in {{{', '.join(format_number(v) for v in ordered)}}}"
+    return f"{control} in {{{', '.join(rational_text(v, source=True) for v in ordered)}}}"
 
 
 __all__ = [

@@ -22,6 +22,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from fractions import Fraction
 
+from numerla_dsl.rational import rational_text
 from numerla_dsl.ir import And, Cmp, Const, EnumIn, EnumVar, Linear, Or, Pred, RealVar, RulesetIR
 
 ModeSample = Mapping[str, float | str]
@@ -57,7 +58,7 @@ class OutsideOld:
         return x > self.bound if self.side == "hi" else x < self.bound
 
     def to_source(self) -> str:
-        return f"{self.var} {'>' if self.side == 'hi' else '<'} {format_number(self.bound)}"
+        return f"{self.var} {'>' if self.side == 'hi' else '<'} {rational_text(self.bound, source=True)}"
 
 
 @dataclass(frozen=True)
@@ -114,16 +115,16 @@ class Guard:
             parts.append(f"({text})" if len(self.outside) > 1 else text)
         for v, (lo, hi) in self.box.items():
             if lo is not None and hi is not None:
-                parts.append(f"{format_number(lo)} <= {v} <= {format_number(hi)}")
+                parts.append(f"{rational_text(lo, source=True)} <= {v} <= {rational_text(hi, source=True)}")
             elif lo is not None:
-                parts.append(f"{v} >= {format_number(lo)}")
+                parts.append(f"{v} >= {rational_text(lo, source=True)}")
             elif hi is not None:
-                parts.append(f"{v} <= {format_number(hi)}")
+                parts.append(f"{v} <= {rational_text(hi, source=True)}")
         for v, allowed in self.members.items():
             parts.append(f"{v} in {{{', '.join(allowed)}}}")
         if self.halfspace is not None:
             parts.append(linear_source(self.halfspace.coeffs, self.halfspace.const) + " >= 0")
-        parts += [f"{v} {op} {format_number(t)}" for v, op, t in self.splits]
+        parts += [f"{v} {op} {rational_text(t, source=True)}" for v, op, t in self.splits]
         return parts
 
     def split(self, var: str, threshold: Fraction) -> tuple["Guard", "Guard"]:
@@ -407,27 +408,6 @@ def _round_nearest(q: Fraction, decimals: int) -> Fraction:
     return round(q / step) * step
 
 
-def format_number(q: Fraction) -> str:
-    """A rational as SSC source: a short decimal when it is one, else the division ``p / q``."""
-    if q.denominator == 1:
-        return str(q.numerator)
-    d = q.denominator
-    twos = fives = 0
-    while d % 2 == 0:
-        d //= 2
-        twos += 1
-    while d % 5 == 0:
-        d //= 5
-        fives += 1
-    if d == 1:
-        places = max(twos, fives)
-        text = f"{abs(q.numerator) * 10**places // q.denominator}"
-        text = text.rjust(places + 1, "0")
-        sign = "-" if q < 0 else ""
-        return f"{sign}{text[:-places]}.{text[-places:]}".rstrip("0").rstrip(".") if places else text
-    return f"({q.numerator} / {q.denominator})"
-
-
 def linear_source(coeffs: Mapping[str, Fraction], const: Fraction) -> str:
     """``a*x + b*y + c`` as SSC source, with the signs folded in."""
     terms: list[str] = []
@@ -435,9 +415,9 @@ def linear_source(coeffs: Mapping[str, Fraction], const: Fraction) -> str:
         if q == 0:
             continue
         mag = abs(q)
-        body = name if mag == 1 else f"{format_number(mag)} * {name}"
+        body = name if mag == 1 else f"{rational_text(mag, source=True)} * {name}"
         terms.append(("- " if q < 0 else "+ ") + body)
     if const != 0 or not terms:
-        terms.append(("- " if const < 0 else "+ ") + format_number(abs(const)))
+        terms.append(("- " if const < 0 else "+ ") + rational_text(abs(const), source=True))
     text = " ".join(terms)
     return text[2:] if text.startswith("+ ") else "-" + text[2:]

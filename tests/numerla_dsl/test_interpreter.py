@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import math
+from fractions import Fraction
 
 import numpy as np
 import pytest
 
+from numerla_dsl import ir as I
 from numerla_dsl.frontend import parse
 from numerla_dsl.interpreter import Interpreter
 
@@ -116,9 +118,9 @@ def test_vectors_and_member_indices(oracle: Interpreter) -> None:
     "mode, needle",
     [
         ({"x": 1.0, "y": 0.0, "light": "red", "speed": 3.0}, "unknown mode variable 'speed'"),
-        ({"X": 1.0, "y": 0.0, "light": "red"}, "did you mean 'x'"),
-        ([1.0, 2.0], "needs 3 values"),
-        (np.zeros((2, 3)), "decide_batch"),
+        ({"X": 1.0, "y": 0.0, "light": "red"}, "unknown mode variable 'X'"),
+        ([1.0, 2.0], "sequence of 3 values"),
+        (np.zeros((2, 3)), "must be 1-D"),
         ({"x": "1.0", "y": 0.0, "light": "red"}, "'x' is real"),
         ("x=1", "mapping or a sequence"),
     ],
@@ -135,3 +137,22 @@ def test_requirements_can_be_evaluated_with_an_action() -> None:
     req = ir.requires[0]
     assert oracle.holds(req.pred, values) and oracle.holds(req.constraint, values, {"a": 0})
     assert not oracle.holds(req.constraint, values, {"a": 1})
+
+
+def test_a_symbolic_value_is_never_inside_a_numeric_bound() -> None:
+    # The one exact evaluator (the analyses' witness checks use it too): `a <= x + 1` with a = LEFT
+    # is false, not an error; the old analysis copy raised on Fraction("LEFT") where the
+    # interpreter said false.
+    from numerla_dsl.interpreter import holds
+
+    bound = I.CtlCmp(control="a", op="<=", bound=I.Linear(coeffs={"x": Fraction(1)}, const=Fraction(1)))
+    point = {"x": Fraction(2), "light": "red"}
+    assert holds(bound, point, {"a": Fraction(3)})
+    assert not holds(bound, point, {"a": Fraction(7, 2)})
+    assert not holds(bound, point, {"a": "LEFT"})
+    assert holds(I.Not(arg=bound), point, {"a": "LEFT"})  # false, so its negation holds
+    member = I.CtlIn(control="a", values=[Fraction(1), "LEFT"])
+    assert holds(member, point, {"a": "LEFT"}) and holds(member, point, {"a": Fraction(1)})
+    assert not holds(member, point, {"a": Fraction(2)})
+    with pytest.raises(ValueError, match="no value for control 'a'"):
+        holds(bound, point, {})

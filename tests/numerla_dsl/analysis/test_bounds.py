@@ -14,7 +14,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from numerla_dsl.analysis import bounds
-from numerla_dsl.analysis.exact_eval import holds
+from numerla_dsl.interpreter import holds
 from numerla_dsl.ir import And, Cmp, EnumIn, Linear, Not, Or
 from tests.strategies import rulesets
 

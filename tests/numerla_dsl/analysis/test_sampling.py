@@ -18,7 +18,7 @@ from hypothesis import strategies as st
 
 from numerla_dsl import ir as I
 from numerla_dsl.analysis import bounds, ordered_pass, sampling
-from numerla_dsl.analysis.exact_eval import holds
+from numerla_dsl.interpreter import holds
 from tests.strategies import rulesets
 
 SETTINGS = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])

@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from numerla_dsl.ir import EnumVar, Fallback, NumericChoice, RealVar, RulesetIR
-from runtime.ssca.guard import format_number, linear_source, synthesize_guard
+from runtime.ssca.guard import linear_source, synthesize_guard
 
 IR = RulesetIR(
     name="t",
@@ -80,9 +80,7 @@ def test_halfspace_cuts_known_samples_inside_the_box():
     assert sum(box_only.contains(k) for k in known) == g.known_in_box
 
 
-def test_number_formatting_is_exact_source():
-    assert format_number(Fraction(1, 2)) == "0.5"
-    assert format_number(Fraction(-3, 4)) == "-0.75"
-    assert format_number(Fraction(-1, 3)) == "(-1 / 3)"
-    assert format_number(Fraction(7)) == "7"
+
+
+def test_linear_source_writes_exact_terms():
     assert linear_source({"x": Fraction(-2), "y": Fraction(1, 2)}, Fraction(-3)) == "-2 * x + 0.5 * y - 3"
