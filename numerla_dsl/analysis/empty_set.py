@@ -2,7 +2,7 @@
 
 Contract: `space and assumes and (rule i decides) and (some control's set is empty at the mode)` is
 unsat iff rule i never allows nothing; for `otherwise` "rule i decides" is "no rule holds".
-"Some control's set is empty" is the exact quantifier-free predicate of `emptiness.empty_pred`.
+"Some control's set is empty" is the exact quantifier-free predicate of `empty_predicate.empty_pred`.
 Prefilters: if that predicate is false on the whole box of the rule's guard (`bounds.truth`), no
 solver call is made; a point search (sample points, then random points of the narrowed box) may find
 a witness without the solver. A witness is replayed: the compiled function must decide by that rule
@@ -15,7 +15,7 @@ from fractions import Fraction
 from typing import TYPE_CHECKING
 
 from numerla_dsl.analysis import bounds
-from numerla_dsl.analysis.emptiness import allow_key, empty_controls, empty_pred
+from numerla_dsl.analysis.empty_predicate import allow_key, empty_controls, empty_pred
 from numerla_dsl.interpreter import holds
 from numerla_dsl.analysis.reporting import diagnostic, mode_text, replay_note
 from numerla_dsl.analysis.session import Witness

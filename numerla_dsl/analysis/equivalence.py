@@ -25,7 +25,7 @@ from typing import Any, Literal
 import z3
 
 from numerla_dsl.analysis import bounds
-from numerla_dsl.analysis.emptiness import empty_pred
+from numerla_dsl.analysis.empty_predicate import empty_pred
 from numerla_dsl.analysis.session import MARGINS
 from numerla_dsl.analysis.smt import SymbolicCompiler, _all, _any
 from numerla_dsl.compiled import Ruleset

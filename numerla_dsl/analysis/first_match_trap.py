@@ -9,7 +9,7 @@ Contract, for rules i < j: `space and assumes and (i decides) and when_j and (i'
 empty) and (j's set is not empty) and (the intersection of the two sets is empty)` is unsat iff no
 mode exists where j holds, i decides, and every action i allows is one j rules out. (Sets are
 products over the controls, so the intersection is empty iff one control's is: the quantifier-free
-predicate of `emptiness.empty_pred` on both sets' constraints.) A model gives the mode and an
+predicate of `empty_predicate.empty_pred` on both sets' constraints.) A model gives the mode and an
 action i allows. Each later rule is reported once (its first trapping rule), and the instances of
 a rule family trapped by the same declaration once. Only the earlier rules that may decide and
 whose boxes meet rule j's are queried (`Pass.overlapping_live`). Limitation: only pairs of rules whose
@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from numerla_dsl.analysis.emptiness import empty_pred
+from numerla_dsl.analysis.empty_predicate import empty_pred
 from numerla_dsl.analysis.reporting import action_text, diagnostic, mode_text, replay_note
 from numerla_dsl.analysis.session import MARGINS
 from numerla_dsl.analysis.witness import counterexample

@@ -22,7 +22,7 @@ from fractions import Fraction
 from typing import TYPE_CHECKING, Callable
 
 from numerla_dsl.analysis import bounds
-from numerla_dsl.analysis.emptiness import allow_key
+from numerla_dsl.analysis.empty_predicate import allow_key
 from numerla_dsl.analysis.reporting import action_text, diagnostic, mode_text, replay_note
 from numerla_dsl.analysis.session import Witness
 from numerla_dsl.analysis.smt import controls_in

@@ -9,7 +9,7 @@
   (a finite disjunction), a symbolic choice an `Int` index, an interval control a `Real` in its range.
 * An allowed set whose bounds move with the mode is a formula over mode *and* control variables:
   a choice `c` is allowed iff every `Member`/`Bound` constraint on its control holds at `c` and the
-  mode; the emptiness of a set is the mode predicate of `emptiness.empty_pred` (exact, quantifier-free).
+  mode; the emptiness of a set is the mode predicate of `empty_predicate.empty_pred` (exact, quantifier-free).
 
 Why text: building terms through the Python API costs ~0.3 ms per comparison (wrapper objects,
 reference counting); SMT-LIB text is built at string speed and parsed by Z3 in C++, in one batch per
@@ -28,7 +28,7 @@ from typing import Iterable, Sequence
 
 import z3
 
-from numerla_dsl.analysis.emptiness import empty_pred
+from numerla_dsl.analysis.empty_predicate import empty_pred
 from numerla_dsl.nonlinear import constant_value
 from numerla_dsl.nonlinear import norm as expr_norm
 from numerla_dsl.nonlinear import smt as poly_smt

@@ -146,7 +146,7 @@ def naive(ir, stride: int = 1) -> float:
     pass over 1000 rules takes minutes."""
     import z3
 
-    from numerla_dsl.analysis.emptiness import empty_pred
+    from numerla_dsl.analysis.empty_predicate import empty_pred
     from numerla_dsl.analysis.smt import SymbolicCompiler
 
     c = SymbolicCompiler(ir)
