@@ -168,16 +168,42 @@ def test_a_moving_strict_bound_that_meets_the_static_end_opens_it(rs: Ruleset) -
     assert bd.interval_open["s"][0].tolist() == [True, False]
 
 
+def _python_calls(fn) -> int:  # noqa: ANN001
+    """How many Python-level function calls `fn()` makes (C functions not counted)."""
+    import sys
+
+    calls = 0
+
+    def count(frame, event, arg):  # noqa: ANN001, ANN202
+        nonlocal calls
+        calls += event == "call"
+
+    sys.setprofile(count)
+    try:
+        fn()
+    finally:
+        sys.setprofile(None)
+    return calls
+
+
 def test_batch_of_a_million_rows_is_vectorised_and_matches_single_decisions(rs: Ruleset) -> None:
     rng = np.random.default_rng(7)
-    X = np.column_stack([rng.uniform(-1, 11, 200_000), rng.uniform(-6, 6, 200_000), rng.integers(0, 3, 200_000)])
+    n = 1_000_000
+    X = np.column_stack([rng.uniform(-1, 11, n), rng.uniform(-6, 6, n), rng.integers(0, 3, n)])
     X[::997, 0] = np.nan
+    rs.decide_batch(X[:10])  # the batch tables are built on the first call
+    # Vectorised: the Python work grows with the number of chunks (32768 modes each), never with
+    # the number of modes: a million modes make at most 31x the calls of one chunk, not 30x more.
+    one_chunk = _python_calls(lambda: rs.decide_batch(X[:32768]))
+    million = _python_calls(lambda: rs.decide_batch(X))
+    assert million <= 31 * one_chunk + 100 and million < n / 100
     bd = rs.decide_batch(X)
+    assert len(bd) == n
     assert set(np.unique(bd.rule_index).tolist()) == {-2, -1, 0, 1}
     for i in rng.choice(len(X), 300, replace=False).tolist():
         assert_same_decision(bd.decision(i), Interpreter(rs.ir).decide(X[i]), f"row {i}")
         assert bd.rule_index[i] == (lambda d: d.index if d.source == "rule" else -1 if d.source == "otherwise" else -2)(rs.decide(X[i]))
-    assert bd.reason_code[2 * 997] in ("nan",)
+    assert (bd.reason_code[::997] == "nan").all()
 
 
 @pytest.mark.parametrize(

@@ -12,11 +12,12 @@ from pathlib import Path
 
 import pytest
 
+from numerla_dsl.codes import CODES
 from numerla_dsl.lint import lint_text_result
 from numerla_dsl.render import render_json, render_text
 
 CASES = Path(__file__).parent / "cases"
-FRONT_END_CODES = [f"SSC00{i}" for i in range(1, 9)]
+FRONT_END_CODES = sorted(c for c in CODES if "SSC001" <= c <= "SSC009")  # the rule language's front end
 FILES = sorted(CASES.glob("SSC00*/*.ssc"))
 UPDATE = os.environ.get("NUMERLA_UPDATE_GOLDEN") == "1"
 
@@ -27,9 +28,11 @@ def _render(path: Path) -> tuple[str, list]:
     return render_text([result]), result.diagnostics
 
 
-@pytest.mark.parametrize("code", FRONT_END_CODES)
-def test_at_least_two_bad_files_per_code(code: str) -> None:
-    assert len(list((CASES / code).glob("*.ssc"))) >= 2
+def test_every_front_end_code_has_golden_cases() -> None:
+    # the codes come from the registry, so a new front-end code without cases fails here
+    assert sorted(p.name for p in CASES.glob("SSC00*") if p.is_dir()) == FRONT_END_CODES
+    few = [code for code in FRONT_END_CODES if len(list((CASES / code).glob("*.ssc"))) < 2]
+    assert few == [], f"fewer than two bad files for {few}"
 
 
 @pytest.mark.parametrize("path", FILES, ids=[p.relative_to(CASES).as_posix() for p in FILES])

@@ -12,8 +12,14 @@ RULES = Path(__file__).resolve().parents[2] / "rules"
 FILES = sorted(RULES.rglob("*.ssc"))
 
 
-def test_there_are_rule_files() -> None:
-    assert (RULES / "example.ssc") in FILES
+def test_every_rule_file_the_docs_name_is_shipped_and_linted_here() -> None:
+    import re
+
+    root = RULES.parent
+    named = {m for doc in [*root.glob("docs/*.md"), root / "README.md"]
+             for m in re.findall(r"rules/[\w/.-]+?\.ssc", doc.read_text(encoding="utf-8"))}
+    assert "rules/example.ssc" in named and "rules/crosswalk.ssc" in named
+    assert sorted(n for n in named if root / n not in FILES) == []
 
 
 @pytest.mark.parametrize("path", FILES, ids=lambda p: p.name)

@@ -101,10 +101,13 @@ def test_cola_adapts_within_the_trust_region_and_rl_does_not() -> None:
     assert cola.adaptations > 0 and cola.accepted > 0
     res = cola.last_result
     assert res is not None and res.kl <= cola.config.delta
-    # the reported KL is the one of the sampled fragments; check it independently on a fresh draw
+    # the reported KL is the one of the sampled fragments: measured again on a fresh draw of
+    # fragments, the step from theta to the adapted head has a KL of the same size (0.16 vs 0.21)
+    assert res.accepted and not np.array_equal(res.params, cola.theta)
     frag = cola.sampler.sample(obs, cola.belief.probs, 64, np.random.default_rng(0))
     model = LinearHeadModel(frag.features.reshape(-1, frag.features.shape[-1]), 7)
-    assert mean_kl(model, cola.theta, cola.theta, frag) == 0.0
+    fresh = mean_kl(model, cola.theta, res.params, frag)
+    assert 0.5 * res.kl <= fresh <= 2.0 * res.kl
 
 
 def test_reset_restores_the_meta_policy() -> None:

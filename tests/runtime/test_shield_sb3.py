@@ -26,6 +26,7 @@ def test_maskable_ppo_trains_and_acts_inside_the_rules():
     model.learn(total_timesteps=128)
     shield = env.env
     obs, info = env.reset(seed=3)
+    ended = 0
     for _ in range(150):
         masks = shield.action_masks()
         action, _ = model.predict(obs, action_masks=masks, deterministic=False)
@@ -33,8 +34,13 @@ def test_maskable_ppo_trains_and_acts_inside_the_rules():
         obs, _, terminated, truncated, info = env.step(int(action))
         assert info["shield_intervened"] == 0.0  # masked proposals never need replacing
         if terminated or truncated:
-            assert "episode" in info and {"shield_intervened", "cost"} <= set(info["episode"]) | set(info)
+            # SB3's Monitor copies the info keywords of the episode's last step into info["episode"]
+            episode = info["episode"]
+            assert {"r", "l", "shield_intervened", "cost"} <= set(episode)
+            assert (episode["shield_intervened"], episode["cost"]) == (info["shield_intervened"], info["cost"])
+            ended += 1
             obs, info = env.reset()
+    assert ended >= 1  # the episode branch above ran
 
 
 def test_sb3_monitor_records_the_flat_keys_per_episode():

@@ -43,8 +43,13 @@ def test_every_case_file_is_listed() -> None:
 
 
 def test_every_analysis_code_has_a_case() -> None:
-    codes = {c for exp in EXPECTED.values() for c, _, _ in exp}
-    assert codes == {f"SSC10{k}" for k in range(1, 9)} | {"SSC110"}
+    # the rule analyses of the registry (SSC1xx, without the safety model's, which
+    # tests/numerla_dsl/verify covers): a new analysis code without a case here fails
+    from numerla_dsl.codes import CODES
+    from numerla_dsl.safety_codes import ENTRIES as SAFETY
+
+    analyses = {c for c in CODES if c.startswith("SSC1")} - {e.code for e in SAFETY}
+    assert {c for exp in EXPECTED.values() for c, _, _ in exp} == analyses
 
 
 def test_messages_name_the_culprits() -> None:
@@ -52,7 +57,8 @@ def test_messages_name_the_culprits() -> None:
     assert "`left`" in shadow.message and "`right`" in shadow.message
     assert "unrelated" not in shadow.message  # a minimal set: `unrelated` is not needed
     (no_mode,) = lint_case("ssc108_no_mode.ssc")
-    assert len(no_mode.notes) == 2  # both assumptions are needed for the contradiction
+    # both assumptions are needed for the contradiction, and each note names one by line and text
+    assert no_mode.notes == ["assume at line 11: y < 5", "assume at line 12: y < 5 => x > 20"]
     (gap,) = lint_case("ssc101_gap.ssc")
     x = gap.counterexample.mode["x"]
     assert 5 < x <= 7 and gap.counterexample.mode["light"] == "green"

@@ -84,18 +84,18 @@ fallback throttle = -1.0, speed = 0
     assert Fraction(empty.counterexample.exact["x"]) < 1  # empty exactly where x < 1
 
 
-def test_time_out_gives_ssc107_quickly_and_claims_nothing() -> None:
-    # 1000 rules take about 0.7 s here: a 0.02 s time-out cannot be met on any machine this runs on.
+def test_time_out_gives_ssc107_stops_the_work_and_claims_nothing() -> None:
+    # 1000 rules take about 0.7 s here: a 0.02 s time-out cannot be met on any machine this runs
+    # on. Where the clock runs out varies with the machine's load, so the test asserts what is
+    # claimed (nothing but SSC107, which says what was left undecided), not a wall-clock bound:
+    # the time-out's cost is measured by `numerla bench --only analysis`.
     ir, _ = check(generate(1000, seed=5), "big.ssc")
-    start = time.monotonic()
+    full = {d.code for d in run_all(ir, LintOptions(timeout=60.0))}
+    assert "SSC107" not in full  # with time the file is decided, so SSC107 below is the time-out's
     found = run_all(ir, LintOptions(timeout=0.02))
-    elapsed = time.monotonic() - start
-    codes = {d.code for d in found}
-    assert "SSC107" in codes
-    assert "SSC106" not in codes  # "otherwise is unreachable" is not claimed on an undecided check
-    assert elapsed < 0.02 + 5.0  # the time-out bounds the work (plus set-up), on a busy CI machine
-    slow = next(d for d in found if d.code == "SSC107")
-    assert "time-out" in slow.message
+    assert [d.code for d in found] == ["SSC107"]  # no SSC106 "otherwise is unreachable", no gap, ...
+    (slow,) = found
+    assert "the time-out of 0.02 s ran out; undecided: " in slow.message
 
 
 def test_diagnostics_point_at_the_rule() -> None:

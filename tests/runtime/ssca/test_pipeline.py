@@ -50,12 +50,11 @@ def test_learning_phase_detects_the_runner_and_keeps_samples(learned):
     assert all(report.guard.contains(s.mode) for s in detector.samples)
 
 
-def test_synthesised_ruleset_passes_lint_or_is_rejected(learned):
-    shipped, monitor, report, _ = learned
-    if report.candidate is None:  # rejected: reasons given, monitor untouched
-        assert report.attempts and all(a.verification.reasons for a in report.attempts)
-        assert monitor.ruleset is shipped
-        return
+def test_synthesised_ruleset_passes_lint(learned):
+    # seeded: this learning phase finds a verified candidate (the rejection path has its own tests
+    # in test_adopt.py); a rejection here would be a regression, so it fails with the reasons
+    _, _, report, _ = learned
+    assert report.candidate is not None, [a.verification.reasons for a in report.attempts]
     errors = [d for d in lint_text(report.candidate.text, "runner.ssc", LintOptions()) if d.severity == "error"]
     assert errors == []
     for rule in report.candidate.rules:  # provenance on every new rule
