@@ -156,10 +156,6 @@ class NumpyPolicy:
     def load(cls, path: str | Path | None = None) -> "NumpyPolicy":
         return cls.from_torch(load_policy(path))
 
-    @property
-    def n_features(self) -> int:
-        return self.head.shape[1]
-
     def normalise(self, obs: np.ndarray) -> np.ndarray:
         return (np.asarray(obs, dtype=np.float64) - self.obs_mean) / self.obs_std
 

@@ -416,9 +416,5 @@ class CrosswalkEnv(AbstractEnv):
             self.viewer = CrosswalkViewer(self)
         return super().render()
 
-    def stopping_distance(self) -> float:
-        """Distance the car needs to stop under full braking from its current speed [m]."""
-        return self.vehicle.speed**2 / (2.0 * scene.BRAKE_DECELERATION)
-
 
 __all__ = ["ACTIONS", "CrosswalkEnv", "GAPS", "LIGHT_NAMES", "OBS_NAMES"]

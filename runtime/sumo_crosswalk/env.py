@@ -427,9 +427,5 @@ class SumoCrosswalkEnv(gym.Env):
         self._figure, frame = draw_top_view(self, self._figure, show=self.render_mode == "human")
         return frame if self.render_mode == "rgb_array" else None
 
-    def stopping_distance(self) -> float:
-        """Distance the car needs to stop under full braking from its current speed [m]."""
-        return self.car_speed**2 / (2.0 * scene.BRAKE_DECELERATION)
-
 
 __all__ = ["SumoCrosswalkEnv"]
