@@ -55,7 +55,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.episodes < 1 or args.learn_episodes < 1:
         p.error("--episodes and --learn-episodes must be >= 1")
 
-    from runtime.ssca.experiment import run
+    from runtime.ssca.novel_mode_study import run
 
     result = run(
         args.rules, behaviour=args.behaviour, episodes=args.episodes, seed=args.seed, train_episodes=args.learn_episodes,

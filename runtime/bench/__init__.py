@@ -15,7 +15,7 @@ from pathlib import Path
 from rich.console import Console
 from rich.table import Table
 
-GROUPS = ("dsl", "analysis", "env", "monitor", "cola", "sumo", "verify", "codegen", "startup", "lint-cli")
+GROUPS = ("dsl", "analysis", "env", "overhead", "cola", "sumo", "verify", "codegen", "startup", "lint-cli")
 
 
 @dataclass

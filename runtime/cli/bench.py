@@ -12,7 +12,7 @@ def register(app: typer.Typer) -> None:
     @app.command("bench")
     def bench_command(
         only: Optional[list[str]] = typer.Option(
-            None, "--only", help="Run only these groups (dsl, analysis, env, monitor, cola, sumo, verify, codegen, startup, lint-cli)."
+            None, "--only", help="Run only these groups (dsl, analysis, env, overhead, cola, sumo, verify, codegen, startup, lint-cli)."
         ),
         json_path: Optional[Path] = typer.Option(None, "--json", help="Also write the figures as JSON."),
         quick: bool = typer.Option(False, "--quick", help="Fewer repetitions, for a smoke run."),

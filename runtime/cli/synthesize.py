@@ -87,7 +87,7 @@ def register(app: typer.Typer) -> None:
         import numerla_dsl
         from numerla_dsl.atomic_write import atomic_write_text
         from runtime.monitor import Monitor
-        from runtime.ssca.experiment import learn
+        from runtime.ssca.novel_mode_study import learn
         from runtime.ssca.pipeline import SSCAConfig
 
         cfg = SSCAConfig(

@@ -175,7 +175,7 @@ def synthesize(
 ) -> SynthesisReport:
     """One round of SSCA. ``action_values[i]`` is the rule-file value of env action index i;
     ``make_spec(in_cell)`` gives the rollout behaviour for a cell given its membership test (see
-    `runtime.ssca.crosswalk.rollout_spec`). With ``cfg.tighten_old``, ``precursors`` (states from
+    `runtime.crosswalk.synthesis.rollout_spec`). With ``cfg.tighten_old``, ``precursors`` (states from
     just before the novel mode showed), ``rollout_factory(ruleset, in_partition)`` and
     ``env_mask(decision)``, the old rules that led into the novel mode are tightened too
     (`runtime.ssca.tighten`), verified as one candidate with the new rules."""

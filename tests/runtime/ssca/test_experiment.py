@@ -2,7 +2,7 @@
 
 from pathlib import Path
 
-from runtime.ssca.experiment import run
+from runtime.ssca.novel_mode_study import run
 from runtime.ssca.pipeline import SSCAConfig
 
 RULES = Path(__file__).resolve().parents[3] / "rules" / "crosswalk.ssc"

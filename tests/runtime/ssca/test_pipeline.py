@@ -12,9 +12,9 @@ from numerla_dsl.lint import LintOptions, lint_text
 from runtime.monitor import Monitor
 from runtime.ssca.adopt import adopt
 from runtime.ssca.allowed_set import Snapshot, estimate_set, synthesize_allowed_set
-from runtime.ssca.crosswalk import rollout_spec
+from runtime.crosswalk.synthesis import rollout_spec
 from runtime.ssca.detection import NoveltyDetector
-from runtime.ssca.experiment import drive, learn
+from runtime.ssca.novel_mode_study import drive, learn
 from runtime.ssca.pipeline import SSCAConfig
 
 RULES = Path(__file__).resolve().parents[3] / "rules" / "crosswalk.ssc"
@@ -112,7 +112,7 @@ def test_known_modes_never_flag_novelty():
 
 def test_tightened_old_rules_only_ever_allow_less():
     """The optional second update (SSCAP on the old partitions that led into the novel mode)."""
-    from runtime.ssca.crosswalk import ActionMap
+    from runtime.crosswalk.synthesis import ActionMap
     from runtime.ssca.tighten import tighten
 
     from runtime.crosswalk.behaviours import LIGHTS, Behaviour, register_behaviour
@@ -140,7 +140,7 @@ def test_tightened_old_rules_only_ever_allow_less():
 
 def test_exploration_keeps_only_wanted_states_as_real_snapshots(learned):
     """States reached by following an old judgment: each kept one is what its own simulator copy shows."""
-    from runtime.ssca.crosswalk import FASTEST_FIRST
+    from runtime.crosswalk.synthesis import FASTEST_FIRST
     from runtime.ssca.explore import reached_states
 
     shipped, _, report, detector = learned

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from runtime.crosswalk.env import ACTIONS, GAPS
-from runtime.ssca.crosswalk import ActionMap, fastest_allowed, rollout_spec, snapshot
+from runtime.crosswalk.synthesis import ActionMap, fastest_allowed, rollout_spec, snapshot
 from runtime.ssca.detection import NoveltyDetector
 from runtime.ssca.pipeline import SSCAConfig, SynthesisReport, synthesize
 

@@ -1,4 +1,4 @@
-"""Bench group `monitor`: what the runtime monitor costs a control loop.
+"""Bench group `overhead`: what the runtime monitor costs a control loop.
 
 * the per-step cost of `SafetyShield` as a fraction of the bare crosswalk env step (goal <= 5%),
   with `rules/crosswalk.ssc`, for two policies: uniformly random proposals (about half of them
@@ -103,7 +103,7 @@ def _highway(quick: bool) -> BenchResult:
         if terminated or truncated:
             obs, info = env.reset()
     return BenchResult(
-        group="monitor",
+        group="overhead",
         name="shield work per step, highway-fast-v0 (binding + decide + filter; ratio = fraction)",
         value=shield_s / steps * 1e6,
         unit="us/step",
@@ -144,7 +144,7 @@ def run(quick: bool) -> list[BenchResult]:
         shield_us = float(np.median(times)) * 1e6
         results.append(
             BenchResult(
-                group="monitor",
+                group="overhead",
                 name=f"SafetyShield step, {label} (crosswalk, rules/crosswalk.ssc)",
                 value=shield_us,
                 unit="us/step",
@@ -154,7 +154,7 @@ def run(quick: bool) -> list[BenchResult]:
         )
         results.append(
             BenchResult(
-                group="monitor",
+                group="overhead",
                 name=f"shield overhead per step, {label} (ratio = fraction of the bare step)",
                 value=shield_us - bare_us,
                 unit="us/step",
@@ -183,7 +183,7 @@ def run(quick: bool) -> list[BenchResult]:
         for stat, q in (("median", 50), ("p99", 99)):
             results.append(
                 BenchResult(
-                    group="monitor",
+                    group="overhead",
                     name=f"{label} latency, {stat}",
                     value=float(np.percentile(values, q)),
                     unit="us",
