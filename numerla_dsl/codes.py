@@ -1,6 +1,7 @@
 """The diagnostic codes: one entry per code, with its severity and its documentation.
 
-Codes are stable (the contract: `../shared/spec/ssc-language.md`; SSC000 is ours); messages may improve.
+Codes are stable; messages may improve. The table of all codes in `docs/language.md` is generated
+from this registry (tests/numerla_dsl/test_codes_doc.py).
 `numerla lint --explain CODE` prints `CODES[code].doc`. Each doc says what the check finds, why it
 matters, an example, and how to fix it, the way ruff documents its rules.
 """

@@ -2,8 +2,8 @@
 
 It is deliberately simple and slow: every number is a `Fraction`, a float input `x` is taken as the
 exact rational `Fraction(x)` (Python ints and Fractions are first converted to float64, as in the
-compiled function), and each step reads like the contract (docs/language.md, "What a rule file
-means"): rule 1 (out of the mode space -> fallback), rule 2 (first rule whose `when` holds, then
+compiled function), and each step reads like the contract (docs/language.md, "Meaning at run
+time"): rule 1 (out of the mode space -> fallback), rule 2 (first rule whose `when` holds, then
 `otherwise`, then the fallback), rule 3 (the decision carries the allowed set).
 
 An allowed set that is empty for this mode (its bounds move with the mode) is reported as the

@@ -1,4 +1,4 @@
-"""The lint pipeline: read, front end, then every registered analysis; one `FileResult` per file.
+"""The lint pipeline: read, front end, then the analyses it is given; one `FileResult` per file.
 
 After the analyses: an inconclusive analysis (SSC107) is an error unless `allow_unknown` (a safety
 file must not pass unverified), then `--select` / `--ignore` and `# noqa` (numerla_dsl.suppress).

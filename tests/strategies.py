@@ -2,7 +2,7 @@
 
 `rulesets()` draws a random rule file as BOTH its IR (built directly, the way the front end
 lowers it: lets inlined, comparisons as `expr OP 0`, `!=`/`not in` as complements, `=>` as
-`Or(Not(a), b)`) AND its source text in the language of `../shared/spec/ssc-language.md`, so a test
+`Or(Not(a), b)`) AND its source text in the language of `docs/language.md`, so a test
 can compare the two routes. `modes(gen)` draws modes for it, biased to the places where bugs live:
 exactly on guard thresholds and range ends (and one ulp either side), near the zero set of
 multi-variable comparisons, and outside the mode space (NaN, inf, out of range, unknown members,

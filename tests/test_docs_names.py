@@ -76,3 +76,21 @@ def test_every_name_in_the_docs_resolves(where: str, line: int, name: str) -> No
         _resolve(name)
     except (ImportError, AttributeError) as e:
         pytest.fail(f"{where}:{line}: `{name}` does not resolve: {type(e).__name__}: {e}")
+
+
+_PATH = re.compile(r"(?<![\w/.-])((?:numerla_dsl|runtime|tests|examples|rules|docs|editors)/[\w/.-]*\w)")
+
+
+def test_every_path_in_the_docs_exists() -> None:
+    missing, seen = [], 0
+    for path in DOCS:
+        for n, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
+            for m in _PATH.finditer(line):
+                rel = m.group(1)
+                if "*" in rel or "<" in rel:
+                    continue
+                seen += 1
+                if not (ROOT / rel).exists():
+                    missing.append(f"{path.relative_to(ROOT).as_posix()}:{n}: {rel}")
+    assert seen > 50  # the reader finds the paths (else the test would pass vacuously)
+    assert missing == []

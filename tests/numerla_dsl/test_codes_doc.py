@@ -1,0 +1,62 @@
+"""docs/language.md's table of codes is the registry (`numerla_dsl.codes.CODES`), so it cannot drift.
+
+The table between the markers is generated from the registry: code, severity, title and the stage
+that reports it. Regenerate after adding or retitling a code with
+`NUMERLA_UPDATE_DOCS=1 pytest tests/numerla_dsl/test_codes_doc.py` and review the diff.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from numerla_dsl.codes import CODES
+
+DOC = Path(__file__).resolve().parents[2] / "docs" / "language.md"
+BEGIN = "<!-- codes: generated from numerla_dsl/codes.py by tests/numerla_dsl/test_codes_doc.py -->"
+END = "<!-- end of codes -->"
+
+# Which stage reports a code, by number range; a code outside every range fails the test, so a new
+# family of codes gets its stage written down here.
+STAGES = [
+    (0, 9, "front end (`lint`, every command)"),
+    (20, 24, "safety model, front end (`verify`)"),
+    (30, 30, "suppressions (`# noqa`)"),
+    (40, 42, "code generation (`compile --target`)"),
+    (101, 108, "analyses (`lint`)"),
+    (109, 109, "safety proof (`verify`)"),
+    (110, 110, "analyses (`lint`)"),
+    (111, 117, "safety proof (`verify`)"),
+]
+
+
+def _stage(code: str) -> str:
+    n = int(code[3:])
+    for lo, hi, stage in STAGES:
+        if lo <= n <= hi:
+            return stage
+    raise AssertionError(f"{code} is in no stage of STAGES: add its range")
+
+
+def table() -> str:
+    rows = ["| code | severity | finds | reported by |", "|---|---|---|---|"]
+    for code in sorted(CODES):
+        c = CODES[code]
+        title = c.title.replace("|", r"\|")
+        rows.append(f"| {c.code} | {c.severity} | {title} | {_stage(c.code)} |")
+    return "\n".join(rows)
+
+
+def test_the_table_of_codes_in_the_docs_is_the_registry() -> None:
+    text = DOC.read_text(encoding="utf-8")
+    assert BEGIN in text and END in text, f"{DOC}: the markers of the generated table are missing"
+    head, rest = text.split(BEGIN, 1)
+    _, tail = rest.split(END, 1)
+    expected = f"{head}{BEGIN}\n{table()}\n{END}{tail}"
+    if os.environ.get("NUMERLA_UPDATE_DOCS") == "1":
+        DOC.write_text(expected, encoding="utf-8")
+    assert text == expected, "docs/language.md's codes table is stale: NUMERLA_UPDATE_DOCS=1 pytest " + __file__
+
+
+def test_every_code_has_a_doc_for_lint_explain() -> None:
+    assert [c for c, entry in CODES.items() if len(entry.doc.strip()) < 80] == []
