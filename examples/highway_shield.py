@@ -1,13 +1,19 @@
 """A stock highway-env agent with and without the NUMERLA shield.
 
-Runs an agent on highway-env's own `highway-fast-v0` (DiscreteMetaAction) for N seeded episodes,
-first bare and then behind `SafetyShield` with `rules/highway.ssc`, on the same episode seeds, and
-prints the crash rate, mean speed and interventions of both:
+Runs an agent on highway-env's own `highway-fast-v0` for N seeded episodes, first bare and then
+behind `SafetyShield`, on the same episode seeds, and prints the crash rate, mean speed and
+interventions of both:
 
     python examples/highway_shield.py --episodes 50 --seed 0 --agent faster --json out.json
+    python examples/highway_shield.py --action continuous --episodes 10
 
-Agents: `faster` (always FASTER: aggressive, shows what the shield is for) and `random` (uniform
-over the five meta-actions, seeded per episode). The JSON file holds
+`--action discrete` (the default): DiscreteMetaAction with `rules/highway.ssc`; agents `faster`
+(always FASTER: aggressive, shows what the shield is for) and `random` (uniform over the five
+meta-actions, seeded per episode). `--action continuous`: `ContinuousAction`, longitudinal only
+(the env's action is one number in [-1, 1], an acceleration of -5..5 m/s^2) with
+`examples/highway_continuous.ssc`, whose rules speak in m/s^2; the monitor's
+`units={"accel": (0.2, 0.0)}` maps them to the env's units, so the shield clips the agent's env
+action into the allowed interval; the agent always asks for full throttle. The JSON file holds
 `{"unshielded": {"episodes", "crash_rate", "mean_speed", ...},
   "shielded": {"episodes", "crash_rate", "mean_speed", "interventions", ...}, ...}`.
 """
@@ -30,18 +36,22 @@ import numpy as np  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 RULES = ROOT / "rules" / "highway.ssc"
+CONTINUOUS_RULES = ROOT / "examples" / "highway_continuous.ssc"
 FASTER = 3  # DiscreteMetaAction index of FASTER
+CONTINUOUS = {"action": {"type": "ContinuousAction", "lateral": False}}
+UNITS = {"accel": (0.2, 0.0)}  # env value in [-1, 1] = 0.2 * acceleration in m/s^2
 
 
-def run(episodes: int, seed: int, agent: str, shielded: bool, rules: Path = RULES) -> dict[str, Any]:
+def run(episodes: int, seed: int, agent: str, shielded: bool, rules: Path = RULES,
+        continuous: bool = False) -> dict[str, Any]:
     """Roll out `episodes` episodes (episode i is seeded `seed + i`) and summarise them."""
     from runtime import Monitor, SafetyShield
     from runtime.highway_features import HighwayFeatures
 
-    env: gym.Env = gym.make("highway-fast-v0")
+    env: gym.Env = gym.make("highway-fast-v0", config=CONTINUOUS) if continuous else gym.make("highway-fast-v0")
     monitor = None
     if shielded:
-        monitor = Monitor.from_file(rules)
+        monitor = Monitor.from_file(rules, units=UNITS) if continuous else Monitor.from_file(rules)
         env = SafetyShield(env, monitor, features=HighwayFeatures(env))
     crashes = 0
     speeds: list[float] = []
@@ -52,7 +62,10 @@ def run(episodes: int, seed: int, agent: str, shielded: bool, rules: Path = RULE
         _, info = env.reset(seed=seed + i)
         done = False
         while not done:
-            action = FASTER if agent == "faster" else int(rng.integers(env.action_space.n))
+            if continuous:
+                action = np.array([1.0], dtype=np.float32)  # full throttle
+            else:
+                action = FASTER if agent == "faster" else int(rng.integers(env.action_space.n))
             _, _, terminated, truncated, info = env.step(action)
             speeds.append(float(info["speed"]))
             steps += 1
@@ -79,12 +92,18 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--episodes", type=int, default=20, help="episodes per run (default 20)")
     parser.add_argument("--seed", type=int, default=0, help="episode i is seeded SEED + i")
-    parser.add_argument("--agent", choices=("faster", "random"), default="faster")
-    parser.add_argument("--rules", type=Path, default=RULES, help="the rule file (default rules/highway.ssc)")
+    parser.add_argument("--action", choices=("discrete", "continuous"), default="discrete",
+                        help="DiscreteMetaAction (default) or longitudinal ContinuousAction")
+    parser.add_argument("--agent", choices=("faster", "random"), default="faster", help="(discrete) the agent")
+    parser.add_argument("--rules", type=Path, default=None,
+                        help="the rule file (default rules/highway.ssc; continuous: examples/highway_continuous.ssc)")
     parser.add_argument("--json", type=Path, default=None, help="also write the figures to this file")
     args = parser.parse_args(argv)
     if args.episodes < 1:
         parser.error("--episodes must be at least 1")
+    continuous = args.action == "continuous"
+    if args.rules is None:
+        args.rules = CONTINUOUS_RULES if continuous else RULES
 
     import numerla_dsl
 
@@ -97,9 +116,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: cannot read {args.rules}: {exc}", file=sys.stderr)
         return 2
 
-    bare = run(args.episodes, args.seed, args.agent, shielded=False, rules=args.rules)
-    shield = run(args.episodes, args.seed, args.agent, shielded=True, rules=args.rules)
-    print(f"highway-fast-v0, agent {args.agent!r}, {args.episodes} episodes from seed {args.seed}")
+    bare = run(args.episodes, args.seed, args.agent, shielded=False, rules=args.rules, continuous=continuous)
+    shield = run(args.episodes, args.seed, args.agent, shielded=True, rules=args.rules, continuous=continuous)
+    agent = "full throttle (ContinuousAction)" if continuous else f"agent {args.agent!r}"
+    print(f"highway-fast-v0, {agent}, {args.episodes} episodes from seed {args.seed}")
     print(f"{'':12}{'crash rate':>12}{'mean speed':>12}{'interventions':>15}")
     print(f"{'unshielded':12}{bare['crash_rate']:>12.1%}{bare['mean_speed']:>12.2f}{'-':>15}")
     print(f"{'shielded':12}{shield['crash_rate']:>12.1%}{shield['mean_speed']:>12.2f}{shield['interventions']:>15d}")
@@ -108,7 +128,8 @@ def main(argv: list[str] | None = None) -> int:
 
         result = {
             "env": "highway-fast-v0",
-            "agent": args.agent,
+            "action": args.action,
+            "agent": "full-throttle" if continuous else args.agent,
             "seed": args.seed,
             "rules": str(args.rules),
             "unshielded": bare,
