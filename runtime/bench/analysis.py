@@ -12,103 +12,12 @@ the three sizes.
 from __future__ import annotations
 
 import math
-import random
 import time
 
+from numerla_dsl.random_rules import generate, poly_generate
 from runtime.bench import BenchResult
 
 SIZES = (10, 100, 1000)
-REAL_VARS = ("d_car", "v_car", "d_ped", "v_ped")
-RANGES = {"d_car": (0, 120), "v_car": (0, 20), "d_ped": (-1, 20), "v_ped": (-1, 3)}
-LIGHTS = ("unseen", "red", "yellow", "green")
-THROTTLE = ("1.0", "0.5", "0.25", "0.0", "-0.25", "-0.5", "-1.0")
-
-
-def _num(rng: random.Random, lo: float, hi: float) -> str:
-    return f"{rng.uniform(lo, hi):.2f}"
-
-
-def generate(n_rules: int, seed: int = 0) -> str:
-    """A rule file of `n_rules` rules over the 5-variable crosswalk mode space.
-
-    Like a large hand-written or synthesised (SSCA) table: each rule is a small cell (2-3 variables in
-    intervals of 2-12 % of their range, sometimes a light condition or a two-variable comparison),
-    with a few deliberate problems: 4 % shadowed (an earlier cell narrowed), 2 % vacuous, 1 % with a
-    set that is empty in part of the cell (a bound moving with the mode).
-    """
-    rng = random.Random(seed)
-    lines = [
-        f"ruleset generated_{n_rules}",
-        "",
-        "mode {",
-        *(f"  {v} : real [{RANGES[v][0]}, {RANGES[v][1]}]" for v in REAL_VARS),
-        f"  light : {{{', '.join(LIGHTS)}}}",
-        "}",
-        "",
-        f"action throttle : {{{', '.join(THROTTLE)}}}",
-        "param target_speed : real [0, 15]",
-        "",
-        "assume light == unseen => d_ped == -1 and v_ped == -1",
-        "",
-    ]
-    guards: list[str] = []
-    for i in range(n_rules):
-        kind = rng.random()
-        if kind < 0.04 and guards:
-            when = f"{rng.choice(guards)} and light != yellow"  # shadowed by that earlier rule
-        elif kind < 0.06:
-            when = rng.choice(["v_car > 25", "light == unseen and v_ped > 0", "d_car < 3 and d_car > 4"])
-        else:
-            conj = []
-            for v in rng.sample(REAL_VARS, rng.randint(2, 3)):
-                lo, hi = RANGES[v]
-                w = rng.uniform(0.02, 0.12) * (hi - lo)
-                a = rng.uniform(lo, hi - w)
-                conj.append(f"{a:.2f} <= {v} < {a + w:.2f}")
-            if rng.random() < 0.3:
-                conj.append(f"light in {{{', '.join(rng.sample(LIGHTS, rng.randint(1, 2)))}}}")
-            if rng.random() < 0.1:
-                conj.append(f"d_car - {rng.randint(2, 6)} * v_car > {_num(rng, -60, 60)}")
-            when = " and ".join(conj)
-            guards.append(when)
-        allow_kind = rng.random()
-        if allow_kind < 0.01:
-            allow = "target_speed <= d_ped"  # empty where the pedestrian is unseen (d_ped = -1)
-        elif allow_kind < 0.3:
-            allow = "*"
-        elif allow_kind < 0.6:
-            allow = f"throttle <= {rng.choice(THROTTLE)}"
-        elif allow_kind < 0.8:
-            allow = f"throttle in {{{', '.join(rng.sample(THROTTLE, 3))}}}, target_speed <= {rng.randint(3, 15)}"
-        else:
-            allow = f"target_speed <= v_car + {rng.randint(0, 5)}, throttle != 1.0"
-        lines += [f"rule r{i}:", f"  when {when}", f"  allow {allow}", ""]
-    lines += [
-        "otherwise allow throttle <= 0",
-        "",
-        "fallback throttle = -1.0, target_speed = 0",
-        "",
-        "require no_push_on_green: light == green and d_car < 10 => throttle <= 0.5",
-        "require slow_when_slow: v_car < 1 => target_speed <= 20",
-        "",
-    ]
-    return "\n".join(lines)
-
-
-def poly_generate(n_rules: int, seed: int = 0) -> str:
-    """`generate` with polynomial guards (v2): a third of the cells also test a stopping distance
-    (`d_car - 0.05 * v_car^2`), a product (`v_car * v_ped`) or a distance `abs(d_ped - c)`."""
-    rng = random.Random(seed + 1)
-    out = []
-    for line in generate(n_rules, seed).split("\n"):
-        if line.startswith("  when ") and rng.random() < 1 / 3:
-            extra = rng.choice([f"d_car - 0.05 * v_car^2 > {_num(rng, -20, 100)}", f"v_car * v_ped < {_num(rng, -5, 60)}",
-                                f"abs(d_ped - {_num(rng, 0, 20)}) < {_num(rng, 1, 10)}"])
-            line = f"{line} and {extra}"
-        out.append(line)
-    return "\n".join(out)
-
-
 def _lint_v2(quick: bool) -> list[BenchResult]:
     """(v2) Lint of the rewritten crosswalk against the version-1 file, and a 1000-rule file with
     polynomial guards (its SSC107 count says where Z3 ran out of time: reported, never a pass)."""

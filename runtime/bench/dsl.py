@@ -25,50 +25,10 @@ import sys
 import time
 from typing import Any
 
+from numerla_dsl.random_rules import crosswalk_like as rule_text
 from runtime.bench import BenchResult
 
 GROUP = "dsl"
-
-
-def rule_text(n_rules: int, seed: int = 0) -> str:
-    """A crosswalk-like rule file with `n_rules` rules (deterministic for a seed)."""
-    rng = random.Random(seed)
-    lines = [
-        f'ruleset bench{n_rules} "generated for numerla bench"',
-        "mode {",
-        "  d_car : real [0, 120]",
-        "  v_car : real [0, 20]",
-        "  d_ped : real [-1, 20]",
-        "  v_ped : real [-1, 3]",
-        "  light : {unseen, red, yellow, green}",
-        "}",
-        "action throttle : {1.0, 0.5, 0.25, 0.0, -0.25, -0.5, -1.0}",
-        "param target_speed : real [0, 15]",
-        "let to_crossing = d_car - 40",
-        "",
-    ]
-    for k in range(n_rules):
-        kind = k % 4
-        lo = rng.randrange(0, 19)
-        if kind == 0:
-            a, b = rng.randrange(5, 30) / 10, rng.randrange(-50, 50) / 10
-            when = f"{lo} <= v_car < {lo + 1} and to_crossing >= {a} * v_car + {b}"
-            allow = rng.choice(["throttle >= -0.25", "throttle <= 0", "throttle == -1.0", "*"])
-        elif kind == 1:
-            light = rng.choice(["red", "yellow", "green"])
-            c = rng.randrange(0, 19)
-            when = f"light == {light} and d_ped > {c} and to_crossing < {rng.randrange(0, 60)}"
-            allow = f"throttle <= 0, target_speed <= v_car / 2 + {rng.randrange(1, 5)}"
-        elif kind == 2:
-            c, d = rng.randrange(0, 18), rng.randrange(0, 25) / 10
-            when = f"{c} <= d_ped <= {c + 2} and (v_ped > {d} or light == yellow) and light != unseen"
-            allow = "throttle in {0.0, -0.25, -0.5}"
-        else:
-            when = f"to_crossing > {rng.randrange(40, 80)} and v_car <= {lo / 4}"
-            allow = f"throttle >= -0.5, target_speed <= {rng.randrange(2, 15)}"
-        lines += [f"rule r{k}:", f"  when {when}", f"  allow {allow}", ""]
-    lines += ["otherwise allow throttle <= 0.25", "fallback throttle = -1.0, target_speed = 0"]
-    return "\n".join(lines) + "\n"
 
 
 def random_modes(n: int, seed: int = 1) -> list[dict[str, Any]]:

@@ -9,7 +9,7 @@ from fractions import Fraction
 from numerla_dsl.analysis import run_all
 from numerla_dsl.frontend import check
 from numerla_dsl.lint import LintOptions
-from runtime.bench.analysis import generate
+from numerla_dsl.random_rules import generate
 
 HEADER = """ruleset exact
 

@@ -11,7 +11,7 @@ from numerla_dsl.analysis import run_all
 from numerla_dsl.compiled import Ruleset
 from numerla_dsl.frontend import check
 from numerla_dsl.lint import LintOptions
-from runtime.bench.analysis import generate
+from numerla_dsl.random_rules import generate
 from tests.numerla_dsl.analysis.replay_oracle import replay_problem
 
 CASES = Path(__file__).parent / "cases"
