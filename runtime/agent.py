@@ -201,7 +201,7 @@ class Agent:
                 action_control(monitor.ruleset, monitor.action)  # fail now, not at the first step
             elif method == "numerla":
                 masks = dz_masks(monitor.ruleset, self.data, monitor.action)
-        self.belief = Belief.from_registry(self.data.modes, transition=transition, floor=self.config.belief_floor)
+        self.belief = Belief.from_behaviours(_behaviours(self.data.modes), transition=transition, floor=self.config.belief_floor)
         self.sampler = (
             FragmentSampler(self.data, self.policy, self.config.horizon, self.config.neighbours, masks)
             if method in ADAPTING
@@ -247,7 +247,7 @@ class Agent:
         order = [list(modes).index(m) for m in self.data.modes]
         t = np.asarray(matrix, dtype=np.float64)[np.ix_(order, order)]
         t = t / t.sum(axis=1, keepdims=True)  # a chain over more modes than D_z knows: renormalise
-        self.belief = Belief.from_registry(self.data.modes, transition=t, floor=self.config.belief_floor)
+        self.belief = Belief.from_behaviours(_behaviours(self.data.modes), transition=t, floor=self.config.belief_floor)
 
     def reset(self, seed: int | None = None) -> None:
         self.rng = np.random.default_rng(seed)
@@ -352,3 +352,10 @@ class Agent:
             return int(np.argmax(probs))
         u = self.rng.random()
         return int(min(np.searchsorted(np.cumsum(probs), u * probs.sum(), side="right"), len(probs) - 1))
+
+
+def _behaviours(modes: Sequence[str]) -> dict[str, Any]:
+    """The crosswalk's pedestrian model of each mode: the likelihoods COLA's belief is given."""
+    from runtime.crosswalk.behaviours import get_behaviour
+
+    return {m: get_behaviour(m) for m in modes}

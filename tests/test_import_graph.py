@@ -90,3 +90,14 @@ def test_there_are_no_import_cycles() -> None:
     shown = "\n".join(" -> ".join(nx.find_cycle(g.subgraph(c))[i][0] for i in range(len(nx.find_cycle(g.subgraph(c)))))
                       for c in cycles)
     assert not cycles, f"import cycles:\n{shown}"
+
+
+def test_colas_algorithm_knows_no_scenario() -> None:
+    # the belief gets its likelihood model as an argument (Belief.from_behaviours); the crosswalk is
+    # driven only by COLA's training set-up: PPO over its modes (`ppo`) and collecting D_z in it
+    # (`offline_data.collect`), both of which import the scenario where they run it
+    g = import_graph()
+    algorithm = [m for m in g if m.startswith("runtime.cola.") and m.rsplit(".", 1)[1] not in ("ppo", "offline_data")]
+    assert "runtime.cola.belief" in algorithm and "runtime.cola.clo" in algorithm
+    direct = {m: [t for t in g.successors(m) if "crosswalk" in t] for m in algorithm}
+    assert {m: t for m, t in direct.items() if t} == {}

@@ -2,7 +2,8 @@
 
 Each observation carries the current and the previous values (the crosswalk's 10-value state), so
 one observation is one transition, and its likelihood under a mode comes from the documented
-pedestrian model (`runtime.crosswalk.behaviours`):
+pedestrian model that the caller passes in (the scenario's behaviours, e.g.
+`runtime.crosswalk.behaviours`; `Belief.from_behaviours`):
 
 * a pedestrian seen waiting at the previous step either starts during the step (likelihood
   `start_probability(light)`) or keeps waiting (`1 - start_probability(light)`);
@@ -104,16 +105,16 @@ class Belief:
         self.reset()
 
     @classmethod
-    def from_registry(
-        cls, modes: Sequence[str] | None = None, transition: np.ndarray | None = None, **kwargs: float
+    def from_behaviours(
+        cls, behaviours: Mapping[str, object], transition: np.ndarray | None = None, **kwargs: float
     ) -> "Belief":
-        """A belief over registered behaviours (the known modes by default), with their documented model."""
-        from runtime.crosswalk.behaviours import KNOWN_MODES, get_behaviour
-
-        names = list(KNOWN_MODES) if modes is None else list(modes)
+        """A belief over the modes `behaviours` names, with their documented pedestrian model (each
+        has `start_probability(light)` and `walking_speed`: a scenario's behaviour objects, e.g.
+        `runtime.crosswalk.behaviours.get_behaviour(name)`). COLA knows no scenario of its own."""
+        names = list(behaviours)
         lik_keys = {"speed_tolerance", "light_index", "eps"}
         lik = BehaviourLikelihood.from_behaviours(
-            [get_behaviour(m) for m in names], **{k: v for k, v in kwargs.items() if k in lik_keys}
+            [behaviours[m] for m in names], **{k: v for k, v in kwargs.items() if k in lik_keys}
         )
         rest = {k: v for k, v in kwargs.items() if k not in lik_keys}
         return cls(names, lik, transition=transition, **rest)  # type: ignore[arg-type]

@@ -39,8 +39,9 @@ gives the transition a probability below 0.7%. A known pedestrian never scores a
 def known_belief(modes: Sequence[str] = KNOWN_BEHAVIOURS) -> Any:
     """The belief over the known modes only (the novel mode is, by definition, not among them)."""
     from runtime.cola.belief import Belief
+    from runtime.crosswalk.behaviours import get_behaviour
 
-    return Belief.from_registry(modes=list(modes))
+    return Belief.from_behaviours({m: get_behaviour(m) for m in modes})
 
 
 @dataclass

@@ -11,6 +11,7 @@ from runtime.cola.belief import Belief, BehaviourLikelihood
 from runtime.crosswalk.behaviours import BEHAVIOURS, Behaviour
 
 MODES = ("well_behaved", "jaywalking")
+KNOWN = {m: BEHAVIOURS[m] for m in MODES}
 CYCLE = ["red"] * 60 + ["green"] * 50 + ["yellow"] * 20  # the env's default 6 s / 5 s / 2 s at 10 Hz
 CODE = {"red": 0.0, "yellow": 1.0, "green": 2.0}
 
@@ -43,7 +44,7 @@ def _stream(modes_per_step: list[str], rng: np.random.Generator, speed_of=None):
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_belief_converges_to_the_true_mode(true_mode: str, seed: int) -> None:
     rng = np.random.default_rng(seed)
-    belief = Belief.from_registry(MODES)
+    belief = Belief.from_behaviours(KNOWN)
     for obs in _stream([true_mode] * 3000, rng):
         belief.update(obs)
     assert belief.as_dict()[true_mode] > 0.95
@@ -53,7 +54,7 @@ def test_belief_converges_to_the_true_mode(true_mode: str, seed: int) -> None:
 def test_belief_tracks_a_switch(first: str, second: str) -> None:
     rng = np.random.default_rng(7)
     sticky = np.array([[0.999, 0.001], [0.001, 0.999]])
-    belief = Belief.from_registry(MODES, transition=sticky)
+    belief = Belief.from_behaviours(KNOWN, transition=sticky)
     history = []
     for obs in _stream([first] * 2000 + [second] * 2000, rng):
         history.append(belief.update(obs).copy())
@@ -65,7 +66,7 @@ def test_belief_tracks_a_switch(first: str, second: str) -> None:
 
 
 def test_floor_keeps_every_mode_possible() -> None:
-    belief = Belief.from_registry(MODES, floor=0.01)
+    belief = Belief.from_behaviours(KNOWN, floor=0.01)
     # a pedestrian waiting through a green light: impossible for a well-behaved one
     waiting_on_green = np.array([30, 8, 5, 0, 2, 30, 8, 5, 0, 2], float)
     for _ in range(50):
@@ -77,14 +78,14 @@ def test_floor_keeps_every_mode_possible() -> None:
 
 def test_forecast_follows_the_mode_chain() -> None:
     chain = np.array([[0.9, 0.1], [0.2, 0.8]])
-    belief = Belief.from_registry(MODES, transition=chain, prior=[1.0, 0.0], floor=0.0)
+    belief = Belief.from_behaviours(KNOWN, transition=chain, prior=[1.0, 0.0], floor=0.0)
     fc = belief.forecast(5)
     assert fc.shape == (5, 2)
     np.testing.assert_allclose(fc.sum(axis=1), 1.0)
     np.testing.assert_allclose(fc[0], [0.9, 0.1])
     np.testing.assert_allclose(fc[4], np.array([1.0, 0.0]) @ np.linalg.matrix_power(chain, 5))
     # stationary task: the forecast is the current belief
-    flat = Belief.from_registry(MODES)
+    flat = Belief.from_behaviours(KNOWN)
     np.testing.assert_allclose(flat.forecast(3), np.tile(flat.probs, (3, 1)))
 
 
@@ -92,7 +93,7 @@ def test_surprise_flags_a_pedestrian_no_known_mode_explains() -> None:
     runner = Behaviour("runner_test", "runs", {"red": 0.05, "yellow": 0.05, "green": 0.05}, walking_speed=3.0)
     belief = Belief(MODES, BehaviourLikelihood.from_behaviours([BEHAVIOURS[m] for m in MODES]))
     rng = np.random.default_rng(3)
-    known = Belief.from_registry(MODES)
+    known = Belief.from_behaviours(KNOWN)
     for obs in _stream(["jaywalking"] * 500, rng):
         known.update(obs)
     assert known.max_surprise < 4.0  # a jaywalker's start (p = 0.03) is the most surprising known event
@@ -115,7 +116,7 @@ def test_belief_on_the_real_env_identifies_the_mode() -> None:
         env = gym.make("numerla/Crosswalk-v0", config={"gap": 15, "behaviour": mode})
         for ep in range(n):
             obs, info = env.reset(seed=ep)
-            belief = Belief.from_registry(MODES)
+            belief = Belief.from_behaviours(KNOWN)
             for _ in range(150):  # 15 s: more than one full light cycle (13 s)
                 obs, _, term, trunc, info = env.step(4)  # full brake
                 belief.update(obs)  # every step after reset is a real transition
@@ -132,4 +133,4 @@ def test_belief_on_the_real_env_identifies_the_mode() -> None:
 )
 def test_bad_belief_arguments_are_refused(kwargs) -> None:
     with pytest.raises(ValueError):
-        Belief.from_registry(MODES, **kwargs)
+        Belief.from_behaviours(KNOWN, **kwargs)
