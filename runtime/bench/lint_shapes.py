@@ -22,7 +22,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def random_cells(n: int, seed: int = 0) -> str:
-    from runtime.bench.analysis import generate
+    from numerla_dsl.random_rules import generate
 
     return generate(n, seed)
 

@@ -20,7 +20,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from numerla_dsl.analysis import ordered_pass, sampling
-from numerla_dsl.analysis.exact_eval import holds
+from numerla_dsl.interpreter import holds
 from numerla_dsl.analysis.implication import Conjunction, implies, implies_conj
 from numerla_dsl.analysis.smt import SymbolicCompiler
 from numerla_dsl.frontend import check
