@@ -262,3 +262,14 @@ def _exact(val: z3.ExprRef) -> Fraction:
 
 def _nearest_choice(choices: list[Fraction], value: Fraction) -> Fraction:
     return min(choices, key=lambda c: abs(c - value))
+
+
+def pin(u: "Unrolling", name: str, value):  # noqa: ANN001, ANN201
+    """The Z3 value of a mode variable or control of `u` (a member's or symbolic choice's index, or
+    the exact rational): what a counterexample's value is pinned to in a query."""
+    if name in u.enums:
+        return u.enums[name].members.index(value)
+    c = next((c for c in u.ir.controls if c.name == name), None)
+    if c is not None and c.kind == "symbolic_choice":
+        return c.choices.index(value)
+    return _q(value, u.ctx)

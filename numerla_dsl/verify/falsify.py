@@ -41,6 +41,7 @@ from numerla_dsl import dynamics_ir as D
 from numerla_dsl.interpreter import Interpreter
 from numerla_dsl.ir import EnumVar, Interval, SymbolicChoice
 from numerla_dsl.verify.encode import Unrolling, _q
+from numerla_dsl.verify.encode import pin as _pin
 from numerla_dsl.verify.evaluate import encode_values, evaluate_cond
 from numerla_dsl.verify.partial import Partial
 from numerla_dsl.verify.solver import DeadlineSolver
@@ -417,8 +418,6 @@ def confirm(u: Unrolling, trace: Trace, deadline: float) -> bool:
 
 
 def _pins(u: Unrolling, symbols: dict[str, z3.ExprRef], values: Exact) -> list[z3.BoolRef]:
-    from numerla_dsl.verify.pipeline import _pin
-
     out = []
     for name, value in values.items():
         if name in u.enums or isinstance(value, str):

@@ -29,7 +29,7 @@ from numerla_dsl import dynamics_ir as D
 from numerla_dsl.diagnostics import Diagnostic
 from numerla_dsl.ir import RulesetIR, Span
 from numerla_dsl.verify import bmc, containment, inductive, kinduction
-from numerla_dsl.verify.encode import Unrolling
+from numerla_dsl.verify.encode import Unrolling, pin
 from numerla_dsl.verify.solver import DeadlineSolver
 from numerla_dsl.verify.trace import Trace
 
@@ -202,8 +202,8 @@ def _continue(u: Unrolling, s: DeadlineSolver, cti: Trace, horizon: int) -> Trac
     from numerla_dsl.verify.trace import Trace as _Trace, read_trace
 
     first = cti.steps[0]
-    pins = [u.mode(0)[n] == _pin(u, n, v) for n, v in first.mode.items()]
-    pins += [u.controls(0)[n] == _pin(u, n, v) for n, v in (first.action or {}).items()]
+    pins = [u.mode(0)[n] == pin(u, n, v) for n, v in first.mode.items()]
+    pins += [u.controls(0)[n] == pin(u, n, v) for n, v in (first.action or {}).items()]
     search = bmc.Bmc(u, s, start=pins)
     search.next_depth()  # depth 0: the CTI's mode is safe (it is in the invariant)
     for _ in range(horizon):
@@ -217,17 +217,6 @@ def _continue(u: Unrolling, s: DeadlineSolver, cti: Trace, horizon: int) -> Trac
             return None
     del read_trace
     return None
-
-
-def _pin(u: Unrolling, name: str, value):
-    from numerla_dsl.verify.encode import _q
-
-    if name in u.enums:
-        return u.enums[name].members.index(value)
-    c = next((c for c in u.ir.controls if c.name == name), None)
-    if c is not None and c.kind == "symbolic_choice":
-        return c.choices.index(value)
-    return _q(value, u.ctx)
 
 
 def _mode_note(mode) -> str:
