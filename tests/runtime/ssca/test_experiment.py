@@ -31,7 +31,7 @@ def test_widening_covers_the_runner_but_not_the_sprinter():
     collide on it, and not on the runner (whose 1.175 s to the lane `commit` does cover)."""
     import numerla_dsl
     from runtime.monitor import Monitor
-    from runtime.ssca.experiment import drive
+    from runtime.ssca.novel_mode_study import drive
 
     wide = numerla_dsl.parse(_widened(), "wide.ssc")
     seeds = list(range(60))
