@@ -65,6 +65,7 @@ class SymbolicCompiler:
     def __init__(self, ir: RulesetIR, ctx: z3.Context | None = None):
         self.ir = ir
         self.ctx = ctx or z3.Context()
+        self._consts: dict[tuple[str, str], z3.ArithRef] = {}
         self.enum_members: dict[str, list[str]] = {}
         decls: list[str] = []
         self.domain: list[str] = []  # ranges and enum bounds
@@ -224,15 +225,23 @@ class SymbolicCompiler:
 
     # --- models ---------------------------------------------------------------------------------
 
+    def _const(self, name: str, sort: str) -> z3.ArithRef:
+        """The Z3 constant `name` (built once: `z3.Real` costs about as much as a model lookup)."""
+        key = (name, sort)
+        got = self._consts.get(key)
+        if got is None:
+            got = self._consts[key] = (z3.Real if sort == "Real" else z3.Int)(name, self.ctx)
+        return got
+
     def mode_of(self, model: z3.ModelRef) -> dict[str, Fraction | str]:
         """The mode a model gives, reals as exact rationals, enumerations as member names."""
         out: dict[str, Fraction | str] = {}
         for v in self.ir.mode:
             if isinstance(v, RealVar):
-                out[v.name] = rational(model.eval(z3.Real(v.name, self.ctx), model_completion=True))
+                out[v.name] = rational(model.eval(self._const(v.name, "Real"), model_completion=True))
             else:
                 assert isinstance(v, EnumVar)
-                k = model.eval(z3.Int(v.name, self.ctx), model_completion=True).as_long()
+                k = model.eval(self._const(v.name, "Int"), model_completion=True).as_long()
                 out[v.name] = v.members[k]
         return out
 
@@ -241,10 +250,10 @@ class SymbolicCompiler:
         for name in controls:
             c = self.controls[name]
             if isinstance(c, SymbolicChoice):
-                val = model.eval(z3.Int(f"{name}!value", self.ctx), model_completion=True)
+                val = model.eval(self._const(f"{name}!value", "Int"), model_completion=True)
                 out[name] = c.choices[val.as_long()]
             else:
-                val = model.eval(z3.Real(f"{name}!value", self.ctx), model_completion=True)
+                val = model.eval(self._const(f"{name}!value", "Real"), model_completion=True)
                 out[name] = rational(val)
         return out
 
