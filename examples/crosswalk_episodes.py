@@ -24,9 +24,9 @@ from PIL import Image  # noqa: E402  (pillow comes with matplotlib)
 
 import numerla_dsl  # noqa: E402
 from numerla_dsl.atomic_write import atomic_write_bytes  # noqa: E402
-from runtime.crosswalk.behaviours import BEHAVIOURS  # noqa: E402
-from runtime.crosswalk.env import ACTIONS  # noqa: E402
-from runtime.envs import ENVS, get_env  # noqa: E402
+from runtime.scenarios.crosswalk.behaviours import BEHAVIOURS  # noqa: E402
+from runtime.scenarios.crosswalk.env import ACTIONS  # noqa: E402
+from runtime.scenarios.envs import ENVS, get_env  # noqa: E402
 
 ACTION_VALUES = np.array(ACTIONS)
 ROOT = Path(__file__).resolve().parents[1]

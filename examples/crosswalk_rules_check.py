@@ -24,9 +24,9 @@ from pathlib import Path
 import numpy as np
 
 import numerla_dsl
-from runtime.crosswalk import scene
-from runtime.crosswalk.behaviours import BEHAVIOURS, Behaviour, register_behaviour
-from runtime.crosswalk.env import ACTIONS, GAPS, CrosswalkEnv
+from runtime.scenarios.crosswalk import scene
+from runtime.scenarios.crosswalk.behaviours import BEHAVIOURS, Behaviour, register_behaviour
+from runtime.scenarios.crosswalk.env import ACTIONS, GAPS, CrosswalkEnv
 
 # Never starts on its own: the sweep starts it by hand at a chosen step.
 SCRIPTED = Behaviour("scripted_start", "starts only when the check script says so", {"red": 0.0, "yellow": 0.0, "green": 0.0})

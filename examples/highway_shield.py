@@ -46,7 +46,7 @@ def run(episodes: int, seed: int, agent: str, shielded: bool, rules: Path = RULE
         continuous: bool = False) -> dict[str, Any]:
     """Roll out `episodes` episodes (episode i is seeded `seed + i`) and summarise them."""
     from runtime import Monitor, SafetyShield
-    from runtime.highway_features import HighwayFeatures
+    from runtime.embedding.highway_features import HighwayFeatures
 
     env: gym.Env = gym.make("highway-fast-v0", config=CONTINUOUS) if continuous else gym.make("highway-fast-v0")
     monitor = None

@@ -1,6 +1,6 @@
 """SSCA on a pedestrian mode the shipped crosswalk rules did not anticipate: a runner or a sprinter.
 
-Four conditions on the same seeded episodes of the novel behaviour (runtime/ssca/novel_behaviours.py;
+Four conditions on the same seeded episodes of the novel behaviour (runtime/synthesis/ssca/novel_behaviours.py;
 `runner`, whom the shipped judgments already cover once the ranges take it in, or `sprinter`, who
 reaches the lane before `commit` clears, so that widening the ranges is not enough):
 (a) the shipped rules alone, (b) the fallback only (shipped rules, and the fallback while the mode is
@@ -39,7 +39,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--json", type=Path, required=True, help="where to write the results")
     p.add_argument(
         "--behaviour", default="runner", choices=("runner", "sprinter"),
-        help="the novel mode (runtime/ssca/novel_behaviours.py): runner (the shipped judgments cover it) "
+        help="the novel mode (runtime/synthesis/ssca/novel_behaviours.py): runner (the shipped judgments cover it) "
         "or sprinter (it reaches the lane before `commit` clears: a new judgment is needed)",
     )  # fmt: skip
     p.add_argument("--rules", type=Path, default=ROOT / "rules" / "crosswalk.ssc", help="the shipped rule file")
@@ -55,7 +55,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.episodes < 1 or args.learn_episodes < 1:
         p.error("--episodes and --learn-episodes must be >= 1")
 
-    from runtime.ssca.novel_mode_study import run
+    from runtime.synthesis.ssca.novel_mode_study import run
 
     result = run(
         args.rules, behaviour=args.behaviour, episodes=args.episodes, seed=args.seed, train_episodes=args.learn_episodes,

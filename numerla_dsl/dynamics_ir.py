@@ -2,7 +2,7 @@
 
 It sits next to the ruleset's IR (`numerla_dsl.ir`), not inside it: the compiled function and the
 interpreter never need it, and `numerla_dsl.lower_dynamics` builds it from the same CST after the
-ruleset has lowered. `numerla_dsl.verify` turns it into Z3 terms; `runtime.conform` evaluates it
+ruleset has lowered. `numerla_dsl.verify` turns it into Z3 terms; `runtime.applications.conform` evaluates it
 on observed transitions.
 
 Conventions (the consumers rely on them):

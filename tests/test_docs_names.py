@@ -2,7 +2,7 @@
 
 Two kinds of reference are read from docs/*.md and README.md: import lines in code blocks
 (`from runtime import Monitor, SafetyShield`, `import numerla_dsl`) and dotted names in the text
-(`runtime.monitor.Monitor`, `numerla_dsl.parser.GRAMMAR_VERSION`). Each must import and resolve;
+(`runtime.embedding.monitor.Monitor`, `numerla_dsl.parser.GRAMMAR_VERSION`). Each must import and resolve;
 a split or a move that drops one fails here, naming the file and line.
 """
 
@@ -67,7 +67,7 @@ REFERENCES = _references()
 def test_the_docs_reference_names_at_all() -> None:
     # the reader below must keep finding the references (a format change would make the test vacuous)
     names = {r[2] for r in REFERENCES}
-    assert {"runtime.Monitor", "runtime.SafetyShield", "numerla_dsl.load", "runtime.monitor.Monitor"} <= names
+    assert {"runtime.Monitor", "runtime.SafetyShield", "numerla_dsl.load", "runtime.embedding.monitor.Monitor"} <= names
 
 
 @pytest.mark.parametrize("where,line,name", REFERENCES, ids=[f"{w}:{n}:{d}" for w, n, d in REFERENCES])

@@ -79,9 +79,9 @@ def test_the_graph_sees_the_imports() -> None:
     # the reader must keep finding edges, lazy ones included (else "no cycle" would be vacuous)
     g = import_graph()
     assert g.has_edge("numerla_dsl.frontend", "numerla_dsl.parser")  # a lazy import in a function
-    assert g.has_edge("runtime.replay", "runtime.monitor")
+    assert g.has_edge("runtime.embedding.replay", "runtime.embedding.monitor")
     assert g.has_edge("numerla_dsl.lint", "numerla_dsl.analysis")
-    assert not g.has_edge("runtime.monitor", "numerla_dsl.compiled")  # TYPE_CHECKING only
+    assert not g.has_edge("runtime.embedding.monitor", "numerla_dsl.compiled")  # TYPE_CHECKING only
 
 
 def test_there_are_no_import_cycles() -> None:
@@ -97,7 +97,7 @@ def test_colas_algorithm_knows_no_scenario() -> None:
     # driven only by COLA's training set-up: PPO over its modes (`ppo`) and collecting D_z in it
     # (`offline_data.collect`), both of which import the scenario where they run it
     g = import_graph()
-    algorithm = [m for m in g if m.startswith("runtime.cola.") and m.rsplit(".", 1)[1] not in ("ppo", "offline_data")]
-    assert "runtime.cola.belief" in algorithm and "runtime.cola.clo" in algorithm
+    algorithm = [m for m in g if m.startswith("runtime.learning.cola.") and m.rsplit(".", 1)[1] not in ("ppo", "offline_data")]
+    assert "runtime.learning.cola.belief" in algorithm and "runtime.learning.cola.clo" in algorithm
     direct = {m: [t for t in g.successors(m) if "crosswalk" in t] for m in algorithm}
     assert {m: t for m, t in direct.items() if t} == {}

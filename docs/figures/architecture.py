@@ -36,11 +36,11 @@ CONSUMERS = [
 ]
 # The runtime's packages: (name, folders, what it holds).
 PACKAGES = [
-    ("embedding", "monitor/, shield.py, audit.py,\nreplay.py, highway_features.py", "what an agent embeds"),
-    ("scenarios", "crosswalk/, sumo_crosswalk/", "environments, their modes"),
-    ("learning", "cola/, agent.py", "meta-policy, belief, CLO"),
-    ("synthesis", "ssca/", "novel mode -> verified new rule"),
-    ("applications", "cli/, experiment/, bench/", "commands, experiments,\nbenches"),
+    ("embedding", "embedding/: monitor/, shield, audit,\nreplay, highway_features", "what an agent embeds"),
+    ("scenarios", "scenarios/: crosswalk/,\nsumo_crosswalk/, envs", "environments, their modes"),
+    ("learning", "learning/: cola/, agent", "meta-policy, belief, CLO"),
+    ("synthesis", "synthesis/: ssca/", "novel mode -> verified new rule"),
+    ("applications", "applications/: cli/, experiment/,\nbench/, conform, mutation", "commands, experiments,\nbenches"),
 ]
 # Who uses whom among the runtime packages (arrow from user to used).
 USES = [("scenarios", "embedding"), ("learning", "embedding"), ("learning", "scenarios"),

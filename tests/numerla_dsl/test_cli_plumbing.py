@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
-from runtime.cli import app
+from runtime.applications.cli import app
 from tests.numerla_dsl.test_fixes import GAP_AND_VACUOUS
 
 ROOT = Path(__file__).resolve().parents[2]

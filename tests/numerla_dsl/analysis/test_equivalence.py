@@ -81,7 +81,7 @@ def test_different_mode_spaces_cannot_be_compared() -> None:
 
 
 def test_cli_exit_codes_and_json(tmp_path: Path) -> None:
-    from runtime.cli import app
+    from runtime.applications.cli import app
 
     a, b = tmp_path / "a.ssc", tmp_path / "b.ssc"
     a.write_text(SMALL % "0")

@@ -159,7 +159,7 @@ def test_reduced_pass_gives_the_verdicts_of_the_straightforward_one(text: str) -
 def test_slabs_keep_one_rule_per_prefix() -> None:
     """On nested half-spaces every prefix shrinks to the rule just above (that is what makes the
     pass linear), and the file stays clean."""
-    from runtime.bench.lint_shapes import slabs
+    from runtime.applications.bench.lint_shapes import slabs
 
     ir = _ir(slabs(60))
     p = ordered_pass.new_pass(ir, None, 30.0)

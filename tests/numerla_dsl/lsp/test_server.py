@@ -42,7 +42,7 @@ ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
 
 @pytest_lsp.fixture(
     scope="module",
-    config=ClientServerConfig(server_command=[sys.executable, "-m", "runtime.cli", "lsp"], server_env=ENV),
+    config=ClientServerConfig(server_command=[sys.executable, "-m", "runtime.applications.cli", "lsp"], server_env=ENV),
 )
 async def client(lsp_client: LanguageClient):
     await lsp_client.initialize_session(

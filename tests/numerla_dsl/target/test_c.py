@@ -148,7 +148,7 @@ def test_the_c_example_builds_with_make_and_decides_its_csv_like_python(tmp_path
     example = tmp_path / "c"
     shutil.copytree(ROOT / "examples" / "c", example, ignore=shutil.ignore_patterns("build"))
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    numerla = shutil.which("numerla") or f"{sys.executable} -c 'from runtime.cli import main; main()'"
+    numerla = shutil.which("numerla") or f"{sys.executable} -c 'from runtime.applications.cli import main; main()'"
     proc = subprocess.run(["make", "-C", str(example), f"RULES={ROOT / 'rules' / 'crosswalk.ssc'}", f"NUMERLA={numerla}"],
                           capture_output=True, text=True, env=env)
     assert proc.returncode == 0, proc.stderr

@@ -62,7 +62,7 @@ def test_onnxruntime_decides_100k_boundary_modes_bit_for_bit_like_decide_batch(p
 def test_a_torch_policy_exported_with_the_mask_appended_masks_like_mask_logits(tmp_path: Path) -> None:
     import torch
 
-    from runtime.cola.policy import load_policy
+    from runtime.learning.cola.policy import load_policy
 
     rs = numerla_dsl.load(ROOT / "rules" / "crosswalk.ssc")
     policy = load_policy()  # the shipped crosswalk meta-policy: 10 observations -> 7 throttle logits
@@ -99,7 +99,7 @@ def test_a_moving_interval_bound_is_refused_with_its_position() -> None:
 def test_compile_target_onnx_writes_a_model_and_reports_refusals(tmp_path: Path) -> None:
     from typer.testing import CliRunner
 
-    from runtime.cli import app
+    from runtime.applications.cli import app
 
     out = tmp_path / "highway.onnx"
     r = CliRunner().invoke(app, ["compile", str(ROOT / "rules" / "highway.ssc"), "--target", "onnx", "-o", str(out)])

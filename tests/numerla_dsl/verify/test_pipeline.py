@@ -12,7 +12,7 @@ from numerla_dsl.frontend import check_with_safety
 from numerla_dsl.verify.evaluate import encode_values, evaluate_term, holds
 from numerla_dsl.verify.pipeline import VerifyOptions, verify
 from numerla_dsl.verify.trace import deciding_rule
-from runtime.cli import app
+from runtime.applications.cli import app
 
 HERE = Path(__file__).parent
 runner = CliRunner()
@@ -207,7 +207,7 @@ def test_explain_step_replays_the_ssc109_counterexample() -> None:
 
 
 def test_the_bench_file_of_100_rules_is_proved_by_its_linear_invariant() -> None:
-    from runtime.bench.verify import generate
+    from runtime.applications.bench.verify import generate
 
     ruleset, model, result = run(generate(100))
     assert len(ruleset.rules) == 100 and (result.verdict, result.method) == ("proved", "invariant")
