@@ -34,7 +34,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "conform": ("runtime.applications.cli.conform", "Drive the environment and check every observed transition against the declared dynamics."),
     "bench": ("runtime.applications.cli.bench", "Measure the hot paths; print each figure with the ratio to its in-run baseline."),
     "reproduce": ("runtime.applications.cli.reproduce", "RL, the ablations, COLA and NUMERLA on the crosswalk: tables, figures, results.json and CSV."),
-    "train": ("runtime.applications.cli.train", "Train the meta-policy theta = argmax E_z J_z(theta) with PPO; writes the weights and a learning curve."),
+    "train": ("runtime.applications.cli.train", "Train the meta-policy theta = argmax E_z J_z(theta) with PPO; writes the weights and a learning curve (PNG, CSV)."),
     "collect": ("runtime.applications.cli.collect", "Run the meta-policy on every known mode and gap and store D_z with behaviour log-probabilities."),
     "replay": ("runtime.applications.cli.replay", "Re-decide every logged mode with RULES; report every disagreement with the log."),
     "synthesize": ("runtime.applications.cli.synthesize", "Synthesise, verify and (with --write) write a rule for a novel pedestrian mode."),
