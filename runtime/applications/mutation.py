@@ -399,7 +399,8 @@ def table(rows: list[Row]) -> dict[str, dict[str, int]]:
     return out
 
 
-def run(path: str, episodes: int, mutants: Iterable[Mutant] = MUTANTS, progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+def run(path: str, episodes: int, mutants: Iterable[Mutant] = MUTANTS, progress: Callable[[str], None] | None = None,
+        command: str | None = None) -> dict[str, Any]:
     text = Path(path).read_text()
     rows = []
     start = time.monotonic()
@@ -407,7 +408,7 @@ def run(path: str, episodes: int, mutants: Iterable[Mutant] = MUTANTS, progress:
         rows.append(run_mutant(text, m, episodes))
         if progress is not None:
             progress(m.name)
-    return {"rules": path, "episodes_per_mutant": episodes, "seconds": round(time.monotonic() - start, 1),
+    return {"rules": path, "episodes_per_mutant": episodes, "seconds": round(time.monotonic() - start, 1), "command": command,
             "near_miss_m": NEAR_MISS, "table": table(rows), "rows": [asdict(r) for r in rows]}
 
 
@@ -418,7 +419,7 @@ def markdown(doc: dict[str, Any]) -> str:
         "",
         f"Rules: `{doc['rules']}`; {len(doc['rows'])} mutants; {doc['episodes_per_mutant']} episodes each (full-throttle and "
         f"random policies x well-behaved and jaywalking pedestrians x gaps 15/25/35 m); near miss: boxes within "
-        f"{doc['near_miss_m']} m. Command: `python -m runtime.applications.mutation --episodes {doc['episodes_per_mutant']}` ({doc['seconds']} s).",
+        f"{doc['near_miss_m']} m. Command: `{doc.get('command') or 'python -m runtime.applications.mutation --episodes ' + str(doc['episodes_per_mutant'])}` ({doc['seconds']} s).",
         "",
         "| verdict | collides in simulation | no collision |",
         "|---|---|---|",
@@ -447,6 +448,7 @@ def _trace_cell(r: dict[str, Any]) -> str:
 
 def main() -> None:
     import argparse
+    import sys
 
     from numerla_dsl.atomic_write import atomic_write_text
 
@@ -454,12 +456,21 @@ def main() -> None:
     parser.add_argument("--rules", default="tests/numerla_dsl/verify/crosswalk_v1.ssc")
     parser.add_argument("--episodes", type=int, default=300)
     parser.add_argument("--out", default="docs/results/mutation")
+    parser.add_argument("--only", default=None, help="comma-separated mutant names (default: all)")
     args = parser.parse_args()
     from rich.progress import Progress
 
+    chosen = MUTANTS
+    if args.only:
+        names = args.only.split(",")
+        unknown = sorted(set(names) - {m.name for m in MUTANTS})
+        if unknown:
+            parser.error(f"unknown mutant(s): {', '.join(unknown)}")
+        chosen = tuple(m for m in MUTANTS if m.name in names)
     with Progress() as bar:
-        task = bar.add_task("mutants", total=len(MUTANTS))
-        doc = run(args.rules, args.episodes, progress=lambda name: bar.advance(task))
+        task = bar.add_task("mutants", total=len(chosen))
+        doc = run(args.rules, args.episodes, chosen, progress=lambda name: bar.advance(task),
+                  command="python -m runtime.applications.mutation " + " ".join(sys.argv[1:]))
     atomic_write_text(args.out + ".json", json.dumps(doc, indent=2) + "\n")
     atomic_write_text(args.out + ".md", markdown(doc))
     print(markdown(doc))
