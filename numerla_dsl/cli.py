@@ -140,7 +140,7 @@ def register(app: typer.Typer) -> None:
         fmt: str = typer.Option("text", "--format", help="Output format: text, json, sarif or github."),
         strict: Optional[bool] = typer.Option(None, "--strict/--no-strict", help="Warnings count as errors."),
         timeout: Optional[float] = typer.Option(None, "--timeout", help="Solver time limit per file, in seconds [default: 10]."),
-        select: Optional[list[str]] = typer.Option(None, "--select", help="Report only these codes or prefixes (comma-separated, e.g. SSC1)."),
+        select: Optional[list[str]] = typer.Option(None, "--select", help="Report only these codes or prefixes (comma-separated, e.g. SSC1); with no SSC1xx code left, the analyses do not run."),
         ignore: Optional[list[str]] = typer.Option(None, "--ignore", help="Do not report these codes or prefixes (comma-separated)."),
         allow_unknown: Optional[bool] = typer.Option(
             None, "--allow-unknown/--no-allow-unknown", help="An inconclusive analysis (SSC107) is a warning, not an error."
