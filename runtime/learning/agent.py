@@ -17,7 +17,11 @@
   (precomputed for all of D_z with one `decide_batch`). So the adaptation optimises the policy
   that will actually run, and no disallowed action is ever executed.
 
-Knobs (`AgentConfig`) and why these defaults:
+Knobs (`AgentConfig`) and why these defaults. They were chosen, and the figures below measured,
+with the previous meta-policy (the project's own PPO, 200k steps), which had collapsed onto full
+throttle. Against the shipped SB3 meta-policy, which brakes for walkers by itself, the same
+deviations make `cola` collide more often than `rl` (README, "The main experiment"); they are kept
+as this project's measured deviation, not retuned:
 
 * `horizon` K=15 (1.5 s at 10 Hz): long enough to contain both the start of a braking stretch and
   the collision it avoids; `samples` M=64 (the paper's setting, and the benchmark's).
