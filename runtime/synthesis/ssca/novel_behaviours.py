@@ -34,26 +34,24 @@ RUNNER_KERB_OFFSET = 4.0
 RUNNER_START_PROBABILITY = 0.03
 """Per-step (0.1 s) hazard of starting, whatever the light, like the jaywalker's."""
 
-RUNNER = Behaviour(
-    "runner",
-    f"waits {RUNNER_KERB_OFFSET:g} m back from the kerb, starts at a random time whatever the light "
-    f"(probability {RUNNER_START_PROBABILITY} per step) and runs across at {RUNNER_SPEED:g} m/s",
-    {light: RUNNER_START_PROBABILITY for light in LIGHTS},
-    walking_speed=RUNNER_SPEED,
-    kerb_offset=RUNNER_KERB_OFFSET,
-)
+def _running_behaviour(name: str, kerb_offset: float) -> Behaviour:
+    """A pedestrian who waits `kerb_offset` m back, starts at random whatever the light and runs."""
+    return Behaviour(
+        name,
+        f"waits {kerb_offset:g} m back from the kerb, starts at a random time whatever the light "
+        f"(probability {RUNNER_START_PROBABILITY} per step) and runs across at {RUNNER_SPEED:g} m/s",
+        {light: RUNNER_START_PROBABILITY for light in LIGHTS},
+        walking_speed=RUNNER_SPEED,
+        kerb_offset=kerb_offset,
+    )
+
+
+RUNNER = _running_behaviour("runner", RUNNER_KERB_OFFSET)
 
 SPRINTER_KERB_OFFSET = 2.0
 """[m] behind the near kerb while it waits: half the runner's distance, so it reaches the lane sooner."""
 
-SPRINTER = Behaviour(
-    "sprinter",
-    f"waits {SPRINTER_KERB_OFFSET:g} m back from the kerb, starts at a random time whatever the light "
-    f"(probability {RUNNER_START_PROBABILITY} per step) and runs across at {RUNNER_SPEED:g} m/s",
-    {light: RUNNER_START_PROBABILITY for light in LIGHTS},
-    walking_speed=RUNNER_SPEED,
-    kerb_offset=SPRINTER_KERB_OFFSET,
-)
+SPRINTER = _running_behaviour("sprinter", SPRINTER_KERB_OFFSET)
 """The mode that needs a new judgment. Like the runner it is out of space at first sight (`d_ped`
 reads 8 + 2 + 1 = 11 m while it waits), but it reaches the car's lane (2 + 0.7) / 4 = 0.675 s
 after it starts, well inside the 1.15 s in which the shipped `commit` rule clears the crossing.
