@@ -24,7 +24,7 @@ def register(app: typer.Typer) -> None:
     @app.command("reproduce")
     def reproduce_command(
         episodes: Optional[int] = typer.Option(None, "--episodes", min=1, help="Episodes per task and method [default: 200]."),
-        quick: bool = typer.Option(False, "--quick", help="A first look: 30 episodes per task and method (about 30 s on 2 cores)."),
+        quick: bool = typer.Option(False, "--quick", help="A first look: 30 episodes per task and method (2,160 episodes; about 220 CPU-s, 2 min on 2 idle cores)."),
         tasks: Optional[str] = typer.Option(None, "--tasks", help="Comma-separated gaps, from 15,25,35."),
         scenarios: Optional[str] = typer.Option(None, "--scenarios", help="Stationary scenarios, comma-separated, from well_behaved,jaywalking [default: both, or none with --mode-chain]."),
         mode_chain: Optional[list[str]] = typer.Option(
@@ -46,7 +46,7 @@ def register(app: typer.Typer) -> None:
         seeds: int = typer.Option(
             1, "--seeds", min=1,
             help="Training seeds: run the plan behind the meta-policy and D_z of seeds 0..N-1 (0 is the shipped pair; "
-            "others are trained and collected into runs/assets/ first, ~4 min each) and add the spread across them. "
+            "others are trained and collected into runs/assets/ first, ~5 min of CPU each) and add the spread across them. "
             "N times as long as one run.",
         ),  # fmt: skip
     ) -> None:
