@@ -16,6 +16,7 @@ EXTRAS: dict[str, str] = {
     "highway_env": "sim",
     "pygame": "sim",
     "torch": "rl",
+    "stable_baselines3": "rl",
     "matplotlib": "experiment",
     "scipy": "experiment",
     "ray": "experiment",
