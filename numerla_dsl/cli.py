@@ -89,7 +89,6 @@ def _fix(results: list["FileResult"], options: "LintOptions", write: bool, stdin
     """Apply the safe fixes: written atomically (`--fix`), or printed as a diff (`--diff`).
 
     Returns the results to report (re-linted after `--fix`) and the number of fixes."""
-    from numerla_dsl.atomic_write import atomic_write_text
     from numerla_dsl.fixes import unified_diff
     from numerla_dsl.lint import apply_safe_fixes
 
@@ -107,14 +106,33 @@ def _fix(results: list["FileResult"], options: "LintOptions", write: bool, stdin
         if stdin:
             sys.stdout.write(fixed.text if fixed.text is not None else "")
         elif applied:
-            assert fixed.text is not None
-            atomic_write_text(r.path, fixed.text)
+            assert fixed.text is not None and r.text is not None
+            if not _write(r.path, fixed.text, r.text):
+                out.append(r)
+                continue
         for title in applied:
             fixed.notes.append(f"fixed: {title}")
         out.append(fixed)
     verb = "Fixed" if write else "Would fix"
     typer.echo(f"{verb} {total} problem{'s' if total != 1 else ''}.", err=True)
     return out, total
+
+
+def _write(path: str, text: str, read: str) -> bool:
+    """Write a rule file the command read as `read` (see `atomic_write` for what is refused); on
+    failure print `error: PATH: why` and return False, so that the command goes on to the next file."""
+    import os
+
+    from numerla_dsl.atomic_write import atomic_write_text
+
+    try:
+        written = atomic_write_text(path, text, expected=read)
+    except OSError as e:
+        typer.echo(f"error: {path}: not written: {e.strerror or e}", err=True)
+        return False
+    if os.path.islink(path):
+        typer.echo(f"note: {path} is a symlink; wrote its target {written}", err=True)
+    return True
 
 
 def _formatted(text: str, name: str, width: int) -> str | None:
@@ -215,7 +233,6 @@ def register(app: typer.Typer) -> None:
         config: Optional[Path] = typer.Option(None, "--config", help="A numerla.toml or pyproject.toml to read instead of the nearest one."),
     ) -> None:
         """Rewrite rule files in canonical form (atomically)."""
-        from numerla_dsl.atomic_write import atomic_write_text
         from numerla_dsl.fixes import unified_diff
         from numerla_dsl.frontend import read_source
         from numerla_dsl.lint import FileResult, expand_paths
@@ -244,6 +261,7 @@ def register(app: typer.Typer) -> None:
             typer.echo(f"error: {p}", err=True)
         failed = bool(problems)
         changed: list[str] = []
+        unwritten = 0
         for path in files:
             text, diags = read_source(path)
             if text is None:
@@ -261,12 +279,18 @@ def register(app: typer.Typer) -> None:
                 sys.stdout.write(unified_diff(text, out, path))
             elif check:
                 typer.echo(f"would reformat {path}")
-            else:
-                atomic_write_text(path, out)
+            elif _write(path, out, text):
                 typer.echo(f"reformatted {path}")
-        unchanged = len(files) - len(changed)
+            else:
+                changed.pop()
+                unwritten += 1
+                failed = True
+        unchanged = len(files) - len(changed) - unwritten
         verb = "would be reformatted" if check or diff else "reformatted"
-        typer.echo(f"{len(changed)} file{'s' if len(changed) != 1 else ''} {verb}, {unchanged} left unchanged", err=True)
+        summary = f"{len(changed)} file{'s' if len(changed) != 1 else ''} {verb}, {unchanged} left unchanged"
+        if unwritten:
+            summary += f", {unwritten} could not be written"
+        typer.echo(summary, err=True)
         if failed:
             raise typer.Exit(2)
         raise typer.Exit(1 if (check or diff) and changed else 0)
@@ -331,7 +355,10 @@ def register(app: typer.Typer) -> None:
 
             doc = json.dumps({**json.loads(doc), "safety_model": json.loads(model.model_dump_json())}, indent=2) + "\n"
         if output:
-            atomic_write_text(output, doc)
+            try:
+                atomic_write_text(output, doc)
+            except OSError as e:
+                _usage(f"{output}: not written: {e.strerror or e}")
         else:
             sys.stdout.write(doc)
 

@@ -48,4 +48,7 @@ def compile_target(ir: I.RulesetIR, text: str, path: str, target: str, output: s
     except TargetError as exc:
         sys.stderr.write(render_text([FileResult(path, text, exc.diagnostics)]))
         return 1
+    except OSError as exc:  # a device, a FIFO, a read-only file, a full disk (numerla_dsl.atomic_write)
+        sys.stderr.write(f"error: {exc.filename or output}: not written: {exc.strerror or exc}\n")
+        return 2
     return 0

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import os
+import stat
 from pathlib import Path
 
 import pytest
@@ -264,3 +266,101 @@ def test_an_internal_bug_is_exit_2_without_traceback(monkeypatch: pytest.MonkeyP
     r = runner.invoke(app, ["lint", str(EXAMPLE)])
     assert r.exit_code == 2 and "internal error: KeyError" in r.output
     assert "Traceback" not in r.output and not isinstance(r.exception, KeyError)
+
+
+# ---------------------------------------------------------------- safe writes (issue 19)
+
+def _unformatted() -> str:
+    return EXAMPLE.read_text().replace("param target_speed", "param   target_speed")
+
+
+def test_fmt_writes_a_symlinks_target_and_keeps_the_link(tmp_path: Path) -> None:
+    real = tmp_path / "real.ssc"
+    real.write_text(_unformatted())
+    link = tmp_path / "link.ssc"
+    link.symlink_to(real.name)
+    r = runner.invoke(app, ["fmt", str(link)])
+    assert r.exit_code == 0, r.output
+    assert link.is_symlink() and "symlink" in r.output and str(real) in r.output
+    assert runner.invoke(app, ["fmt", "--check", str(real)]).exit_code == 0
+
+
+def test_fmt_keeps_hard_links(tmp_path: Path) -> None:
+    a, b = tmp_path / "a.ssc", tmp_path / "b.ssc"
+    a.write_text(_unformatted())
+    os.link(a, b)
+    assert runner.invoke(app, ["fmt", str(a)]).exit_code == 0
+    assert a.stat().st_ino == b.stat().st_ino and b.read_text() == a.read_text() != _unformatted()
+
+
+def test_fmt_leaves_a_read_only_file_and_goes_on_with_a_summary(tmp_path: Path) -> None:
+    locked, other = tmp_path / "a_locked.ssc", tmp_path / "b_other.ssc"
+    for f in (locked, other):
+        f.write_text(_unformatted())
+    os.chmod(locked, 0o444)
+    r = runner.invoke(app, ["fmt", str(tmp_path)])
+    assert r.exit_code == 2
+    assert f"{locked}: not written" in r.output and "read-only" in r.output
+    assert locked.read_text() == _unformatted() and stat.S_IMODE(locked.stat().st_mode) == 0o444
+    assert f"reformatted {other}" in r.output and other.read_text() != _unformatted()
+    assert "1 file reformatted, 0 left unchanged, 1 could not be written" in r.output
+    assert "internal error" not in r.output
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root may create files in a read-only folder")
+def test_fmt_in_a_read_only_folder_is_a_diagnostic(tmp_path: Path) -> None:
+    d = tmp_path / "ro"
+    d.mkdir()
+    (d / "a.ssc").write_text(_unformatted())
+    os.chmod(d, 0o555)
+    try:
+        r = runner.invoke(app, ["fmt", str(d)])
+    finally:
+        os.chmod(d, 0o755)
+    assert r.exit_code == 2 and "not written" in r.output and "could not be written" in r.output
+    assert "internal error" not in r.output
+
+
+def test_fmt_on_a_full_disk_goes_on_and_prints_the_summary(tmp_path: Path) -> None:
+    """A real write failure: the file-size limit (RLIMIT_FSIZE, EFBIG) stands in for a full disk."""
+    import resource
+    import signal
+    import subprocess
+    import sys
+
+    big, small = tmp_path / "a_big.ssc", tmp_path / "b_small.ssc"
+    big.write_text(_unformatted() + "".join(f"# comment {i} {'x' * 60}\n" for i in range(200)))
+    small.write_text("ruleset s\nmode { x : real [0, 1] }\naction a : {0, 1}\nfallback a = 0\nrule r: when x > 0.5   allow a == 1\n")
+    limit = small.stat().st_size + 4096
+
+    def limited() -> None:
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    before = big.read_text()
+    p = subprocess.run([sys.executable, "-m", "runtime.cli", "fmt", str(tmp_path)], capture_output=True, text=True,
+                       preexec_fn=limited, cwd=ROOT, timeout=120)
+    assert p.returncode == 2, p.stderr
+    assert f"{big}: not written" in p.stderr and "Traceback" not in p.stderr and "internal error" not in p.stderr
+    assert big.read_text() == before
+    assert f"reformatted {small}" in p.stdout
+    assert "1 file reformatted, 0 left unchanged, 1 could not be written" in p.stderr
+    assert sorted(f.name for f in tmp_path.iterdir()) == ["a_big.ssc", "b_small.ssc"]
+
+
+def test_compile_output_refuses_a_fifo_and_a_device(tmp_path: Path) -> None:
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    targets = [fifo]
+    if os.geteuid() == 0:
+        node = tmp_path / "null"
+        os.mknod(node, 0o666 | stat.S_IFCHR, os.makedev(1, 3))  # a clone of /dev/null
+        targets.append(node)
+    for target in targets:
+        r = runner.invoke(app, ["compile", str(EXAMPLE), "-o", str(target)])
+        assert r.exit_code == 2 and "not a regular file" in r.output, r.output
+    assert stat.S_ISFIFO(fifo.stat().st_mode)
+    if os.geteuid() == 0:
+        assert stat.S_ISCHR(targets[1].stat().st_mode)
+    r = runner.invoke(app, ["compile", str(EXAMPLE), "--target", "c", "-o", str(fifo)])
+    assert r.exit_code == 2 and "Traceback" not in r.output

@@ -6,7 +6,8 @@ copies of the environment), writes them into the file as formatted source with a
 on each new rule, runs the full lint on the result, and prints a unified diff.
 
 Nothing is written without `--write`; the write is atomic (a temporary file, then a rename), so a
-reader never sees half a file. Exit codes: 0 a verified candidate (written with `--write`), 1 the
+reader never sees half a file, and it is refused (exit 2, RULES untouched) when RULES changed since
+it was read at the start: a lost update otherwise. Exit codes: 0 a verified candidate (written with `--write`), 1 the
 candidate was rejected (its diagnostics are printed; nothing is written), 2 usage error, an
 unreadable or invalid RULES, or no novel mode seen.
 """
@@ -131,7 +132,13 @@ def register(app: typer.Typer) -> None:
             markup=False,
         )
         if write:
-            atomic_write_text(target, report.candidate.text)
+            # RULES was read minutes ago: refuse to write over an edit made since (a lost update);
+            # a separate --out gets the candidate whatever it held
+            try:
+                atomic_write_text(target, report.candidate.text, expected=text if target.resolve() == rules.resolve() else None)
+            except OSError as exc:
+                err.print(f"error: {target}: not written: {exc.strerror or exc}", markup=False)
+                raise typer.Exit(2)
             err.print(f"wrote {target}", markup=False)
         else:
             err.print(f"not written: pass --write to write {target}", markup=False)

@@ -60,3 +60,25 @@ def test_bad_input_is_a_diagnostic_not_a_traceback(tmp_path):
     assert r.exit_code == 2 and "SSC001" in r.output and "Traceback" not in r.output
     r = CliRunner().invoke(app, ["synthesize", str(RULES), "--behaviour", "nobody"])
     assert r.exit_code == 2 and "unknown behaviour" in r.output
+
+
+def test_write_refuses_a_rule_file_edited_during_synthesis(tmp_path, monkeypatch):
+    """A lost update otherwise: RULES is read, the episodes run for minutes, someone edits RULES."""
+    import runtime.ssca.experiment as experiment
+
+    rules = tmp_path / "crosswalk.ssc"
+    shutil.copy(RULES, rules)
+    edited = rules.read_text() + "\n# an edit made while synthesize ran\n"
+    real_learn = experiment.learn
+
+    def learn_then_edit(*args, **kwargs):
+        out = real_learn(*args, **kwargs)
+        rules.write_text(edited)
+        return out
+
+    monkeypatch.setattr(experiment, "learn", learn_then_edit)
+    r = CliRunner().invoke(app, ["synthesize", str(rules), *FAST, "--write"])
+    assert r.exit_code == 2, r.output
+    assert "changed since it was read" in r.output and "Traceback" not in r.output
+    assert rules.read_text() == edited
+    assert not list(tmp_path.glob(".*.tmp"))
