@@ -7,6 +7,7 @@ unreadable file or internal failure. No input produces a traceback.
 from __future__ import annotations
 
 import functools
+import math
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, NoReturn, Optional
@@ -185,8 +186,8 @@ def register(app: typer.Typer) -> None:
             _usage(f"unknown format {fmt!r}; choose one of {', '.join(FORMATS)}")
         if not paths:
             _usage("give at least one rule file or folder (or `-` for stdin)")
-        if timeout is not None and not timeout > 0:
-            _usage("--timeout must be a positive number of seconds")
+        if timeout is not None and not 0 < timeout < math.inf:
+            _usage("--timeout must be a positive, finite number of seconds")
         if fix and diff:
             _usage("--fix and --diff exclude each other (--diff shows what --fix would write)")
         settings = _settings(config).override(
@@ -385,8 +386,6 @@ def register(app: typer.Typer) -> None:
 
         Every mode region where the decisions differ gets a witness; exit 0 equivalent, 1 they
         differ (or the check is undecided), 2 unusable input."""
-        import json
-
         from numerla_dsl.frontend import check, read_source
         from numerla_dsl.lint import FileResult
         from numerla_dsl.render import render_text
@@ -413,7 +412,9 @@ def register(app: typer.Typer) -> None:
             typer.echo(f"error: {e}", err=True)
             raise typer.Exit(2) from None
         if fmt == "json":
-            sys.stdout.write(json.dumps({"old": old, "new": new, **result.to_dict()}, indent=2) + "\n")
+            from numerla_dsl import strict_json
+
+            sys.stdout.write(strict_json.dumps({"old": old, "new": new, **result.to_dict()}, indent=2) + "\n")
         else:
             _print(render_diff(result, old, new))
         raise typer.Exit(0 if result.equivalent else 1)

@@ -9,7 +9,6 @@ the answer as text or JSON.
 from __future__ import annotations
 
 import difflib
-import json
 import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Mapping, Sequence
@@ -17,6 +16,7 @@ from typing import TYPE_CHECKING, Any, Mapping, Sequence
 import numpy as np
 
 from numerla_dsl import ir as I
+from numerla_dsl import strict_json
 from numerla_dsl.decision import Decision
 from numerla_dsl.rational import rational_text
 
@@ -94,7 +94,7 @@ def parse_mode_args(ruleset_ir: I.RulesetIR, pairs: list[str]) -> tuple[dict[str
         if isinstance(var, I.EnumVar):
             # A member name, or its index (members are names, so digits can only be an index);
             # an unknown member is out of the mode space: the fallback says so.
-            mode[name] = int(raw) if raw.isdigit() else raw
+            mode[name] = int(raw) if raw.isascii() and raw.isdigit() else raw  # not "²": isdigit, yet no int
         else:
             try:
                 mode[name] = float(raw)
@@ -172,7 +172,7 @@ def run(path: str, pairs: list[str], fmt: str = "text") -> tuple[int, str, str]:
             "failed": [f.to_dict() for f in explanation.failed],
             "allowed": _allowed(ruleset_ir, decision),
         }
-        return 0, json.dumps(doc, indent=2) + "\n", ""
+        return 0, strict_json.dumps(doc, indent=2) + "\n", ""
     out: list[str] = []
     def show(name: str, v: Any) -> str:
         var = ruleset_ir.mode_var(name)

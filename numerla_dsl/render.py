@@ -6,9 +6,9 @@ prints it. Text is plain; `colorize` adds ANSI styles through rich when stdout i
 
 from __future__ import annotations
 
-import json
 from typing import Any
 
+from numerla_dsl import strict_json
 from numerla_dsl.codes import CODES
 from numerla_dsl.diagnostics import Counterexample, Diagnostic
 from numerla_dsl.lint import FileResult
@@ -104,7 +104,10 @@ def render_text(results: list[FileResult], summary: bool = True) -> str:
 def _json_counterexample(cx: Counterexample | None) -> dict[str, Any] | None:
     if cx is None:
         return None
-    return {"mode": dict(cx.mode), "action": dict(cx.action) if cx.action is not None else None}
+    out: dict[str, Any] = {"mode": dict(cx.mode), "action": dict(cx.action) if cx.action is not None else None}
+    if cx.exact is not None:  # the exact rational witness ("p/q"), where no float reproduces it
+        out["exact"] = dict(cx.exact)
+    return out
 
 
 def diagnostic_json(d: Diagnostic) -> dict[str, Any]:
@@ -117,20 +120,35 @@ def diagnostic_json(d: Diagnostic) -> dict[str, Any]:
         "end_line": d.end_line,
         "end_column": d.end_column,
         "rule": d.rule,
+        "notes": list(d.notes),  # e.g. "no float reproduces this gap": the counterexample is not replayable
         "counterexample": _json_counterexample(d.counterexample),
     }
 
 
 def render_json(results: list[FileResult]) -> str:
     doc = {
-        "files": [{"path": r.path, "diagnostics": [diagnostic_json(d) for d in r.diagnostics]} for r in results],
+        "files": [
+            {"path": r.path, "diagnostics": [diagnostic_json(d) for d in r.diagnostics], "notes": list(r.notes)}
+            for r in results
+        ],
         "summary": _summary(results),
     }
-    return json.dumps(doc, indent=2) + "\n"
+    return strict_json.dumps(doc, indent=2) + "\n"
 
 
 def _uri(path: str) -> str:
-    return path.replace("\\", "/")
+    """A SARIF `artifactLocation.uri` (an RFC 3986 URI reference): a `file:` URI for an absolute path,
+    a percent-encoded relative reference otherwise (a space is `%20`, a `#` `%23`, `\\` is `/`)."""
+    from pathlib import PurePosixPath, PureWindowsPath
+    from urllib.parse import quote
+
+    win = PureWindowsPath(path)
+    if win.drive and win.is_absolute():
+        return win.as_uri()
+    posix = path.replace("\\", "/")
+    if PurePosixPath(posix).is_absolute():
+        return PurePosixPath(posix).as_uri()
+    return quote(posix, safe="/")
 
 
 def render_sarif(results: list[FileResult]) -> str:
@@ -204,7 +222,7 @@ def render_sarif(results: list[FileResult]) -> str:
             }
         ],
     }
-    return json.dumps(doc, indent=2) + "\n"
+    return strict_json.dumps(doc, indent=2) + "\n"
 
 
 def _gh_data(s: str) -> str:

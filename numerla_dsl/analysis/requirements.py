@@ -218,11 +218,14 @@ def _check(p: "Pass", req: Require, index: int | None, name: str | None, allow: 
     def report(w: Witness) -> list[Diagnostic]:
         cex = w.counterexample
         text = f" `{req.constraint.text}`" if req.constraint.text else ""
+        if cex.action:
+            broken = f"decides and allows {action_text(cex)}, which breaks{text}"
+        else:  # a constraint over no control (`require r: false`) fails whatever the action
+            broken = f"decides, and{text or ' the constraint'} names no control and is false there, whatever the action"
         return [
             diagnostic(
                 "SSC105",
-                f"requirement `{req.name}` is violated: at mode {mode_text(cex)} {who} decides and allows "
-                f"{action_text(cex)}, which breaks{text}",
+                f"requirement `{req.name}` is violated: at mode {mode_text(cex)} {who} {broken}",
                 req.span,
                 path=p.path,
                 rule=name,

@@ -48,12 +48,14 @@ class Ruleset(SingleModeCodegen, BatchEvaluator, TorchMask):
 
     @classmethod
     def from_json(cls, text: str | bytes) -> "Ruleset":
-        """Load `numerla compile` output; ValueError (pydantic's ValidationError) on bad JSON. A
+        """Load `numerla compile` output; ValueError (pydantic's ValidationError) on bad JSON, and
+        ValueError listing every problem for a malformed IR (`numerla_dsl.ir_check`). A
         `safety_model` key (a file with `dynamics`) is validated too, and left out: the compiled
         function does not use it."""
         import json
 
         from numerla_dsl.dynamics_ir import SafetyModel
+        from numerla_dsl.ir_check import problems
 
         try:
             doc = json.loads(text)
@@ -62,7 +64,11 @@ class Ruleset(SingleModeCodegen, BatchEvaluator, TorchMask):
         if isinstance(doc, dict) and "safety_model" in doc:
             SafetyModel.model_validate_json(json.dumps(doc.pop("safety_model")))
             text = json.dumps(doc)
-        return cls(I.RulesetIR.model_validate_json(text))
+        ir = I.RulesetIR.model_validate_json(text)
+        found = problems(ir)
+        if found:
+            raise ValueError(f"malformed ruleset IR {ir.name!r}: " + "; ".join(found))
+        return cls(ir)
 
     def __repr__(self) -> str:
         return f"Ruleset({self.ir.name!r}, {len(self.ir.rules)} rules, mode={self.mode_names})"

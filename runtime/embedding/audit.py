@@ -27,6 +27,8 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TextIO
 
+from numerla_dsl.strict_json import strict
+
 if TYPE_CHECKING:
     from runtime.embedding.monitor import Assessment, FilterRecord
 
@@ -41,6 +43,9 @@ class AuditLog:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._fh: TextIO | None = open(self.path, "a", encoding="utf-8")
         self._fsync = fsync
+        if _ends_mid_line(self.path):  # a crashed writer's partial last line: end it, so that it
+            self._fh.write("\n")  # stays one bad line and the first event of this run reads
+            self._fh.flush()
 
     def write(
         self,
@@ -81,7 +86,7 @@ class AuditLog:
         if self._fh is None:
             raise ValueError(f"audit log {self.path} is closed")
         nonfinite: dict[str, str] = {}
-        event = _strict(event, "", nonfinite)
+        event = strict(event, "", nonfinite)
         if nonfinite:
             event["nonfinite"] = nonfinite
         self._fh.write(json.dumps(event, separators=(",", ":"), default=repr, allow_nan=False) + "\n")
@@ -101,16 +106,12 @@ class AuditLog:
         self.close()
 
 
-def _strict(v: Any, path: str, nonfinite: dict[str, str]) -> Any:
-    """`v` with every non-finite float replaced by None, its path and kind noted in `nonfinite`."""
-    if isinstance(v, float) and not math.isfinite(v):
-        nonfinite[path] = "nan" if v != v else ("inf" if v > 0 else "-inf")
-        return None
-    if isinstance(v, dict):
-        return {k: _strict(x, f"{path}.{k}" if path else str(k), nonfinite) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_strict(x, f"{path}.{i}", nonfinite) for i, x in enumerate(v)]
-    return v
+def _ends_mid_line(path: Path) -> bool:
+    with open(path, "rb") as fh:
+        if fh.seek(0, os.SEEK_END) == 0:
+            return False
+        fh.seek(-1, os.SEEK_END)
+        return fh.read(1) != b"\n"
 
 
 def restored_mode(event: dict[str, Any]) -> dict[str, Any] | None:

@@ -45,9 +45,9 @@ def test_lint_json_shape() -> None:
     assert set(doc) == {"files", "summary"}
     assert doc["summary"] == {"files": 2, "errors": 3, "warnings": 0}
     first = doc["files"][0]
-    assert set(first) == {"path", "diagnostics"}
+    assert set(first) == {"path", "diagnostics", "notes"}
     d = first["diagnostics"][0]
-    assert set(d) == {"code", "severity", "message", "line", "column", "end_line", "end_column", "rule", "counterexample"}
+    assert set(d) == {"code", "severity", "message", "line", "column", "end_line", "end_column", "rule", "notes", "counterexample"}
     assert (d["code"], d["line"], d["column"], d["rule"], d["counterexample"]) == ("SSC004", 11, 14, "r", None)
     assert doc["files"][1]["diagnostics"] == []
 
@@ -364,3 +364,90 @@ def test_compile_output_refuses_a_fifo_and_a_device(tmp_path: Path) -> None:
         assert stat.S_ISCHR(targets[1].stat().st_mode)
     r = runner.invoke(app, ["compile", str(EXAMPLE), "--target", "c", "-o", str(fifo)])
     assert r.exit_code == 2 and "Traceback" not in r.output
+
+
+# ---------------------------------------------------------------- smaller defects (issue 19)
+
+def _strict(text: str):
+    def refuse(token: str) -> None:
+        raise ValueError(f"not strict JSON: {token}")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+SMALL = """ruleset small
+mode {
+  x : real [0, 10]
+  c : {a, b}
+}
+action p : real [0, 15]
+fallback p = 0
+rule r1: when x > 1 allow p <= x
+otherwise allow p <= 1
+"""
+
+
+def test_explain_json_is_strict_for_nan_and_inf(tmp_path: Path) -> None:
+    f = tmp_path / "s.ssc"
+    f.write_text(SMALL)
+    for raw, kind in (("nan", "nan"), ("inf", "inf"), ("-inf", "-inf")):
+        r = runner.invoke(app, ["explain", str(f), "--mode", f"x={raw}", "--mode", "c=a", "--format", "json"])
+        assert r.exit_code == 0, r.output
+        doc = _strict(r.stdout)
+        assert doc["mode"]["x"] is None and doc["nonfinite"] == {"mode.x": kind}
+        assert doc["source"] == "fallback"
+
+
+def test_explain_a_unicode_digit_member_is_out_of_space_not_an_internal_error(tmp_path: Path) -> None:
+    f = tmp_path / "s.ssc"
+    f.write_text(SMALL)
+    r = runner.invoke(app, ["explain", str(f), "--mode", "x=3", "--mode", "c=²"])
+    assert r.exit_code == 0 and "internal error" not in r.output
+    assert "not a member" in r.output
+
+
+@pytest.mark.parametrize("value", ["inf", "nan", "-1", "0"])
+def test_lint_timeout_must_be_finite_and_positive(value: str) -> None:
+    r = runner.invoke(app, ["lint", "--timeout", value, str(EXAMPLE)])
+    assert r.exit_code == 2 and "--timeout must be a positive, finite number" in r.output
+    assert "internal error" not in r.output
+
+
+def test_sarif_uris_are_uris(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    d = tmp_path / "my rules#1"
+    d.mkdir()
+    (d / "bad 100%.ssc").write_text("ruleset x\nmode { y : real [0, 1] }\naction a : {0, 1}\nfallback a = 0\nrule r: when z > 0 allow a == 1\n")
+    monkeypatch.chdir(tmp_path)
+    rel = json.loads(runner.invoke(app, ["lint", "--format", "sarif", "my rules#1/bad 100%.ssc"]).stdout)
+    absolute = json.loads(runner.invoke(app, ["lint", "--format", "sarif", str(d / "bad 100%.ssc")]).stdout)
+    (uri,) = {loc["physicalLocation"]["artifactLocation"]["uri"] for r in rel["runs"][0]["results"] for loc in r["locations"]}
+    assert uri == "my%20rules%231/bad%20100%25.ssc"
+    (auri,) = {loc["physicalLocation"]["artifactLocation"]["uri"] for r in absolute["runs"][0]["results"] for loc in r["locations"]}
+    from urllib.parse import unquote, urlparse
+
+    parsed = urlparse(auri)
+    assert parsed.scheme == "file" and unquote(parsed.path) == str(d / "bad 100%.ssc")
+
+
+def test_lint_json_keeps_the_notes_of_an_unreplayable_gap(tmp_path: Path) -> None:
+    f = tmp_path / "gap.ssc"
+    f.write_text("""ruleset gap
+mode { x : real [0, 1] }
+action a : {0, 1}
+fallback a = 0
+rule low: when x <= 0.1 allow *
+rule high: when x > 0.1000000000000000001 allow *
+""")
+    doc = _strict(runner.invoke(app, ["lint", "--format", "json", str(f)]).stdout)
+    (gap,) = [d for d in doc["files"][0]["diagnostics"] if d["code"] == "SSC101"]
+    assert gap["notes"] and "exact" in gap["notes"][0]
+    assert "exact" in gap["counterexample"]  # the rational witness, since no float shows it
+
+
+def test_a_requirement_over_no_control_says_so(tmp_path: Path) -> None:
+    f = tmp_path / "r3.ssc"
+    f.write_text(SMALL + "require r3: false\n")
+    r = runner.invoke(app, ["lint", str(f)])
+    assert r.exit_code == 1
+    assert "allows ," not in r.output
+    assert "`false` names no control and is false there, whatever the action" in r.output

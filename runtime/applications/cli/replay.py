@@ -50,7 +50,9 @@ def register(app: typer.Typer) -> None:
             err.print(f"error: cannot read audit log {log}: {exc.strerror or exc}", markup=False)
             raise typer.Exit(2)
         if fmt == "json":
-            typer.echo(json.dumps(_as_json(report, log), indent=2, default=repr))
+            from numerla_dsl import strict_json
+
+            typer.echo(strict_json.dumps(_as_json(report, log), indent=2))
         else:
             _print_text(console, err, report, log, limit)
         raise typer.Exit(report.exit_code)

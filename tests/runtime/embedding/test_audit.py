@@ -214,3 +214,31 @@ def test_a_clamped_value_is_logged_with_its_note(tmp_path: Path) -> None:
     m.close()
     (event,) = [_strict_json(line) for line in log.read_text().splitlines()]
     assert event["clamped"] == ["clamped d 250 -> 100"] and event["mode"]["d"] == 100.0  # as decided
+
+
+def test_a_crashed_writers_partial_line_costs_only_that_line(tmp_path: Path) -> None:
+    log = record(tmp_path)
+    good = len(log.read_text().splitlines())
+    with open(log, "a", encoding="utf-8") as fh:
+        fh.write('{"v": 1, "event": "filt')  # the writer was SIGKILLed mid-line
+    m = Monitor(numerla_dsl.parse(RULES), audit=log)
+    m.filter(MODES[0], 0)
+    m.close()
+    report = replay(log, numerla_dsl.parse(RULES))
+    assert [e.line for e in report.errors] == [good + 1]  # the partial line, and only it
+    assert report.compared == good + 1  # every whole event, the new run's first one included
+
+
+def test_replay_json_is_strict_with_null_and_a_reason(tmp_path: Path) -> None:
+    log = record(tmp_path)
+    # another fallback: the NaN step (a fallback either way) now disagrees, and its mode is printed
+    changed = write_rules(tmp_path, RULES.replace("fallback throttle = -1.0", "fallback throttle = 0.0"), "changed.ssc")
+    result = runner_invoke(["replay", str(log), str(changed), "--format", "json"])
+    doc = _strict_json(result.stdout)
+    assert result.exit_code == 1
+    (row,) = [i for i, d in enumerate(doc["disagreements"]) if d["mode"]["d"] is None]
+    assert doc["nonfinite"][f"disagreements.{row}.mode.d"] == "nan"
+
+
+def runner_invoke(args: list[str]):
+    return CliRunner().invoke(app, args)
