@@ -26,6 +26,7 @@ import numpy as np
 
 from numerla_dsl import ir as I
 from numerla_dsl.decision import Decision, reason_text
+from numerla_dsl.float_sets import float_interval
 from numerla_dsl.nonlinear import exact
 
 Values = dict[str, Fraction | int]  # real -> exact value, enum -> member index
@@ -186,34 +187,56 @@ class Interpreter:
         for ctl in self.ir.controls:
             cons = [c for c in allow.constraints if c.control == ctl.name]
             if isinstance(ctl, I.Interval):
-                lo, lo_open, hi, hi_open = Fraction(ctl.lo), False, Fraction(ctl.hi), False
-                for con in cons:
-                    if isinstance(con, I.Member):  # `a == V` on an interval: the point V
-                        op, b = "==", Fraction(con.values[0])
-                    else:
-                        op, b = con.op, value(con.bound, self.point(values))
-                    if op in (">", ">=", "=="):
-                        strict = op == ">"
-                        if b > lo:
-                            lo, lo_open = b, strict
-                        elif b == lo:
-                            lo_open = lo_open or strict
-                    if op in ("<", "<=", "=="):
-                        strict = op == "<"
-                        if b < hi:
-                            hi, hi_open = b, strict
-                        elif b == hi:
-                            hi_open = hi_open or strict
-                if lo > hi or (lo == hi and (lo_open or hi_open)):
+                # the floats of the exact set (`float_sets`): an exact set that holds no float is empty
+                got = float_interval(*self._interval(ctl, cons, values))
+                if got is None:
                     return self.fallback("empty_set", reason_text("empty_set", None, rule=label, control=ctl.name))
-                intervals[ctl.name] = (float(lo), float(hi))
-                opens[ctl.name] = (lo_open, hi_open)
+                intervals[ctl.name] = (got[0], got[1])
+                opens[ctl.name] = (got[2], got[3])
                 continue
             mask = np.array([self._choice_allowed(ctl, ch, cons, values) for ch in ctl.choices], dtype=bool)
             if not mask.any():
                 return self.fallback("empty_set", reason_text("empty_set", None, rule=label, control=ctl.name))
             masks[ctl.name] = mask
         return Decision.of_rule(self.ir, index, masks, intervals, opens)
+
+    def _interval(self, ctl: I.Interval, cons: list[Any], values: Values) -> tuple[Fraction, bool, Fraction, bool]:
+        """The exact allowed interval (lo, lo_open, hi, hi_open) of an interval control."""
+        lo, lo_open, hi, hi_open = Fraction(ctl.lo), False, Fraction(ctl.hi), False
+        for con in cons:
+            if isinstance(con, I.Member):  # `a == V` on an interval: the point V
+                op, b = "==", Fraction(con.values[0])
+            else:
+                op, b = con.op, value(con.bound, self.point(values))
+            if op in (">", ">=", "=="):
+                strict = op == ">"
+                if b > lo:
+                    lo, lo_open = b, strict
+                elif b == lo:
+                    lo_open = lo_open or strict
+            if op in ("<", "<=", "=="):
+                strict = op == "<"
+                if b < hi:
+                    hi, hi_open = b, strict
+                elif b == hi:
+                    hi_open = hi_open or strict
+        return lo, lo_open, hi, hi_open
+
+    def exact_interval(self, mode: Mapping[str, Any] | Sequence[Any] | np.ndarray, control: str) -> tuple[Fraction, bool, Fraction, bool] | None:
+        """The exact allowed interval (lo, lo_open, hi, hi_open) of the interval control `control` at
+        `mode`, as the deciding rule (or otherwise) and the forbids in force make it; None where the
+        mode is out of the space or no rule decides. (It may be empty, or hold no float.)"""
+        values = self.read(mode)
+        if isinstance(values, Decision):
+            return None
+        k = self.deciding_index(values)
+        allow = self.ir.rules[k].allow if k is not None else (self.ir.otherwise.allow if self.ir.otherwise else None)
+        if allow is None:
+            return None
+        ctl = self.ir.control(control)
+        assert isinstance(ctl, I.Interval), control
+        cons = [c for c in self.forbidding(allow, values).constraints if c.control == control]
+        return self._interval(ctl, cons, values)
 
     def _choice_allowed(self, ctl: Any, choice: Fraction | str, cons: list[Any], values: Values) -> bool:
         for con in cons:

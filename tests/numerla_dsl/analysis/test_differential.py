@@ -21,10 +21,10 @@ from hypothesis import strategies as st
 
 from numerla_dsl import ir as I
 from numerla_dsl.analysis import run_all
-from numerla_dsl.compiled import REASON_CODES, Ruleset
-from numerla_dsl.interpreter import Interpreter
+from numerla_dsl.compiled import Ruleset
 from numerla_dsl.lint import LintOptions
 from tests.numerla_dsl.analysis.replay_oracle import replay_problem
+from tests.numerla_dsl.analysis.verdict_oracle import check_verdicts
 from tests.strategies import rulesets
 
 N_UNIFORM = 3000
@@ -50,17 +50,6 @@ def sample_modes(gen, seed: int) -> np.ndarray:
     return np.column_stack(cols)
 
 
-def assumed(ir: I.RulesetIR, modes: np.ndarray) -> np.ndarray:
-    if not ir.assumes:
-        return np.ones(len(modes), bool)
-    interp = Interpreter(ir)
-    ok = np.zeros(len(modes), bool)
-    for k, row in enumerate(modes):
-        values = interp.read(row)
-        ok[k] = isinstance(values, dict) and all(interp.holds(a.pred, values) for a in ir.assumes)
-    return ok
-
-
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 @given(gen=rulesets(max_rules=6), seed=st.integers(0, 2**16))
 def test_verdicts_agree_with_dense_sampling(gen, seed: int) -> None:
@@ -81,40 +70,9 @@ def _agree_with_sampling(gen, seed: int, v2: bool = False) -> None:
     codes = [d.code for d in found]
     if not v2:
         assert "SSC107" not in codes, [d.message for d in found]
-    rs = Ruleset.from_ir(ir)
-    modes = sample_modes(gen, seed)
-    batch = rs.decide_batch(modes)
-    ok = assumed(ir, modes)
-    reasons = np.array(REASON_CODES)[batch.reason_index]
-    names = [r.name for r in ir.rules]
-
+    check_verdicts(gen, sample_modes(gen, seed), found, v2=v2)
     if "SSC108" in codes:
-        assert not ok.any(), "SSC108 reported, but a sampled mode satisfies the assumptions"
         return
-    # A gap that sampling finds is reported.
-    if ir.otherwise is None and (ok & (reasons == "no_rule")).any():
-        assert "SSC101" in codes
-    # An empty set that sampling finds is reported, for the rule (or otherwise) that decides there.
-    empty = np.flatnonzero(ok & (reasons == "empty_set"))
-    if empty.size:
-        interp = Interpreter(ir)
-        reported = {d.rule for d in found if d.code == "SSC104"}
-        for k in empty[:20]:
-            idx = interp.deciding_index(interp.read(modes[k]))
-            assert (None if idx is None else names[idx]) in reported, (modes[k], reported)
-    # A shadowed or vacuous rule never decides; an unreachable otherwise never decides.
-    for d in found:
-        if d.code in ("SSC102", "SSC103"):
-            assert not (ok & (batch.rule_index == names.index(d.rule))).any(), d.message
-        if d.code == "SSC106":
-            assert not (ok & (batch.rule_index == -1)).any(), d.message
-    # Every counterexample shows its problem (with v2 constructs a witness may be irrational, e.g. on
-    # `x * x == 2`: then the diagnostic says that no float mode near it reproduces the problem).
-    for d in found:
-        if d.code in ("SSC101", "SSC104", "SSC105"):
-            if v2 and any("no float mode near this witness" in n for n in d.notes):
-                continue
-            assert replay_problem(ir, d, rs) is None, (d.message, replay_problem(ir, d, rs))
     # The parsed text gives the same verdicts as the IR built directly.
     from numerla_dsl.frontend import check
 

@@ -1,0 +1,65 @@
+"""Exact rational intervals as float intervals: the ends the runtime reports (float-exactness).
+
+An allowed interval is exact: `lo < p <= hi` with rational ends (`p > 15 - y` at y = 1e-17 has the
+end 15 - 1e-17, no float). What the runtime reports is a float interval holding *exactly the floats
+of the exact set*, and never an end outside it (a caller that ignores the open flags, or clips into
+[lo, hi], must still land inside):
+
+* an end that is a float keeps its open flag (`p > 1` is (1.0, open));
+* an end that is not a float is rounded inwards to the nearest float inside the set, which is then
+  a closed end (`p <= x / 10` at x = 1 has the end 0.09999999999999999, closed: float(0.1) is
+  5.5e-18 above 1/10);
+* an exact interval that holds no float (`p > x, p < x + 1e-20`) has no float interval (None): the
+  runtime treats it as empty (fallback "empty_set"), and lint reports it (SSC104), with a witness.
+
+`float(Fraction)` is correctly rounded, and the comparisons are on integers (as in
+`compiled.float_threshold`): a Fraction comparison with a float costs ten times more.
+"""
+
+from __future__ import annotations
+
+import math
+from fractions import Fraction
+
+
+def _cmp(f: float, q: Fraction) -> int:
+    """The sign of f - q, exactly."""
+    n, d = f.as_integer_ratio()
+    a, b = n * q.denominator, q.numerator * d
+    return (a > b) - (a < b)
+
+
+def lower_end(lo: Fraction, lo_open: bool) -> tuple[float, bool]:
+    """The float lower end of `lo < x` (open) or `lo <= x`: (end, open)."""
+    try:
+        f = float(lo)
+    except OverflowError:
+        return (math.inf, False) if lo > 0 else (-math.inf, False)
+    c = _cmp(f, lo)
+    if c == 0:
+        return f, lo_open
+    return (f if c > 0 else math.nextafter(f, math.inf)), False
+
+
+def upper_end(hi: Fraction, hi_open: bool) -> tuple[float, bool]:
+    """The float upper end of `x < hi` (open) or `x <= hi`: (end, open)."""
+    try:
+        f = float(hi)
+    except OverflowError:
+        return (math.inf, False) if hi > 0 else (-math.inf, False)
+    c = _cmp(f, hi)
+    if c == 0:
+        return f, hi_open
+    return (f if c < 0 else math.nextafter(f, -math.inf)), False
+
+
+def float_interval(lo: Fraction, lo_open: bool, hi: Fraction, hi_open: bool) -> tuple[float, float, bool, bool] | None:
+    """(lo, hi, lo_open, hi_open) in floats holding exactly the floats of the exact interval, or
+    None when it holds no float (an empty exact interval included)."""
+    flo, flo_open = lower_end(lo, lo_open)
+    fhi, fhi_open = upper_end(hi, hi_open)
+    if flo > fhi or (flo == fhi and (flo_open or fhi_open)):
+        return None
+    if flo_open and fhi_open and math.nextafter(flo, math.inf) == fhi:
+        return None  # (f, next(f)): no float strictly between two neighbours
+    return flo, fhi, flo_open, fhi_open
