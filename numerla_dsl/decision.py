@@ -8,7 +8,7 @@ the reference interpreter (`numerla_dsl.interpreter`) both return them, and shar
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, Literal, Mapping
 
 import numpy as np
 
@@ -40,9 +40,40 @@ SOURCES: tuple[str, ...] = ("rule", "otherwise", "fallback")
 # ----------------------------------------------------------------------------------------------
 
 
+class ReadOnlyDict(dict):
+    """A dict that refuses every change (TypeError). A `Decision` is shared: the compiled function
+    returns one object per static allowed set, and the fallback's sets are one template, so a
+    caller that wrote into `d.masks` would change what the monitor allows for every later caller.
+    Reading is a plain dict's (a subclass, so `isinstance(d.masks, dict)` and JSON still work);
+    `dict(d.masks)` is a copy to change. (`types.MappingProxyType` does not pickle.)"""
+
+    __slots__ = ()
+
+    def _refuse(self, *args: Any, **kwargs: Any) -> Any:
+        raise TypeError("a Decision is shared and read-only; change a copy (dict(decision.masks), mask.copy())")
+
+    __setitem__ = __delitem__ = clear = pop = popitem = setdefault = update = __ior__ = _refuse  # type: ignore[assignment]
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (ReadOnlyDict, (dict(self),))
+
+    def copy(self) -> dict:  # type: ignore[override]
+        return dict(self)
+
+
+def _frozen_masks(masks: Mapping[str, np.ndarray]) -> ReadOnlyDict:
+    for m in masks.values():
+        if isinstance(m, np.ndarray) and m.flags.writeable:
+            m.flags.writeable = False  # a view's flag: the array it views stays writable
+    return masks if type(masks) is ReadOnlyDict else ReadOnlyDict(masks)  # type: ignore[return-value]
+
+
 @dataclass(frozen=True, slots=True, eq=False)
 class Decision:
-    """The allowed set for one mode, and where it came from."""
+    """The allowed set for one mode, and where it came from.
+
+    Immutable all the way down: the fields are frozen, `masks`, `intervals` and `interval_open`
+    are `ReadOnlyDict`s, the mask arrays are read-only, and the intervals are tuples."""
 
     rule: str | None  # deciding rule's name; None for otherwise / fallback
     index: int | None  # its position in ir.rules
@@ -53,6 +84,13 @@ class Decision:
     masks: dict[str, np.ndarray]  # each discrete control: bool mask over its choices
     intervals: dict[str, tuple[float, float]]  # each interval control: closure [lo, hi]
     interval_open: dict[str, tuple[bool, bool]] = field(default_factory=dict)  # strict ends
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "masks", _frozen_masks(self.masks))
+        for name in ("intervals", "interval_open"):
+            v = getattr(self, name)
+            if type(v) is not ReadOnlyDict:
+                object.__setattr__(self, name, ReadOnlyDict({k: tuple(x) for k, x in v.items()}))
 
     def allows(self, control: str, value: float) -> bool:
         """Whether `value` lies in the allowed interval of the continuous `control`.

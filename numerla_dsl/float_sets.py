@@ -58,8 +58,29 @@ def float_interval(lo: Fraction, lo_open: bool, hi: Fraction, hi_open: bool) -> 
     None when it holds no float (an empty exact interval included)."""
     flo, flo_open = lower_end(lo, lo_open)
     fhi, fhi_open = upper_end(hi, hi_open)
-    if flo > fhi or (flo == fhi and (flo_open or fhi_open)):
+    if ends_empty(flo, fhi, flo_open, fhi_open):
         return None
-    if flo_open and fhi_open and math.nextafter(flo, math.inf) == fhi:
-        return None  # (f, next(f)): no float strictly between two neighbours
     return flo, fhi, flo_open, fhi_open
+
+
+def sum_end(a: float, b: float, strict: bool, lower: bool) -> tuple[float, bool]:
+    """The float end (as `lower_end` / `upper_end`) of the exact sum `a + b` of two floats, without
+    rationals: TwoSum gives the rounding error of `a + b` exactly (Knuth, TAOCP 4.2.2), and its sign
+    says on which side of the float sum the exact one lies."""
+    s = a + b
+    if not math.isfinite(s):
+        return s, strict
+    bv = s - a
+    err = (a - (s - bv)) + (b - bv)
+    if err == 0:
+        return s, strict
+    if lower:
+        return (math.nextafter(s, math.inf) if err > 0 else s), False
+    return (math.nextafter(s, -math.inf) if err < 0 else s), False
+
+
+def ends_empty(lo: float, hi: float, lo_open: bool, hi_open: bool) -> bool:
+    """Whether float ends (from `lower_end` / `upper_end`) admit no float."""
+    if lo > hi or (lo == hi and (lo_open or hi_open)):
+        return True
+    return lo_open and hi_open and math.nextafter(lo, math.inf) == hi

@@ -271,7 +271,9 @@ def _exact_value(var: I.RealVar | I.EnumVar, raw: Any) -> tuple[Fraction | int |
         return None, "missing"
     if isinstance(raw, str) and isinstance(var, I.EnumVar):
         return (var.members.index(raw), None) if raw in var.members else (None, "unknown_member")
-    if isinstance(raw, str) or not isinstance(raw, (numbers.Real, np.bool_)):
+    if isinstance(raw, (bool, np.bool_)):  # the contract: a flag is no distance and no member
+        raise ValueError(f"mode variable {var.name!r} got a bool ({raw!r})")
+    if isinstance(raw, str) or not isinstance(raw, numbers.Real):
         kind = "real" if isinstance(var, I.RealVar) else "an enumeration"
         raise ValueError(f"mode variable {var.name!r} is {kind}; got {type(raw).__name__} {raw!r}")
     try:

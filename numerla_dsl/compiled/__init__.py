@@ -36,13 +36,14 @@ from numerla_dsl.compiled.guards import float_threshold
 from numerla_dsl.compiled.mode_input import raw_values, read_value
 from numerla_dsl.compiled.plans import Lowered
 from numerla_dsl.compiled.ruleset import Ruleset
-from numerla_dsl.decision import REASON_CODES, SOURCES, Decision, Source, reason_text
+from numerla_dsl.decision import REASON_CODES, SOURCES, Decision, ReadOnlyDict, Source, reason_text
 
 __all__ = [
     "REASON_CODES",
     "SOURCES",
     "BatchDecision",
     "Decision",
+    "ReadOnlyDict",
     "Lowered",
     "Ruleset",
     "Source",

@@ -16,6 +16,7 @@ from numerla_dsl import nonlinear as NL
 from numerla_dsl.decision import OUT_OF_SPACE_CODES, REASON_CODES, REASON_INDEX, SOURCES, Decision
 from numerla_dsl.compiled.guards import _dnf, _lit_key, _Tree, _walk_literals, float_threshold
 from numerla_dsl.compiled.plans import _side_values
+from numerla_dsl.compiled.codegen import _static_floats
 
 if TYPE_CHECKING:
     from numerla_dsl.compiled.ruleset import Ruleset
@@ -186,9 +187,10 @@ class BatchEvaluator:
             otab = np.zeros((n_plans, 2), dtype=bool)
             for k, plan in enumerate(self._all_plans):
                 if plan is not None:
-                    iv = plan.intervals[ctl.name]
-                    tab[k] = (float(iv.lo), float(iv.hi))
-                    otab[k] = (iv.lo_open, iv.hi_open)
+                    got = _static_floats(plan.intervals[ctl.name])  # None: the plan is static-empty
+                    if got is not None:
+                        tab[k] = got[:2]
+                        otab[k] = got[2:]
             tab[-1] = self._fallback_intervals[ctl.name]
             self._interval_tables[ctl.name] = tab
             self._open_tables[ctl.name] = otab
@@ -338,13 +340,14 @@ class BatchEvaluator:
                 Xk = X[rows]
                 lows = [np.full(rows.size, float(iv.lo))] + [_side_values(sd, Xk, self._comp.pos) for sd in iv.lowers]
                 highs = [np.full(rows.size, float(iv.hi))] + [_side_values(sd, Xk, self._comp.pos) for sd in iv.uppers]
-                lo, lo_open = lows[0], np.full(rows.size, iv.lo_open)
-                for sd, v in zip(iv.lowers, lows[1:]):
-                    lo_open = np.where(v > lo, sd.strict, lo_open)
+                # which side wins each end (-1: the static end), as in the single-mode code
+                lo, lw = lows[0], np.full(rows.size, -1)
+                for i, v in enumerate(lows[1:]):
+                    lw = np.where(v > lo, i, lw)
                     lo = np.maximum(lo, v)
-                hi, hi_open = highs[0], np.full(rows.size, iv.hi_open)
-                for sd, v in zip(iv.uppers, highs[1:]):
-                    hi_open = np.where(v < hi, sd.strict, hi_open)
+                hi, hw = highs[0], np.full(rows.size, -1)
+                for i, v in enumerate(highs[1:]):
+                    hw = np.where(v < hi, i, hw)
                     hi = np.minimum(hi, v)
                 # near-ties (see _plan_code): recompute those modes with Fractions
                 tol = self._tie_tolerance(iv)
@@ -357,12 +360,23 @@ class BatchEvaluator:
                     for ib, b in enumerate(highs):
                         if ia or ib:
                             near |= np.abs(a - b) <= tol
-                out_iv = np.stack([lo, hi], axis=1)
-                out_open = np.stack([lo_open, hi_open], axis=1)
-                for r in np.nonzero(near & ~empty[rows])[0].tolist():
-                    l, h, lo_o, hi_o = self._exact_interval(iv, Xk[r].tolist())
-                    out_iv[r] = (l, h)
-                    out_open[r] = (lo_o, hi_o)
+                # the ends as floats of the exact set (float_sets): the static ends once, a moving
+                # end from its side's exact value (a loop over the rows a moving end wins)
+                static = _static_floats(iv)
+                out_iv = np.empty((rows.size, 2))
+                out_open = np.zeros((rows.size, 2), dtype=bool)
+                if static is not None:
+                    out_iv[:] = static[:2]
+                    out_open[:] = static[2:]
+                live = ~empty[rows]
+                for r in np.nonzero(live & (near | (lw >= 0) | (hw >= 0)))[0].tolist():
+                    xs = Xk[r].tolist()
+                    got = self._exact_interval(iv, xs) if near[r] else self._float_ends(iv, int(lw[r]), int(hw[r]), xs)
+                    if got is None:
+                        empty[rows[r]] = True
+                        continue
+                    out_iv[r] = got[:2]
+                    out_open[r] = got[2:]
                 intervals[name][rows] = out_iv
                 opens[name][rows] = out_open
         if self._forbid_trees:

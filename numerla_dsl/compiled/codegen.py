@@ -18,6 +18,7 @@ from numerla_dsl.compiled.mode_input import _MISSING, _NUMBER_TYPES, raw_values,
 from numerla_dsl.decision import Decision, reason_text
 from numerla_dsl.compiled.guards import _TINY, _U, _and, _Row, _Tree, float_threshold
 from numerla_dsl.compiled.plans import _AllowPlan, _IntervalPlan, _plan_allow, _Side
+from numerla_dsl.float_sets import ends_empty, float_interval, lower_end, sum_end, upper_end
 
 
 class SingleModeCodegen:
@@ -88,19 +89,20 @@ class SingleModeCodegen:
         for ctl in self.ir.controls:  # declaration order: the first empty control is the reason
             name = ctl.name
             if (name in plan.discrete and not plan.discrete[name].static.any()) or (
-                name in plan.intervals and plan.intervals[name].static_empty
-            ):
+                name in plan.intervals and (plan.intervals[name].static_empty or _static_floats(plan.intervals[name]) is None)
+            ):  # (an exact interval that holds no float is empty too: float_sets)
                 return self._fallback("empty_set", reason_text("empty_set", None, rule=plan.label, control=name))
         masks = {}
         for name, d in plan.discrete.items():
             m = d.static.copy()
             m.flags.writeable = False
             masks[name] = m
+        floats = {n: _static_floats(iv) for n, iv in plan.intervals.items()}
         return self._decided(
             index,
             masks,
-            {n: (float(iv.lo), float(iv.hi)) for n, iv in plan.intervals.items()},
-            {n: (iv.lo_open, iv.hi_open) for n, iv in plan.intervals.items()},
+            {n: (f[0], f[1]) for n, f in floats.items()},  # type: ignore[index]
+            {n: (f[2], f[3]) for n, f in floats.items()},  # type: ignore[index]
         )
 
     def _side_code(self, side: _Side) -> str:
@@ -158,7 +160,11 @@ class SingleModeCodegen:
             if iv.nonempty:
                 lines.append(f"    if not {self._tree_code(_and(list(iv.nonempty)), env)}: return {empty_name}")
             if not (iv.lowers or iv.uppers):
-                lines.append(f"    lo_{j} = {float(iv.lo)!r}; loo_{j} = {iv.lo_open}; hi_{j} = {float(iv.hi)!r}; hio_{j} = {iv.hi_open}")
+                got = _static_floats(iv)
+                if got is None:
+                    lines.append(f"    return {empty_name}")
+                    break
+                lines.append(f"    lo_{j} = {got[0]!r}; loo_{j} = {got[2]}; hi_{j} = {got[1]!r}; hio_{j} = {got[3]}")
                 continue
             # Float endpoints; where two candidate endpoints are within their error bounds of each
             # other (a near-tie: which one wins, or whether the end is open, may differ from the
@@ -173,13 +179,19 @@ class SingleModeCodegen:
             pairs += [(a, b) for a in lo_vals for b in hi_vals if (a, b) != (lo_vals[0], hi_vals[0])]
             env[f"_IV{tag}_{j}"] = iv
             lines.append(f"    if {' or '.join(f'abs({a} - {b}) <= {tol}' for a, b in pairs)}:")
-            lines.append(f"        lo_{j}, hi_{j}, loo_{j}, hio_{j} = _exiv(_IV{tag}_{j}, ({args},))")
+            lines.append(f"        r_{j} = _exiv(_IV{tag}_{j}, ({args},))")
             lines.append("    else:")
+            # which side wins each end (-1: the static end); then that side's exact value is
+            # rounded inwards (float_sets): the ends are floats of the exact set
             for end, sides, vals, better in (("lo", iv.lowers, lo_vals, ">"), ("hi", iv.uppers, hi_vals, "<")):
-                lines.append(f"        {end}_{j} = {vals[0]}; {end}o_{j} = {getattr(iv, end + '_open')}")
-                for sd, v in zip(sides, vals[1:]):
-                    lines.append(f"        if {v} {better} {end}_{j}: {end}_{j} = {v}; {end}o_{j} = {sd.strict}")
+                lines.append(f"        {end}_{j} = {vals[0]}; {end}w_{j} = -1")
+                for i, v in enumerate(vals[1:]):
+                    lines.append(f"        if {v} {better} {end}_{j}: {end}_{j} = {v}; {end}w_{j} = {i}")
+            lines.append(f"        r_{j} = _ends(_IV{tag}_{j}, low_{j}, hiw_{j}, ({args},))")
+            lines.append(f"    if r_{j} is None: return {empty_name}")
+            lines.append(f"    lo_{j}, hi_{j}, loo_{j}, hio_{j} = r_{j}")
             env["_exiv"] = self._exact_interval
+            env["_ends"] = self._float_ends
         else:
             key = "(" + "".join(f"{b}, " for b in key_parts) + ")"
             env[f"_P{tag}"] = plan
@@ -220,8 +232,17 @@ class SingleModeCodegen:
         errs += [_U * abs(float(iv.lo)), _U * abs(float(iv.hi))]
         return min(2.01 * max(errs) + _TINY, sys.float_info.max)  # (max: every pair is a near-tie)
 
-    def _exact_interval(self, iv: _IntervalPlan, xs: Sequence[float]) -> tuple[float, float, bool, bool]:
-        """The interval with Fractions (as the interpreter computes it), at an in-space mode."""
+    def _float_ends(self, iv: _IntervalPlan, lw: int, hw: int, xs: Sequence[float]) -> tuple[float, float, bool, bool] | None:
+        """The float interval (`float_sets`) when the lower end is side `lw` of `iv` and the upper
+        side `hw` (-1: the static end); None where it holds no float."""
+        names = self._comp.real_names
+        lo, lo_open = lower_end(iv.lo, iv.lo_open) if lw < 0 else _side_end(iv.lowers[lw], xs, names, True)
+        hi, hi_open = upper_end(iv.hi, iv.hi_open) if hw < 0 else _side_end(iv.uppers[hw], xs, names, False)
+        return None if ends_empty(lo, hi, lo_open, hi_open) else (lo, hi, lo_open, hi_open)
+
+    def _exact_interval(self, iv: _IntervalPlan, xs: Sequence[float]) -> tuple[float, float, bool, bool] | None:
+        """The interval with Fractions (as the interpreter computes it), at an in-space mode, as
+        floats of the exact set (`float_sets`); None where it holds no float."""
         lo, lo_open, hi, hi_open = iv.lo, iv.lo_open, iv.hi, iv.hi_open
         names = self._comp.real_names
         for sd in iv.lowers:
@@ -236,7 +257,7 @@ class SingleModeCodegen:
                 hi, hi_open = b, sd.strict
             elif b == hi:
                 hi_open = hi_open or sd.strict
-        return float(lo), float(hi), lo_open, hi_open
+        return float_interval(lo, lo_open, hi, hi_open)
 
     def _from_key(self, plan: _AllowPlan, index: int | None, key: tuple[bool, ...], whole: bool) -> Any:
         """The masks (or, without intervals, the whole decision) for one combination of moving choices."""
@@ -256,7 +277,7 @@ class SingleModeCodegen:
     def _build_single(self) -> None:
         """Generate the single-mode Python functions for this rule file (numbers only, via repr)."""
         ir = self.ir
-        env: dict[str, Any] = {"_slow": self._slow}
+        env: dict[str, Any] = {"_slow": self._slow, "_BOOLS": (bool, np.bool_)}
         args = ", ".join(f"x{i}" if isinstance(v, I.RealVar) else f"i{i}" for i, v in enumerate(ir.mode))
         body = [f"def _core({args}):"]
         dyn: list[str] = []
@@ -316,6 +337,7 @@ class SingleModeCodegen:
             for i, v in enumerate(ir.mode):
                 if isinstance(v, I.EnumVar):
                     env[f"_E{i}"] = {**{m: k for k, m in enumerate(v.members)}, **{k: k for k in range(len(v.members))}}
+                    lines.append(f"    if v{i}.__class__ in _BOOLS: return _slow(m)")  # True == 1: not an index
                     lines.append("    try:")
                     lines.append(f"        v{i} = _E{i}[v{i}]")
                     lines.append("    except (KeyError, TypeError): return _slow(m)")
@@ -377,3 +399,20 @@ class SingleModeCodegen:
                 return self._fallback(code, reason_text(code, var, shown))
             vals.append(v)  # type: ignore[arg-type]
         return self._core(*vals)
+
+
+def _static_floats(iv: _IntervalPlan) -> tuple[float, float, bool, bool] | None:
+    """The float interval of an interval plan's static ends (None: no float in it)."""
+    return float_interval(iv.lo, iv.lo_open, iv.hi, iv.hi_open)
+
+
+def _side_end(sd: _Side, xs: Sequence[float], names: Sequence[str | None], lower: bool) -> tuple[float, bool]:
+    """The float end given by one moving side at a mode: `+-x + c` (c a float) by TwoSum, anything
+    else from its exact value."""
+    if sd.poly is None and len(sd.coeffs) == 1:
+        (p, c), = sd.coeffs.items()
+        k = float(sd.const)
+        if (c == 1 or c == -1) and k == sd.const:
+            return sum_end(xs[p] if c == 1 else -xs[p], k, sd.strict, lower)
+    b = sd.exact(xs, names)
+    return lower_end(b, sd.strict) if lower else upper_end(b, sd.strict)

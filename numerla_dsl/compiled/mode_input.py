@@ -31,8 +31,11 @@ def read_value(var: I.RealVar | I.EnumVar, raw: Any) -> tuple[float | int | None
     """
     if raw is _MISSING or raw is None:
         return None, "missing"
+    if isinstance(raw, (bool, np.bool_)):  # True is 1 to Python, but a flag is no distance or member
+        raise ValueError(f"mode variable {var.name!r} got a bool ({raw!r}); give a number" +
+                         (" or a member name" if isinstance(var, I.EnumVar) else ""))
     if isinstance(var, I.RealVar):
-        if isinstance(raw, str) or not isinstance(raw, (numbers.Real, np.bool_)):
+        if isinstance(raw, str) or not isinstance(raw, numbers.Real):
             raise ValueError(f"mode variable {var.name!r} is real; got {type(raw).__name__} {raw!r}")
         try:
             x = float(raw)
@@ -51,7 +54,7 @@ def read_value(var: I.RealVar | I.EnumVar, raw: Any) -> tuple[float | int | None
             return var.members.index(raw), None
         except ValueError:
             return None, "unknown_member"
-    if not isinstance(raw, (numbers.Real, np.bool_)):
+    if not isinstance(raw, numbers.Real):
         raise ValueError(
             f"mode variable {var.name!r} is an enumeration; got {type(raw).__name__} {raw!r}"
             " (give a member name or its index)"

@@ -4,7 +4,7 @@ One event per line, flushed as it is written so that a crash loses at most the l
 
     {"v": 1, "event": "filter" | "decide", "ts": UNIX_TIME, "step": N, "ruleset": NAME,
      "mode": {NAME: VALUE} | null, "rule": NAME | null, "source": "rule" | "otherwise" | "fallback",
-     "reason_code": CODE | null, "allowed": {CONTROL: [CHOICES...] | {"lo": LO, "hi": HI}},
+     "reason_code": CODE | null, "allowed": {CONTROL: [CHOICES...] | {"lo": LO, "hi": HI, "lo_open": B, "hi_open": B}},
      "proposed": {CONTROL: VALUE}, "applied": {CONTROL: VALUE}, "intervened": BOOL}          # the last three on "filter" only
 
 Every line is strict JSON (RFC 8259: any JSON reader takes it). A non-finite number (a NaN or

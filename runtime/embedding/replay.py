@@ -150,9 +150,14 @@ def _difference(event: dict[str, Any], rule: str | None, source: str, allowed: d
 
 
 def _same_set(old: Any, new: Any) -> bool:
-    """Discrete sets are lists of choices; intervals are {"lo": LO, "hi": HI}."""
+    """Discrete sets are lists of choices; intervals are {"lo": LO, "hi": HI, "lo_open": BOOL,
+    "hi_open": BOOL} (a log written before the open ends were recorded compares the ends only)."""
     if isinstance(new, dict):
-        return isinstance(old, dict) and all(_close(old.get(k), new[k]) for k in ("lo", "hi"))
+        return (
+            isinstance(old, dict)
+            and all(_close(old.get(k), new[k]) for k in ("lo", "hi"))
+            and all(old.get(k, new.get(k)) == new.get(k) for k in ("lo_open", "hi_open"))
+        )
     if not isinstance(old, list) or len(old) != len(new):
         return False
     return all(_close(a, b) for a, b in zip(sorted(old, key=_key), sorted(new, key=_key)))
@@ -186,7 +191,8 @@ def _inside(applied: Any, allowed: dict[str, Any]) -> bool | None:
             return None
         if isinstance(s, dict):
             try:
-                if not (float(s["lo"]) <= float(value) <= float(s["hi"])):
+                v, lo, hi = float(value), float(s["lo"]), float(s["hi"])
+                if not ((lo < v if s.get("lo_open") else lo <= v) and (v < hi if s.get("hi_open") else v <= hi)):
                     return False
             except (TypeError, ValueError):
                 return False

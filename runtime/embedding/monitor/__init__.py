@@ -178,11 +178,14 @@ class Monitor:
         a = self._assess(state, mode, self.features)
         self._log_decision(a)
         name = action or state.action
+        if name not in state.choices:  # a configuration error: warn once, never raise into the loop
+            kind = "an interval control (use interval())" if name in state.fallback_values else "not a control"
+            self._warn_once(f"mask:{name}", f"numerla monitor: mask({name!r}): {name!r} is {kind} of ruleset "
+                            f"{state.ir.name!r}; an empty mask is returned")
+            return np.zeros(0, dtype=bool)
         try:
             return np.asarray(a.decision.masks[name], dtype=bool)
-        except Exception:  # an interval control has no mask; be explicit rather than crash
-            if name not in state.choices:
-                raise ValueError(f"{name!r} is not a discrete control of ruleset {state.ir.name!r}")
+        except Exception:
             return _one_hot(len(state.choices[name]), state.fallback_index[name])
 
     def filter(self, mode: Any, action: Any, probs: Any = None) -> tuple[Any, FilterRecord]:
@@ -206,7 +209,9 @@ class Monitor:
         step = self._step = self._step + 1
         try:
             mode = features(*args)
-        except Exception as exc:
+        except KeyboardInterrupt:
+            raise
+        except BaseException as exc:  # GeneratorExit, SystemExit too: a sensor must not stop the loop
             return self._feature_failure(state, exc, step)
         return self._decide_mode(state, mode, step)
 
@@ -245,13 +250,19 @@ class Monitor:
         """The allowed sets the rules would impose at each of the next K steps.
 
         A step is a mode or a distribution `[(weight, mode), ...]`. For a distribution (weights
-        normalised) the allowed set is conservative: the intersection of the allowed sets of every
-        mode with weight >= `eps`; for a control where that intersection is empty, the most probable
-        mode's set. The decision's rule / source are the most probable mode's. Never raises: a step
-        that cannot be read gets the fallback."""
+        normalised) the allowed set is the exact intersection of the allowed sets of every mode with
+        weight >= `eps` (open ends kept: `p < 2` and `p >= 2` meet in nothing); the decision's rule /
+        source are the most probable mode's. Where the intersection is empty for some control, no
+        action suits every likely mode: the step gets the fallback (reason code "empty_set"). Never
+        raises: a step that cannot be read gets the fallback, and a forecast that is not a sequence
+        (None) has no steps."""
         state = self._state
         steps: list[list[tuple[float, Any]]] = []
-        for item in forecast:
+        try:
+            items = list(forecast)
+        except Exception:  # None, a number: no steps
+            return []
+        for item in items:
             try:
                 steps.append(_support(item, eps))
             except Exception as exc:
@@ -286,11 +297,13 @@ class Monitor:
             return self._decide_mode(state, raw, step)
         try:
             mode = features(raw)
-        except Exception as exc:
+        except KeyboardInterrupt:
+            raise
+        except BaseException as exc:  # GeneratorExit, SystemExit too: a sensor must not stop the loop
             return self._feature_failure(state, exc, step)
         return self._decide_mode(state, mode, step)
 
-    def _feature_failure(self, state: _Compiled, exc: Exception, step: int) -> Assessment:
+    def _feature_failure(self, state: _Compiled, exc: BaseException, step: int) -> Assessment:
         reason = f"feature function failed: {type(exc).__name__}: {exc}"
         return self._count(Assessment(_fallback(state, reason, "features"), None, step))
 

@@ -12,7 +12,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 
-from runtime.embedding.monitor.state import _Compiled, _checked, _fallback
+from numerla_dsl.float_sets import ends_empty
+from runtime.embedding.monitor.state import _Compiled, _checked, _fallback, _opens
 
 if TYPE_CHECKING:
     from numerla_dsl.compiled import Decision
@@ -111,6 +112,8 @@ def _encode(state: _Compiled, m: Any) -> list[float]:
     if isinstance(m, _BadStep):
         raise ValueError(m.why)
     if not isinstance(m, Mapping):
+        if any(isinstance(x, (bool, np.bool_)) for x in m):
+            raise ValueError("a bool")  # the scalar path gives the "error" fallback
         row = [float(x) for x in m]
         if len(row) != len(state.mode_names):
             raise ValueError("wrong length")
@@ -120,6 +123,8 @@ def _encode(state: _Compiled, m: Any) -> list[float]:
     row = []
     for var in state.ir.mode:
         value = m.get(var.name, math.nan)
+        if isinstance(value, (bool, np.bool_)):
+            raise ValueError("a bool")
         if isinstance(value, str):
             if var.kind != "enum" or value not in var.members:
                 raise ValueError("not a member")
@@ -129,17 +134,28 @@ def _encode(state: _Compiled, m: Any) -> list[float]:
 
 
 def _intersect(state: _Compiled, ds: list["Decision"]) -> "Decision":
-    """Conservative allowed set of a distribution (ds[0] is the most probable mode's decision)."""
+    """The exact intersection of the allowed sets of a distribution's modes (ds[0] is the most
+    probable mode's decision, whose rule and source it keeps); the fallback where it is empty."""
     top = ds[0]
     masks = {}
     for name in state.choices:
         m = np.logical_and.reduce([np.asarray(d.masks[name], dtype=bool) for d in ds])
-        masks[name] = m if m.any() else np.asarray(top.masks[name], dtype=bool).copy()
-    intervals = {}
+        if not m.any():
+            return _no_common(state, ds, name)
+        masks[name] = m
+    intervals, opens = {}, {}
     for name in top.intervals:
-        lo = max(float(d.intervals[name][0]) for d in ds)
-        hi = min(float(d.intervals[name][1]) for d in ds)
-        intervals[name] = (lo, hi) if lo <= hi else tuple(top.intervals[name])
+        lo, lo_open = max(((float(d.intervals[name][0]), _opens(d, name)[0]) for d in ds), key=lambda e: (e[0], e[1]))
+        hi, hi_open = min(((float(d.intervals[name][1]), _opens(d, name)[1]) for d in ds), key=lambda e: (e[0], not e[1]))
+        if ends_empty(lo, hi, lo_open, hi_open):
+            return _no_common(state, ds, name)
+        intervals[name], opens[name] = (lo, hi), (lo_open, hi_open)
     return dataclasses.replace(
-        top, masks=masks, intervals=intervals, out_of_space=any(d.out_of_space for d in ds)
+        top, masks=masks, intervals=intervals, interval_open=opens, out_of_space=any(d.out_of_space for d in ds)
     )
+
+
+def _no_common(state: _Compiled, ds: list["Decision"], control: str) -> "Decision":
+    who = ", ".join(dict.fromkeys(d.rule or d.source for d in ds))
+    d = _fallback(state, f"the forecast's likely modes ({who}) allow no common value of {control}", "empty_set")
+    return dataclasses.replace(d, out_of_space=any(x.out_of_space for x in ds))

@@ -28,7 +28,10 @@ def _filter_one(state: _Compiled, d: "Decision", name: str, action: Any, probs: 
             lo = math.nextafter(lo, math.inf)
         if hi_open:
             hi = math.nextafter(hi, -math.inf)
-        raw = float(np.asarray(action, dtype=float).reshape(-1)[0])
+        try:
+            raw = float(np.asarray(action, dtype=float).reshape(-1)[0])
+        except Exception:  # not a number: replaced like a NaN, by the fallback clipped into the set
+            raw = math.nan
         scale, offset = state.units.get(name, (1.0, 0.0))
         x = raw if name not in state.units else (raw - offset) / scale
         if math.isnan(x):

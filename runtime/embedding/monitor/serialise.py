@@ -45,11 +45,13 @@ def jsonable(v: Any) -> Any:
 
 
 def allowed_sets(state: _Compiled, d: "Decision") -> dict[str, Any]:
-    """The allowed set in rule-file values: a list of choices, or {"lo": LO, "hi": HI}."""
+    """The allowed set in rule-file values: a list of choices, or {"lo": LO, "hi": HI, "lo_open":
+    BOOL, "hi_open": BOOL} (an open end excludes its value: `p > 1` is lo 1, lo_open true)."""
     out: dict[str, Any] = {}
     for name, vals in state.choices.items():
         m = d.masks[name]
         out[name] = [vals[i] for i in range(len(vals)) if m[i]]
     for name, (lo, hi) in d.intervals.items():
-        out[name] = {"lo": float(lo), "hi": float(hi)}
+        lo_open, hi_open = (d.interval_open or {}).get(name, (False, False))
+        out[name] = {"lo": float(lo), "hi": float(hi), "lo_open": bool(lo_open), "hi_open": bool(hi_open)}
     return out

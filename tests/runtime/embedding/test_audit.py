@@ -68,7 +68,7 @@ def test_events_are_flushed_as_they_happen(tmp_path: Path) -> None:
     assert event["mode"] == {"d": 20.0, "light": "green"}
     assert event["proposed"] == {"throttle": 1.0} and event["applied"] == {"throttle": -1.0}
     assert event["intervened"] is True
-    assert event["allowed"] == {"throttle": [-1.0], "speed": {"lo": 0.0, "hi": 2.0}}
+    assert event["allowed"] == {"throttle": [-1.0], "speed": {"lo": 0.0, "hi": 2.0, "lo_open": False, "hi_open": False}}
     nan_event = json.loads(lines[3])
     assert nan_event["source"] == "fallback" and nan_event["reason_code"] == "nan"
     assert nan_event["mode"]["d"] is None and nan_event["nonfinite"] == {"mode.d": "nan"}  # strict JSON

@@ -288,13 +288,16 @@ def test_prepare_distribution_is_the_conservative_intersection(monitor: Monitor)
     assert d.masks["throttle"].all()
 
 
-def test_prepare_empty_intersection_falls_back_to_the_most_probable(ruleset: Ruleset) -> None:
+def test_prepare_empty_intersection_is_the_fallback(ruleset: Ruleset) -> None:
+    """No action suits both likely modes: the fallback (not the most probable mode's set, which the
+    other mode forbids)."""
     rs = numerla_dsl.parse(
         "ruleset t\nmode { x : real [0, 1] }\naction a : {0, 1, 2}\n"
-        "rule lo: when x < 0.5\n  allow a == 0\nrule hi: when x >= 0.5\n  allow a == 2\nfallback a = 0\n"
+        "rule lo: when x < 0.5\n  allow a == 0\nrule hi: when x >= 0.5\n  allow a == 2\nfallback a = 1\n"
     )
     (d,) = Monitor(rs).prepare([[(0.3, {"x": 0.1}), (0.7, {"x": 0.9})]])
-    assert d.rule == "hi" and d.masks["a"].tolist() == [False, False, True]
+    assert (d.source, d.reason_code) == ("fallback", "empty_set") and d.masks["a"].tolist() == [False, True, False]
+    assert "hi, lo" in d.reason
 
 
 def test_prepare_unreadable_step_is_the_fallback(monitor: Monitor) -> None:
