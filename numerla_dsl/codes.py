@@ -179,6 +179,22 @@ Fix: if the later rule must always apply, move it above, or write its restrictio
 rule is meant to win there (a deliberate override), the warning documents it.
 """
 
+_SSC140 = """
+What it finds: a real mode variable's range end that is not a float and whose nearest float lies
+outside the range: `x : real [0, 0.1]` (the float nearest 0.1 is 0.1000000000000000055..., above
+1/10) or `[0.3, 1]` (the float nearest 0.3 is below 3/10).
+
+Why it matters: the monitor reads a float input as the exact number it is. A sensor, or a parser
+reading "0.1", gives that float; it is outside the range, so the mode falls back (reason
+"out_of_range") exactly at the end of the range the rules were written for.
+
+Example:
+    mode { x : real [0, 0.1] }      # SSC140: x = 0.1 falls back
+
+Fix: write the end as the float's exact decimal (the note gives it), which takes the reading in;
+or keep the range where such a reading should fall back.
+"""
+
 _SSC101 = """
 What it finds: with no `otherwise`, a mode in the mode space (satisfying every `assume`) where no
 rule's `when` holds. The diagnostic gives one such mode; `counterexample.exact` holds it as exact
@@ -404,6 +420,7 @@ _ENTRIES = [
     Code("SSC107", "error", "analysis inconclusive", _SSC107),
     Code("SSC108", "error", "the assumptions leave no mode at all", _SSC108),
     Code("SSC110", "warning", "first-match trap: an earlier rule drops a later rule's restriction", _SSC110),
+    Code("SSC140", "warning", "a range end whose nearest float is outside the range", _SSC140),
     Code("SSC030", "warning", "unused `noqa` directive", _SSC030),
 ]
 

@@ -14,6 +14,7 @@ lives in its own module with its contract ("unsat iff the property holds") in th
 | SSC107 | `inconclusive`          |
 | SSC108 | `no_mode`               |
 | SSC110 | `first_match_trap`      |
+| SSC140 | `float_ranges` (no solver) |
 
 The symbolic compiler is `smt`, the interval prefilters `bounds`, the solver session with deadline
 and witness search `session`, and the counterexamples and their replay `witness`. Importing this
@@ -42,8 +43,16 @@ def run_all(ir: "RulesetIR", options: object = None) -> list["Diagnostic"]:
     # 1000-rule analysis. Reference counting frees almost all of it; the collector runs after.
     was_enabled = gc.isenabled()
     gc.disable()
+    from numerla_dsl.analysis import float_ranges
+
     try:
-        return ordered_pass.run(ir, timeout)
+        return sorted(ordered_pass.run(ir, timeout) + float_ranges.check(ir), key=_sort_key)
     finally:
         if was_enabled:
             gc.enable()
+
+
+def _sort_key(d: "Diagnostic") -> tuple:
+    from numerla_dsl.diagnostics import Diagnostic
+
+    return Diagnostic.sort_key(d)

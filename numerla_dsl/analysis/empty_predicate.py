@@ -155,3 +155,31 @@ def forbid_empty_controls(ir: RulesetIR, allow: AllowSet) -> dict[str, Pred]:
             cases.append(_all([*guard, control_empty(ir, name, cons)]))
         out[name] = _any(cases)
     return out
+
+
+def float_width(ir: RulesetIR, control: str) -> Fraction:
+    """A width below which an interval of `control` may hold no float: four units in the last place
+    at the largest magnitude of its range (an interval at least that wide always holds one)."""
+    import math
+
+    c = ir.control(control)
+    big = max(abs(float(c.lo)), abs(float(c.hi)), 1.0)  # (an interval control's range: see ir.Interval)
+    return Fraction(4 * math.ulp(big))
+
+
+def narrow_pred(ir: RulesetIR, allow: AllowSet) -> Pred:
+    """At the mode, some interval control's set is narrower than `float_width` (possibly holding no
+    float): some lower bound lies within that width below some upper bound. Own constraints only
+    (the forbids' are replayed by the witness check)."""
+    parts: list[Pred] = []
+    for name, ks in by_control(allow).items():
+        c = ir.control(name)
+        if isinstance(c, (NumericChoice, SymbolicChoice)) or any(isinstance(k, Member) for k in ks):
+            continue
+        w = float_width(ir, name)
+        lowers: list[Expr] = [Linear(const=c.lo)] + [k.bound for k in ks if isinstance(k, Bound) and k.op in (">", ">=", "==")]
+        uppers: list[Expr] = [Linear(const=c.hi)] + [k.bound for k in ks if isinstance(k, Bound) and k.op in ("<", "<=", "==")]
+        for lo in lowers:
+            for hi in uppers:
+                parts.append(_cmp(_sub(_sub(hi, lo), Linear(const=w)), "<"))
+    return _any(parts)

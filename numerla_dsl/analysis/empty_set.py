@@ -2,6 +2,10 @@
 
 Contract: `space and assumes and (rule i decides) and (some control's set is empty at the mode)` is
 unsat iff rule i never allows nothing; for `otherwise` "rule i decides" is "no rule holds".
+An interval that is not empty but holds no float (`p > x, p < x + 1e-20`) is empty to the monitor
+(`numerla_dsl.float_sets`), so it is SSC104 too: where the exact query finds nothing, the solver
+looks for a mode where some interval is narrower than a few ulps and not empty, and reports it if
+the compiled function, fed that mode, falls back with "empty_set" (a witness or nothing).
 "Some control's set is empty" is the exact quantifier-free predicate of `empty_predicate.empty_pred`.
 Prefilters: if that predicate is false on the whole box of the rule's guard (`bounds.truth`), no
 solver call is made; a point search (sample points, then random points of the narrowed box) may find
@@ -15,7 +19,7 @@ from fractions import Fraction
 from typing import TYPE_CHECKING
 
 from numerla_dsl.analysis import bounds
-from numerla_dsl.analysis.empty_predicate import allow_key, empty_controls, empty_pred
+from numerla_dsl.analysis.empty_predicate import allow_key, empty_controls, empty_pred, narrow_pred
 from numerla_dsl.interpreter import holds
 from numerla_dsl.analysis.reporting import diagnostic, mode_text, replay_note
 from numerla_dsl.analysis.session import Witness
@@ -44,6 +48,64 @@ def _empty(p: "Pass", allow: AllowSet):
 
 def _report(p: "Pass", index: int | None, allow: AllowSet, span: Span | None, name: str | None,
             region, box: bounds.Box) -> list[Diagnostic]:
+    return _report_exact(p, index, allow, span, name, region, box) or _report_no_float(p, index, allow, span, name, region, box)
+
+
+def _report_no_float(p: "Pass", index: int | None, allow: AllowSet, span: Span | None, name: str | None,
+                     region, box: bounds.Box) -> list[Diagnostic]:
+    """An interval whose exact set is not empty but holds no float (`p > x, p < x + 1e-20`): the
+    compiled function falls back ("empty_set") there, so it is SSC104 too. The solver looks for a
+    mode where the set is narrower than a few ulps (`narrow_pred`) and not exactly empty; the
+    witness counts only if the compiled function, fed its floats, shows the empty set."""
+    key = allow_key(allow)
+    narrow = p.empty_preds.get(("narrow", key))
+    if narrow is None:
+        narrow = p.empty_preds[("narrow", key)] = narrow_pred(p.ir, allow)
+    if isinstance(narrow, Const) and not narrow.value:
+        return []
+    if bounds.truth(narrow, box) is False:
+        return []
+    emp = _empty(p, allow)
+    who = f"rule `{name}`" if name is not None else "`otherwise`"
+    c = p.compiler
+
+    def shows(cex) -> bool:
+        point = float_point(cex)
+        if not assumptions_hold(p.ir, cex) or holds(emp, point):
+            return False
+        d = decide(p.compiled(), cex)
+        if d.source != "fallback" or d.reason_code != "empty_set":
+            return False
+        return p.decides_at(index, point) and (index is not None or p.ir.otherwise is not None)
+
+    status, w = p.session.find(
+        lambda m: [*region(m), c.pred(narrow, True, m), c.pred(emp, False, m)],
+        lambda model: counterexample(c.mode_of(model)),
+        shows,
+        check="SSC104",
+        what=f"whether {who} can allow an interval that holds no float",
+        rule=name,
+        span=span,
+    )
+    if status != "sat" or w is None or not w.replayed:  # narrow is no proof: only a replay shows it
+        return []
+    return [
+        diagnostic(
+            "SSC104",
+            f"{who} allows nothing at mode {mode_text(w.counterexample)}: the allowed interval is not empty "
+            "but holds no float, so the monitor falls back",
+            span,
+            path=p.path,
+            rule=name,
+            counterexample=w.counterexample,
+            notes=["the interval is narrower than the spacing of floats there; widen it (its ends are exact "
+                   "rationals, the monitor's actions are floats)"],
+        )
+    ]
+
+
+def _report_exact(p: "Pass", index: int | None, allow: AllowSet, span: Span | None, name: str | None,
+                  region, box: bounds.Box) -> list[Diagnostic]:
     emp = _empty(p, allow)
     if isinstance(emp, Const) and not emp.value:
         return []

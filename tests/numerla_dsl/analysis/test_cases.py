@@ -21,6 +21,7 @@ EXPECTED = {
     "ssc107_timeout.ssc": [("SSC107", 11, "low")],
     "ssc108_no_mode.ssc": [("SSC108", 11, None)],
     "ssc110_first_match_trap.ssc": [("SSC110", 20, "emergency")],
+    "ssc140_float_range.ssc": [("SSC140", 4, None), ("SSC140", 5, None)],
     "clean.ssc": [],
 }
 TIMEOUTS = {"ssc107_timeout.ssc": 1e-9}
@@ -105,3 +106,17 @@ def test_cases_parse_without_front_end_diagnostics() -> None:
     for name in EXPECTED:
         ir, diags = check((CASES / name).read_text(), name)
         assert ir is not None and not diags, (name, diags)
+
+
+def test_ssc140_names_the_float_and_the_fix() -> None:
+    first, second = lint_case("ssc140_float_range.ssc")
+    assert "upper end 0.1 of `x`" in first.message and "x=0.1 falls back" in first.message
+    assert "0.1000000000000000055511151231257827021181583404541015625" in first.notes[0]
+    assert "write the upper end as 0.10000000000000001 " in first.notes[0]
+    assert "lower end 0.3 of `y`" in second.message and "below" in second.message
+    from numerla_dsl import parse
+
+    rs = parse((CASES / "ssc140_float_range.ssc").read_text())
+    assert rs.decide({"x": 0.1, "y": 0.5, "z": 1.0}).reason_code == "out_of_range"  # what it warns of
+    fixed = (CASES / "ssc140_float_range.ssc").read_text().replace("[0, 0.1]", "[0, 0.10000000000000001]")
+    assert parse(fixed).decide({"x": 0.1, "y": 0.5, "z": 1.0}).reason_code is None

@@ -114,3 +114,26 @@ fallback throttle = -1.0
     (d,) = found
     assert (d.code, d.rule, d.line, d.column) == ("SSC102", "b", 14, 1)
     assert d.end_line >= d.line
+
+
+def test_an_interval_that_holds_no_float_is_ssc104_with_a_replayed_witness() -> None:
+    """Issue 19: `allow p > x, p < x + 1e-20` linted clean, yet the monitor fell back at almost every
+    mode: the exact set is not empty, but no float lies in it."""
+    from numerla_dsl import frontend
+    from numerla_dsl.analysis import run_all
+    from numerla_dsl.compiled import Ruleset
+    from numerla_dsl.lint import LintOptions
+
+    text = """ruleset nofloat
+mode { x : real [0, 10] }
+param p : real [0, 15]
+fallback p = 0
+rule thin: when x > 5 allow p > x, p < x + 1e-20
+rule fine: when x > 2 allow p > x, p < x + 1e-3
+otherwise allow p <= x / 10
+"""
+    ir, _ = frontend.check(text, "nofloat.ssc")
+    found = run_all(ir, LintOptions(timeout=20.0))
+    assert [(d.code, d.rule) for d in found] == [("SSC104", "thin")]
+    d = Ruleset.from_ir(ir).decide(dict(found[0].counterexample.mode))
+    assert (d.source, d.reason_code) == ("fallback", "empty_set")
