@@ -189,6 +189,14 @@ def _same(a: Any, b: Any) -> bool:
 
 
 def monitor(data: Any) -> None:
+    import warnings
+
+    with warnings.catch_warnings():  # the monitor's warn-once configuration hints: expected here
+        warnings.simplefilter("ignore")
+        _monitor(data)
+
+
+def _monitor(data: Any) -> None:
     import numpy as np
 
     from numerla_dsl.compiled import Ruleset

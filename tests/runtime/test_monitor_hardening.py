@@ -249,3 +249,12 @@ def test_an_unparseable_interval_proposal_gets_the_fallback_clipped_into_the_set
     m = Monitor(numerla_dsl.parse(MIXED), action="p")
     applied, rec = m.filter({"x": 7.0, "c": "b"}, "fast")  # r2: p >= 1, the fallback is 0
     assert applied == 1.0 and rec.source == "rule" and rec.reason_code is None
+
+
+def test_a_novel_candidates_mode_is_read_only() -> None:
+    m = Monitor(numerla_dsl.parse(MIXED))
+    m.decide({"x": math.inf, "c": "a"})
+    (cand,) = m.novel_candidates
+    with pytest.raises(TypeError):
+        cand.mode["x"] = 1.0
+    assert m.novel_candidates[0].mode["x"] == math.inf

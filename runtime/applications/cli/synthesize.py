@@ -14,7 +14,6 @@ unreadable or invalid RULES, or no novel mode seen.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Optional
 
@@ -106,7 +105,9 @@ def register(app: typer.Typer) -> None:
                 raise typer.Exit(2)
         summary = {**report.summary(), "learning_phase": phase.to_dict(), "detections": detector.detections}
         if json_path is not None:
-            atomic_write_text(json_path, json.dumps(summary, indent=2) + "\n")
+            from numerla_dsl import strict_json
+
+            atomic_write_text(json_path, strict_json.dumps(summary, indent=2) + "\n")
 
         target = out or rules
         attempt = report.attempts[-1] if report.attempts else None

@@ -57,9 +57,14 @@ class NovelCandidate:
     """An out-of-mode-space input: the trigger for SSCA (synthesis of a new rule)."""
 
     step: int
-    mode: dict[str, Any]
+    mode: dict[str, Any]  # read-only: the monitor keeps the candidate, `novel_candidates` shares it
     reason: str | None
     reason_code: str | None
+
+    def __post_init__(self) -> None:
+        from numerla_dsl.compiled import ReadOnlyDict
+
+        object.__setattr__(self, "mode", ReadOnlyDict(self.mode))
 
 
 @dataclass(slots=True)
