@@ -19,6 +19,7 @@ of the exact set*, and never an end outside it (a caller that ignores the open f
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from fractions import Fraction
 
 
@@ -84,3 +85,31 @@ def ends_empty(lo: float, hi: float, lo_open: bool, hi_open: bool) -> bool:
     if lo > hi or (lo == hi and (lo_open or hi_open)):
         return True
     return lo_open and hi_open and math.nextafter(lo, math.inf) == hi
+
+
+def linear_form(coeffs: dict[int, Fraction], const: Fraction) -> tuple[tuple[tuple[int, int], ...], int, int]:
+    """`const + sum(c * x[p])` over one common denominator D: ((p, a_p), ...), a_0, D with
+    c_p = a_p / D and const = a_0 / D (for `linear_end`)."""
+    d = math.lcm(const.denominator, *(c.denominator for c in coeffs.values()))
+    return tuple((p, int(c * d)) for p, c in coeffs.items()), int(const * d), d
+
+
+def linear_end(form: tuple[tuple[tuple[int, int], ...], int, int], xs: Sequence[float], strict: bool,
+               lower: bool) -> tuple[float, bool]:
+    """The float end (as `lower_end` / `upper_end`) of the exact value of a linear form at the
+    floats `xs`, in integers: a float is n / 2^k exactly, so the value is N / M with M = D * 2^K,
+    `N / M` is correctly rounded (CPython's int division), and one cross product gives its side.
+    About ten times faster than the same in Fractions (no gcd at every step)."""
+    terms, a0, d = form
+    parts = [(a, *xs[p].as_integer_ratio()) for p, a in terms]
+    big = max((q for _, _, q in parts), default=1)
+    n = a0 * big + sum(a * num * (big // q) for a, num, q in parts)
+    m = d * big
+    f = n / m
+    fn, fd = f.as_integer_ratio()
+    c = fn * m - n * fd  # the sign of f - value
+    if c == 0:
+        return f, strict
+    if lower:
+        return (f if c > 0 else math.nextafter(f, math.inf)), False
+    return (f if c < 0 else math.nextafter(f, -math.inf)), False

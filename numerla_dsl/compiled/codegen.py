@@ -18,7 +18,7 @@ from numerla_dsl.compiled.mode_input import _MISSING, _NUMBER_TYPES, raw_values,
 from numerla_dsl.decision import Decision, reason_text
 from numerla_dsl.compiled.guards import _TINY, _U, _and, _Row, _Tree, float_threshold
 from numerla_dsl.compiled.plans import _AllowPlan, _IntervalPlan, _plan_allow, _Side
-from numerla_dsl.float_sets import ends_empty, float_interval, lower_end, sum_end, upper_end
+from numerla_dsl.float_sets import ends_empty, float_interval, linear_end, linear_form, lower_end, sum_end, upper_end
 
 
 class SingleModeCodegen:
@@ -235,10 +235,19 @@ class SingleModeCodegen:
     def _float_ends(self, iv: _IntervalPlan, lw: int, hw: int, xs: Sequence[float]) -> tuple[float, float, bool, bool] | None:
         """The float interval (`float_sets`) when the lower end is side `lw` of `iv` and the upper
         side `hw` (-1: the static end); None where it holds no float."""
-        names = self._comp.real_names
-        lo, lo_open = lower_end(iv.lo, iv.lo_open) if lw < 0 else _side_end(iv.lowers[lw], xs, names, True)
-        hi, hi_open = upper_end(iv.hi, iv.hi_open) if hw < 0 else _side_end(iv.uppers[hw], xs, names, False)
-        return None if ends_empty(lo, hi, lo_open, hi_open) else (lo, hi, lo_open, hi_open)
+        ends = self._ends_cache.get(id(iv))
+        if ends is None or ends[0] is not iv:  # (iv kept in the entry: its id stays its own)
+            names = self._comp.real_names
+            ends = self._ends_cache[id(iv)] = (
+                iv, lower_end(iv.lo, iv.lo_open), upper_end(iv.hi, iv.hi_open),
+                [_side_ender(sd, names) for sd in iv.lowers], [_side_ender(sd, names) for sd in iv.uppers],
+            )
+        _, static_lo, static_hi, lowers, uppers = ends
+        lo, lo_open = static_lo if lw < 0 else lowers[lw](xs, True)
+        hi, hi_open = static_hi if hw < 0 else uppers[hw](xs, False)
+        if lo > hi or (lo == hi and (lo_open or hi_open)) or (lo_open and hi_open and ends_empty(lo, hi, True, True)):
+            return None
+        return lo, hi, lo_open, hi_open
 
     def _exact_interval(self, iv: _IntervalPlan, xs: Sequence[float]) -> tuple[float, float, bool, bool] | None:
         """The interval with Fractions (as the interpreter computes it), at an in-space mode, as
@@ -278,6 +287,7 @@ class SingleModeCodegen:
         """Generate the single-mode Python functions for this rule file (numbers only, via repr)."""
         ir = self.ir
         env: dict[str, Any] = {"_slow": self._slow, "_BOOLS": (bool, np.bool_)}
+        self._ends_cache: dict[int, Any] = {}  # `_float_ends`: per interval plan, its static ends and side enders
         args = ", ".join(f"x{i}" if isinstance(v, I.RealVar) else f"i{i}" for i, v in enumerate(ir.mode))
         body = [f"def _core({args}):"]
         dyn: list[str] = []
@@ -406,13 +416,24 @@ def _static_floats(iv: _IntervalPlan) -> tuple[float, float, bool, bool] | None:
     return float_interval(iv.lo, iv.lo_open, iv.hi, iv.hi_open)
 
 
-def _side_end(sd: _Side, xs: Sequence[float], names: Sequence[str | None], lower: bool) -> tuple[float, bool]:
-    """The float end given by one moving side at a mode: `+-x + c` (c a float) by TwoSum, anything
-    else from its exact value."""
-    if sd.poly is None and len(sd.coeffs) == 1:
-        (p, c), = sd.coeffs.items()
-        k = float(sd.const)
-        if (c == 1 or c == -1) and k == sd.const:
-            return sum_end(xs[p] if c == 1 else -xs[p], k, sd.strict, lower)
-    b = sd.exact(xs, names)
-    return lower_end(b, sd.strict) if lower else upper_end(b, sd.strict)
+def _side_ender(sd: _Side, names: Sequence[str | None]) -> Any:
+    """A function (xs, lower) -> the float end given by the moving side `sd` at the mode `xs`:
+    `+-x + c` (c a float) by TwoSum, another linear side in integers (`float_sets.linear_end`), a
+    polynomial from its exact value. Chosen once per side (the checks cost more than the rounding)."""
+    strict = sd.strict
+    if sd.poly is None:
+        if len(sd.coeffs) == 1:
+            (p, c), = sd.coeffs.items()
+            k = float(sd.const)
+            if c == 1 and k == sd.const:
+                return lambda xs, lower: sum_end(xs[p], k, strict, lower)
+            if c == -1 and k == sd.const:
+                return lambda xs, lower: sum_end(-xs[p], k, strict, lower)
+        form = linear_form(sd.coeffs, sd.const)
+        return lambda xs, lower: linear_end(form, xs, strict, lower)
+
+    def poly(xs: Sequence[float], lower: bool) -> tuple[float, bool]:
+        b = sd.exact(xs, names)
+        return lower_end(b, strict) if lower else upper_end(b, strict)
+
+    return poly
