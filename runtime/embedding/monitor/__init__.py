@@ -20,11 +20,15 @@ Replacement of a disallowed action (documented choice, see `filter`):
 * discrete symbolic, no `probs`: the first allowed choice in declaration order;
 * an invalid proposal (not an index of the control): the fallback value if allowed, else the
   first allowed choice;
-* interval (continuous action or param): the proposal clipped into the interval (NaN: the
-  fallback value, clipped).
+* interval (continuous action or param): the proposal clipped into the interval (NaN, or a
+  proposal that is not a number: the fallback value, clipped).
 
-Lookahead (`prepare`): a forecast step that is a distribution gets the intersection of the allowed
-sets of its modes with weight >= eps, or the most probable mode's set where that is empty.
+Lookahead (`prepare`): a forecast step that is a distribution gets the exact intersection of the
+allowed sets of its modes with weight >= eps (open ends kept), or the fallback ("empty_set") where
+that is empty: no action suits every likely mode.
+
+Decisions are immutable all the way down (read-only mappings and arrays; they are shared) and
+their interval ends are floats of the exact allowed set (docs/robustness.md).
 
 Wrappers that decide once per step and filter later use `assess` / `assess_from` and `enforce`
 (`SafetyShield` does); `decide`, `mask` and `filter` are those two halves in one call.
