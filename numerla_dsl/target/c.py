@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from numerla_dsl import ir as I
+from numerla_dsl.float_sets import float_interval
 from numerla_dsl.compiled import REASON_CODES, Ruleset, float_threshold
 from numerla_dsl.target import TargetError, refusal
 from numerla_dsl.target.atoms import c_float, poly_tree, row_tree
@@ -199,7 +200,8 @@ class _Generator:
 
     def static_empty(self, plan: Any) -> bool:
         return any(not d.static.any() for d in plan.discrete.values()) or any(
-            iv.static_empty for iv in plan.intervals.values()
+            iv.static_empty or float_interval(iv.lo, iv.lo_open, iv.hi, iv.hi_open) is None  # no float in it
+            for iv in plan.intervals.values()
         )
 
     def plan_code(self, plan: Any, slot: int) -> list[str]:
@@ -402,8 +404,8 @@ class _Generator:
                     lo = hi = 0.0
                     lo_o = hi_o = False
                 else:
-                    iv = plan.intervals[c.name]
-                    lo, hi, lo_o, hi_o = float(iv.lo), float(iv.hi), iv.lo_open, iv.hi_open
+                    iv = plan.intervals[c.name]  # the floats of the exact set, as Python reports them
+                    lo, hi, lo_o, hi_o = float_interval(iv.lo, iv.lo_open, iv.hi, iv.hi_open) or (0.0, 0.0, False, False)
                 rows.append(f"{{{hexf(lo)}, {hexf(hi)}, {int(lo_o)}, {int(hi_o)}}}")
             out.append(f"static const {P}_interval {P}_iv_{c.name}[{n_plans}] = {{")
             out.append(",\n".join("    " + r for r in rows))

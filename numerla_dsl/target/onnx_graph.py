@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 
 from numerla_dsl import ir as I
+from numerla_dsl.float_sets import float_interval
 from numerla_dsl.compiled import Ruleset, float_threshold
 from numerla_dsl.target import TargetError, refusal
 
@@ -303,7 +304,8 @@ class _Generator:
         for k, p in enumerate(plans):
             if p is not None:
                 static_empty[k] = any(not d.static.any() for d in p.discrete.values()) or any(
-                    iv.static_empty for iv in p.intervals.values())
+                    iv.static_empty or float_interval(iv.lo, iv.lo_open, iv.hi, iv.hi_open) is None  # no float in it
+                    for iv in p.intervals.values())
         empty = g.op("Gather", g.const(static_empty, np.bool_), plan)
         masks: dict[str, str] = {}
         for ctl in ir.controls:
@@ -353,9 +355,10 @@ class _Generator:
                 otab = np.zeros((n_plans, 2), dtype=bool)
                 for k, p in enumerate(plans):
                     if p is not None:
-                        iv = p.intervals[ctl.name]
-                        tab[k] = (float(iv.lo), float(iv.hi))
-                        otab[k] = (iv.lo_open, iv.hi_open)
+                        iv = p.intervals[ctl.name]  # the floats of the exact set, as Python reports them
+                        got = float_interval(iv.lo, iv.lo_open, iv.hi, iv.hi_open) or (0.0, 0.0, False, False)
+                        tab[k] = got[:2]
+                        otab[k] = got[2:]
                 tab[-1] = self.low.fallback_intervals[ctl.name]
                 g.nodes.append(h.make_node("Gather", [g.const(tab, np.float64), plan], [f"interval_{ctl.name}"], axis=0))
                 g.nodes.append(h.make_node("Gather", [g.const(otab, np.bool_), plan], [f"interval_open_{ctl.name}"], axis=0))
