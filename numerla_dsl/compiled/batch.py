@@ -369,14 +369,29 @@ class BatchEvaluator:
                     out_iv[:] = static[:2]
                     out_open[:] = static[2:]
                 live = ~empty[rows]
-                for r in np.nonzero(live & (near | (lw >= 0) | (hw >= 0)))[0].tolist():
+                # a side `+-x + c` (c a float): TwoSum, vectorised; other sides and near-ties: the
+                # single-mode rounding, a loop over those rows only
+                pending = [(lw >= 0), (hw >= 0)]
+                for col, winners, sides in ((0, lw, iv.lowers), (1, hw, iv.uppers)):
+                    for i, sd in enumerate(sides):
+                        unit = _unit_side(sd)
+                        sel = live & ~near & (winners == i)
+                        if unit is None or not sel.any():
+                            continue
+                        p, sign, k = unit
+                        val, opened = _sum_ends(sign * Xk[sel, p], k, sd.strict, lower=col == 0)
+                        out_iv[sel, col], out_open[sel, col] = val, opened
+                        pending[col] = pending[col] & ~sel
+                lo_v, hi_v, lo_o, hi_o = out_iv[:, 0], out_iv[:, 1], out_open[:, 0], out_open[:, 1]
+                no_float = (lo_v > hi_v) | ((lo_v == hi_v) & (lo_o | hi_o)) | (lo_o & hi_o & (np.nextafter(lo_v, np.inf) == hi_v))
+                for r in np.nonzero(live & (near | pending[0] | pending[1]))[0].tolist():
                     xs = Xk[r].tolist()
                     got = self._exact_interval(iv, xs) if near[r] else self._float_ends(iv, int(lw[r]), int(hw[r]), xs)
-                    if got is None:
-                        empty[rows[r]] = True
-                        continue
-                    out_iv[r] = got[:2]
-                    out_open[r] = got[2:]
+                    no_float[r] = got is None
+                    if got is not None:
+                        out_iv[r] = got[:2]
+                        out_open[r] = got[2:]
+                empty[rows[live & no_float]] = True
                 intervals[name][rows] = out_iv
                 opens[name][rows] = out_open
         if self._forbid_trees:
@@ -470,3 +485,26 @@ class BatchEvaluator:
             return row if cols is None else row[cols]
         parts = [self._tree_batch(k, T, cols) for k in tree[1]]
         return np.logical_and.reduce(parts) if kind == "and" else np.logical_or.reduce(parts)
+
+
+def _unit_side(sd: Any) -> tuple[int, float, float] | None:
+    """(column, +-1, c) for a moving side `+-x + c` with c a float, else None."""
+    if sd.poly is not None or len(sd.coeffs) != 1:
+        return None
+    (p, c), = sd.coeffs.items()
+    k = float(sd.const)
+    if c not in (1, -1) or k != sd.const:
+        return None
+    return p, float(c), k
+
+
+def _sum_ends(a: np.ndarray, k: float, strict: bool, lower: bool) -> tuple[np.ndarray, np.ndarray]:
+    """`float_sets.sum_end` over arrays: the float ends of the exact sums a + k (TwoSum)."""
+    s = a + k
+    bv = s - a
+    err = (a - (s - bv)) + (k - bv)
+    if lower:
+        val = np.where(err > 0, np.nextafter(s, np.inf), s)
+    else:
+        val = np.where(err < 0, np.nextafter(s, -np.inf), s)
+    return val, np.where(err == 0, strict, False)
