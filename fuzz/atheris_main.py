@@ -18,7 +18,7 @@ with atheris.instrument_imports(include=["numerla_dsl", "runtime"]):
     import numerla_dsl.compiled  # noqa: F401
     import numerla_dsl.formatter  # noqa: F401
     import numerla_dsl.frontend  # noqa: F401
-    import runtime.monitor  # noqa: F401
+    import runtime.embedding.monitor  # noqa: F401
 
 from fuzz.targets import TARGETS  # noqa: E402
 

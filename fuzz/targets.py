@@ -201,7 +201,7 @@ def _monitor(data: Any) -> None:
 
     from numerla_dsl.compiled import Ruleset
     from numerla_dsl.interpreter import Interpreter
-    from runtime.monitor import Monitor
+    from runtime.embedding.monitor import Monitor
     from tests.strategies import rulesets
 
     gen = data.draw(rulesets(max_rules=4))

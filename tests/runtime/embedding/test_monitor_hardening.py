@@ -18,7 +18,7 @@ import numerla_dsl
 from numerla_dsl.compiled import Ruleset
 from numerla_dsl.interpreter import Interpreter
 from runtime import Monitor
-from runtime.replay import replay
+from runtime.embedding.replay import replay
 
 MIXED = """ruleset mixed
 mode {
