@@ -362,8 +362,13 @@ class Row:
     first_collision: dict[str, Any] | None = field(default=None)
 
 
+# Falsification runs per mutant (still bounded by its share of `timeout`): at seed 0 the first run of
+# free_12_short's model that reaches the hazard is run 3200, so 3000 left it `unknown` with no trace.
+FALSIFY_RUNS = 30000
+
+
 def run_mutant(text: str, m: Mutant, episodes: int, timeout: float = 60.0, seed: int = 0, horizon: int = 3,
-               falsify: int = 3000) -> Row:
+               falsify: int = FALSIFY_RUNS) -> Row:
     from numerla_dsl.compiled import Ruleset
     from numerla_dsl.frontend import check_with_safety
     from numerla_dsl.verify.pipeline import VerifyOptions, verify

@@ -24,7 +24,8 @@ def test_every_mutant_applies_and_changes_the_rules() -> None:
 @pytest.fixture(scope="module")
 def rows():
     text = FIXTURE.read_text()
-    return [run_mutant(text, next(m for m in MUTANTS if m.name == name), episodes=36) for name in CI_SUBSET]
+    # 3000 falsification runs find every colliding mutant of this subset and keep the unknown ones short
+    return [run_mutant(text, next(m for m in MUTANTS if m.name == name), episodes=36, falsify=3000) for name in CI_SUBSET]
 
 
 def test_no_proved_mutant_collides(rows) -> None:
