@@ -64,7 +64,7 @@ def test_bad_input_is_a_diagnostic_not_a_traceback(tmp_path):
 
 def test_write_refuses_a_rule_file_edited_during_synthesis(tmp_path, monkeypatch):
     """A lost update otherwise: RULES is read, the episodes run for minutes, someone edits RULES."""
-    import runtime.ssca.experiment as experiment
+    import runtime.synthesis.ssca.novel_mode_study as experiment
 
     rules = tmp_path / "crosswalk.ssc"
     shutil.copy(RULES, rules)
