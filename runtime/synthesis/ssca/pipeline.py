@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
+import re
 from fractions import Fraction
 from typing import Any
 
@@ -233,10 +234,11 @@ def synthesize(
     plans = [[c.allowed.chosen.actions for c in results], [(fallback_action,) for _ in results]]
     for plan in plans if plans[0] != plans[1] else plans[:1]:
         rules = []
+        names: set[str] = set()
         for k, cell, actions in _merged(results, plan):
             values = [Fraction(action_values[i]).limit_denominator(1000) for i in actions]
             olds = getattr(cell, "merged_from", [cell.old_rule])
-            name = cfg.name if cell.old_rule is None else f"{cfg.name}_{cell.old_rule}"
+            name = new_rule_name(cfg.name, cell.old_rule, names)
             if cell.old_rule is None:
                 desc = cfg.description
             elif len(olds) == 1:
@@ -321,6 +323,18 @@ def _tighten_round(
         report.candidate = Candidate(base_text, text, path, cand.rules, cand.widenings, cand.index, cand.placement)
         report.verified = verification
     # else: the verified first candidate stays; the failed attempt records why
+
+
+def new_rule_name(prefix: str, old_rule: str | None, taken: set[str]) -> str:
+    """The name of the new rule for a cell: `prefix`, or `prefix_<old rule>` where a family
+    member's brackets become underscores (`free[2]` -> `free_2`; a name cannot hold `[`), made
+    unique among `taken`, which it extends. (Base rules cannot clash: `prefix_*` is refused.)"""
+    name = prefix if old_rule is None else f"{prefix}_{re.sub(r'[^A-Za-z0-9_]+', '_', old_rule).strip('_')}"
+    unique, n = name, 2
+    while unique in taken:
+        unique, n = f"{name}_{n}", n + 1
+    taken.add(unique)
+    return unique
 
 
 def _merged(cells: Sequence[Cell], plan: Sequence[tuple[int, ...]]) -> list[tuple[int, Cell, tuple[int, ...]]]:

@@ -6,8 +6,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import numerla_dsl
+from numerla_dsl import frontend
 from numerla_dsl.lint import LintOptions, lint_text
 from runtime.embedding.monitor import Monitor
 from runtime.synthesis.ssca.adopt import adopt
@@ -15,7 +18,7 @@ from runtime.synthesis.ssca.allowed_set import Snapshot, estimate_set, synthesiz
 from runtime.scenarios.crosswalk.synthesis import rollout_spec
 from runtime.synthesis.ssca.detection import NoveltyDetector
 from runtime.synthesis.ssca.novel_mode_study import drive, learn
-from runtime.synthesis.ssca.pipeline import SSCAConfig
+from runtime.synthesis.ssca.pipeline import SSCAConfig, new_rule_name
 
 RULES = Path(__file__).resolve().parents[4] / "rules" / "crosswalk.ssc"
 RUNNER_MODE = {"d_car": 30.0, "v_car": 6.0, "d_ped": 9.0, "v_ped": 4.0, "light": "red"}  # running
@@ -55,6 +58,10 @@ def test_synthesised_ruleset_passes_lint(learned):
     # in test_adopt.py); a rejection here would be a regression, so it fails with the reasons
     _, _, report, _ = learned
     assert report.candidate is not None, [a.verification.reasons for a in report.attempts]
+    # a generated file the front end rejects is a bug, never a verification outcome (a family
+    # member's cell was once named `ssca_1_free[2]`, so every SSCAP plan fell back)
+    for attempt in report.attempts:
+        assert not any(r.startswith("SSC0") for r in attempt.verification.reasons), attempt.verification.reasons
     errors = [d for d in lint_text(report.candidate.text, "runner.ssc", LintOptions()) if d.severity == "error"]
     assert errors == []
     for rule in report.candidate.rules:  # provenance on every new rule
@@ -174,3 +181,16 @@ def test_provenance_never_says_within_the_bound_and_no_set_met_it(learned):
     for rule in report.candidate.rules:
         text = "\n".join(rule.provenance)
         assert not ("<= epsilon" in text and "no set met the bound" in text), text
+
+
+@settings(deadline=None, max_examples=50)
+@given(st.lists(st.from_regex(r"[a-z][a-z0-9_]{0,6}(\[[0-9]{1,2}\])?", fullmatch=True), min_size=1, max_size=8))
+def test_new_rule_names_are_names_and_unique(olds):
+    taken: set[str] = set()
+    names = [new_rule_name("ssca_1", old, taken) for old in olds]
+    assert len(set(names)) == len(names)
+    for name in names:  # each parses as a rule name
+        ir, diags = frontend.check(f'ruleset r "d"\nmode {{ x : real [0, 1] }}\naction u : {{0, 1}}\n'
+                                   f'rule {name} "d":\n  when x > 0.5\n  allow u == 0\n'
+                                   f'otherwise allow u == 1\nfallback u = 1\n', "n.ssc")
+        assert ir is not None and ir.rules[0].name == name, [d.message for d in diags]
