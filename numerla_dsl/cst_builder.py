@@ -1,16 +1,19 @@
-"""Lark tree -> CST: the builder of the concrete syntax tree, and the parse templates that let
-an item with a known sequence of token types skip the LALR parse (see below).
+"""Lark tree -> CST: the builder of the concrete syntax tree on Lark's path (`parser`; a file
+without syntax errors takes the fast path, `descent`, which builds the same CST).
 """
 
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
 
-from lark import Token, Tree
+from typing import TYPE_CHECKING
 
 from numerla_dsl import cst
+from numerla_dsl.descent import unquote as _string
 from numerla_dsl.lexer import _Lines
+
+if TYPE_CHECKING:
+    from lark import Token, Tree
 
 
 MAX_DEPTH = 100  # nesting levels (parentheses, `not`, signs, operators) in one expression
@@ -27,68 +30,6 @@ class _TooDeep(Exception):
 
 
 # ---------------------------------------------------------------------------------------------
-# Parse templates: an LALR parse depends on the token types alone
-# ---------------------------------------------------------------------------------------------
-
-# A generated table repeats a few item shapes thousands of times (`rule rK: when A <= x < B and ...`),
-# and Lark's LALR parse of an item (about 60 % of the front end's time) depends only on the sequence
-# of its token types. So the first parse of each sequence is recorded as a post-order program over
-# the item's token indices (`_template`), and a later item with the same types replays it
-# (`_CstBuilder.run`): the same tree, built from its own tokens and positions, with no parser
-# step. A differential test checks that replayed and parsed CSTs are equal.
-_TEMPLATE_MAX_TOKENS = 4096  # longer items are rare and parse once anyway
-_TEMPLATE_MAX_ITEMS = 8192
-_TEMPLATES: dict[tuple[str, ...], tuple] = {}
-
-
-@dataclass(slots=True)
-class _Meta:
-    """The positions `_CstBuilder` reads from a Lark tree node's meta."""
-
-    line: int
-    column: int
-    end_line: int
-    end_column: int
-    start_pos: int
-    end_pos: int
-
-
-def _template(tree: Tree, chunk: list[Token]) -> tuple | None:
-    """The tree as a post-order program: ("t", k) pushes token k of the item, ("n",) a None
-    placeholder, (rule, arity, first, last) reduces `arity` results by `rule` with the positions of
-    tokens first..last. None when some piece is not one of the item's tokens (not replayable)."""
-    index = {id(t): k for k, t in enumerate(chunk)}
-    first = {}
-    last = {}
-    for k, t in enumerate(chunk):
-        first.setdefault(t.start_pos, k)
-        last[t.end_pos] = k
-    program: list[tuple] = []
-    stack: list[tuple[object, bool]] = [(tree, False)]
-    while stack:
-        node, done = stack.pop()
-        if node is None:
-            program.append(("n",))
-        elif not isinstance(node, Tree):
-            k = index.get(id(node))
-            if k is None:
-                return None
-            program.append(("t", k))
-        elif not done:
-            stack.append((node, True))
-            stack.extend((child, False) for child in reversed(node.children))
-        else:
-            m = node.meta
-            if getattr(m, "empty", True):
-                return None
-            a, b = first.get(m.start_pos), last.get(m.end_pos)
-            if a is None or b is None:
-                return None
-            program.append((str(node.data), len(node.children), a, b))
-    return tuple(program)
-
-
-# ---------------------------------------------------------------------------------------------
 # Lark tree -> CST (non-recursive, so deep input cannot overflow the Python stack)
 # ---------------------------------------------------------------------------------------------
 
@@ -102,7 +43,9 @@ class _CstBuilder:
         self.lines = lines
         self.depth: dict[int, tuple[object, int]] = {}
 
-    def build(self, tree: Tree) -> cst.Item:
+    def build(self, tree: "Tree") -> cst.Item:
+        from lark import Tree
+
         self.depth.clear()
         results: list[object] = []
         stack: list[tuple[object, bool]] = [(tree, False)]
@@ -118,25 +61,6 @@ class _CstBuilder:
                 args = results[len(results) - n :] if n else []
                 del results[len(results) - n :]
                 results.append(getattr(self, str(node.data))(node.meta, args))
-        return results[0]  # type: ignore[return-value]
-
-    def run(self, program: tuple, chunk: list[Token]) -> cst.Item:
-        """`build` of the tree that `program` (`_template`) records, over this item's tokens."""
-        self.depth.clear()
-        results: list[object] = []
-        for step in program:
-            kind = step[0]
-            if kind == "t":
-                results.append(chunk[step[1]])
-            elif kind == "n":
-                results.append(None)
-            else:
-                _, n, a, b = step
-                args = results[len(results) - n :] if n else []
-                del results[len(results) - n :]
-                ta, tb = chunk[a], chunk[b]
-                meta = _Meta(ta.line, ta.column, tb.end_line, tb.end_column, ta.start_pos, tb.end_pos)
-                results.append(getattr(self, kind)(meta, args))
         return results[0]  # type: ignore[return-value]
 
     def start(self, meta, ch):
@@ -315,7 +239,7 @@ class _CstBuilder:
 
     def forbid_decl(self, meta, ch):
         name, rest = ch[0], [c for c in ch[1:] if c is not None]
-        description = _string(rest.pop(0)) if rest and isinstance(rest[0], Token) else None
+        description = _string(rest.pop(0)) if rest and isinstance(rest[0], str) else None  # a STRING token
         forbidden = rest[0]
         when = rest[1][0] if len(rest) > 1 else None
         return cst.ForbidDecl(self._name(name), description, forbidden, when, self._span(meta))
@@ -359,19 +283,3 @@ class _CstBuilder:
 
     def invariant_decl(self, meta, ch):
         return cst.StateDecl("invariant", self._name(ch[0]), ch[1], self._span(meta))
-
-
-def _string(tok: Token) -> str:
-    body = str(tok)[1:-1]
-    out: list[str] = []
-    i = 0
-    while i < len(body):
-        c = body[i]
-        if c == "\\" and i + 1 < len(body):
-            nxt = body[i + 1]
-            out.append({"n": "\n", "t": "\t"}.get(nxt, nxt))
-            i += 2
-            continue
-        out.append(c)
-        i += 1
-    return "".join(out)

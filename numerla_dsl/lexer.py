@@ -9,13 +9,13 @@ from __future__ import annotations
 import bisect
 from functools import lru_cache
 from importlib import resources
-
-from lark import Lark, Token
-from lark.exceptions import UnexpectedCharacters
-from lark.lexer import PatternStr
+from typing import TYPE_CHECKING
 
 from numerla_dsl import cst
 from numerla_dsl.diagnostics import Diagnostic
+
+if TYPE_CHECKING:  # Lark is imported only on the path of a file with a syntax error (`descent`)
+    from lark import Lark, Token
 
 MAX_SYNTAX_ERRORS = 50
 
@@ -56,7 +56,9 @@ _FIRST = ["NAME", "NUMBER", "STRING", "CMP_OP"]
 
 
 @lru_cache(maxsize=1)
-def _lark() -> Lark:
+def _lark() -> "Lark":
+    from lark import Lark
+
     text = resources.files("numerla_dsl").joinpath("grammar.lark").read_text(encoding="utf-8")
     # cache=True keeps the built LALR tables in the temp folder: `numerla lint` starts faster.
     return Lark(text, parser="lalr", lexer="basic", propagate_positions=True, start="start", cache=True)
@@ -110,7 +112,10 @@ def _diag(path: str | None, span: cst.Span, message: str, notes: list[str] | Non
 # ---------------------------------------------------------------------------------------------
 
 
-def _lex(text: str, lines: _Lines, path: str | None) -> tuple[list[Token], list[cst.Comment], list[Diagnostic]]:
+def _lex(text: str, lines: _Lines, path: str | None) -> tuple[list["Token"], list[cst.Comment], list[Diagnostic]]:
+    from lark import Token
+    from lark.exceptions import UnexpectedCharacters
+
     lark = _lark()
     tokens: list[Token] = []
     comments: list[cst.Comment] = []
@@ -169,6 +174,8 @@ def _lex(text: str, lines: _Lines, path: str | None) -> tuple[list[Token], list[
 
 
 def _unknown_at(text: str, pos: int) -> bool:
+    from lark.exceptions import UnexpectedCharacters
+
     try:
         next(iter(_lark().lex(text[pos : pos + 64], dont_ignore=True)))
     except UnexpectedCharacters as e:
@@ -216,6 +223,8 @@ def _describe(tok: Token) -> str:
 
 def human_expected(names: set[str] | frozenset[str]) -> list[str]:
     """Terminal names -> what a user would call them, in a stable order."""
+    from lark.lexer import PatternStr
+
     lark = _lark()
     names = set(names)
     if "CMP_OP" in names:

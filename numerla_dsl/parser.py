@@ -13,12 +13,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from lark import Lark, Token
-from lark.exceptions import UnexpectedInput, UnexpectedToken
+from typing import TYPE_CHECKING
 
 from numerla_dsl import cst
+from numerla_dsl.cst_builder import MAX_DEPTH, _CstBuilder, _tok_span, _TooDeep
+from numerla_dsl.descent import parse_clean
 from numerla_dsl.diagnostics import Diagnostic
-from numerla_dsl.cst_builder import _TEMPLATE_MAX_ITEMS, _TEMPLATE_MAX_TOKENS, _TEMPLATES, MAX_DEPTH, _CstBuilder, _template, _tok_span, _TooDeep
 from numerla_dsl.lexer import (
     KEYWORDS,
     MAX_SYNTAX_ERRORS,
@@ -31,6 +31,9 @@ from numerla_dsl.lexer import (
     _Lines,
     human_expected,
 )
+
+if TYPE_CHECKING:  # Lark is imported only on the path of a file with a syntax error
+    from lark import Lark, Token
 
 GRAMMAR_VERSION = "2"
 
@@ -66,6 +69,8 @@ def _too_deep(chunk: list[Token]) -> Token | None:
 
 def _exact_expected(lark: Lark, prefix: list[Token]) -> set[str]:
     """The terminals that can really follow `prefix` (LALR's own error set merges states)."""
+    from lark.exceptions import UnexpectedInput
+
     ip = lark.parse_interactive()
     try:
         for tok in prefix:
@@ -87,7 +92,18 @@ def _chunks(tokens: list[Token]) -> list[list[Token]]:
 
 
 def parse_module(text: str, path: str | None = None) -> ParseResult:
-    """Parse a whole rule file. Never raises on bad input: problems become SSC001 diagnostics."""
+    """Parse a whole rule file. Never raises on bad input: problems become SSC001 diagnostics.
+
+    A file without syntax errors takes the fast path (`descent`); any other takes Lark's, which
+    gives the SSC001 diagnostics and the recovery (the same CST for the items that parse)."""
+    module = parse_clean(text)
+    if module is not None:
+        return ParseResult(module)
+    return parse_with_lark(text, path)
+
+
+def parse_with_lark(text: str, path: str | None = None) -> ParseResult:
+    """`parse_module` on Lark's path, whatever the file (the reference the fast path is tested against)."""
     lines = _Lines(text)
     tokens, comments, diags = _lex(text, lines, path)
     # (a `//` is skipped like a comment: it explains no parse error)
@@ -149,6 +165,8 @@ def parse_module(text: str, path: str | None = None) -> ParseResult:
 def _recover_mode(lark: Lark, builder: "_CstBuilder", chunk: list[Token]) -> tuple[cst.ModeDecl | None, set[str]]:
     """A broken `mode { ... }`: each `NAME : ...` parsed on its own. Returns the block with the
     variables that parse, and the names (variables and members) of those that do not."""
+    from lark import Token
+
     starts = [i for i in range(len(chunk) - 1) if chunk[i].type == "NAME" and chunk[i + 1].type == "COLON"]
     if not starts:
         return None, _declared_names(chunk)
@@ -192,6 +210,8 @@ def _parse_chunk(
     diags: list[Diagnostic],
 ) -> tuple[cst.Item | None, bool]:
     """The item, or None after reporting; and whether it broke on a keyword used as a name."""
+    from lark.exceptions import UnexpectedInput, UnexpectedToken
+
     head = chunk[0]
     too_deep = _too_deep(chunk)
     if too_deep is not None:
@@ -200,17 +220,6 @@ def _parse_chunk(
                   ["split it with `let` or remove redundant parentheses"])
         )
         return None, False
-    key = tuple(t.type for t in chunk)
-    program = _TEMPLATES.get(key)
-    if program is not None:  # this item's token types parsed before: replay that parse
-        try:
-            return builder.run(program, chunk), False
-        except _TooDeep as e:
-            diags.append(
-                _diag(path, e.span, f"expression nested too deeply (more than {MAX_DEPTH} levels)",
-                      ["split it with `let` or remove redundant parentheses"])
-            )
-            return None, False
     ip = lark.parse_interactive()
     fed = 0
     try:
@@ -269,10 +278,6 @@ def _parse_chunk(
     except UnexpectedInput as e:  # pragma: no cover - the basic lexer already ran
         diags.append(_diag(path, _tok_span(head), f"syntax error: {e}"))
         return None, False
-    if len(chunk) <= _TEMPLATE_MAX_TOKENS and len(_TEMPLATES) < _TEMPLATE_MAX_ITEMS:
-        program = _template(tree, chunk)
-        if program is not None:
-            _TEMPLATES[key] = program
     try:
         return builder.build(tree), False
     except _TooDeep as e:
@@ -297,6 +302,8 @@ _FOREIGN = {
 
 def _complete_item(lark: Lark, builder: "_CstBuilder", tokens: list[Token]) -> cst.Item | None:
     """The item `tokens` form on their own, or None if they do not form a whole one."""
+    from lark.exceptions import UnexpectedInput
+
     ip = lark.parse_interactive()
     try:
         for tok in tokens:

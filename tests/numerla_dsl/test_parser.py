@@ -157,40 +157,98 @@ def test_a_broken_control_declaration_is_one_diagnostic() -> None:
     assert [d.code for d in diags] == ["SSC001"], [d.message for d in diags]
 
 
-# --- parse templates (issue 20): a replayed parse builds the CST a fresh Lark parse builds ---------
+# --- the fast path (issue 20): `descent` builds the CST Lark's path builds, and rejects what it rejects ---
 
 
-def _fresh_and_replayed(text: str):
-    from numerla_dsl import parser as P
+def _both(text: str):
+    from numerla_dsl.descent import parse_clean
+    from numerla_dsl.parser import parse_with_lark
 
-    P._TEMPLATES.clear()
-    fresh = P.parse_module(text, "t.ssc")
-    replayed = P.parse_module(text, "t.ssc")  # every item's token types are now in the templates
-    return fresh, replayed
+    return parse_clean(text), parse_with_lark(text, "t.ssc")
 
 
-def test_replayed_parses_equal_fresh_ones_on_every_shipped_file() -> None:
+def _same(text: str) -> bool:
+    """The fast path's module equals Lark's when Lark finds no syntax error, and is None otherwise.
+    Returns whether the fast path took the text."""
+    fast, lark = _both(text)
+    if lark.diagnostics:
+        assert fast is None, lark.diagnostics[0].message
+        return False
+    if fast is not None:
+        assert fast == lark.module
+    return fast is not None
+
+
+def test_the_fast_path_equals_lark_on_every_shipped_file() -> None:
     from pathlib import Path
 
     root = Path(__file__).resolve().parents[2]
     files = [p for p in root.rglob("*.ssc") if ".git" not in p.parts]
     assert len(files) > 20
-    for path in files:
-        text = path.read_text(encoding="utf-8")
-        fresh, replayed = _fresh_and_replayed(text)
-        assert replayed.module == fresh.module, path
-        assert [d.model_dump() for d in replayed.diagnostics] == [d.model_dump() for d in fresh.diagnostics], path
-        assert replayed.broken_names == fresh.broken_names and replayed.broken_items == fresh.broken_items
+    taken = sum(_same(p.read_text(encoding="utf-8", errors="replace")) for p in files)
+    assert taken > 20  # the clean files take it (a broken one, or one nested too deeply, does not)
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+def test_the_fast_path_tokens_equal_larks() -> None:
+    from pathlib import Path
+
+    from numerla_dsl.descent import tokens
+    from numerla_dsl.lexer import _lex, _Lines
+
+    root = Path(__file__).resolve().parents[2]
+    for path in root.rglob("*.ssc"):
+        text = path.read_text(encoding="utf-8", errors="replace")
+        fast = tokens(text)
+        lark, comments, diags = _lex(text, _Lines(text), None)
+        if diags:
+            continue
+        assert fast is not None, path
+        assert fast[0] == [(t.type, t.value, t.start_pos, t.end_pos, t.line, t.column) for t in lark], path
+        assert all(t.end_line == t.line and t.end_column == t.column + len(t.value) for t in lark)
+        assert fast[1] == comments
+
+
+_ODD = [
+    "allow (a < 1)", "allow a", "allow *, a < 1", "when (x < 1) < 2", "when x ^ 2 ^ 3 > 1", "when f(x)(y) > 1",
+    "when x in {a} in {b}", "when x < y in {a}", "when not x in {a}", "when x not in {a}", "when a not b",
+    "when (a or b) or c", "when a or (b or c)", "when (a and b) and (c and d)", "when (x + 1) + 2 > 0",
+    "when x + (1 + 2) > 0", "when (x * 2) * 3 > 0", "when - - x > 1", "when -x^2 > 1", "when 2 * -x > 1",
+    "when a => b => c", "when (a => b) => c", "when min() > 1", "when min(x, y < 2) > 1", "when true < 1",
+    "when ((x)) > 1", "when x > .5e3", "when x > 1..2", "when x > 1.e5", "when x == 1.", "when x = 1",
+    "when x <= y < z >= w", "when x > 1 allow a in {}", "when x > 1 allow a in {-1, +2, b}",
+]
+
+
+@pytest.mark.parametrize("piece", _ODD)
+def test_the_fast_path_on_odd_rules(piece: str) -> None:
+    rule = f"rule r: {piece}" if piece.startswith("when") else f"rule r: when x > 1 {piece}"
+    if " allow " not in rule:
+        rule += " allow *"
+    _same(GOOD + rule + "\n")
+
+
+@pytest.mark.parametrize("text", [
+    GOOD + "rule band[k in 0..3, j in -1..+1] \"d\\n\\\"q\\\"\": when k <= x allow a == 1\n",
+    GOOD + 'forbid f "why": a == 1, a in {0} when x > 1\nforbid g: a == 0\nrequire q: x > 1 => a == 0\n',
+    GOOD + "dynamics {\n  dt = 0.1\n  w : real [-1, 1]\n  x' = if x > 1 then x - dt else x + w * dt\n"
+    "  light' in {red, green}\n}\ninit x == 0\nhazard x > 9\nsafe x < 9\ninvariant inv: x <= 10\n",
+    GOOD + "let k = (x + \n", GOOD + "rule r: when x // 2 > 1 allow *\n", GOOD + 'ruleset q "open\n',
+    "# c\n" + GOOD + "  # own line\nlet k = x # trailing\n", GOOD.replace("ruleset t", "ruleset"),
+    GOOD + "assume " + "(" * 40 + "x > 1" + ")" * 40 + "\n", GOOD + "assume " + "not " * 30 + "x > 1\n",
+    "mode { x : real [0, 1] }\n" + GOOD, "",
+])
+def test_the_fast_path_on_odd_files(text: str) -> None:
+    _same(text)
+
+
+@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(gen=rulesets(max_rules=8, v2=True))
-def test_replayed_parses_equal_fresh_ones_on_random_files(gen) -> None:
-    from numerla_dsl import parser as P
+def test_the_fast_path_equals_lark_on_random_files(gen) -> None:
+    assert _same(gen.text)
 
-    fresh, replayed = _fresh_and_replayed(gen.text)
-    assert replayed.module == fresh.module
-    # and a template recorded on one file replays on another with the same item shapes
-    other = P.parse_module(gen.text.replace("r0", "q0"), "t.ssc")
-    P._TEMPLATES.clear()
-    assert other.module == P.parse_module(gen.text.replace("r0", "q0"), "t.ssc").module
+
+def test_the_fast_path_on_the_bench_shapes() -> None:
+    from runtime.applications.bench.lint_shapes import SHAPES
+
+    for make in SHAPES.values():
+        assert _same(make(40))
