@@ -53,7 +53,7 @@ def test_a_130000_term_sum_is_linear_in_time_and_memory() -> None:
     got = json.loads(done.stdout)
     assert got["errors"] == [] and got["coeff"] == "130000"
     assert got["bytes"] < MAX_FILE_BYTES
-    assert got["rss_mb"] < 1500, got  # generous too (measured 290-590 MB); a copy per step needed ~70 GB
+    assert got["rss_mb"] < 500, got  # issue 19's bound (measured 130 MB on the fast path); a copy per step needed ~70 GB
     assert got["seconds"] < 300, got  # generous (a shared machine): the figure is in the bench
 
 
