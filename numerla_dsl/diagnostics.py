@@ -16,8 +16,10 @@ Severity = Literal["error", "warning"]
 
 @dataclass(frozen=True)
 class Code:
-    """One diagnostic code: its severity, title and the doc `numerla lint --explain` prints (the
-    registry of all codes is `numerla_dsl.codes.CODES`)."""
+    """One diagnostic code: its severity, title and the doc `numerla lint --explain` prints.
+
+    Each check defines its `Code` beside itself and reports with it; the registry of all codes is
+    `numerla_dsl.codes.CODES`."""
 
     code: str
     severity: Severity

@@ -12,15 +12,31 @@ from pathlib import Path
 from typing import TYPE_CHECKING, BinaryIO
 
 from numerla_dsl import ir
-from numerla_dsl.diagnostics import Diagnostic, RulesetError
+from numerla_dsl.diagnostics import Code, Diagnostic, RulesetError
 
 if TYPE_CHECKING:  # the compiled function is imported lazily: `check` does not need numpy
     from numerla_dsl.compiled import Ruleset
 
+UNREADABLE = Code(
+    "SSC000",
+    "error",
+    "file cannot be read",
+    """
+What it finds: a file that cannot be read as a rule file: it does not exist, is a folder, is
+larger than 2 MiB, is not a regular file (a FIFO, a device), contains a NUL byte (binary), or is not valid UTF-8 (the diagnostic gives the
+line and column of the first bad byte). Also an internal failure of the checker.
+
+Why it matters: nothing in the file can be checked. `numerla lint` exits with 2 for it, like a
+usage error, not 1.
+
+Fix: pass the right path; save the file as UTF-8 text.
+""",
+)
+
 # A hand-written rule file is a few KB; a generated table of 10,000 rules is about 1.3 MB. The limit
 # bounds the front end's time and memory (it is linear in the text: about 10 s for the largest file).
 MAX_FILE_BYTES = 2 * 1024 * 1024
-READ_ERROR = "SSC000"
+READ_ERROR = UNREADABLE.code
 
 
 def _read_error(path: str, message: str, line: int = 1, column: int = 1, notes: list[str] | None = None) -> Diagnostic:

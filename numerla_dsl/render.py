@@ -9,7 +9,6 @@ from __future__ import annotations
 from typing import Any
 
 from numerla_dsl import strict_json
-from numerla_dsl.codes import CODES
 from numerla_dsl.diagnostics import Counterexample, Diagnostic
 from numerla_dsl.lint import FileResult
 
@@ -154,6 +153,8 @@ def _uri(path: str) -> str:
 def render_sarif(results: list[FileResult]) -> str:
     from importlib.metadata import PackageNotFoundError, version
 
+    from numerla_dsl.codes import CODES  # the registry imports every check: only where its docs are needed
+
     try:
         tool_version = version("numerla")
     except PackageNotFoundError:  # pragma: no cover - running from a source tree
@@ -264,6 +265,8 @@ def colorize(text: str) -> "Any":
     import re
 
     from rich.text import Text
+
+    from numerla_dsl.codes import CODES
 
     header = re.compile(r"^(\S.*?:\d+:\d+: )(SSC\d{3})")
     caret = re.compile(r"^ +\| +\^+$")

@@ -18,10 +18,28 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
-from numerla_dsl.diagnostics import Diagnostic
+from numerla_dsl.diagnostics import Code, Diagnostic
 from numerla_dsl.ir import RulesetIR
 
-UNUSED_NOQA = "SSC030"
+CODE = Code(
+    "SSC030",
+    "warning",
+    "unused `noqa` directive",
+    """
+What it finds: a `# noqa` directive that drops no diagnostic: the codes it names are not reported
+on its line (or, on a rule's header line, anywhere in that rule).
+
+Why it matters: a stale `noqa` would silently hide the next real problem of that kind on the line;
+ruff reports the same (RUF100).
+
+Example:
+    rule near: when d_car < 10 allow throttle <= 0   # noqa: SSC103   (the rule is not vacuous)
+
+Fix: delete the directive, or correct the list of codes. `# noqa` only drops analysis findings and
+warnings; the errors of a file that does not lower (syntax, names, types) always show.
+""",
+)
+UNUSED_NOQA = CODE.code
 _NOQA = re.compile(r"#\s*noqa\b(?P<colon>\s*:\s*(?P<codes>[A-Za-z]+\d+(?:\s*,\s*[A-Za-z]+\d+)*))?", re.IGNORECASE)
 
 

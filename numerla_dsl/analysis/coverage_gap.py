@@ -20,10 +20,34 @@ from numerla_dsl.analysis import bounds
 from numerla_dsl.analysis.reporting import diagnostic, mode_text, replay_note
 from numerla_dsl.analysis.session import Status, Witness
 from numerla_dsl.analysis.witness import assumptions_hold, counterexample, decide, tidy
-from numerla_dsl.diagnostics import Diagnostic
+from numerla_dsl.diagnostics import Code, Diagnostic
 
 if TYPE_CHECKING:
     from numerla_dsl.analysis.ordered_pass import Pass
+
+# The code this check reports and its doc (`numerla lint --explain SSC101`).
+CODE = Code(
+    "SSC101",
+    "error",
+    "coverage gap",
+    """
+What it finds: with no `otherwise`, a mode in the mode space (satisfying every `assume`) where no
+rule's `when` holds. The diagnostic gives one such mode; `counterexample.exact` holds it as exact
+rationals, `counterexample.mode` as floats that reproduce it in the compiled function.
+
+Why it matters: in that mode the monitor falls back (reason "no_rule"): the car gets the fallback
+action, usually a hard brake, in a situation the rule author meant to handle. A gap is found by
+the solver, not by testing, so it is there even if no test ever drove into it.
+
+Example:
+    rule low:  when x <= 5 allow *
+    rule high: when x > 7  allow throttle <= 0
+    fallback throttle = -1.0          # SSC101: no rule matches x=6
+
+Fix: add a rule for the modes of the counterexample, widen a neighbouring rule (`x <= 7`), or end
+the rules with `otherwise allow ...`. Check with `numerla explain FILE --mode x=6`.
+""",
+)
 
 
 @dataclass
@@ -66,7 +90,7 @@ def check(p: "Pass") -> Gap:
 
 def _diagnostic(p: "Pass", w: Witness) -> Diagnostic:
     return diagnostic(
-        "SSC101",
+        CODE,
         f"coverage gap: no rule matches mode {mode_text(w.counterexample)} and there is no `otherwise`, "
         "so the fallback applies there",
         p.ir.fallback.span,

@@ -30,11 +30,35 @@ from numerla_dsl.analysis.witness import (
     decide,
     tidy,
 )
-from numerla_dsl.diagnostics import Diagnostic
+from numerla_dsl.diagnostics import Code, Diagnostic
 from numerla_dsl.ir import AllowSet, Const, Span
 
 if TYPE_CHECKING:
     from numerla_dsl.analysis.ordered_pass import Pass
+
+# The code this check reports and its doc (`numerla lint --explain SSC104`).
+CODE = Code(
+    "SSC104",
+    "error",
+    "empty allowed set",
+    """
+What it finds: a rule (or `otherwise`) that, in some mode where it decides, allows nothing for some
+action or param: every choice of a discrete action is filtered out, or an interval's lower bound
+passes its upper bound. Bounds that move with the mode are checked exactly, so a set that is empty
+in only part of the rule's region is found; the diagnostic gives such a mode.
+
+Why it matters: there is no action the shield could allow; the compiled function falls back
+(reason "empty_set"), so the rule silently does not do what it says.
+
+Example:
+    param speed : real [0, 20]
+    rule creep: when x < 6 allow speed <= x - 4      # SSC104: empty for x < 4
+    rule stop:  when x >= 6 allow throttle < v - 3   # SSC104: no choice is below v - 3 when v <= 3
+
+Fix: split the rule where the set becomes empty (give `x < 4` its own rule and allowed set),
+loosen the bound, or narrow the `when`. `numerla explain FILE --mode ...` shows the set at the mode.
+""",
+)
 
 
 def _empty(p: "Pass", allow: AllowSet):
@@ -91,7 +115,7 @@ def _report_no_float(p: "Pass", index: int | None, allow: AllowSet, span: Span |
         return []
     return [
         diagnostic(
-            "SSC104",
+            CODE,
             f"{who} allows nothing at mode {mode_text(w.counterexample)}: the allowed interval is not empty "
             "but holds no float, so the monitor falls back",
             span,
@@ -149,7 +173,7 @@ def _report_exact(p: "Pass", index: int | None, allow: AllowSet, span: Span | No
     sets = ", ".join(f"`{e}`" for e in empties) or "a control"
     return [
         diagnostic(
-            "SSC104",
+            CODE,
             f"{who} allows nothing at mode {mode_text(w.counterexample)}: the allowed set of {sets} is empty",
             span,
             path=p.path,

@@ -30,11 +30,34 @@ from numerla_dsl.analysis.empty_predicate import empty_pred
 from numerla_dsl.analysis.reporting import action_text, diagnostic, mode_text, replay_note
 from numerla_dsl.analysis.session import MARGINS
 from numerla_dsl.analysis.witness import counterexample
-from numerla_dsl.diagnostics import Diagnostic
+from numerla_dsl.diagnostics import Code, Diagnostic
 from numerla_dsl.ir import AllowSet, RulesetIR
 
 if TYPE_CHECKING:
     from numerla_dsl.analysis.ordered_pass import Pass
+
+# The code this check reports and its doc (`numerla lint --explain SSC110`).
+CODE = Code(
+    "SSC110",
+    "warning",
+    "first-match trap: an earlier rule drops a later rule's restriction",
+    """
+What it finds: (v2) a rule that holds at a mode where an earlier rule decides (first match) and
+allows none of what the later rule allows there; the counterexample gives the mode and an action
+the earlier rule allows. Instances of one rule family trapped by the same rule are one warning.
+
+Why it matters: moving a rule above an emergency-braking rule silently drops the braking where
+both hold; SSC102 only reports a rule that never decides at all.
+
+Example:
+    rule cruise: when v < 30 allow throttle >= 0
+    rule emergency: when gap < 5 allow throttle == -1.0     # SSC110: cruise decides first
+
+Fix: if the later rule must always apply, move it above, or write its restriction as a `forbid`
+(`forbid emergency: throttle > -1.0 when gap < 5`), which no rule order can drop. If the earlier
+rule is meant to win there (a deliberate override), the warning documents it.
+""",
+)
 
 
 def check_rule(p: "Pass", j: int) -> list[Diagnostic]:
@@ -82,7 +105,7 @@ def check_rule(p: "Pass", j: int) -> list[Diagnostic]:
                     cex, replayed = c2, True
                     break
         d = diagnostic(
-            "SSC110",
+            CODE,
             f"rule `{rj.name}` holds at mode {mode_text(cex)}, but the earlier rule `{ri.name}` decides there "
             f"and allows {action_text(cex)}, none of what `{rj.name}` allows: first match drops its restriction",
             rj.span, path=p.path, rule=rj.name, counterexample=cex,

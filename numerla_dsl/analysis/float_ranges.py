@@ -14,8 +14,30 @@ from decimal import ROUND_CEILING, ROUND_FLOOR, Context, Decimal
 from fractions import Fraction
 
 from numerla_dsl.analysis.reporting import diagnostic
-from numerla_dsl.diagnostics import Diagnostic
+from numerla_dsl.diagnostics import Code, Diagnostic
 from numerla_dsl.ir import RealVar, RulesetIR
+
+# The code this check reports and its doc (`numerla lint --explain SSC140`).
+CODE = Code(
+    "SSC140",
+    "warning",
+    "a range end whose nearest float is outside the range",
+    """
+What it finds: a real mode variable's range end that is not a float and whose nearest float lies
+outside the range: `x : real [0, 0.1]` (the float nearest 0.1 is 0.1000000000000000055..., above
+1/10) or `[0.3, 1]` (the float nearest 0.3 is below 3/10).
+
+Why it matters: the monitor reads a float input as the exact number it is. A sensor, or a parser
+reading "0.1", gives that float; it is outside the range, so the mode falls back (reason
+"out_of_range") exactly at the end of the range the rules were written for.
+
+Example:
+    mode { x : real [0, 0.1] }      # SSC140: x = 0.1 falls back
+
+Fix: write the end as the float's exact decimal (the note gives it), which takes the reading in;
+or keep the range where such a reading should fall back.
+""",
+)
 
 
 def check(ir: RulesetIR, path: str | None = None) -> list[Diagnostic]:
@@ -31,7 +53,7 @@ def check(ir: RulesetIR, path: str | None = None) -> list[Diagnostic]:
             if (Fraction(f) < q) if end == "lower" else (Fraction(f) > q):
                 side = "below" if end == "lower" else "above"
                 out.append(diagnostic(
-                    "SSC140",
+                    CODE,
                     f"the {end} end {f!r} of `{v.name}` is not a float, and the float nearest it is {side} it: "
                     f"a reading of {v.name}={f!r} falls back (out_of_range)",
                     v.span,

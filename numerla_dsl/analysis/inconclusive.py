@@ -10,10 +10,38 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 from numerla_dsl.analysis.reporting import diagnostic
-from numerla_dsl.diagnostics import Diagnostic
+from numerla_dsl.diagnostics import Code, Diagnostic
 
 if TYPE_CHECKING:
     from numerla_dsl.analysis.ordered_pass import Pass
+
+# The code this check reports and its doc (`numerla lint --explain SSC107`).
+CODE = Code(
+    "SSC107",
+    "error",
+    "analysis inconclusive",
+    """
+What it finds: a check the solver could not decide: it answered "unknown", or the file's time-out
+(`numerla lint --timeout SECONDS`, 10 s by default) ran out before the check was done. The message
+names the check (and the rule) that stayed undecided; checks cut off by the time-out are grouped
+into one diagnostic.
+
+Why it matters: an undecided check is never reported as a pass: a file with SSC107 has not been
+shown free of gaps, shadowed rules, empty sets or violated requirements.
+
+Example:
+    numerla lint --timeout 0.001 big.ssc
+    big.ssc:1:1: SSC107 analysis inconclusive: the time-out of 0.001 s ran out; 212 checks undecided
+
+It is an error: a safety file must not pass unverified, so `numerla lint` fails (exit 1).
+`--allow-unknown` (or `allow-unknown = true` in `[tool.numerla]`) makes it a warning again, which
+fails only with `--strict`.
+
+Fix: raise `--timeout`; split very large files; simplify conditions with many multi-variable
+comparisons.
+""",
+)
+
 
 MAX_LISTED = 5
 
@@ -25,7 +53,7 @@ def report(p: "Pass") -> list[Diagnostic]:
         if x.reason != "timeout":
             out.append(
                 diagnostic(
-                    "SSC107",
+                    CODE,
                     f"analysis inconclusive: the solver could not decide {x.what} ({x.check}; {x.reason})",
                     x.span,
                     path=p.path,
@@ -39,7 +67,7 @@ def report(p: "Pass") -> list[Diagnostic]:
         more = rest - len(listed)
         out.append(
             diagnostic(
-                "SSC107",
+                CODE,
                 f"analysis inconclusive: the time-out of {p.session.timeout:g} s ran out; undecided: {first.what}"
                 + (f" and {rest} more check{'s' if rest != 1 else ''}" if rest else ""),
                 first.span,

@@ -12,10 +12,31 @@ from typing import TYPE_CHECKING
 
 from numerla_dsl.analysis import bounds
 from numerla_dsl.analysis.reporting import diagnostic
-from numerla_dsl.diagnostics import Diagnostic
+from numerla_dsl.diagnostics import Code, Diagnostic
 
 if TYPE_CHECKING:
     from numerla_dsl.analysis.ordered_pass import Pass
+
+# The code this check reports and its doc (`numerla lint --explain SSC108`).
+CODE = Code(
+    "SSC108",
+    "error",
+    "the assumptions leave no mode at all",
+    """
+What it finds: the `assume` declarations contradict each other (or the declared ranges), so no
+mode satisfies them all. The notes list a minimal set of assumptions that conflict.
+
+Why it matters: every analysis considers only modes satisfying the assumptions; with none, every
+rule is vacuous and every property holds trivially, so nothing has really been checked.
+
+Example:
+    mode { x : real [0, 10]  y : real [0, 10] }
+    assume y < 5
+    assume y < 5 => x > 20          # SSC108: x cannot exceed 10
+
+Fix: correct the assumption (a wrong constant or direction), or widen the declared range.
+""",
+)
 
 
 def check(p: "Pass") -> tuple[list[Diagnostic], bool]:
@@ -51,6 +72,6 @@ def check(p: "Pass") -> tuple[list[Diagnostic], bool]:
             msg += f" ({len(culprits)} assumptions contradict each other within the declared ranges)"
         else:
             msg += " (this assumption contradicts the declared ranges)"
-        return [diagnostic("SSC108", msg, first.span, path=p.path, notes=notes)], False
+        return [diagnostic(CODE, msg, first.span, path=p.path, notes=notes)], False
     p.session.add([c.pred(q) for q in preds])
     return [], True

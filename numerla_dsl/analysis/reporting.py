@@ -1,14 +1,13 @@
-"""Diagnostics of the analyses: code, severity (from `codes.CODES`), position and text of a mode."""
+"""Diagnostics of the analyses: code and severity (the check's `Code`), position and text of a mode."""
 
 from __future__ import annotations
 
-from numerla_dsl.codes import CODES
-from numerla_dsl.diagnostics import Counterexample, Diagnostic
+from numerla_dsl.diagnostics import Code, Counterexample, Diagnostic
 from numerla_dsl.ir import Span
 
 
 def diagnostic(
-    code: str,
+    code: Code,
     message: str,
     span: Span | None,
     *,
@@ -19,8 +18,8 @@ def diagnostic(
 ) -> Diagnostic:
     s = span or Span(line=1, column=1, end_line=1, end_column=1)
     return Diagnostic(
-        code=code,
-        severity=CODES[code].severity,
+        code=code.code,
+        severity=code.severity,
         message=message,
         path=path,
         line=s.line,

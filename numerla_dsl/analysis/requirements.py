@@ -36,7 +36,7 @@ from numerla_dsl.analysis.witness import (
     requirement_broken,
     tidy,
 )
-from numerla_dsl.diagnostics import Diagnostic
+from numerla_dsl.diagnostics import Code, Diagnostic
 from numerla_dsl.nonlinear import plus_variable
 from numerla_dsl.ir import (
     AllowSet,
@@ -59,6 +59,31 @@ from numerla_dsl.ir import (
 
 if TYPE_CHECKING:
     from numerla_dsl.analysis.ordered_pass import Pass
+
+# The code this check reports and its doc (`numerla lint --explain SSC105`).
+CODE = Code(
+    "SSC105",
+    "error",
+    "requirement violated",
+    """
+What it finds: a `require NAME: PRED => CONSTRAINT` that does not hold: a mode satisfying PRED (and
+the assumptions), the rule that decides there (or `otherwise`, or the fallback where nothing does),
+and an action that rule allows which breaks CONSTRAINT. The counterexample carries the mode and the
+offending action; the `rule` field names the deciding rule.
+
+Why it matters: requirements are the safety properties the rule file promises (for instance "never
+accelerate towards a green pedestrian light"). A violation means the shield would allow an unsafe
+action.
+
+Example:
+    rule go: when light == green allow *
+    require slow_near_green: light == green and d < 10 => throttle <= 0
+    # SSC105: at d=5, light=green rule `go` decides and allows throttle=1.0
+
+Fix: restrict the allowed set of the deciding rule (`allow throttle <= 0`), add a more specific
+rule above it for the modes of PRED, or correct the requirement if it is too strong.
+""",
+)
 
 
 def _ctl_linear(control: str, bound: Expr) -> Expr:
@@ -224,7 +249,7 @@ def _check(p: "Pass", req: Require, index: int | None, name: str | None, allow: 
             broken = f"decides, and{text or ' the constraint'} names no control and is false there, whatever the action"
         return [
             diagnostic(
-                "SSC105",
+                CODE,
                 f"requirement `{req.name}` is violated: at mode {mode_text(cex)} {who} {broken}",
                 req.span,
                 path=p.path,

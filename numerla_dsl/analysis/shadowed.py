@@ -16,10 +16,33 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 from numerla_dsl.analysis.reporting import diagnostic
-from numerla_dsl.diagnostics import Diagnostic
+from numerla_dsl.diagnostics import Code, Diagnostic
 
 if TYPE_CHECKING:
     from numerla_dsl.analysis.ordered_pass import Pass
+
+# The code this check reports and its doc (`numerla lint --explain SSC102`).
+CODE = Code(
+    "SSC102",
+    "warning",
+    "shadowed rule",
+    """
+What it finds: a rule that never decides, because for every mode it matches an earlier rule
+matches too. The message names a minimal set of earlier rules that together catch it (from an
+unsat core, shrunk so that no named rule can be left out); it may be one rule or several.
+
+Why it matters: the rule is dead code: its allowed set is never applied, which usually means the
+rules are in the wrong order (a general rule above a specific one) or the rule duplicates another.
+
+Example:
+    rule left:   when x <= 5 allow *
+    rule right:  when x >= 5 allow throttle <= 0
+    rule middle: when 4 <= x <= 6 allow throttle == -1.0   # SSC102: `left` and `right` catch it
+
+Fix: move the rule above the rules that catch it (specific before general), narrow those rules,
+or delete it if it is redundant.
+""",
+)
 
 
 def check(p: "Pass", i: int) -> list[Diagnostic] | None:
@@ -67,7 +90,7 @@ def _report(p: "Pass", i: int, catchers: list[int]) -> list[Diagnostic]:
     verb = "catches" if len(catchers) == 1 else "together catch"
     return [
         diagnostic(
-            "SSC102",
+            CODE,
             f"rule `{rule.name}` is shadowed: earlier rule{'s' if len(catchers) > 1 else ''} {names} {verb} "
             "every mode it matches, so it never decides",
             rule.span,

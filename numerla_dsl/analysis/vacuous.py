@@ -12,10 +12,32 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 from numerla_dsl.analysis.reporting import diagnostic
-from numerla_dsl.diagnostics import Diagnostic
+from numerla_dsl.diagnostics import Code, Diagnostic
 
 if TYPE_CHECKING:
     from numerla_dsl.analysis.ordered_pass import Pass
+
+# The code this check reports and its doc (`numerla lint --explain SSC103`).
+CODE = Code(
+    "SSC103",
+    "warning",
+    "vacuous rule",
+    """
+What it finds: a rule whose `when` holds for no mode of the mode space at all (within the declared
+ranges and under every `assume`): contradictory bounds, a bound outside the variable's range, or a
+condition the assumptions rule out.
+
+Why it matters: the rule never applies; almost always a typo (`>` for `<`, a wrong constant, a
+wrong unit) or a misunderstanding of an assumption.
+
+Example:
+    assume light == unseen => v_ped == -1
+    rule r: when light == unseen and v_ped > 0 allow *   # SSC103: the assumption forbids it
+    rule s: when x > 8 and x < 3 allow *                 # SSC103: contradictory bounds
+
+Fix: correct the condition, or delete the rule.
+""",
+)
 
 
 def check(p: "Pass", i: int) -> list[Diagnostic] | None:
@@ -38,7 +60,7 @@ def check(p: "Pass", i: int) -> list[Diagnostic] | None:
     text = f" `{rule.when.text}`" if rule.when.text else ""
     return [
         diagnostic(
-            "SSC103",
+            CODE,
             f"rule `{rule.name}` is vacuous: its `when`{text} holds for no mode"
             + (" satisfying the assumptions" if p.ir.assumes else " in the mode space"),
             rule.span,

@@ -33,11 +33,51 @@ from typing import Any
 import numpy as np
 
 from numerla_dsl import ir as I
+from numerla_dsl.diagnostics import Code
 from numerla_dsl.float_sets import float_interval
 from numerla_dsl.compiled import REASON_CODES, Ruleset, float_threshold
 from numerla_dsl.target import TargetError, refusal
 from numerla_dsl.target.atoms import c_float, poly_tree, row_tree
 from numerla_dsl.target.c_exact import ExactC, runtime
+
+INEXACT_IN_C = Code(
+    "SSC040",
+    "error",
+    "the C target cannot express this construct exactly",
+    """
+What it finds: a construct that `numerla compile --target c` cannot decide exactly like the
+Python compiled function: an interval control whose bound moves with the mode
+(`allow speed <= v_car - 2` on `action speed : real [0, 30]`). Its float endpoint would have to be
+rounded exactly the way the Python side rounds it.
+
+Why it matters: the C code must agree with the compiled function bit for bit on every mode; an
+approximation would be a second, subtly different safety function.
+
+Example:
+    action speed : real [0, 30]
+    rule near: when d < 10 allow speed <= v - 2     # SSC040 with --target c
+
+Fix: make the bound constant (one rule per band), or declare the control as a discrete choice
+(`action speed : {0, 5, 10, ...}`), whose moving constraints the C target supports.
+""",
+)
+
+
+NOT_A_C_NAME = Code(
+    "SSC042",
+    "error",
+    "a name is not usable in generated C",
+    """
+What it finds: a name that cannot become a C identifier in the generated code: a ruleset name or
+`--prefix` that is not an identifier, or enumeration members / symbolic choices whose upper-case
+constants collide (`a` and `A`).
+
+Why it matters: the header would not compile, or two constants would mean different members.
+
+Fix: pass `--prefix NAME`, or rename the members.
+""",
+)
+
 
 _C_KEYWORDS = frozenset(
     "auto break case char const continue default do double else enum extern float for goto if inline int long "
@@ -88,16 +128,16 @@ class _Generator:
         self.row_funcs: dict[Any, str] = {}
         self.functions: list[str] = []
         if not _IDENT.fullmatch(prefix):
-            raise TargetError([refusal("SSC042", f"{prefix!r} is not a C identifier; pass another --prefix", path=self.path)])
+            raise TargetError([refusal(NOT_A_C_NAME.code, f"{prefix!r} is not a C identifier; pass another --prefix", path=self.path)])
         if self.ir.forbids:  # grammar v2: a decision intersected with the forbids that hold
             f = self.ir.forbids[0]
-            raise TargetError([refusal("SSC040", f"the C target cannot express `forbid {f.name}` yet "
+            raise TargetError([refusal(INEXACT_IN_C.code, f"the C target cannot express `forbid {f.name}` yet "
                                        "(a decision intersected with every forbid that holds)", f, self.path, f.name)])
 
     # -- names -----------------------------------------------------------------------------------
     def field(self, name: str, node: Any) -> str:
         if not _IDENT.fullmatch(name):
-            raise TargetError([refusal("SSC042", f"{name!r} is not a C identifier", node, self.path)])
+            raise TargetError([refusal(NOT_A_C_NAME.code, f"{name!r} is not a C identifier", node, self.path)])
         return f"{name}_" if name in _C_KEYWORDS else name
 
     def constant(self, *parts: str) -> str:
@@ -191,7 +231,7 @@ class _Generator:
                 )
                 text = getattr(node, "text", None) or name
                 raise TargetError([refusal(
-                    "SSC040",
+                    INEXACT_IN_C.code,
                     f"the C target cannot express `{text}`: a bound of the interval control {name!r} that "
                     "moves with the mode (its float endpoint would have to be rounded exactly as Python "
                     "rounds it); make the bound constant, or use a discrete control",
@@ -300,7 +340,7 @@ class _Generator:
                 out.append(f"/* members of {v.name} */")
                 names = [self.constant(v.name, m) for m in v.members]
                 if len(set(names + [self.constant(v.name, "N")])) != len(names) + 1:
-                    raise TargetError([refusal("SSC042", f"members of {v.name!r} collide as C names: {names}", v, self.path)])
+                    raise TargetError([refusal(NOT_A_C_NAME.code, f"members of {v.name!r} collide as C names: {names}", v, self.path)])
                 out += [f"#define {n} {i}" for i, n in enumerate(names)]
                 out.append(f"#define {self.constant(v.name, 'N')} {len(names)}")
         for c in discrete:
@@ -309,7 +349,7 @@ class _Generator:
             if isinstance(c, I.SymbolicChoice):
                 names = [self.constant(c.name, s) for s in c.choices]
                 if len(set(names + [self.constant(c.name, "N")])) != len(names) + 1:
-                    raise TargetError([refusal("SSC042", f"choices of {c.name!r} collide as C names: {names}", c, self.path)])
+                    raise TargetError([refusal(NOT_A_C_NAME.code, f"choices of {c.name!r} collide as C names: {names}", c, self.path)])
                 out += [f"#define {n} {i}" for i, n in enumerate(names)]
             out.append(f"#define {self.constant(c.name, 'N')} {len(c.choices)}")
         out += ["", f"/* a mode: reals in the rule file's units, enumerations as member indices */", "typedef struct {"]

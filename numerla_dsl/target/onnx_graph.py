@@ -38,9 +38,31 @@ from typing import Any
 import numpy as np
 
 from numerla_dsl import ir as I
+from numerla_dsl.diagnostics import Code
 from numerla_dsl.float_sets import float_interval
 from numerla_dsl.compiled import Ruleset, float_threshold
 from numerla_dsl.target import TargetError, refusal
+
+INEXACT_IN_ONNX = Code(
+    "SSC041",
+    "error",
+    "the ONNX target cannot express this construct exactly",
+    """
+What it finds: a construct that `numerla compile --target onnx` cannot express exactly in ONNX
+operators: interval controls (the graph outputs masks over discrete choices), or an atom whose
+exact evaluation needs more than float64 error-free arithmetic (a product of mode variables, or
+magnitudes so large that the error-free products could overflow).
+
+Why it matters: the mask graph must agree with the compiled function on every mode; a float
+comparison that is wrong near a threshold would let a forbidden action through.
+
+Example:
+    rule fast: when v * v > 100 allow throttle <= 0     # SSC041 with --target onnx
+
+Fix: use the C target for such files, or write the guard linearly (`v > 10` for v >= 0).
+""",
+)
+
 
 OPSET = 17
 _SPLITTER = 134217729.0  # 2^27 + 1: Veltkamp's split of a double into two 26-bit halves
@@ -138,7 +160,7 @@ class _Generator:
         self._owner: Any = None  # the rule being translated, for the position of a refusal
 
     def refuse(self, message: str, node: Any = None, rule: str | None = None) -> TargetError:
-        return TargetError([refusal("SSC041", message, node, self.path, rule)])
+        return TargetError([refusal(INEXACT_IN_ONNX.code, message, node, self.path, rule)])
 
     # -- atoms ---------------------------------------------------------------------------------
     def row(self, rid: int) -> str:

@@ -11,24 +11,11 @@ A mode variable without an update is free: it is shown as `free`.
 from __future__ import annotations
 
 import json
-import shlex
 from fractions import Fraction
 from typing import Any
 
 from numerla_dsl import dynamics_ir as D
 from numerla_dsl.verify.evaluate import encode_values, evaluate_cond, evaluate_term
-
-
-def command(path: str, mode: dict[str, Any], action: dict[str, Any], inputs: dict[str, Any]) -> str:
-    """The `numerla explain --step` call that replays a transition (reals as exact decimals or p/q)."""
-
-    def show(v: Any) -> str:
-        return str(v) if isinstance(v, (str, Fraction)) else repr(v)
-
-    parts = [f"--mode {shlex.quote(f'{k}={show(v)}')}" for k, v in mode.items()]
-    parts += [f"--action {shlex.quote(f'{k}={show(v)}')}" for k, v in action.items()]
-    parts += [f"--input {shlex.quote(f'{k}={show(v)}')}" for k, v in inputs.items()]
-    return f"numerla explain {shlex.quote(path)} --step " + " ".join(parts)
 
 
 def _pairs(pairs: list[str], what: str) -> tuple[dict[str, str], list[str]]:

@@ -7,6 +7,7 @@ step of, and what the mutation test replays in the environment.
 
 from __future__ import annotations
 
+import shlex
 from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Any
@@ -129,4 +130,17 @@ def _show(v: Fraction | str) -> str:
     return str(int(f)) if f.is_integer() else f"{f:.6g}"
 
 
-__all__ = ["Step", "Trace", "deciding_rule", "read_trace", "broken_at", "D"]
+def replay_command(path: str, mode: dict[str, Any], action: dict[str, Any], inputs: dict[str, Any]) -> str:
+    """The `numerla explain --step` call that replays a transition (reals as exact decimals or p/q);
+    `numerla_dsl.verify.step` runs it."""
+
+    def show(v: Any) -> str:
+        return str(v) if isinstance(v, (str, Fraction)) else repr(v)
+
+    parts = [f"--mode {shlex.quote(f'{k}={show(v)}')}" for k, v in mode.items()]
+    parts += [f"--action {shlex.quote(f'{k}={show(v)}')}" for k, v in action.items()]
+    parts += [f"--input {shlex.quote(f'{k}={show(v)}')}" for k, v in inputs.items()]
+    return f"numerla explain {shlex.quote(path)} --step " + " ".join(parts)
+
+
+__all__ = ["Step", "Trace", "deciding_rule", "read_trace", "broken_at", "D", "replay_command"]

@@ -61,3 +61,43 @@ def test_the_table_of_codes_in_the_docs_is_the_registry() -> None:
 
 def test_every_code_has_a_doc_for_lint_explain() -> None:
     assert [c for c, entry in CODES.items() if len(entry.doc.strip()) < 80] == []
+
+
+def _defining_modules() -> dict[str, str]:
+    """code -> the module whose top level holds its `Code` (the registry only gathers them)."""
+    import sys
+
+    import numerla_dsl.codes  # noqa: F401 - imports every module that defines a code
+
+    out: dict[str, str] = {}
+    for name, module in list(sys.modules.items()):
+        if name.startswith("numerla_dsl.") and name != "numerla_dsl.codes":
+            for value in vars(module).values():
+                if any(value is c for c in CODES.values()):
+                    assert out.setdefault(value.code, name) == name, f"{value.code} is defined twice"
+    return out
+
+
+# The front ends report their codes from many places; their docs sit beside those stages, in one
+# module each, and some stage module reports each of them.
+FRONT_END_DOCS = {
+    "numerla_dsl.lower.codes": ("numerla_dsl/lexer.py", "numerla_dsl/lower"),
+    "numerla_dsl.safety_codes": ("numerla_dsl/lower_dynamics.py",),
+}
+
+
+def test_each_code_is_documented_beside_the_check_that_reports_it() -> None:
+    root = DOC.parents[1]
+    where = _defining_modules()
+    assert sorted(where) == sorted(CODES)  # none lives in the registry itself
+    registry = (root / "numerla_dsl" / "codes.py").read_text(encoding="utf-8")
+    assert "What it finds" not in registry
+    for code, module in where.items():
+        if module in FRONT_END_DOCS:
+            stages = [p for s in FRONT_END_DOCS[module] for p in ((root / s).rglob("*.py") if (root / s).is_dir() else [root / s])]
+            assert any(f'"{code}"' in p.read_text(encoding="utf-8") for p in stages), f"no front-end stage reports {code}"
+            continue
+        # the module that holds the Code reports with it: its name is used beyond its definition
+        source = (root / (module.replace(".", "/") + ".py")).read_text(encoding="utf-8")
+        (var,) = [n for n, v in vars(__import__(module, fromlist=["_"])).items() if v is CODES[code]]
+        assert source.count(var) >= 2, f"{module} defines {code} as {var} but never reports it"

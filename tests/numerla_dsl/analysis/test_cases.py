@@ -44,12 +44,12 @@ def test_every_case_file_is_listed() -> None:
 
 
 def test_every_analysis_code_has_a_case() -> None:
-    # the rule analyses of the registry (SSC1xx, without the safety model's, which
+    # the rule analyses of the registry (not the safety proof's SSC1xx codes, which
     # tests/numerla_dsl/verify covers): a new analysis code without a case here fails
-    from numerla_dsl.codes import CODES
-    from numerla_dsl.safety_codes import ENTRIES as SAFETY
+    from numerla_dsl.codes import ANALYSES, CODES, SAFETY_PROOF
 
-    analyses = {c for c in CODES if c.startswith("SSC1")} - {e.code for e in SAFETY}
+    analyses = {c.code for c in ANALYSES}
+    assert analyses == {c for c in CODES if c.startswith("SSC1")} - {c.code for c in SAFETY_PROOF}
     assert {c for exp in EXPECTED.values() for c, _, _ in exp} == analyses
 
 
