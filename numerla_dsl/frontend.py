@@ -163,10 +163,12 @@ def check(text: str, path: str | None = None) -> tuple[ir.RulesetIR | None, list
 
 def check_safety(module, ruleset: ir.RulesetIR, text: str, path: str | None):
     """The safety model of a parsed module and its diagnostics (None, [] without safety items)."""
-    from numerla_dsl.lower_dynamics import has_safety_items, lower_safety
+    from numerla_dsl import cst
 
-    if not has_safety_items(module):
-        return None, []
+    if not any(isinstance(item, cst.SAFETY_ITEMS) for item in module.items):
+        return None, []  # (without importing the safety model's lowering and IR)
+    from numerla_dsl.lower_dynamics import lower_safety
+
     return lower_safety(module, ruleset, text, path)
 
 

@@ -30,11 +30,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from fractions import Fraction
-from typing import Callable, Mapping, Sequence
-
-import numpy as np
+from typing import TYPE_CHECKING, Callable, Mapping, Sequence
 
 from numerla_dsl.ir import Call, Expr, Linear, Monomial, Poly
+
+if TYPE_CHECKING:  # numpy is imported by the vectorised evaluation only: the front end needs none
+    import numpy as np
 
 _U = 2.0**-53
 _TINY = 2.0**-1000
@@ -288,6 +289,8 @@ def _call_code(c: Call, var: Callable[[str], str]) -> str:
 def np_value(e: Expr, col: Callable[[str], np.ndarray], n: int) -> np.ndarray:
     """The float value for n points at once (`col(name)` is a variable's column), in the order of
     `py_code`."""
+    import numpy as np
+
     if isinstance(e, Linear):
         e = term_of(e).to_poly()
     total: np.ndarray | None = None
@@ -301,6 +304,8 @@ def np_value(e: Expr, col: Callable[[str], np.ndarray], n: int) -> np.ndarray:
 
 
 def _np_call(c: Call, col: Callable[[str], np.ndarray], n: int) -> np.ndarray:
+    import numpy as np
+
     vals = [np_value(a, col, n) for a in c.args]
     if c.fn == "abs":
         return np.abs(vals[0])

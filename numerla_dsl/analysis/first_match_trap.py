@@ -12,7 +12,9 @@ products over the controls, so the intersection is empty iff one control's is: t
 predicate of `empty_predicate.empty_pred` on both sets' constraints.) A model gives the mode and an
 action i allows. Each later rule is reported once (its first trapping rule), and the instances of
 a rule family trapped by the same declaration once. Only the earlier rules that may decide and
-whose boxes meet rule j's are queried (`Pass.overlapping_live`). Limitation: only pairs of rules whose
+whose boxes meet rule j's are queried (`Pass.overlapping_live`), and a pair is sat without the
+solver when a sample point, or a random point of the two boxes, shows the trap with certainty
+(most traps: 244 of 246 on the 1000-rule `random` bench file). Limitation: only pairs of rules whose
 allowed sets do not move with the mode (and files without `forbid`) are checked, so the query is
 the overlap alone (two fixed sets that share an action need none); a set with a moving bound is
 not checked for the trap. An `unknown` or the time limit is SSC107, never a pass. Runs in the
@@ -73,17 +75,25 @@ def check_rule(p: "Pass", j: int) -> list[Diagnostic]:
     # Moving sets (not checked) and fixed sets that share an action with j's (no trap) are dropped
     # at once: each distinct set has an id, and the disjoint pairs of ids form a small table.
     earlier = np.asarray(p.overlapping_live(j), dtype=np.int64)
-    for i in earlier[table.disjoint_from(j, earlier)].tolist():
+    candidates = earlier[table.disjoint_from(j, earlier)].tolist()
+    # The reference pass (`reduce_prefix=False`) asks the solver every query.
+    sampled = _sampled_traps(p, j, candidates) if p.reduce_prefix else None
+    for i in candidates:
         ri = ir.rules[i]
-        both = AllowSet.model_construct(constraints=[*ri.allow.constraints, *rj.allow.constraints])
-        formulas = [*p.decides(i), p.when_text(j), sc.pred(empty_pred(ir, ri.allow), False),
-                    sc.pred(empty_pred(ir, rj.allow), False), sc.pred(empty_pred(ir, both)), sc.allows(ri.allow)]
-        out = p.session.query(formulas, check="SSC110", what=f"whether rule `{ri.name}` drops rule `{rj.name}`'s restriction",
-                              rule=rj.name, span=rj.span, want_model=True)
-        if out.status != "sat":
-            if out.status == "unknown":
-                return []  # recorded as inconclusive (SSC107)
-            continue
+        # A point where rule i certainly decides and rule j certainly holds is a model of the query
+        # below (the sets are fixed and disjoint): it is sat, with a replayed witness, no solver.
+        cex = _sampled_witness(p, i, j, sampled.get(i)) if sampled is not None else None
+        replayed = cex is not None
+        if cex is None:
+            both = AllowSet.model_construct(constraints=[*ri.allow.constraints, *rj.allow.constraints])
+            formulas = [*p.decides(i), p.when_text(j), sc.pred(empty_pred(ir, ri.allow), False),
+                        sc.pred(empty_pred(ir, rj.allow), False), sc.pred(empty_pred(ir, both)), sc.allows(ri.allow)]
+            out = p.session.query(formulas, check="SSC110", what=f"whether rule `{ri.name}` drops rule `{rj.name}`'s restriction",
+                                  rule=rj.name, span=rj.span, want_model=True)
+            if out.status != "sat":
+                if out.status == "unknown":
+                    return []  # recorded as inconclusive (SSC107)
+                continue
         key = (rj.span.line if rj.span else j, ri.span.line if ri.span else i)
         if key in p.traps:  # another instance of the same family, trapped by the same declaration
             first, names = p.traps[key]
@@ -93,8 +103,9 @@ def check_rule(p: "Pass", j: int) -> list[Diagnostic]:
             first.notes[:] = [x for x in first.notes if not x.startswith("so are ")] + [note]
             return []
         controls = [c.name for c in ir.controls]
-        cex = counterexample(sc.mode_of(out.model), sc.action_of(out.model, controls))
-        replayed = _replays(p, i, j, cex)
+        if cex is None:
+            cex = counterexample(sc.mode_of(out.model), sc.action_of(out.model, controls))
+            replayed = _replays(p, i, j, cex)
         for margin in MARGINS if not replayed else ():  # an interior witness, whose floats show it
             strong = [*p.decides_region(i, margin), p.when_text(j, True, margin), *formulas[2:]]
             again = p.session.query(strong, check="SSC110", what=f"an interior witness for rule `{rj.name}`",
@@ -116,6 +127,45 @@ def check_rule(p: "Pass", j: int) -> list[Diagnostic]:
         p.traps[key] = (d, [])
         return [d]
     return []
+
+
+def _sampled_traps(p: "Pass", j: int, candidates: list[int]) -> dict[int, int]:
+    """Candidate i -> a sample point where rule i certainly decides and rule j certainly holds."""
+    s = p.sample
+    if s is None or not candidates:
+        return {}
+    rows = np.flatnonzero(np.isin(s.decider, candidates))
+    if not rows.size:
+        return {}
+    rows = rows[s.certainly_holds(p.ir.rules[j].when, rows, p.members, p.atoms)]
+    out: dict[int, int] = {}
+    for m in rows.tolist():
+        out.setdefault(int(s.decider[m]), m)
+    return out
+
+
+def _sampled_witness(p: "Pass", i: int, j: int, m: int | None):
+    """A counterexample at sample point m, or else at a random point of the two rules' boxes where
+    rule i certainly decides and rule j certainly holds (`Pass.search`), with an action rule i
+    allows (its fixed set), if its replay shows the trap; else None (the solver is asked)."""
+    if m is not None:
+        point = p.sample.point(m, p.members)
+    else:
+        point = p.search(i, [p.ir.rules[j].when], p.boxes[i].intersect(p.boxes[j]))
+        if point is None:
+            return None
+    action = {}
+    for c in p.ir.controls:
+        allowed = p.trap_sets.sets[i].get(c.name)
+        if allowed is None:
+            return None
+        if isinstance(allowed, tuple):  # an interval control: (lo, hi, (lo_open, hi_open))
+            lo, hi, (lo_open, hi_open) = allowed
+            action[c.name] = lo if not lo_open else hi if not hi_open else (lo + hi) / 2
+        else:
+            action[c.name] = c.choices[int(np.flatnonzero(allowed)[0])]
+    cex = counterexample(point, action)
+    return cex if _replays(p, i, j, cex) else None
 
 
 def _replays(p: "Pass", i: int, j: int, cex) -> bool:

@@ -71,7 +71,7 @@ class Pass:
     # covered_by[j]: the first later live rule whose guard implies rule j's (`implication`), or the
     # rule count: from that rule on, `not when_j` adds nothing to a prefix (the later one's implies it)
     covered_by: np.ndarray | None = None
-    reduce_prefix: bool = True  # False: every earlier live rule stays in the prefixes (the reference)
+    reduce_prefix: bool = True  # False: every earlier live rule stays in the prefixes, every trap is a query (the reference)
     _literals: dict[int, z3.BoolRef] = field(default_factory=dict)
     _conjunctions: dict[int, object] = field(default_factory=dict)
     _overlap: np.ndarray | None = None  # [i, j]: the boxes of rules i and j meet
@@ -123,15 +123,41 @@ class Pass:
         if not candidates:
             return None
         idx = np.asarray([j for j in candidates if self.exact[j]], dtype=np.int64)
-        if not idx.size:
-            return None
-        ok = np.all(self._lo[idx] <= self._lo[i], axis=1) & np.all(self._hi[idx] >= self._hi[i], axis=1)
-        if self._enum is not None and self._enum.shape[1]:
-            ok &= np.all((self._enum[i] & ~self._enum[idx]) == 0, axis=1)
-        for j in idx[ok]:
+        for j in idx[self._hull_contains(idx, i)]:
             if self.boxes[i].within(self.boxes[int(j)]):
                 return int(j)
         return None
+
+    def implied(self, i: int, candidates: list[int]) -> int | None:
+        """The first candidate whose guard rule i's guard implies (`implication`, exact and
+        syntactic): it holds wherever rule i does (a rule repeated further down, or narrowed). Only
+        candidates whose float hull contains rule i's are tried (a prefilter: it can miss one)."""
+        from numerla_dsl.analysis.implication import implies, implies_conj
+
+        idx = np.asarray(candidates, dtype=np.int64)
+        mine = self._conjunction(i)
+        for j in idx[self._hull_contains(idx, i)].tolist():
+            theirs = self._conjunction(j)
+            if (implies_conj(mine, theirs) if mine is not None and theirs is not None
+                    else implies(self.ir.rules[i].when, self.ir.rules[j].when)):
+                return j
+        return None
+
+    def _hull_within(self, idx: np.ndarray, i: int) -> np.ndarray:
+        """(len(idx),) bool: the float hull of rule idx[k]'s box lies inside rule i's."""
+        ok = np.all(self._lo[idx] >= self._lo[i], axis=1) & np.all(self._hi[idx] <= self._hi[i], axis=1)
+        if self._enum.shape[1]:
+            ok &= np.all((self._enum[idx] & ~self._enum[i]) == 0, axis=1)
+        return ok
+
+    def _hull_contains(self, idx: np.ndarray, i: int) -> np.ndarray:
+        """(len(idx),) bool: the float hull of rule idx[k]'s box contains rule i's."""
+        if not idx.size:
+            return np.zeros(0, bool)
+        ok = np.all(self._lo[idx] <= self._lo[i], axis=1) & np.all(self._hi[idx] >= self._hi[i], axis=1)
+        if self._enum is not None and self._enum.shape[1]:
+            ok &= np.all((self._enum[i] & ~self._enum[idx]) == 0, axis=1)
+        return ok
 
     def prefix(self, i: int) -> list[int]:
         """The earlier rules that may decide, whose boxes meet rule i's, and whose guard implies no
@@ -178,9 +204,7 @@ class Pass:
         # If when_j implies when_i, propagating j's tighter atoms gives a box inside rule i's: a
         # float test on the outward-rounded hulls (rounding is monotone) keeps only those j.
         idx = np.asarray(candidates, dtype=np.int64)
-        ok = np.all(self._lo[idx] >= self._lo[i], axis=1) & np.all(self._hi[idx] <= self._hi[i], axis=1)
-        if self._enum.shape[1]:
-            ok &= np.all((self._enum[idx] & ~self._enum[i]) == 0, axis=1)
+        ok = self._hull_within(idx, i)
         mine = self._conjunction(i)
         for j in idx[ok].tolist():
             if self.exact[i] and self.boxes[j].within(self.boxes[i]):
@@ -466,8 +490,9 @@ def new_pass(ir: RulesetIR, ruleset: object, timeout: float, reduce_prefix: bool
 def run(ir: RulesetIR, timeout: float, reduce_prefix: bool = True) -> list[Diagnostic]:
     """Every analysis of one ruleset, in one pass. Never raises on a well-formed IR.
 
-    `reduce_prefix=False` keeps every earlier live rule in the prefixes (no `implication`): the
-    straightforward pass, the reference the differential tests compare the verdicts with."""
+    `reduce_prefix=False` keeps every earlier live rule in the prefixes (no `implication`) and
+    asks the solver every SSC110 query (no sampled witnesses): the straightforward pass, the
+    reference the differential tests compare the verdicts with."""
     from numerla_dsl.analysis import (
         coverage_gap,
         empty_set,

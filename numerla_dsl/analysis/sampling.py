@@ -44,6 +44,12 @@ class Sample:
     E: np.ndarray  # (M, n_enums) int member index
     decider: np.ndarray  # (M,) rule index certainly deciding, -2 certainly no rule holds, -1 unsure
 
+    def certainly_holds(self, pred: Pred, rows: np.ndarray, members: dict[str, list[str]],
+                        atoms: dict | None = None) -> np.ndarray:
+        """(len(rows),) bool: `pred` certainly holds at those sample points (exact there)."""
+        v, c = _Evaluator(self.reals, self.enums, self.X[rows], self.E[rows], members, atoms).eval(pred)
+        return v if c is None else v & c
+
     def point(self, m: int, members: dict[str, list[str]]) -> dict[str, Fraction | str]:
         out: dict[str, Fraction | str] = {n: Fraction(float(self.X[m, k])) for k, n in enumerate(self.reals)}
         for k, n in enumerate(self.enums):

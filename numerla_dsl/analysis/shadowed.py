@@ -7,7 +7,9 @@ set of earlier rules that together catch rule i. Only earlier rules whose boxes 
 in the query (the others cannot hold where rule i does). Prefilters: rule i deciding at a sample
 point or at a random point of its box (`Pass.probe`) disproves shadowing without the solver; an
 earlier rule whose guard is exactly its box (one-variable bounds and enumeration tests) and whose box
-contains rule i's proves it, and that one rule is a minimal catching set (rule i is not vacuous).
+contains rule i's proves it, and so does an earlier rule whose guard rule i's implies
+(`implication`, syntactic and exact: a rule repeated further down); that one rule is a minimal
+catching set (rule i is not vacuous).
 Called only for a rule that is not vacuous.
 """
 
@@ -56,6 +58,10 @@ def check(p: "Pass", i: int) -> list[Diagnostic] | None:
         return None
     j = p.container(i, prefix)
     if j is not None:  # one earlier rule holds on all of rule i's box: it alone catches rule i
+        p.session.stats.decided_by_bounds += 1
+        return _report(p, i, [j])
+    j = p.implied(i, prefix)
+    if j is not None:  # rule i's guard implies an earlier rule's (`implication`): that one catches it
         p.session.stats.decided_by_bounds += 1
         return _report(p, i, [j])
     if p.probe(i) == "decides":  # it decides at a random point of its box
