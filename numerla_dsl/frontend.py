@@ -136,6 +136,7 @@ def _position(data: bytes, offset: int) -> tuple[int, int]:
 
 def check(text: str, path: str | None = None) -> tuple[ir.RulesetIR | None, list[Diagnostic]]:
     """Parse and check `text`; the IR when there are no errors (warnings allowed). Never raises."""
+    from numerla_dsl.gc_pause import paused
     from numerla_dsl.lower import lower_module
     from numerla_dsl.parser import parse_module
 
@@ -147,8 +148,9 @@ def check(text: str, path: str | None = None) -> tuple[ir.RulesetIR | None, list
             line = text.count("\n", 0, offset) + 1
             col = offset - (text.rfind("\n", 0, offset) + 1) + 1
             return None, [_read_error(path or "<text>", "binary input: it contains a NUL character", line, col)]
-        parsed = parse_module(text, path)
-        result, diags = lower_module(parsed.module, text, path, parsed.broken_names, parsed.broken_items)
+        with paused():  # (see gc_pause: full collections made the front end superlinear)
+            parsed = parse_module(text, path)
+            result, diags = lower_module(parsed.module, text, path, parsed.broken_names, parsed.broken_items)
         diags = parsed.diagnostics + diags
         if result is not None:  # the safety model (dynamics, init, hazard): checked, not kept here
             diags += check_safety(parsed.module, result, text, path)[1]

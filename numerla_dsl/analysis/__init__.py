@@ -24,7 +24,6 @@ analyses (`numerla_dsl.lint.standard_analyses`); this package knows nothing of l
 
 from __future__ import annotations
 
-import gc
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
@@ -38,18 +37,11 @@ def run_all(ir: "RulesetIR", options: object = None) -> list["Diagnostic"]:
 
     timeout = getattr(options, "timeout", None)
     timeout = 10.0 if timeout is None else max(0.0, float(timeout))
-    # The pass allocates hundreds of thousands of short-lived objects (Fractions, IR nodes, numpy
-    # arrays) next to a large live IR; the cyclic collector rescanning that IR cost ~12% of a
-    # 1000-rule analysis. Reference counting frees almost all of it; the collector runs after.
-    was_enabled = gc.isenabled()
-    gc.disable()
     from numerla_dsl.analysis import float_ranges
+    from numerla_dsl.gc_pause import paused
 
-    try:
+    with paused():  # (see gc_pause: the collector rescanning the live IR cost ~12 % of a 1000-rule pass)
         return sorted(ordered_pass.run(ir, timeout) + float_ranges.check(ir), key=_sort_key)
-    finally:
-        if was_enabled:
-            gc.enable()
 
 
 def _sort_key(d: "Diagnostic") -> tuple:
