@@ -1,7 +1,7 @@
 """Seeded random rule files, for the tests and the benchmarks alike (one generator, one place).
 
-Each function gives the text of a valid rule file over the crosswalk's mode space, the same text
-for the same arguments on every machine (`random.Random(seed)`):
+Each function gives the text of a valid rule file, the same text for the same arguments on every
+machine (`random.Random(seed)`). Over the crosswalk's mode space:
 
 * `generate(n_rules, seed)`: a table of small cells, like a large hand-written or SSCA-synthesised
   file, with a few deliberate problems (shadowed, vacuous, partly empty sets) for the analyses;
@@ -9,13 +9,24 @@ for the same arguments on every machine (`random.Random(seed)`):
 * `crosswalk_like(n_rules, seed)`: speed bands and light conditions with moving bounds, the
   workload of the compiled function's benchmark.
 
-The property-based tests draw their files from hypothesis strategies instead (tests/strategies.py),
-which shrink a failure to a small example; these are for sizes hypothesis does not reach.
+In the other shapes users write (the lint benchmark's, `runtime.applications.bench.lint_shapes`):
+
+* `slabs(n)`: nested half-spaces over five variables, every earlier rule's box meeting every later one's;
+* `family(n)`: one rule family `band[k in 0..n-1]` (speed bands with a stopping-distance comparison);
+* `enums(n, seed)`: four enumerations (20, 8, 6 and 10 members) and one real in every guard;
+* `repeated(text, n)`: a file's rules repeated (renamed) until there are at least n;
+* `banded(n_rules)`: with a safety model: a car on a line approaching a wall, one rule per speed
+  band, proved by a linear inductive invariant (`numerla verify`'s benchmark).
+
+The property-based tests draw their files from the hypothesis strategies in `tests/strategies/`
+instead, which shrink a failure to a small example; these are for sizes hypothesis does not reach,
+and for the benchmarks, which must not depend on hypothesis.
 """
 
 from __future__ import annotations
 
 import random
+import re
 
 REAL_VARS = ("d_car", "v_car", "d_ped", "v_ped")
 RANGES = {"d_car": (0, 120), "v_car": (0, 20), "d_ped": (-1, 20), "v_ped": (-1, 3)}
@@ -146,4 +157,108 @@ def crosswalk_like(n_rules: int, seed: int = 0) -> str:
             allow = f"throttle >= -0.5, target_speed <= {rng.randrange(2, 15)}"
         lines += [f"rule r{k}:", f"  when {when}", f"  allow {allow}", ""]
     lines += ["otherwise allow throttle <= 0.25", "fallback throttle = -1.0, target_speed = 0"]
+    return "\n".join(lines) + "\n"
+
+
+def slabs(n: int, seed: int = 0) -> str:
+    """Nested half-spaces `1*x0 + 2*x1 + 3*x2 + 1*x3 + 2*x4 < c_i`, c_i rising (speed bands, and what
+    rule families generate): every earlier rule's box meets every later one's. `seed` is unused."""
+    lines = [f"ruleset slabs_{n}", "", "mode {", *(f"  x{k} : real [0, 10]" for k in range(5)), "}", "",
+             "action a : {0, 1, 2}", ""]
+    top = 90.0  # the largest value of 1*x0 + 2*x1 + 3*x2 + 1*x3 + 2*x4 on the box
+    for i in range(n):
+        c = (i + 1) * top / (n + 1)
+        lines += [f"rule r{i}:", f"  when 1*x0 + 2*x1 + 3*x2 + 1*x3 + 2*x4 < {c:.6f}", f"  allow a <= {i % 3}", ""]
+    lines += ["otherwise allow a == 0", "", "fallback a = 0", ""]
+    return "\n".join(lines)
+
+
+def family(n: int, seed: int = 0) -> str:
+    """One `rule band[k in 0..n-1]` declaration, expanded by the front end to n speed bands with a
+    stopping-distance comparison over two variables. `seed` is unused."""
+    return "\n".join([
+        f"ruleset family_{n}",
+        "",
+        "mode {",
+        f"  v : real [0, {n}]",
+        f"  room : real [0, {n * n // 8 + n}]",  # above every band's threshold: no band is vacuous
+        "  light : {red, yellow, green}",
+        "}",
+        "",
+        "action throttle : {-1.0, -0.5, 0.0, 0.5, 1.0}",
+        "",
+        f"rule band[k in 0..{n - 1}] \"one 1 m/s speed band: stoppable\":",
+        "  when k <= v < k + 1 and room >= (0.25 + 0.125 * k) * v - 0.0625 * k * (k + 1) and light != red",
+        "  allow throttle >= -0.5",
+        "",
+        "otherwise allow throttle == -1.0",
+        "",
+        "fallback throttle = -1.0",
+        "",
+        "require brake_on_red: light == red => throttle <= 0",
+        "",
+    ])
+
+
+ENUMS = {"zone": 20, "lane": 8, "weather": 6, "kind": 10}
+
+
+def enums(n: int, seed: int = 0) -> str:
+    """Four enumerations (20, 8, 6 and 10 members) and one real in every guard."""
+    rng = random.Random(seed)
+    lines = [f"ruleset enums_{n}", "", "mode {"]
+    lines += [f"  {e} : {{{', '.join(f'{e[0]}{m}' for m in range(size))}}}" for e, size in ENUMS.items()]
+    lines += ["  speed : real [0, 40]", "}", "", "action throttle : {-1.0, 0.0, 1.0}",
+              "action steer : {left, keep, right}", ""]
+    for i in range(n):
+        conj = []
+        for e, size in ENUMS.items():
+            r = rng.random()
+            if r < 0.45:
+                conj.append(f"{e} == {e[0]}{rng.randrange(size)}")
+            elif r < 0.75:
+                ms = rng.sample(range(size), rng.randint(2, 3))
+                conj.append(f"{e} in {{{', '.join(f'{e[0]}{m}' for m in ms)}}}")
+            elif r < 0.9:
+                conj.append(f"{e} != {e[0]}{rng.randrange(size)}")
+        a = rng.uniform(0, 35)
+        conj.append(f"{a:.2f} <= speed < {a + rng.uniform(1, 5):.2f}")
+        allow = rng.choice(["*", "throttle <= 0.0", "steer != left", "throttle in {-1.0, 0.0}, steer == keep"])
+        lines += [f"rule r{i}:", f"  when {' and '.join(conj)}", f"  allow {allow}", ""]
+    lines += ["otherwise allow throttle == -1.0", "", "fallback throttle = -1.0, steer = keep", ""]
+    return "\n".join(lines)
+
+
+def repeated(text: str, n: int) -> str:
+    """`text` (a rule file ending in `otherwise`) with its rule declarations repeated until there are
+    at least `n` rules: copy c renames `NAME` to `NAME_cC` (every later copy is shadowed by the first)."""
+    from numerla_dsl.frontend import check
+
+    head, _, rest = text.partition("\nrule ")
+    body, _, tail = ("rule " + rest).rpartition("\notherwise ")
+    ir, _ = check(text)
+    per_copy = len(ir.rules) if ir is not None and ir.rules else 1
+    copies = max(1, -(-n // per_copy))
+    out = [head, ""]
+    for c in range(copies):
+        out.append(body if c == 0 else re.sub(r"^rule (\w+)", rf"rule \1_c{c}", body, flags=re.M))
+    out.append("\notherwise " + tail)
+    return "\n".join(out)
+
+
+def banded(n_rules: int = 100) -> str:
+    """A car on a line approaching a wall at x = 200: rule k covers the speed band [k/20, (k+1)/20)
+    (up to 5 m/s) and allows anything while x + 12 v <= 150; elsewhere it brakes. Linear dynamics and
+    the linear inductive invariant x + 12 v <= 162, v <= 5.2."""
+    lines = ["ruleset bands_generated", "mode {", "  x : real [0, 200]", "  v : real [0, 20]", "}",
+             "action a : {1, 0, -1}"]
+    width = 5 / n_rules
+    for k in range(n_rules):
+        lo, hi = k * width, (k + 1) * width
+        lines.append(f"rule band_{k}: when {lo:.4f} <= v < {hi:.4f} and x + 12 * v <= 150 allow *")
+    lines += ["otherwise allow a == -1", "fallback a = -1",
+              "dynamics {", "  dt = 0.1", "  vn = v + dt * a", "  vc = if vn < 0 then 0 else if vn > 20 then 20 else vn",
+              "  v' = vc", "  x' = x + dt * vc", "}",
+              "init x == 0 and v == 0", "hazard x >= 200",
+              "invariant line: x + 12 * v <= 162 and v <= 5.2"]
     return "\n".join(lines) + "\n"

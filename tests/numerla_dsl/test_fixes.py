@@ -15,7 +15,7 @@ from numerla_dsl.compiled import Ruleset
 from numerla_dsl.fixes import apply, fixes_for
 from numerla_dsl.frontend import parse
 from numerla_dsl.lint import LintOptions, apply_safe_fixes, lint_text_result
-from tests.numerla_dsl.random_rulesets import mode, ruleset_text
+from tests.strategies import ruleset_text, text_mode
 
 GAP_AND_VACUOUS = """ruleset g
 mode {
@@ -78,7 +78,7 @@ def test_did_you_mean_is_a_suggestion_never_applied_by_fix() -> None:
 
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
-@given(text=ruleset_text(), modes=st.lists(mode(), min_size=20, max_size=20))
+@given(text=ruleset_text(), modes=st.lists(text_mode(), min_size=20, max_size=20))
 def test_safe_fixes_never_change_a_decision(text: str, modes: list[dict]) -> None:
     before = lint_text_result(text, "r.ssc")
     fixed, applied = apply_safe_fixes(before, LintOptions())

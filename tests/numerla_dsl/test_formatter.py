@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from numerla_dsl.compiled import Ruleset
 from numerla_dsl.formatter import FormatError, format_text
 from numerla_dsl.frontend import parse_ir
-from tests.numerla_dsl.random_rulesets import mode, ruleset_text
+from tests.strategies import ruleset_text, text_mode
 
 ROOT = Path(__file__).resolve().parents[2]
 RULE_FILES = sorted((ROOT / "rules").rglob("*.ssc"))
@@ -76,7 +76,7 @@ def _same_decision(a, b) -> bool:
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(text=ruleset_text(), modes=st.lists(mode(), min_size=5, max_size=5))
+@given(text=ruleset_text(), modes=st.lists(text_mode(), min_size=5, max_size=5))
 def test_fmt_preserves_meaning_and_is_idempotent(text: str, modes: list[dict]) -> None:
     formatted = format_text(text)
     assert format_text(formatted) == formatted

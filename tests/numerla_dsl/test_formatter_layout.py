@@ -6,7 +6,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from numerla_dsl.formatter import format_text
-from tests.numerla_dsl.random_rulesets import ruleset_text
+from tests.strategies import ruleset_text
 
 HEAD = "ruleset w\nmode {\n  d_car : real [0, 120]\n  v_car : real [0, 20]\n  light : {red, green}\n}\naction throttle : {1, 0, -1}\n\n"
 

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from numerla_dsl.formatter import FormatError, format_text
 from numerla_dsl.lint import LintOptions, lint_text_result
 from numerla_dsl.render import render_github, render_json, render_sarif, render_text
-from tests.numerla_dsl.random_rulesets import ruleset_text
+from tests.strategies import ruleset_text
 
 EXAMPLE = (Path(__file__).resolve().parents[2] / "rules" / "example.ssc").read_text()
 FRAGMENTS = [

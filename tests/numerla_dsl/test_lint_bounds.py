@@ -109,7 +109,7 @@ def test_oversized_files_and_stdin_are_refused(tmp_path: Path) -> None:
 def _slabs_ir(n: int) -> I.RulesetIR:
     """n nested half-spaces over five variables, built from a two-rule file's IR (the front end of
     10,000 rules is not what this test measures)."""
-    from runtime.applications.bench.lint_shapes import slabs
+    from numerla_dsl.random_rules import slabs
 
     ir, diags = check(slabs(2), "slabs.ssc")
     assert ir is not None, diags

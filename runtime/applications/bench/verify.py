@@ -5,7 +5,7 @@
   file carries no safety model yet, the crosswalk fixture with its model
   (`tests/numerla_dsl/verify/crosswalk_v1.ssc`) is measured and named in the result.
 * SSC109 alone on a generated 100-rule file with linear dynamics (a car on a line, speed bands; see
-  `generate`), best of 3, next to lint of that file in the same run.
+  `numerla_dsl.random_rules.banded`), best of 3, next to lint of that file in the same run.
 * A deep counterexample: the crosswalk mutant `coast_7_short` (`runtime.applications.mutation`) collides 15-60
   decisions into an episode. Falsification's time to a confirmed counterexample from `init`, next to
   bounded model checking from `init` to depth 5 (quick: 4) in the same run, which is still clean
@@ -17,27 +17,10 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+from numerla_dsl.random_rules import banded
 from runtime.applications.bench import BenchResult
 
 ROOT = Path(__file__).resolve().parents[3]
-
-
-def generate(n_rules: int = 100) -> str:
-    """A car on a line approaching a wall at x = 200: rule k covers the speed band [k/20, (k+1)/20)
-    (up to 5 m/s) and allows anything while x + 12 v <= 150; elsewhere it brakes. Linear dynamics and
-    the linear inductive invariant x + 12 v <= 162, v <= 5.2."""
-    lines = ["ruleset bands_generated", "mode {", "  x : real [0, 200]", "  v : real [0, 20]", "}",
-             "action a : {1, 0, -1}"]
-    width = 5 / n_rules
-    for k in range(n_rules):
-        lo, hi = k * width, (k + 1) * width
-        lines.append(f"rule band_{k}: when {lo:.4f} <= v < {hi:.4f} and x + 12 * v <= 150 allow *")
-    lines += ["otherwise allow a == -1", "fallback a = -1",
-              "dynamics {", "  dt = 0.1", "  vn = v + dt * a", "  vc = if vn < 0 then 0 else if vn > 20 then 20 else vn",
-              "  v' = vc", "  x' = x + dt * vc", "}",
-              "init x == 0 and v == 0", "hazard x >= 200",
-              "invariant line: x + 12 * v <= 162 and v <= 5.2"]
-    return "\n".join(lines) + "\n"
 
 
 def _best(fn, repeat: int = 3) -> tuple[float, object]:
@@ -76,7 +59,7 @@ def run(quick: bool) -> list[BenchResult]:
     out = [BenchResult("verify", f"verify {shown}: {result.verdict} ({result.method})", t_verify, "s", t_lint, None,
                        f"lint {shown}", "<= 10 s")]
 
-    bands = generate(100)
+    bands = banded(100)
     ruleset, model, _ = check_with_safety(bands, "bands.ssc")
 
     def ssc109():

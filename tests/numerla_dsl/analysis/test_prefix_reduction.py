@@ -17,59 +17,15 @@ from fractions import Fraction
 
 import z3
 from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
 
 from numerla_dsl.analysis import ordered_pass, sampling
 from numerla_dsl.interpreter import holds
 from numerla_dsl.analysis.implication import Conjunction, implies, implies_conj
 from numerla_dsl.analysis.smt import SymbolicCompiler
 from numerla_dsl.frontend import check
+from tests.strategies import NESTED_HEAD, nested_files, nested_guards
 
 SETTINGS = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-
-HEAD = """ruleset nested
-mode {
-  x : real [0, 10]
-  y : real [0, 10]
-  c : {a, b, d}
-}
-action u : {0, 1, 2}
-"""
-DIRECTIONS = ["x", "y", "x + 2 * y", "2 * x + 4 * y", "x - y", "-x"]
-OPS = ["<", "<=", ">", ">="]
-
-
-@st.composite
-def atoms(draw) -> str:
-    if draw(st.integers(0, 4)) == 0:
-        return draw(st.sampled_from(["c == a", "c != d", "c in {a, b}", "c in {b, d}", "c == b"]))
-    k = draw(st.integers(-4, 30))
-    return f"{draw(st.sampled_from(DIRECTIONS))} {draw(st.sampled_from(OPS))} {k / 2}"
-
-
-@st.composite
-def guards(draw) -> str:
-    conj = " and ".join(draw(st.lists(atoms(), min_size=1, max_size=3)))
-    if draw(st.integers(0, 5)) == 0:
-        return f"({conj}) or {draw(atoms())}"
-    return conj
-
-
-@st.composite
-def nested_files(draw) -> str:
-    lines = [HEAD]
-    if draw(st.booleans()):
-        lines.append(f"assume {draw(atoms())}")
-    for i in range(draw(st.integers(2, 12))):
-        allow = draw(st.sampled_from(["*", "u <= 1", "u == 0", "u in {1, 2}"]))
-        lines.append(f"rule r{i}: when {draw(guards())} allow {allow}")
-    if draw(st.booleans()):
-        lines.append("otherwise allow u == 0")
-    lines.append("fallback u = 0")
-    if draw(st.booleans()):
-        lines.append(f"require q: {draw(atoms())} => u <= 1")
-    return "\n".join(lines) + "\n"
-
 
 def _ir(text: str):
     ir, diags = check(text, "nested.ssc")
@@ -90,9 +46,9 @@ def _grid(ir) -> list[dict]:
 
 
 @SETTINGS
-@given(a=guards(), b=guards())
+@given(a=nested_guards(), b=nested_guards())
 def test_implies_is_sound(a: str, b: str) -> None:
-    ir = _ir(HEAD + f"rule p: when {a} allow *\nrule q: when {b} allow *\notherwise allow *\nfallback u = 0\n")
+    ir = _ir(NESTED_HEAD + f"rule p: when {a} allow *\nrule q: when {b} allow *\notherwise allow *\nfallback u = 0\n")
     pa, pb = ir.rules[0].when, ir.rules[1].when
     ca, cb = Conjunction.of(pa), Conjunction.of(pb)
     claims = [implies(pa, pb)] + ([implies_conj(ca, cb)] if ca is not None and cb is not None else [])
@@ -103,7 +59,7 @@ def test_implies_is_sound(a: str, b: str) -> None:
 
 
 def test_implies_on_slabs_and_members() -> None:
-    ir = _ir(HEAD + "rule p: when x + 2 * y < 3 and c == a allow *\nrule q: when 2 * x + 4 * y <= 6 and c in {a, b} allow *\n"
+    ir = _ir(NESTED_HEAD + "rule p: when x + 2 * y < 3 and c == a allow *\nrule q: when 2 * x + 4 * y <= 6 and c in {a, b} allow *\n"
              "rule s: when x + 2 * y <= 3 allow *\notherwise allow *\nfallback u = 0\n")
     p, q, s = (r.when for r in ir.rules)
     assert implies(p, q) and implies_conj(Conjunction.of(p), Conjunction.of(q))
@@ -159,7 +115,7 @@ def test_reduced_pass_gives_the_verdicts_of_the_straightforward_one(text: str) -
 def test_slabs_keep_one_rule_per_prefix() -> None:
     """On nested half-spaces every prefix shrinks to the rule just above (that is what makes the
     pass linear), and the file stays clean."""
-    from runtime.applications.bench.lint_shapes import slabs
+    from numerla_dsl.random_rules import slabs
 
     ir = _ir(slabs(60))
     p = ordered_pass.new_pass(ir, None, 30.0)

@@ -207,7 +207,7 @@ def test_explain_step_replays_the_ssc109_counterexample() -> None:
 
 
 def test_the_bench_file_of_100_rules_is_proved_by_its_linear_invariant() -> None:
-    from runtime.applications.bench.verify import generate
+    from numerla_dsl.random_rules import banded
 
-    ruleset, model, result = run(generate(100))
+    ruleset, model, result = run(banded(100))
     assert len(ruleset.rules) == 100 and (result.verdict, result.method) == ("proved", "invariant")

@@ -1,4 +1,4 @@
-"""Modes for the random rule files of tests/strategies.py, and the comparison of two decisions.
+"""Modes for the random rule files of `tests.strategies.rulesets`, and the comparison of two decisions.
 
 `modes(gen)` draws modes for a generated file, biased to the places where bugs live: exactly on
 guard thresholds and range ends (and one ulp either side), near the zero set of multi-variable
@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 from numerla_dsl import ir as I
 
 if TYPE_CHECKING:
-    from tests.strategies import GeneratedRuleset
+    from tests.strategies.rulesets import GeneratedRuleset
 
 # ----------------------------------------------------------------------------------------------
 # Modes

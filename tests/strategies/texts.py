@@ -1,5 +1,13 @@
-"""Hypothesis strategies for rule files: random valid rulesets (with random spacing, redundant
-parentheses and comments) and random modes for them. Shared by the fmt and fuzz tests."""
+"""Random rule files as text only, in the layouts people type (see `tests.strategies`).
+
+`ruleset_text()` draws a valid file over one fixed mode space (HEADER): random spacing and line
+breaks, redundant parentheses, comments between `when` and `allow`, numbers written as `1e-1` or
+`-0.25`, division by constants, chains, `=>`, lets, assumptions and requirements; `text_mode()`
+draws modes for HEADER's space, with boundary and out-of-space values. `nested_files()` draws files
+of heavily overlapping rules (half-planes over two variables in six directions, enumerations,
+disjunctions) over another fixed space (NESTED_HEAD), the shape where the analyses' prefix
+reduction has to agree with checking each rule on its own.
+"""
 
 from __future__ import annotations
 
@@ -115,7 +123,7 @@ def _ruleset_text(draw) -> str:
 
 
 @st.composite
-def mode(draw) -> dict:
+def text_mode(draw) -> dict:
     """A mode for HEADER's mode space, with boundary values and, sometimes, out-of-space ones."""
     def real(lo: float, hi: float) -> st.SearchStrategy[float]:
         return st.one_of(
@@ -129,3 +137,49 @@ def mode(draw) -> dict:
         "y": draw(real(0, 5)),
         "light": draw(st.sampled_from(MEMBERS + (["blue"] if draw(st.integers(0, 19)) == 0 else []))),
     }
+
+
+# -- files of nested, heavily overlapping rules (the analyses' prefix reduction) ------------------
+
+NESTED_HEAD = """ruleset nested
+mode {
+  x : real [0, 10]
+  y : real [0, 10]
+  c : {a, b, d}
+}
+action u : {0, 1, 2}
+"""
+NESTED_DIRECTIONS = ["x", "y", "x + 2 * y", "2 * x + 4 * y", "x - y", "-x"]
+NESTED_OPS = ["<", "<=", ">", ">="]
+
+
+@st.composite
+def nested_atoms(draw) -> str:
+    if draw(st.integers(0, 4)) == 0:
+        return draw(st.sampled_from(["c == a", "c != d", "c in {a, b}", "c in {b, d}", "c == b"]))
+    k = draw(st.integers(-4, 30))
+    return f"{draw(st.sampled_from(NESTED_DIRECTIONS))} {draw(st.sampled_from(NESTED_OPS))} {k / 2}"
+
+
+@st.composite
+def nested_guards(draw) -> str:
+    conj = " and ".join(draw(st.lists(nested_atoms(), min_size=1, max_size=3)))
+    if draw(st.integers(0, 5)) == 0:
+        return f"({conj}) or {draw(nested_atoms())}"
+    return conj
+
+
+@st.composite
+def nested_files(draw) -> str:
+    lines = [NESTED_HEAD]
+    if draw(st.booleans()):
+        lines.append(f"assume {draw(nested_atoms())}")
+    for i in range(draw(st.integers(2, 12))):
+        allow = draw(st.sampled_from(["*", "u <= 1", "u == 0", "u in {1, 2}"]))
+        lines.append(f"rule r{i}: when {draw(nested_guards())} allow {allow}")
+    if draw(st.booleans()):
+        lines.append("otherwise allow u == 0")
+    lines.append("fallback u = 0")
+    if draw(st.booleans()):
+        lines.append(f"require q: {draw(nested_atoms())} => u <= 1")
+    return "\n".join(lines) + "\n"

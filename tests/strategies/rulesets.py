@@ -1,9 +1,9 @@
-"""Hypothesis strategies for random rule files, shared by the compiled-function and Z3 tests.
+"""Random rule files as IR and text: the differential tests' generator (see `tests.strategies`).
 
 `rulesets()` draws a random rule file as BOTH its IR (built directly, the way the front end
 lowers it: lets inlined, comparisons as `expr OP 0`, `!=`/`not in` as complements, `=>` as
 `Or(Not(a), b)`) AND its source text in the language of `docs/language.md`, so a test
-can compare the two routes. `modes(gen)` draws modes for it, biased to the places where bugs live:
+can compare the two routes. `modes(gen)` (`tests.strategies.modes`) draws modes for it, biased to the places where bugs live:
 exactly on guard thresholds and range ends (and one ulp either side), near the zero set of
 multi-variable comparisons, and outside the mode space (NaN, inf, out of range, unknown members,
 missing fields).
@@ -518,6 +518,3 @@ def rulesets(draw: Any, max_rules: int = 6, depth: int = 2, v2: bool = False) ->
     )
     return GeneratedRuleset(ir=ir, text="\n".join(lines) + "\n", thresholds=b.thresholds, forms=b.forms)
 
-
-# the modes of a generated file and the comparison of two decisions (tests/modes.py)
-from tests.modes import MISSING, as_vector, assert_same_decision, modes  # noqa: E402,F401
