@@ -92,12 +92,14 @@ def test_there_are_no_import_cycles() -> None:
     assert not cycles, f"import cycles:\n{shown}"
 
 
-def test_colas_algorithm_knows_no_scenario() -> None:
-    # the belief gets its likelihood model as an argument (Belief.from_behaviours); the crosswalk is
-    # driven only by COLA's training set-up: PPO over its modes (`ppo`) and collecting D_z in it
-    # (`offline_data.collect`), both of which import the scenario where they run it
+def test_cola_knows_no_scenario() -> None:
+    # the belief gets its likelihood model as an argument (Belief.from_behaviours), and COLA's
+    # training set-up, PPO over the tasks (`ppo`) and collecting D_z in them (`offline_data`), gets
+    # the scenario's tasks as one (`tasks.TaskSet`, built by `runtime.scenarios.envs.EnvChoice.tasks`)
     g = import_graph()
-    algorithm = [m for m in g if m.startswith("runtime.learning.cola.") and m.rsplit(".", 1)[1] not in ("ppo", "offline_data")]
-    assert "runtime.learning.cola.belief" in algorithm and "runtime.learning.cola.clo" in algorithm
-    direct = {m: [t for t in g.successors(m) if "crosswalk" in t] for m in algorithm}
-    assert {m: t for m, t in direct.items() if t} == {}
+    cola = [m for m in g if m.startswith("runtime.learning.cola.")]
+    assert {"runtime.learning.cola.belief", "runtime.learning.cola.clo", "runtime.learning.cola.ppo",
+            "runtime.learning.cola.offline_data"} <= set(cola)  # fmt: skip
+    # no edge into a scenario, directly or through another module (lazy imports count)
+    reach = {m: sorted(t for t in nx.descendants(g, m) if t.startswith("runtime.scenarios")) for m in cola}
+    assert {m: t for m, t in reach.items() if t} == {}

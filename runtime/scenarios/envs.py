@@ -9,6 +9,8 @@ the simulator that produced them, so `--env sumo` never silently reuses the high
 
 Both take the same `config` keys `gap` and `behaviour` and give the same observation and
 `info["mode"]`, which is what lets one agent, one rule file and one experiment serve both.
+`EnvChoice.tasks()` describes a simulator's crosswalk tasks to COLA's training set-up (the PPO
+trainer and the collection of D_z take it as an argument: `runtime.learning.cola.tasks.TaskSet`).
 """
 
 from __future__ import annotations
@@ -16,10 +18,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 from enum import Enum
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, Sequence
+
+if TYPE_CHECKING:
+    from runtime.learning.cola.tasks import TaskSet
 
 _DATA = Path(__file__).resolve().parents[1] / "data"
 _ROOT = Path(__file__).resolve().parents[2]
+GAPS = (15, 25, 35)  # the tasks' gaps [m] that `numerla train` and `numerla collect` run
 
 
 @dataclass(frozen=True)
@@ -42,6 +48,28 @@ class EnvChoice:
         import runtime  # noqa: F401  (registers the envs)
 
         return gym.make(self.env_id, config={"gap": task, "behaviour": behaviour, **config}, render_mode=render_mode)
+
+    def tasks(self, gaps: Sequence[int] = GAPS, behaviours: Sequence[str] | None = None) -> "TaskSet":
+        """This simulator's crosswalk tasks for COLA's training set-up: every known behaviour (or
+        `behaviours`) at every gap, the crosswalk's actions, full throttle and full braking."""
+        from runtime.learning.cola.tasks import TaskSet
+        from runtime.scenarios.crosswalk.behaviours import KNOWN_MODES
+        from runtime.scenarios.crosswalk.env import ACTIONS
+
+        return TaskSet(
+            name=self.name, make=self.make, behaviours=tuple(KNOWN_MODES if behaviours is None else behaviours),
+            gaps=tuple(int(g) for g in gaps), actions=ACTIONS, full_throttle=ACTIONS.index(1.0),
+            brakes=(ACTIONS.index(-1.0),), crossing_distance=crossing_distance,
+            several_per_process=dict(self.several_per_process),
+        )  # fmt: skip
+
+
+def crossing_distance(obs: Any) -> float:
+    """The car's distance to the crossing line from an observation (its first value is the distance
+    to the destination, `DESTINATION_AFTER` past the line) [m]."""
+    from runtime.scenarios.crosswalk.scene import DESTINATION_AFTER
+
+    return float(obs[0]) - DESTINATION_AFTER
 
 
 ENVS: dict[str, EnvChoice] = {

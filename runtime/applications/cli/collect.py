@@ -31,7 +31,6 @@ def register(app: typer.Typer) -> None:
 
         from runtime.learning.cola.offline_data import collect
         from runtime.learning.cola.policy import NumpyPolicy
-        from runtime.scenarios.crosswalk.behaviours import KNOWN_MODES
         from runtime.scenarios.envs import get_env
 
         console = Console()
@@ -50,13 +49,13 @@ def register(app: typer.Typer) -> None:
         except FileNotFoundError as exc:
             console.print(f"[red]{exc}")
             raise typer.Exit(2)
-        gaps = (15, 25, 35)
-        total = episodes * len(gaps) * len(KNOWN_MODES)
+        tasks = choice.tasks()
+        total = episodes * len(tasks.tasks())
         with Progress(TextColumn("[bold]D_z"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), console=console) as progress:
             task = progress.add_task("collect", total=total)
             data = collect(
-                pol, episodes, gaps=gaps, seed=seed, exploration=exploration, brake_hold=brake_hold,
-                progress=lambda n: progress.update(task, completed=n), env=env.value,
+                pol, tasks, episodes, seed=seed, exploration=exploration, brake_hold=brake_hold,
+                progress=lambda n: progress.update(task, completed=n),
             )  # fmt: skip
         target = out or choice.data_path
         data.save(target)

@@ -39,7 +39,8 @@ def register(app: typer.Typer) -> None:
             console.print("[red]--steps must be positive")
             raise typer.Exit(2)
         torch.set_num_threads(1)
-        config = PPOConfig(total_steps=steps, env=env.value, eval_every=eval_every)
+        config = PPOConfig(total_steps=steps, eval_every=eval_every)
+        tasks = choice.tasks()
         target = out or choice.policy_path
         png = curve or choice.curve_path
         columns = (
@@ -56,9 +57,10 @@ def register(app: typer.Typer) -> None:
                 )
                 progress.update(task, completed=min(done, steps), stats=text)
 
-            policy, log = train(config, seed=seed, progress=on_update)
+            policy, log = train(tasks, config, seed=seed, progress=on_update)
         fingerprint = policy_fingerprint(NumpyPolicy.from_torch(policy))
-        meta = {"seed": seed, "steps": steps, "config": {k: v for k, v in vars(config).items()}, "log": log.as_dict()}
+        meta = {"seed": seed, "steps": steps, "config": {k: v for k, v in vars(config).items()},
+                "tasks": {"env": tasks.name, "behaviours": tasks.behaviours, "gaps": tasks.gaps}, "log": log.as_dict()}
         save_policy(policy, target, json.loads(json.dumps(meta, default=list)))
         plot_learning_curve(log, png, title=f"meta-policy training on {choice.label} (PPO, seed {seed}, {steps} steps)")
         console.print(f"weights -> {target} (policy {fingerprint}, {log.elapsed_s:.0f} s)")

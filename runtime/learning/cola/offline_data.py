@@ -16,9 +16,12 @@ import io
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Sequence
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from runtime.learning.cola.tasks import TaskSet
 
 DEFAULT_DATA_PATH = Path(__file__).resolve().parents[2] / "data" / "offline_data.npz"
 MODE_COLUMNS = ("d_car", "v_car", "d_ped", "v_ped", "light")
@@ -28,8 +31,6 @@ LIGHT_CODES = {"unseen": -1.0, "red": 0.0, "yellow": 1.0, "green": 2.0}
 HOLD_RANGE = 25.0  # [m] to the crossing line: holds start only this close (sensing is at 15 m)
 HOLD_STEPS = (5, 15)  # hold length in steps (0.5-1.5 s: ~1 s of full braking stops the car)
 HOLD_COVER = 0.1  # the meta-policy's share during a hold (coverage for importance sampling)
-BRAKES = (4,)  # env action index of full braking (-1.0): the only one that stops in ~1 s
-DESTINATION_AFTER = 20.0  # = runtime.scenarios.crosswalk.scene.DESTINATION_AFTER: d_car - 20 is the crossing distance
 
 _ARRAYS = (
     "obs", "actions", "behaviour_logp", "rewards", "next_obs", "done", "terminated",
@@ -111,16 +112,16 @@ def rule_mode_row(mode: dict[str, Any], columns: Sequence[str] = MODE_COLUMNS) -
 
 def collect(
     policy: Any,
+    tasks: "TaskSet",
     episodes_per_task: int = 60,
-    modes: Sequence[str] | None = None,
-    gaps: Sequence[int] = (15, 25, 35),
     seed: int = 0,
     progress: Callable[[int], None] | None = None,
     exploration: float = 0.0,
     brake_hold: float = 0.0,
-    env: str = "highway",
 ) -> OfflineData:
-    """Run the meta-policy (a `NumpyPolicy`, sampling) on every (mode, gap) task and record D_z.
+    """Run the meta-policy (a `NumpyPolicy`, sampling) on every (mode, gap) task of `tasks` and
+    record D_z. The tasks (`tasks.TaskSet`) are the scenario's: its env factory, known modes, gaps,
+    the throttle of each action, its full-braking actions and the distance to its crossing line.
 
     `exploration` > 0 tilts each episode's policy by a random per-episode bias
     `beta * throttle(a)`, `beta ~ U(-exploration, exploration)`, from a random onset step
@@ -132,42 +133,38 @@ def collect(
 
     `brake_hold` > 0 is the "brake for a while" option: at each step within `HOLD_RANGE` m of the
     crossing line (and not already holding), an independent coin with this probability starts a
-    hold of `HOLD_STEPS` steps (uniform) on full braking; during a hold the behaviour is
+    hold of `HOLD_STEPS` steps (uniform) on full braking (one of `tasks.brakes`); during a hold the behaviour is
     `mu = (1 - HOLD_COVER) onehot(brake) + HOLD_COVER pi_theta`. The coin and the hold's length are
     drawn before the action and independently of the environment, so `mu(a | s, hold state)` is the
     true behaviour probability and the stored log-probabilities keep CLO's ratio pi'/mu exact; the
     HOLD_COVER share of the meta-policy keeps mu > 0 wherever pi' > 0 (coverage). Why: whether a
     moving car avoids a walking pedestrian is decided by ~1 s of steady braking, which the
     meta-policy (full brake ~0.1% of steps) essentially never shows.
-
-    `env` is the simulator (a `runtime.scenarios.envs.ENVS` key: "highway" or "sumo").
     """
     from runtime.learning.cola.policy import log_softmax
-    from runtime.scenarios.crosswalk.behaviours import KNOWN_MODES
-    from runtime.scenarios.crosswalk.env import ACTIONS
-    from runtime.scenarios.envs import get_env
 
-    names = KNOWN_MODES if modes is None else tuple(modes)
-    throttle = np.asarray(ACTIONS, dtype=np.float64)
+    names = tuple(tasks.behaviours)
+    gaps = tuple(tasks.gaps)
+    throttle = np.asarray(tasks.actions, dtype=np.float64)
     rng = np.random.default_rng(seed)
     cols: dict[str, list[Any]] = {k: [] for k in _ARRAYS}
     episode = 0
     for zi, mode in enumerate(names):
         for gap in gaps:
-            sim = get_env(env).make(int(gap), mode)
+            sim = tasks.make(int(gap), mode)
             for _ in range(episodes_per_task):
                 obs, info = sim.reset(seed=int(rng.integers(2**31)))
                 tilt = float(rng.uniform(-exploration, exploration)) * throttle if exploration > 0 else 0.0
                 onset = int(rng.integers(0, 40)) if exploration > 0 else 0
                 t = hold = 0
-                held = BRAKES[0]
+                held = tasks.brakes[0]
                 while True:
                     logp = log_softmax(policy.logits(obs) + (tilt if t >= onset else 0.0))
                     t += 1
-                    near = float(obs[0]) - DESTINATION_AFTER < HOLD_RANGE
+                    near = tasks.crossing_distance(obs) < HOLD_RANGE
                     if brake_hold > 0 and hold == 0 and near and rng.random() < brake_hold:
                         hold = int(rng.integers(HOLD_STEPS[0], HOLD_STEPS[1] + 1))
-                        held = int(rng.choice(BRAKES))
+                        held = int(rng.choice(tasks.brakes))
                     if hold > 0:
                         mu = HOLD_COVER * np.exp(logp)
                         mu[held] += 1.0 - HOLD_COVER
@@ -209,6 +206,6 @@ def collect(
         "policy": policy_fingerprint(policy),
         "exploration": exploration,
         "brake_hold": brake_hold,
-        "env": env,
+        "env": tasks.name,
     }
     return OfflineData(names, MODE_COLUMNS, meta=meta, **arrays)

@@ -2,6 +2,8 @@
 
 theta = argmax E_{z ~ rho_z} J_z(theta): every rollout batch runs one environment per task
 (behaviour x gap), so each update sees all modes and gaps equally (rho_z uniform over the tasks).
+The tasks are an argument (`tasks.TaskSet`: the scenario's env factory, behaviours, gaps and
+actions); this module imports no scenario.
 
 Why SB3: it is a well-kept PPO (clipped surrogate, GAE, truncation bootstrap, reward
 normalisation through `VecNormalize`), and the meta-policy the rest of the pipeline needs maps onto
@@ -30,9 +32,8 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from runtime.learning.cola.policy import N_ACTIONS, make_policy
-from runtime.scenarios.crosswalk.behaviours import KNOWN_MODES
+from runtime.learning.cola.tasks import TaskSet
 
-FULL_THROTTLE = 1  # env action index of throttle 1.0 (`runtime.scenarios.crosswalk.env.ACTIONS`)
 EVAL_SEED = 77_000  # evaluation env seeds EVAL_SEED + i: no reproduce or collect run draws them
 
 
@@ -51,12 +52,9 @@ class PPOConfig:
     max_grad_norm: float = 0.5
     normalise_reward: bool = True  # SB3 VecNormalize on the return scale (not the observation)
     hidden: tuple[int, ...] = (64, 64)
-    gaps: tuple[int, ...] = (15, 25, 35)
-    behaviours: tuple[str, ...] = KNOWN_MODES
     norm_warmup_steps: int = 2_000  # random-policy steps that fix the input normalisation
     eval_every: int = 100_000  # steps between evaluations of the sampled policy (0: none)
     eval_episodes: int = 50  # per task, on seeds EVAL_SEED + i, with full throttle beside it
-    env: str = "highway"  # runtime.scenarios.envs.ENVS key: the simulator it trains on
 
 
 @dataclass
@@ -75,13 +73,6 @@ class TrainingLog:
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)
-
-
-def make_task_envs(gaps: Sequence[int], behaviours: Sequence[str], env: str = "highway") -> list[Any]:
-    from runtime.scenarios.envs import get_env
-
-    choice = get_env(env)
-    return [choice.make(int(g), b, **dict(choice.several_per_process)) for b in behaviours for g in gaps]
 
 
 def task_name(behaviour: str, gap: int) -> str:
@@ -120,10 +111,12 @@ def export(model: Any, mean: np.ndarray, std: np.ndarray, hidden: Sequence[int])
     return policy
 
 
-def evaluate(act: Callable[[np.ndarray, np.random.Generator], int], config: PPOConfig, seed: int) -> dict[str, tuple[float, float]]:
+def evaluate(
+    act: Callable[[np.ndarray, np.random.Generator], int], tasks: TaskSet, config: PPOConfig, seed: int
+) -> dict[str, tuple[float, float]]:
     """task -> (collision rate, mean reward) of `act(obs, rng)` over `eval_episodes` per task."""
-    envs = make_task_envs(config.gaps, config.behaviours, config.env)
-    names = [task_name(b, g) for b in config.behaviours for g in config.gaps]
+    envs = tasks.make_all()
+    names = [task_name(b, g) for b, g in tasks.tasks()]
     out = {}
     try:
         for name, env in zip(names, envs):
@@ -158,12 +151,13 @@ def sampled_actor(policy: Any) -> Callable[[np.ndarray, np.random.Generator], in
 
 
 def train(
+    tasks: TaskSet,
     config: PPOConfig = PPOConfig(),
     seed: int = 0,
     progress: Callable[[int, dict[str, float]], None] | None = None,
 ) -> tuple[Any, TrainingLog]:
-    """Train a `MetaPolicy` from `seed`; returns (policy, log). `progress(steps_done, stats)` is
-    called after each rollout."""
+    """Train a `MetaPolicy` on every task of `tasks` from `seed`; returns (policy, log).
+    `progress(steps_done, stats)` is called after each rollout."""
     import gymnasium as gym
     import torch
     from stable_baselines3 import PPO
@@ -171,7 +165,7 @@ def train(
     from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize
 
     rng = np.random.default_rng(seed)
-    envs = make_task_envs(config.gaps, config.behaviours, config.env)
+    envs = tasks.make_all()
     mean, std = _obs_statistics(envs, config.norm_warmup_steps, rng)
     space = gym.spaces.Box(-np.inf, np.inf, mean.shape, np.float32)
 
@@ -191,7 +185,7 @@ def train(
     )  # fmt: skip
     log = TrainingLog()
     if config.eval_every > 0:
-        full = evaluate(lambda obs, rng: FULL_THROTTLE, config, seed)
+        full = evaluate(lambda obs, rng: tasks.full_throttle, tasks, config, seed)
         log.full_throttle = {k: {"collision_rate": c, "mean_reward": r} for k, (c, r) in full.items()}
 
     class _Log(BaseCallback):
@@ -224,7 +218,7 @@ def train(
                 getattr(log, key).append(stats[key])
             if config.eval_every > 0 and self.num_timesteps >= self.next_eval:
                 self.next_eval += config.eval_every
-                _evaluate_into(log, export(self.model, mean, std, config.hidden), config, seed, int(self.num_timesteps))
+                _evaluate_into(log, export(self.model, mean, std, config.hidden), tasks, config, seed, int(self.num_timesteps))
             if progress is not None:
                 progress(int(self.num_timesteps), stats)
 
@@ -234,12 +228,12 @@ def train(
     venv.close()
     policy = export(model, mean, std, config.hidden)
     if config.eval_every > 0 and (not log.eval_steps or log.eval_steps[-1] != log.steps[-1]):
-        _evaluate_into(log, policy, config, seed, log.steps[-1])
+        _evaluate_into(log, policy, tasks, config, seed, log.steps[-1])
     return policy, log
 
 
-def _evaluate_into(log: TrainingLog, policy: Any, config: PPOConfig, seed: int, steps: int) -> None:
-    result = evaluate(sampled_actor(policy), config, seed)
+def _evaluate_into(log: TrainingLog, policy: Any, tasks: TaskSet, config: PPOConfig, seed: int, steps: int) -> None:
+    result = evaluate(sampled_actor(policy), tasks, config, seed)
     log.eval_steps.append(steps)
     log.eval_collision_rate.append({k: c for k, (c, _) in result.items()})
     log.eval_mean_reward.append({k: r for k, (_, r) in result.items()})

@@ -12,6 +12,7 @@ from runtime.learning.cola.constraints import dz_masks, env_order, to_env_mask
 from runtime.learning.cola.offline_data import DEFAULT_DATA_PATH, OfflineData, collect
 from runtime.learning.cola.policy import NumpyPolicy, log_softmax, policy_fingerprint
 from runtime.learning.cola.sampler import FragmentSampler
+from runtime.scenarios.envs import ENVS
 
 RULES = Path(__file__).resolve().parents[4] / "rules" / "crosswalk.ssc"
 
@@ -23,7 +24,7 @@ def policy() -> NumpyPolicy:
 
 @pytest.fixture(scope="module")
 def small(policy: NumpyPolicy) -> OfflineData:
-    return collect(policy, episodes_per_task=2, gaps=(15, 35), seed=4)
+    return collect(policy, ENVS["highway"].tasks(gaps=(15, 35)), episodes_per_task=2, seed=4)
 
 
 def test_collect_records_every_mode_with_behaviour_logprobs(small: OfflineData, policy: NumpyPolicy) -> None:
@@ -44,21 +45,24 @@ def test_collect_records_every_mode_with_behaviour_logprobs(small: OfflineData, 
 
 
 def test_brake_hold_stores_the_true_behaviour_logprobs(policy: NumpyPolicy) -> None:
-    from runtime.learning.cola.offline_data import BRAKES, DESTINATION_AFTER, HOLD_COVER, HOLD_RANGE, HOLD_STEPS
+    from runtime.learning.cola.offline_data import HOLD_COVER, HOLD_RANGE, HOLD_STEPS
 
-    data = collect(policy, episodes_per_task=3, gaps=(15, 35), seed=2, modes=("well_behaved",), brake_hold=0.3)
+    tasks = ENVS["highway"].tasks(gaps=(15, 35), behaviours=("well_behaved",))
+    (brake,) = tasks.brakes
+    assert tasks.actions[brake] == -1.0
+    data = collect(policy, tasks, episodes_per_task=3, seed=2, brake_hold=0.3)
     meta = np.exp(log_softmax(policy.logits(data.obs.astype(np.float64))))
     rows = np.arange(len(data))
     free = np.log(meta[rows, data.actions])
-    held = np.log(HOLD_COVER * meta[rows, data.actions] + (1 - HOLD_COVER) * (data.actions == BRAKES[0]))
+    held = np.log(HOLD_COVER * meta[rows, data.actions] + (1 - HOLD_COVER) * (data.actions == brake))
     # each step's stored log mu is the meta-policy's (no hold) or the hold mixture's, nothing else
     in_hold = np.isclose(data.behaviour_logp, held, atol=1e-5) & ~np.isclose(held, free, atol=1e-5)
     assert (np.isclose(data.behaviour_logp, free, atol=1e-5) | in_hold).all()
     assert in_hold.sum() > 20  # holds happened, and they brake
-    assert (data.actions[in_hold] == BRAKES[0]).mean() > 0.8
+    assert (data.actions[in_hold] == brake).mean() > 0.8
     # a hold starts only near the crossing and holds for at least HOLD_STEPS[0] steps (or to the end)
     starts = np.flatnonzero(in_hold & ~np.r_[False, in_hold[:-1]])
-    assert (data.obs[starts, 0] - DESTINATION_AFTER < HOLD_RANGE).all()
+    assert all(tasks.crossing_distance(o) < HOLD_RANGE for o in data.obs[starts])
     for i in starts:
         stretch = in_hold[i : i + HOLD_STEPS[0]]
         cut = np.flatnonzero(data.done[i : i + HOLD_STEPS[0]])

@@ -10,6 +10,7 @@ import torch
 
 from runtime.learning.cola.policy import NumpyPolicy
 from runtime.learning.cola.ppo import PPOConfig, TrainingLog, curve_csv, evaluate, export
+from runtime.scenarios.envs import ENVS
 
 
 def test_export_gives_the_sb3_actors_logits():
@@ -39,11 +40,12 @@ def test_export_gives_the_sb3_actors_logits():
 
 
 def test_evaluate_scores_full_throttle_on_fixed_seeds():
-    config = PPOConfig(gaps=(15,), eval_episodes=4)
-    first = evaluate(lambda obs, rng: 1, config, seed=0)
+    config, tasks = PPOConfig(eval_episodes=4), ENVS["highway"].tasks(gaps=(15,))
+    assert tasks.actions[tasks.full_throttle] == 1.0 and tasks.actions[0] == 0.0
+    first = evaluate(lambda obs, rng: tasks.full_throttle, tasks, config, seed=0)
     assert set(first) == {"well_behaved_15", "jaywalking_15"}
-    assert first == evaluate(lambda obs, rng: 1, config, seed=0)
-    coast = evaluate(lambda obs, rng: 0, config, seed=0)  # never arrives within 25 s: the distance cost
+    assert first == evaluate(lambda obs, rng: tasks.full_throttle, tasks, config, seed=0)
+    coast = evaluate(lambda obs, rng: 0, tasks, config, seed=0)  # never arrives within 25 s: the distance cost
     assert all(coast[k][1] < first[k][1] for k in first)
 
 
