@@ -29,14 +29,17 @@ ROOT = Path(__file__).resolve().parents[2]
 CLI = [sys.executable, "-m", "runtime.applications.cli"]
 
 LONG_SUM = """
-import json, resource, sys, time
+import json, sys, time
 from numerla_dsl.frontend import check
 terms = "+".join(["x"] * 130000)
 text = "ruleset long\\nmode { x : real [0, 1] }\\naction a : {0, 1}\\nrule r: when " + terms + " < 1 allow *\\notherwise allow a == 0\\nfallback a = 0\\n"
 start = time.perf_counter()
 ir, diags = check(text, "long.ssc")
 seconds = time.perf_counter() - start
-print(json.dumps({"seconds": seconds, "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+# VmHWM, not ru_maxrss: Linux carries ru_maxrss over exec, so a child of a big pytest process
+# would report its parent's peak (873 MB once, in a CI run whose own parse peaked near 130 MB)
+hwm_kb = next(int(line.split()[1]) for line in open("/proc/self/status") if line.startswith("VmHWM:"))
+print(json.dumps({"seconds": seconds, "rss_mb": hwm_kb / 1024,
                   "bytes": len(text), "coeff": str(ir.rules[0].when.expr.coeffs["x"]) if ir else None,
                   "errors": [d.message for d in diags if d.severity == "error"]}))
 """
