@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from enum import Enum
+from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Sequence
 
@@ -55,21 +56,20 @@ class EnvChoice:
         from runtime.learning.cola.tasks import TaskSet
         from runtime.scenarios.crosswalk.behaviours import KNOWN_MODES
         from runtime.scenarios.crosswalk.env import ACTIONS
+        from runtime.scenarios.crosswalk.scene import DESTINATION_AFTER
 
         return TaskSet(
             name=self.name, make=self.make, behaviours=tuple(KNOWN_MODES if behaviours is None else behaviours),
             gaps=tuple(int(g) for g in gaps), actions=ACTIONS, full_throttle=ACTIONS.index(1.0),
-            brakes=(ACTIONS.index(-1.0),), crossing_distance=crossing_distance,
+            brakes=(ACTIONS.index(-1.0),), crossing_distance=partial(_crossing_distance, DESTINATION_AFTER),
             several_per_process=dict(self.several_per_process),
         )  # fmt: skip
 
 
-def crossing_distance(obs: Any) -> float:
-    """The car's distance to the crossing line from an observation (its first value is the distance
-    to the destination, `DESTINATION_AFTER` past the line) [m]."""
-    from runtime.scenarios.crosswalk.scene import DESTINATION_AFTER
-
-    return float(obs[0]) - DESTINATION_AFTER
+def _crossing_distance(after: float, obs: Any) -> float:
+    """The car's distance to the crossing line [m]: an observation's first value is the distance to
+    the destination, `after` metres past the line."""
+    return float(obs[0]) - after
 
 
 ENVS: dict[str, EnvChoice] = {
