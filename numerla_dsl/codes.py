@@ -5,15 +5,15 @@ Each check documents its code beside itself, the way ruff documents its rules: a
 example, and how to fix it) next to the check that reports it, which takes its severity from it.
 Codes are stable; messages may improve. This module only gathers them:
 
-| codes                      | documented in                                                  |
-|----------------------------|----------------------------------------------------------------|
-| SSC000                     | `numerla_dsl.frontend` (reading the file)                      |
-| SSC001-SSC009              | `numerla_dsl.lower.codes` (beside the parser and the lowering) |
-| SSC020-SSC024              | `numerla_dsl.safety_codes` (beside `lower_dynamics`)           |
-| SSC030                     | `numerla_dsl.suppress`                                         |
-| SSC040, SSC042 / SSC041    | `numerla_dsl.target.c` / `numerla_dsl.target.onnx_graph`       |
-| SSC101-SSC108, 110, 140    | each check's module in `numerla_dsl.analysis` (`ANALYSES`)     |
-| SSC109, SSC111-SSC117      | `numerla_dsl.verify.pipeline`                                  |
+| codes                   | documented in                                                           |
+|-------------------------|-------------------------------------------------------------------------|
+| SSC000                  | `numerla_dsl.frontend` (reading the file)                               |
+| SSC001-SSC009           | `numerla_dsl.lower.language_codes` (beside the parser and the lowering) |
+| SSC020-SSC024           | `numerla_dsl.safety_codes` (beside `lower_dynamics`)                    |
+| SSC030                  | `numerla_dsl.suppress`                                                  |
+| SSC040, SSC042 / SSC041 | `numerla_dsl.target.c` / `numerla_dsl.target.onnx_graph`                |
+| SSC101-SSC108, 110, 140 | each check's module in `numerla_dsl.analysis` (`ANALYSES`)              |
+| SSC109, SSC111-SSC117   | `numerla_dsl.verify.pipeline`                                           |
 
 `numerla lint --explain CODE` prints `CODES[code].doc`; SARIF output takes its rule descriptions
 from it; the table of all codes in `docs/language.md` is generated from it
@@ -37,7 +37,7 @@ from numerla_dsl.analysis import (
     vacuous,
 )
 from numerla_dsl.diagnostics import Code
-from numerla_dsl.lower import codes as language
+from numerla_dsl.lower import language_codes as language
 from numerla_dsl.target import c, onnx_graph
 from numerla_dsl.verify import pipeline
 

@@ -81,7 +81,7 @@ def _defining_modules() -> dict[str, str]:
 # The front ends report their codes from many places; their docs sit beside those stages, in one
 # module each, and some stage module reports each of them.
 FRONT_END_DOCS = {
-    "numerla_dsl.lower.codes": ("numerla_dsl/lexer.py", "numerla_dsl/lower"),
+    "numerla_dsl.lower.language_codes": ("numerla_dsl/lexer.py", "numerla_dsl/lower"),
     "numerla_dsl.safety_codes": ("numerla_dsl/lower_dynamics.py",),
 }
 
