@@ -171,11 +171,12 @@ def register(app: typer.Typer) -> None:
         explain: Optional[str] = typer.Option(None, "--explain", help="Print the documentation of a code and exit."),
     ) -> None:
         """Parse, type-check and analyse rule files."""
-        from numerla_dsl.codes import CODES
         from numerla_dsl.lint import LintOptions, exit_code, expand_paths, lint_paths, lint_text_result
         from numerla_dsl.render import FORMATS, render
 
         if explain is not None:
+            from numerla_dsl.codes import CODES  # imports every check: only to explain a code
+
             entry = CODES.get(explain.strip().upper())
             if entry is None:
                 _usage(f"unknown code {explain!r}; codes are {', '.join(CODES)}")

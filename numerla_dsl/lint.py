@@ -97,10 +97,16 @@ INCONCLUSIVE = "SSC107"
 
 def analyses_wanted(options: LintOptions) -> bool:
     """Some analysis code (SSC1xx) can be reported under the options' `select` / `ignore`."""
-    from numerla_dsl.codes import CODES
+    # Decided without the registry where the options alone tell: it imports every check (the
+    # compile targets and `verify` too), which a plain `numerla lint` does not otherwise load.
+    if not options.select and not options.ignore:
+        return True
+    if options.select and not any(p.startswith("SSC1") or "SSC1".startswith(p) for p in options.select):
+        return False  # e.g. `--select SSC0`: the front end alone
+    from numerla_dsl.codes import ANALYSES
     from numerla_dsl.suppress import selected
 
-    return any(selected(c, options.select, options.ignore) for c in CODES if c.startswith("SSC1"))
+    return any(selected(c.code, options.select, options.ignore) for c in ANALYSES)
 
 
 def lint_text_result(text: str, path: str | None, options: LintOptions | None = None) -> FileResult:
