@@ -65,21 +65,25 @@ def _atheris_available() -> bool:
     return True
 
 
-def run_atheris(target: str, seconds: float) -> int:
+def run_atheris(target: str, seconds: float, seed: int = 1) -> int:
     """libFuzzer through atheris in a child process (it ends the process when done): new inputs go
-    to a temporary folder, the repository corpus is only read; a crash input goes to findings/."""
+    to a temporary folder, the repository corpus is only read; a crash input goes to findings/.
+    With a fixed `-seed`, the inputs tried are a prefix of one fixed sequence (a slower machine
+    tries fewer of them), so a run no longer than one already made finds nothing new by chance."""
     FINDINGS.mkdir(exist_ok=True)
     with tempfile.TemporaryDirectory(prefix=f"numerla-fuzz-{target}-") as scratch:
         argv = [sys.executable, "-m", "fuzz.atheris_main", target, scratch, str(CORPUS / target),
                 f"-max_total_time={int(max(1, seconds))}", "-timeout=60", "-rss_limit_mb=3072",
                 f"-max_len={8192 if target in ('frontend', 'fmt') else 4096}",
-                f"-artifact_prefix={FINDINGS}/{target}-", "-print_final_stats=1"]
+                f"-artifact_prefix={FINDINGS}/{target}-", "-print_final_stats=1", f"-seed={seed}"]
         return subprocess.run(argv, cwd=HERE.parent).returncode
 
 
-def run_hypothesis(target: str, seconds: float) -> int:
-    """Without atheris: Hypothesis generates inputs (byte targets: corpus files, spliced and mutated)."""
+def run_hypothesis(target: str, seconds: float, seed: int = 1) -> int:
+    """Without atheris: Hypothesis generates inputs (byte targets: corpus files, spliced and mutated),
+    from `seed` (hypothesis.seed), so that the inputs are a prefix of one fixed sequence as well."""
     from hypothesis import HealthCheck, given, settings
+    from hypothesis import seed as hypothesis_seed
     from hypothesis import strategies as st
 
     from fuzz import targets as T
@@ -96,9 +100,11 @@ def run_hypothesis(target: str, seconds: float) -> int:
     else:
         test = T.hypothesis_test(getattr(T, target), max_examples=20)
     end = time.monotonic() + seconds
+    round_ = 0
     while time.monotonic() < end:
         try:
-            test()
+            hypothesis_seed(seed * 1_000_003 + round_)(test)()
+            round_ += 1
         except Exception as exc:
             print(f"{target}: finding: {type(exc).__name__}: {exc}", file=sys.stderr)
             return 1
@@ -112,6 +118,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--replay", action="store_true", help="only run the corpus")
     ap.add_argument("--grow-seeds", type=int, metavar="N", help="add N valid seed inputs to each (Hypothesis-driven) target's corpus")
     ap.add_argument("--engine", choices=("auto", "atheris", "hypothesis"), default="auto")
+    ap.add_argument("--seed", type=int, default=1, help="the random seed of the run (CI uses the default)")
     args = ap.parse_args(argv)
     names = args.targets or list(NAMES)
     unknown = [n for n in names if n not in NAMES]
@@ -131,7 +138,7 @@ def main(argv: list[str] | None = None) -> int:
             continue
         engine = args.engine if args.engine != "auto" else ("atheris" if _atheris_available() else "hypothesis")
         t0 = time.monotonic()
-        code = run_atheris(name, args.seconds) if engine == "atheris" else run_hypothesis(name, args.seconds)
+        code = (run_atheris if engine == "atheris" else run_hypothesis)(name, args.seconds, args.seed)
         print(f"{name}: {engine} for {time.monotonic() - t0:.0f} s: {'no finding' if code == 0 else 'FINDING'}", file=sys.stderr)
         failed += code != 0
     return 1 if failed else 0

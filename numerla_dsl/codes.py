@@ -12,7 +12,7 @@ Codes are stable; messages may improve. This module only gathers them:
 | SSC020-SSC024           | `numerla_dsl.safety_codes` (beside `lower_dynamics`)                    |
 | SSC030                  | `numerla_dsl.suppress`                                                  |
 | SSC040, SSC042 / SSC041 | `numerla_dsl.target.c` / `numerla_dsl.target.onnx_graph`                |
-| SSC101-SSC108, 110, 140 | each check's module in `numerla_dsl.analysis` (`ANALYSES`)              |
+| SSC101-108,110,140,141  | each check's module in `numerla_dsl.analysis` (`ANALYSES`)              |
 | SSC109, SSC111-SSC117   | `numerla_dsl.verify.pipeline`                                           |
 
 `numerla lint --explain CODE` prints `CODES[code].doc`; SARIF output takes its rule descriptions
@@ -28,6 +28,7 @@ from numerla_dsl.analysis import (
     coverage_gap,
     empty_set,
     first_match_trap,
+    float_free_ranges,
     float_ranges,
     inconclusive,
     no_mode,
@@ -47,7 +48,7 @@ FRONT_END: tuple[Code, ...] = (frontend.UNREADABLE, *language.CODES, *safety_cod
 ANALYSES: tuple[Code, ...] = tuple(
     m.CODE
     for m in (coverage_gap, shadowed, vacuous, empty_set, requirements, unreachable_otherwise, inconclusive, no_mode,
-              first_match_trap, float_ranges)
+              first_match_trap, float_ranges, float_free_ranges)
 )
 """The codes of `numerla lint`'s analyses (`numerla_dsl.analysis`), one per check module."""
 

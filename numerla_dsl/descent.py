@@ -21,7 +21,7 @@ from __future__ import annotations
 import dataclasses
 import re
 
-from numerla_dsl import cst
+from numerla_dsl import cst, deadline
 
 # The terminals of `grammar.lark` in the order Lark's basic lexer tries them (the first
 # alternative that matches wins, as in Lark): unbounded patterns first, then by length. `//`
@@ -586,6 +586,7 @@ def parse_clean(text: str) -> cst.Module | None:
     try:
         for k in range(1, n + 1):
             if k == n or toks[k][0] in starts:
+                deadline.check("the front end (parsing)")
                 items.append(_Parser(toks[begin:k]).item())
                 begin = k
     except (_Reject, RecursionError):

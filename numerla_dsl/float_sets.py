@@ -113,3 +113,26 @@ def linear_end(form: tuple[tuple[tuple[int, int], ...], int, int], xs: Sequence[
     if lower:
         return (f if c > 0 else math.nextafter(f, math.inf)), False
     return (f if c < 0 else math.nextafter(f, -math.inf)), False
+
+
+def point_float(v: Fraction, lo: Fraction, hi: Fraction) -> float:
+    """The float that stands for the exact point `v` of the range [lo, hi] (a fallback value): the
+    float nearest `v` among the floats of the range, i.e. `float(v)` rounded inwards when it falls
+    outside (`fallback p = 0.1` in `real [0, 0.1]` is 0.09999999999999999: float(0.1) is above
+    1/10). A range that holds no float (SSC141) has no such float: then `float(v)`."""
+    f = float(v)
+    if _cmp(f, lo) >= 0 and _cmp(f, hi) <= 0:
+        return f
+    g = math.nextafter(f, -math.inf if _cmp(f, hi) > 0 else math.inf)
+    return g if _cmp(g, lo) >= 0 and _cmp(g, hi) <= 0 else f
+
+
+def fallback_point(control: object, v: Fraction | str) -> Fraction | str:
+    """The exact value the monitor applies for the fallback value `v` of `control`: the value
+    itself for a choice, the float of `point_float` (as a Fraction) for an interval control. The
+    analyses check this, so that what lint proves of the fallback is what the monitor does."""
+    from numerla_dsl.ir import Interval
+
+    if isinstance(control, Interval) and not isinstance(v, str):
+        return Fraction(point_float(Fraction(v), control.lo, control.hi))
+    return v

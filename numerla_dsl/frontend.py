@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, BinaryIO
 
 from numerla_dsl import ir
+from numerla_dsl.deadline import DeadlineExceeded
 from numerla_dsl.diagnostics import Code, Diagnostic, RulesetError
 
 if TYPE_CHECKING:  # the compiled function is imported lazily: `check` does not need numpy
@@ -135,7 +136,8 @@ def _position(data: bytes, offset: int) -> tuple[int, int]:
 
 
 def check(text: str, path: str | None = None) -> tuple[ir.RulesetIR | None, list[Diagnostic]]:
-    """Parse and check `text`; the IR when there are no errors (warnings allowed). Never raises."""
+    """Parse and check `text`; the IR when there are no errors (warnings allowed). Never raises,
+    but for `deadline.DeadlineExceeded` when the caller set a deadline (`numerla lint --timeout`)."""
     from numerla_dsl.gc_pause import paused
     from numerla_dsl.lower import lower_module
     from numerla_dsl.parser import parse_module
@@ -159,6 +161,8 @@ def check(text: str, path: str | None = None) -> tuple[ir.RulesetIR | None, list
         return result, sorted(diags, key=Diagnostic.sort_key)
     except RecursionError:
         return None, [_internal(path, "the input is nested too deeply to check")]
+    except DeadlineExceeded:  # only under a caller's `deadline.bounded` (lint --timeout): the caller reports it
+        raise
     except Exception as e:  # a bug must still not surface as a traceback to a user
         return None, [_internal(path, f"internal error in the front end: {type(e).__name__}: {e}")]
 

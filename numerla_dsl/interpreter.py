@@ -26,7 +26,7 @@ import numpy as np
 
 from numerla_dsl import ir as I
 from numerla_dsl.decision import Decision, reason_text
-from numerla_dsl.float_sets import float_interval
+from numerla_dsl.float_sets import float_interval, point_float
 from numerla_dsl.nonlinear import exact
 
 Values = dict[str, Fraction | int]  # real -> exact value, enum -> member index
@@ -256,7 +256,8 @@ class Interpreter:
         for ctl in self.ir.controls:
             v = self.ir.fallback.values[ctl.name]
             if isinstance(ctl, I.Interval):
-                intervals[ctl.name] = (float(v), float(v))
+                f = point_float(Fraction(v), ctl.lo, ctl.hi)  # rounded inwards (float_sets)
+                intervals[ctl.name] = (f, f)
             else:
                 masks[ctl.name] = np.array(
                     [c == v if isinstance(c, str) else (not isinstance(v, str) and c == Fraction(v)) for c in ctl.choices]

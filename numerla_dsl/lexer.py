@@ -11,7 +11,7 @@ from functools import lru_cache
 from importlib import resources
 from typing import TYPE_CHECKING
 
-from numerla_dsl import cst
+from numerla_dsl import cst, deadline
 from numerla_dsl.diagnostics import Diagnostic
 
 if TYPE_CHECKING:  # Lark is imported only on the path of a file with a syntax error (`descent`)
@@ -150,6 +150,8 @@ def _lex(text: str, lines: _Lines, path: str | None) -> tuple[list["Token"], lis
                     comments.append(cst.Comment(tok.value.rstrip(), span, own))
                     continue
                 tokens.append(tok)
+                if not len(tokens) & 1023:
+                    deadline.check("the front end (lexing)")
             break
         except UnexpectedCharacters as e:
             bad = offset + e.pos_in_stream

@@ -14,11 +14,13 @@ files, since the solver work is per file and independent.
 from __future__ import annotations
 
 import os
+import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable
 
+from numerla_dsl import deadline
 from numerla_dsl.diagnostics import Diagnostic
 from numerla_dsl.ir import RulesetIR
 
@@ -38,7 +40,7 @@ def standard_analyses() -> tuple[Analysis, ...]:
 
 @dataclass
 class LintOptions:
-    timeout: float = 10.0  # seconds per file, for the solver
+    timeout: float = 10.0  # seconds per file: a wall-clock bound on the front end and the analyses
     strict: bool = False  # warnings count as errors
     jobs: int = 0  # worker processes; 0 = one per core when analyses run on several files
     select: tuple[str, ...] = ()  # code prefixes to report (empty: every code)
@@ -79,11 +81,22 @@ def _internal(path: str | None, message: str) -> Diagnostic:
                       notes=["please report this with the rule file attached"])
 
 
+def _timed_out(path: str | None, e: "deadline.DeadlineExceeded", timeout: float) -> Diagnostic:
+    from numerla_dsl.codes import CODES
+
+    return Diagnostic(code="SSC107", severity=CODES["SSC107"].severity, path=path,
+                      message=f"analysis inconclusive: the time-out of {timeout:g} s ran out in {e.stage}; nothing "
+                              "in the file was checked",
+                      notes=["raise `--timeout SECONDS`, or split the file"])
+
+
 def lint_ir(ir: RulesetIR, path: str | None, options: LintOptions) -> list[Diagnostic]:
     out: list[Diagnostic] = []
     for analysis in options.chosen_analyses():
         try:
             found = analysis(ir, options)
+        except deadline.DeadlineExceeded as e:  # (the analyses report their own; this is a backstop)
+            found = [_timed_out(path, e, options.timeout)]
         except Exception as e:  # an analysis bug is an internal failure (exit 2), not a traceback
             name = getattr(analysis, "__qualname__", repr(analysis))
             found = [_internal(path, f"internal error in the analysis {name}: {type(e).__name__}: {e}")]
@@ -115,13 +128,19 @@ def lint_text_result(text: str, path: str | None, options: LintOptions | None = 
 
     options = options or LintOptions()
     shown = path or "<text>"
-    ir, diags = check(text, path)
     notes: list[str] = []
-    if ir is None:
-        if any(d.code != "SSC000" for d in diags):
-            notes.append(SKIPPED_NOTE)
-    elif analyses_wanted(options):
-        diags = diags + lint_ir(ir, path, options)
+    # `--timeout` bounds the whole file, the front end included (`deadline`): a front end cut
+    # short is SSC107 for the file, never a pass
+    with deadline.bounded(time.monotonic() + max(0.0, float(options.timeout))):
+        try:
+            ir, diags = check(text, path)
+        except deadline.DeadlineExceeded as e:
+            ir, diags = None, [_timed_out(path, e, options.timeout)]
+        if ir is None:
+            if any(d.code not in ("SSC000", INCONCLUSIVE) for d in diags):
+                notes.append(SKIPPED_NOTE)
+        elif analyses_wanted(options):
+            diags = diags + lint_ir(ir, path, options)
     if options.allow_unknown:
         diags = [d.model_copy(update={"severity": "warning"}) if d.code == INCONCLUSIVE else d for d in diags]
     diags = filter_diagnostics(diags, text, ir, path, options.select, options.ignore)

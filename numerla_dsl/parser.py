@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 from typing import TYPE_CHECKING
 
-from numerla_dsl import cst
+from numerla_dsl import cst, deadline
 from numerla_dsl.cst_builder import MAX_DEPTH, _CstBuilder, _tok_span, _TooDeep
 from numerla_dsl.descent import parse_clean
 from numerla_dsl.diagnostics import Diagnostic
@@ -131,6 +131,7 @@ def parse_with_lark(text: str, path: str | None = None) -> ParseResult:
     result = ParseResult(module, diags)
     swallow = False
     for i, chunk in enumerate(chunks):
+        deadline.check("the front end (parsing)")
         if len(diags) >= MAX_SYNTAX_ERRORS:
             diags.append(_diag(path, _tok_span(chunk[0]), f"too many syntax errors; stopped after {MAX_SYNTAX_ERRORS}"))
             break

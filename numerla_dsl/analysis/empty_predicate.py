@@ -19,6 +19,7 @@ from numerla_dsl.nonlinear import constant_value, sub
 from numerla_dsl.nonlinear import text as expr_text
 from numerla_dsl.ir import (
     COMPARE,
+    Interval,
     NEGATED,
     AllowSet,
     And,
@@ -167,19 +168,51 @@ def float_width(ir: RulesetIR, control: str) -> Fraction:
     return Fraction(4 * math.ulp(big))
 
 
+def _interval_sides(control: str, constraints: Sequence[Member | Bound], guard: Pred | None
+                    ) -> tuple[list[tuple[Expr, Pred | None]], list[tuple[Expr, Pred | None]]]:
+    """The lower and upper bounds that `constraints` put on the interval control `control`, each
+    with the condition under which it is in force (None: always). A `Member` on an interval is the
+    point it names (`ir_check`: exactly one value)."""
+    lowers: list[tuple[Expr, Pred | None]] = []
+    uppers: list[tuple[Expr, Pred | None]] = []
+    for k in constraints:
+        if k.control != control:
+            continue
+        if isinstance(k, Member):
+            point = Linear(const=Fraction(k.values[0]))
+            lowers.append((point, guard))
+            uppers.append((point, guard))
+            continue
+        if k.op in (">", ">=", "=="):
+            lowers.append((k.bound, guard))
+        if k.op in ("<", "<=", "=="):
+            uppers.append((k.bound, guard))
+    return lowers, uppers
+
+
 def narrow_pred(ir: RulesetIR, allow: AllowSet) -> Pred:
     """At the mode, some interval control's set is narrower than `float_width` (possibly holding no
-    float): some lower bound lies within that width below some upper bound. Own constraints only
-    (the forbids' are replayed by the witness check)."""
+    float): some lower bound lies within that width below some upper bound.
+
+    Every interval control counts, constrained or not: its declared range alone may hold no float
+    (`param p : real [2.64, 2.64]` under `allow *`). So do the forbids' bounds, each where its
+    condition holds (a forbid may narrow a set that the rule leaves wide). The predicate is an
+    over-approximation of "the set holds no float" (an interval at least `float_width` wide holds
+    one), which is why a witness counts only once replayed."""
     parts: list[Pred] = []
-    for name, ks in by_control(allow).items():
-        c = ir.control(name)
-        if isinstance(c, (NumericChoice, SymbolicChoice)) or any(isinstance(k, Member) for k in ks):
+    for c in ir.controls:
+        if not isinstance(c, Interval):
             continue
-        w = float_width(ir, name)
-        lowers: list[Expr] = [Linear(const=c.lo)] + [k.bound for k in ks if isinstance(k, Bound) and k.op in (">", ">=", "==")]
-        uppers: list[Expr] = [Linear(const=c.hi)] + [k.bound for k in ks if isinstance(k, Bound) and k.op in ("<", "<=", "==")]
-        for lo in lowers:
-            for hi in uppers:
-                parts.append(_cmp(_sub(_sub(hi, lo), Linear(const=w)), "<"))
+        lowers, uppers = _interval_sides(c.name, allow.constraints, None)
+        lowers.insert(0, (Linear(const=c.lo), None))
+        uppers.insert(0, (Linear(const=c.hi), None))
+        for f in ir.forbids:
+            more_lo, more_hi = _interval_sides(c.name, f.allow.constraints, f.when)
+            lowers += more_lo
+            uppers += more_hi
+        w = Linear(const=float_width(ir, c.name))
+        for lo, lo_when in lowers:
+            for hi, hi_when in uppers:
+                when = [g for g in (lo_when, hi_when) if g is not None]
+                parts.append(_all([*when, _cmp(_sub(_sub(hi, lo), w), "<")]))
     return _any(parts)

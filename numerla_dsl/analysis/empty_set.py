@@ -31,7 +31,7 @@ from numerla_dsl.analysis.witness import (
     tidy,
 )
 from numerla_dsl.diagnostics import Code, Diagnostic
-from numerla_dsl.ir import AllowSet, Const, Span
+from numerla_dsl.ir import AllowSet, Const, Interval, Span
 
 if TYPE_CHECKING:
     from numerla_dsl.analysis.ordered_pass import Pass
@@ -45,7 +45,11 @@ CODE = Code(
 What it finds: a rule (or `otherwise`) that, in some mode where it decides, allows nothing for some
 action or param: every choice of a discrete action is filtered out, or an interval's lower bound
 passes its upper bound. Bounds that move with the mode are checked exactly, so a set that is empty
-in only part of the rule's region is found; the diagnostic gives such a mode.
+in only part of the rule's region is found; the diagnostic gives such a mode. An interval that is
+not empty but holds no float is empty to the monitor, whose actions are floats, so it is SSC104
+too: `p > x, p < x + 1e-20`, `p == 0.1` (1/10 is no float), or the declared range alone
+(`param p : real [2.64, 2.64]` under `allow *`; SSC141 says so at the declaration). Such a
+report is made only when the compiled function, fed the mode given, falls back.
 
 Why it matters: there is no action the shield could allow; the compiled function falls back
 (reason "empty_set"), so the rule silently does not do what it says.
@@ -113,19 +117,46 @@ def _report_no_float(p: "Pass", index: int | None, allow: AllowSet, span: Span |
     )
     if status != "sat" or w is None or not w.replayed:  # narrow is no proof: only a replay shows it
         return []
+    shown, declared = _no_float_sets(p, w.counterexample)
+    what_set = f"the allowed interval ({shown})" if shown else "an allowed interval"
+    note = ("the declared range holds no float (SSC141 gives the range to declare instead)"
+            if declared else
+            "the interval is narrower than the spacing of floats there; widen it (its ends are exact "
+            "rationals, the monitor's actions are floats)")
     return [
         diagnostic(
             CODE,
-            f"{who} allows nothing at mode {mode_text(w.counterexample)}: the allowed interval is not empty "
+            f"{who} allows nothing at mode {mode_text(w.counterexample)}: {what_set} is not empty "
             "but holds no float, so the monitor falls back",
             span,
             path=p.path,
             rule=name,
             counterexample=w.counterexample,
-            notes=["the interval is narrower than the spacing of floats there; widen it (its ends are exact "
-                   "rationals, the monitor's actions are floats)"],
+            notes=[note],
         )
     ]
+
+
+def _no_float_sets(p: "Pass", cex) -> tuple[str, bool]:
+    """The interval controls whose exact set at the witness holds no float, as message text
+    (`` `p` [2.64, 2.64] ``), and whether one of them is just its declared range."""
+    from numerla_dsl.float_sets import float_interval
+    from numerla_dsl.interpreter import Interpreter
+    from numerla_dsl.rational import rational_text
+
+    interp = Interpreter(p.ir)
+    parts: list[str] = []
+    declared = False
+    for ctl in p.ir.controls:
+        if not isinstance(ctl, Interval):
+            continue
+        got = interp.exact_interval(dict(cex.mode), ctl.name)
+        if got is None or float_interval(*got) is not None:
+            continue
+        lo, lo_open, hi, hi_open = got
+        parts.append(f"`{ctl.name}` in {'(' if lo_open else '['}{rational_text(lo)}, {rational_text(hi)}{')' if hi_open else ']'}")
+        declared = declared or (lo, hi, lo_open, hi_open) == (ctl.lo, ctl.hi, False, False)
+    return ", ".join(parts), declared
 
 
 def _report_exact(p: "Pass", index: int | None, allow: AllowSet, span: Span | None, name: str | None,

@@ -58,13 +58,13 @@ def check(ir: RulesetIR, path: str | None = None) -> list[Diagnostic]:
                     f"a reading of {v.name}={f!r} falls back (out_of_range)",
                     v.span,
                     path=path,
-                    notes=[f"the float is {Decimal(f)}; write the {end} end as {_covering(f, end)} (that float "
+                    notes=[f"the float is {Decimal(f)}; write the {end} end as {covering_decimal(f, end)} (that float "
                            "is then inside) to take the reading in, or keep the range if such a reading must fall back"],
                 ))
     return out
 
 
-def _covering(f: float, end: str) -> str:
+def covering_decimal(f: float, end: str) -> str:
     """The shortest decimal beyond `f` (above it for an upper end, below for a lower) whose nearest
     float is `f`: as the range end, it admits `f`."""
     rounding = ROUND_CEILING if end == "upper" else ROUND_FLOOR

@@ -41,6 +41,7 @@ from numerla_dsl.analysis import bounds, sampling
 from numerla_dsl.interpreter import holds
 from numerla_dsl.analysis.session import Inconclusive, Session
 from numerla_dsl.analysis.smt import SymbolicCompiler
+from numerla_dsl.deadline import DeadlineExceeded
 from numerla_dsl.diagnostics import Diagnostic
 from numerla_dsl.ir import And, EnumVar, Pred, RulesetIR, SymbolicChoice
 
@@ -72,6 +73,7 @@ class Pass:
     # rule count: from that rule on, `not when_j` adds nothing to a prefix (the later one's implies it)
     covered_by: np.ndarray | None = None
     reduce_prefix: bool = True  # False: every earlier live rule stays in the prefixes, every trap is a query (the reference)
+    current: int | None = None  # the rule being checked (None: `otherwise` and the gap)
     _literals: dict[int, z3.BoolRef] = field(default_factory=dict)
     _conjunctions: dict[int, object] = field(default_factory=dict)
     _overlap: np.ndarray | None = None  # [i, j]: the boxes of rules i and j meet
@@ -492,20 +494,41 @@ def run(ir: RulesetIR, timeout: float, reduce_prefix: bool = True) -> list[Diagn
 
     `reduce_prefix=False` keeps every earlier live rule in the prefixes (no `implication`) and
     asks the solver every SSC110 query (no sampled witnesses): the straightforward pass, the
-    reference the differential tests compare the verdicts with."""
+    reference the differential tests compare the verdicts with.
+
+    A `deadline.DeadlineExceeded` (the compiled function for a witness replay was not built before
+    the file's deadline) ends the pass like the solver's time-out: SSC107 for what was not checked."""
+    from numerla_dsl.analysis import inconclusive
+
+    p = new_pass(ir, None, timeout, reduce_prefix)
+    out: list[Diagnostic] = []
+    try:
+        _checks(p, out)
+    except DeadlineExceeded as e:  # building the compiled function for a replay ran out of time
+        rule = p.ir.rules[p.current] if p.current is not None else None
+        what = (f"every check from rule `{rule.name}` on" if rule is not None
+                else "the checks of `otherwise`, the coverage and the requirements")
+        p.session.inconclusive.append(Inconclusive(
+            "SSC107", f"{what} ({e}, for the witness replays)", rule.name if rule else None,
+            rule.span if rule else None, "timeout"))
+    out += inconclusive.report(p)
+    return sorted(out, key=Diagnostic.sort_key)
+
+
+def _checks(p: Pass, out: list[Diagnostic]) -> None:
+    """The checks of `run`, appending to `out` (`p.current`: the rule being checked)."""
     from numerla_dsl.analysis import (
         coverage_gap,
         empty_set,
         first_match_trap,
-        inconclusive,
         no_mode,
         requirements,
         shadowed,
         unreachable_otherwise,
         vacuous,
     )
-    p = new_pass(ir, None, timeout, reduce_prefix)
-    out: list[Diagnostic] = []
+
+    ir = p.ir
     found, satisfiable = no_mode.check(p)
     out += found
     if satisfiable:
@@ -528,6 +551,7 @@ def run(ir: RulesetIR, timeout: float, reduce_prefix: bool = True) -> list[Diagn
                         rest[0].name, rest[0].span, "timeout"))
                 stopped = True
                 break
+            p.current = i
             found = vacuous.check(p, i)
             if found is None:
                 found = shadowed.check(p, i)
@@ -539,13 +563,11 @@ def run(ir: RulesetIR, timeout: float, reduce_prefix: bool = True) -> list[Diagn
             out += requirements.check_rule(p, i)
             out += first_match_trap.check_rule(p, i)
         if stopped:
-            out += inconclusive.report(p)
-            return sorted(out, key=Diagnostic.sort_key)
+            return
+        p.current = None
         gap = coverage_gap.check(p)
         out += gap.diagnostics
         out += unreachable_otherwise.check(p, gap)
         if gap.status != "unsat":  # unknown: still check what `otherwise` / the fallback allow
             out += empty_set.check_otherwise(p)
             out += requirements.check_rest(p)
-    out += inconclusive.report(p)
-    return sorted(out, key=Diagnostic.sort_key)

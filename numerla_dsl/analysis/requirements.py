@@ -37,6 +37,7 @@ from numerla_dsl.analysis.witness import (
     tidy,
 )
 from numerla_dsl.diagnostics import Code, Diagnostic
+from numerla_dsl.float_sets import fallback_point
 from numerla_dsl.nonlinear import plus_variable
 from numerla_dsl.ir import (
     AllowSet,
@@ -133,7 +134,8 @@ def lift(p: "Pass", q: Pred) -> Pred:
 
 def violation(p: "Pass", req: Require, allow: AllowSet | None) -> Pred:
     """PRED, the controls in their domains and in the allowed set, and not CONSTRAINT, with the
-    controls as variables. `allow` None means the fallback's set (exactly the fallback values)."""
+    controls as variables. `allow` None means the fallback's set (exactly the fallback values, as the
+    monitor applies them: `float_sets.fallback_point`)."""
     parts: list[Pred] = [req.pred]
     mentioned = controls_in(req.constraint)
     for name in mentioned:
@@ -141,7 +143,7 @@ def violation(p: "Pass", req: Require, allow: AllowSet | None) -> Pred:
         if isinstance(c, NumericChoice):
             parts.append(_ctl_in(p, name, c.choices))
         if allow is None:
-            parts.append(_ctl_in(p, name, [p.ir.fallback.values[name]]))
+            parts.append(_ctl_in(p, name, [fallback_point(c, p.ir.fallback.values[name])]))
     if allow is not None:
         parts.extend(_lifted(p, allow.constraints, mentioned))
         for f in p.ir.forbids:  # (v2) a forbid narrows the set where its condition holds

@@ -29,6 +29,7 @@ from typing import Iterable, Sequence
 import z3
 
 from numerla_dsl.analysis.empty_predicate import empty_pred
+from numerla_dsl.float_sets import fallback_point
 from numerla_dsl.nonlinear import constant_value
 from numerla_dsl.nonlinear import norm as expr_norm
 from numerla_dsl.nonlinear import smt as poly_smt
@@ -202,7 +203,8 @@ class SymbolicCompiler:
 
     def fallback_allows(self) -> str:
         """The fallback's allowed set: exactly the fallback value of every control."""
-        return _all([self.control_in(n, [v]) for n, v in self.ir.fallback.values.items() if n in self.controls])
+        return _all([self.control_in(n, [fallback_point(self.ir.control(n), v)])
+                     for n, v in self.ir.fallback.values.items() if n in self.controls])
 
     def empty(self, allow: AllowSet, margin: Fraction = Fraction(0)) -> str:
         """At the mode, some control's allowed set is empty (so the rule allows nothing)."""

@@ -12,6 +12,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from numerla_dsl import deadline
 from numerla_dsl import ir as I
 from numerla_dsl import nonlinear as NL
 from numerla_dsl.compiled.mode_input import _MISSING, _NUMBER_TYPES, raw_values, read_value
@@ -19,6 +20,8 @@ from numerla_dsl.decision import Decision, reason_text
 from numerla_dsl.compiled.guards import _TINY, _U, _and, _Row, _Tree, float_threshold
 from numerla_dsl.compiled.plans import _AllowPlan, _IntervalPlan, _plan_allow, _Side
 from numerla_dsl.float_sets import ends_empty, float_interval, linear_end, linear_form, lower_end, sum_end, upper_end
+
+CORE_CHUNK = 256  # lines of `_core` per generated function (`_core_chunks`)
 
 
 class SingleModeCodegen:
@@ -289,7 +292,7 @@ class SingleModeCodegen:
         env: dict[str, Any] = {"_slow": self._slow, "_BOOLS": (bool, np.bool_)}
         self._ends_cache: dict[int, Any] = {}  # `_float_ends`: per interval plan, its static ends and side enders
         args = ", ".join(f"x{i}" if isinstance(v, I.RealVar) else f"i{i}" for i, v in enumerate(ir.mode))
-        body = [f"def _core({args}):"]
+        body: list[str] = []  # the lines of `_core` after its `def` (split in chunks below)
         dyn: list[str] = []
         # (v2) forbids: their conditions first; where one holds, the decision is the rule's set
         # intersected with theirs (`_forbid_select`, generated once per combination)
@@ -304,6 +307,8 @@ class SingleModeCodegen:
             env["_fsel"] = self._forbid_select
             fsel = " if fb == _NOFB else _fsel({k}, fb, (" + args + ",))"
         for k, (tree, plan) in enumerate(zip(self._guards, self._plans)):
+            if not k & 255:
+                deadline.check("compiling the rules")
             cond = self._tree_code(tree, env)
             alt = fsel.format(k=k)
             if plan.is_static:
@@ -325,7 +330,7 @@ class SingleModeCodegen:
         else:
             dyn.append(self._plan_code(self._other_plan, None, env, args))
             body.append(f"    return _dynO({args}){alt}")
-        body = dyn + body
+        sources = dyn + self._core_chunks(body, args, bool(ir.forbids))
         n = len(ir.mode)
         # Entry points: anything unusual (missing key, non-float, out of range, unknown member)
         # goes to `_slow`, which classifies it exactly (fallback) or raises ValueError.
@@ -352,12 +357,32 @@ class SingleModeCodegen:
                     lines.append(f"        v{i} = _E{i}[v{i}]")
                     lines.append("    except (KeyError, TypeError): return _slow(m)")
             lines.append("    return _core(" + ", ".join(f"v{i}" for i in range(n)) + ")")
-            body += [""] + lines
-        self._source = "\n".join(body) + "\n"
-        exec(compile(self._source, f"<numerla ruleset {ir.name}>", "exec"), env)  # noqa: S102 - numbers only
+            sources.append("\n".join(lines) + "\n")
+        self._source = "\n".join(sources)
+        for src in sources:  # one compile per function: a deadline (lint --timeout) is checked between
+            deadline.check("compiling the rules")
+            exec(compile(src, f"<numerla ruleset {ir.name}>", "exec"), env)  # noqa: S102 - numbers only
         self._core = env["_core"]
         self._fast_map = env["_fast_map"]
         self._fast_vec = env["_fast_vec"]
+
+    @staticmethod
+    def _core_chunks(body: list[str], args: str, forbids: bool) -> list[str]:
+        """`_core` as a chain of functions of at most `CORE_CHUNK` lines each, each ending in a call
+        of the next (`fb`, the forbids' conditions, passed along): compiling one 10,000-rule
+        function is one uninterruptible second, a chunk a few milliseconds. A decision that reaches
+        `otherwise` pays one call per chunk, nothing next to the guards it evaluated."""
+        head, lines = (body[:1], body[1:]) if forbids else ([], body)
+        chunks = [lines[i:i + CORE_CHUNK] for i in range(0, len(lines), CORE_CHUNK)] or [[]]
+        extra = ", fb" if forbids else ""
+        out = []
+        for j, chunk in enumerate(chunks):
+            name = "_core" if j == 0 else f"_core{j}"
+            text = [f"def {name}({args}{extra if j else ''}):", *(head if j == 0 else []), *chunk]
+            if j + 1 < len(chunks):
+                text.append(f"    return _core{j + 1}({args}{extra})")
+            out.append("\n".join(text) + "\n")
+        return out
 
     def _forbid_select(self, k: int | None, fb: tuple[bool, ...], xs: tuple) -> Decision:
         """(v2) The decision of rule k (None: otherwise) with the forbids `fb` in force: the plan of

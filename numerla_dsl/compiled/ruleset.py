@@ -9,10 +9,12 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
+from numerla_dsl import deadline
 from numerla_dsl import ir as I
 from numerla_dsl.compiled.batch import BatchEvaluator
 from numerla_dsl.compiled.codegen import SingleModeCodegen
 from numerla_dsl.decision import Decision
+from numerla_dsl.float_sets import point_float
 from numerla_dsl.compiled.guards import _Compiler
 from numerla_dsl.compiled.plans import Lowered, _plan_allow
 from numerla_dsl.compiled.torch_mask import TorchMask
@@ -148,8 +150,12 @@ class Ruleset(SingleModeCodegen, BatchEvaluator, TorchMask):
         if len(set(self.mode_names)) != len(self.mode_names):
             raise ValueError("duplicate mode variable names")
         self._fallback_masks, self._fallback_intervals = self._fallback_sets()
-        self._guards = [comp.nnf(r.when) for r in ir.rules]
-        self._plans = [_plan_allow(comp, r.allow, f"rule {r.name!r}") for r in ir.rules]
+        self._guards, self._plans = [], []
+        for k, r in enumerate(ir.rules):
+            if not k & 255:  # lint --timeout bounds the build for the witness replays (`deadline`)
+                deadline.check("compiling the rules")
+            self._guards.append(comp.nnf(r.when))
+            self._plans.append(_plan_allow(comp, r.allow, f"rule {r.name!r}"))
         self._other_plan = _plan_allow(comp, ir.otherwise.allow, "otherwise") if ir.otherwise else None
         self._build_single()
         self._batch_built = False  # the batch tables are built on the first batch call (`_batch`)
@@ -165,7 +171,8 @@ class Ruleset(SingleModeCodegen, BatchEvaluator, TorchMask):
             if isinstance(ctl, I.Interval):
                 if isinstance(v, str) or not (ctl.lo <= v <= ctl.hi):
                     raise ValueError(f"the fallback value {v} of {ctl.name!r} is outside [{ctl.lo}, {ctl.hi}]")
-                intervals[ctl.name] = (float(v), float(v))
+                f = point_float(Fraction(v), ctl.lo, ctl.hi)  # rounded inwards (float_sets)
+                intervals[ctl.name] = (f, f)
             else:
                 k = self.choice_index(ctl.name, v if isinstance(v, str) else Fraction(v))
                 m = np.zeros(len(ctl.choices), dtype=bool)

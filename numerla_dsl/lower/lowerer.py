@@ -8,7 +8,7 @@ import itertools
 from dataclasses import dataclass, field
 from fractions import Fraction
 
-from numerla_dsl import cst, ir
+from numerla_dsl import cst, deadline, ir
 from numerla_dsl.diagnostics import Diagnostic
 from numerla_dsl.nonlinear import constant_value
 from numerla_dsl.lower.allowed import AllowedSetLowering
@@ -85,6 +85,7 @@ class Lowerer(ScopeLowering, ExpressionLowering, AllowedSetLowering):
         # Pass 2: lets in order (each may use the earlier ones), then everything else.
         acc = _Items(controls)
         for index, item in enumerate(items):
+            deadline.check("the front end (lowering)")
             self.item_index = index
             self.rule_name = None
             lower_item = self._ITEM_KINDS.get(type(item))

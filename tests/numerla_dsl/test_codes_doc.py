@@ -27,7 +27,7 @@ STAGES = [
     (109, 109, "safety proof (`verify`)"),
     (110, 110, "analyses (`lint`)"),
     (111, 117, "safety proof (`verify`)"),
-    (140, 140, "analyses (`lint`, float exactness, no solver)"),
+    (140, 141, "analyses (`lint`, float exactness, no solver)"),
 ]
 
 

@@ -335,3 +335,24 @@ def test_float_values_match_the_decimal_choice_they_stand_for():
     assert rs.choice_index("a", 0.1) == 0 and rs.choice_index("a", -0.3) == 2
     assert rs.allows(d, "a", 0.1) and rs.allows(d, "a", -0.3) and not rs.allows(d, "a", 0.25)
     assert not rs.allows(d, "a", 0.1000001)
+
+
+@pytest.mark.parametrize("forbid", [False, True])
+def test_a_long_rule_list_is_compiled_in_chunks_that_decide_as_one(forbid: bool) -> None:
+    # `_core` is generated as a chain of functions of CORE_CHUNK lines (each compiled on its own,
+    # so that lint's deadline is checked between them): rules in every chunk, the forbids' flags
+    # passed along, and `otherwise` at the end of the chain decide as the interpreter does
+    from numerla_dsl.compiled.codegen import CORE_CHUNK
+
+    n = 2 * CORE_CHUNK + 37
+    rules = "".join(f"rule r{k}: when x >= {k} and x < {k + 1} allow p >= {k % 7}, p <= x\n" for k in range(n))
+    text = (f'ruleset long "long"\nmode {{\n  x : real [0, {n + 5}]\n  e : {{a, b}}\n}}\nparam p : real [0, {n + 5}]\n'
+            + ("forbid f: p > 3 when e == b\n" if forbid else "") + rules
+            + "otherwise allow p <= 1\nfallback p = 0\n")
+    rs = parse(text)
+    interp = Interpreter(rs.ir)
+    assert rs._source.count("def _core") == math.ceil((n + 1 + forbid) / CORE_CHUNK)
+    for x in [0.5, CORE_CHUNK - 0.5, CORE_CHUNK + 0.5, 2 * CORE_CHUNK + 3.25, n + 0.5, n + 4.0]:
+        for e in ("a", "b"):
+            mode = {"x": x, "e": e}
+            assert_same_decision(rs.decide(mode), interp.decide(mode))

@@ -135,3 +135,44 @@ def test_the_timeout_bounds_the_whole_analysis() -> None:
     cut = [d for d in found if d.code == "SSC107"]
     assert cut, [d.code for d in found]
     assert any("rules" in n for d in cut for n in d.notes) or any("rules" in d.message for d in cut)
+
+
+def test_the_timeout_bounds_the_front_end() -> None:
+    # 10,000 rules take seconds in the front end alone (lexer, parser, lowering); `--timeout 1`
+    # bounds them too, and what was cut short is SSC107 for the file, never a pass
+    from runtime.applications.bench.lint_shapes import slabs
+
+    from numerla_dsl.lint import LintOptions, exit_code, lint_text_result
+
+    text = slabs(10000)
+    start = time.monotonic()
+    result = lint_text_result(text, "slabs.ssc", LintOptions(timeout=1.0))
+    wall = time.monotonic() - start
+    assert wall < 5.0, wall
+    assert [d.code for d in result.diagnostics] == ["SSC107"], [d.message for d in result.diagnostics]
+    assert "ran out in the front end" in result.diagnostics[0].message
+    assert exit_code([result]) == 1
+    zero = lint_text_result(text, "slabs.ssc", LintOptions(timeout=0.0))  # at once: the first check stops it
+    assert [d.code for d in zero.diagnostics] == ["SSC107"]
+
+
+def test_the_deadline_bounds_the_compiled_function_built_for_the_replays() -> None:
+    # the front end and the solver have time, but the compiled function (built on the first
+    # witness replay) is past the deadline: SSC107 from the rule that needed the replay on
+    from numerla_dsl import deadline
+    from numerla_dsl.analysis import ordered_pass
+    from numerla_dsl.compiled import Ruleset
+
+    text = ('ruleset t "t"\nmode {\n  x : real [0, 10]\n}\nparam p : real [0, 5]\n'
+            "rule fine: when x > 8 allow p >= 1\nrule creep: when x < 6 allow p <= x - 4\n"
+            "otherwise allow *\nfallback p = 0\n")
+    ir, diags = check(text, "t.ssc")
+    assert ir is not None, diags
+    with deadline.bounded(time.monotonic() - 1.0):
+        with pytest.raises(deadline.DeadlineExceeded):
+            Ruleset.from_ir(ir)
+        found = ordered_pass.run(ir, 20.0)
+    assert [d.code for d in found] == ["SSC107"], [d.message for d in found]
+    assert "rule `creep` on" in found[0].message and "compiling the rules" in found[0].message
+    assert [d.code for d in ordered_pass.run(ir, 20.0)] == ["SSC104"]  # unbounded: the empty set, replayed
+    Ruleset.from_ir(ir)  # and outside `bounded` nothing is cut

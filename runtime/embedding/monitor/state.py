@@ -6,12 +6,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from fractions import Fraction
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from numerla_dsl.float_sets import point_float
 from numerla_dsl.ir import Interval, NumericChoice, RulesetIR, SymbolicChoice
 
 
@@ -62,8 +64,8 @@ def _compile(ruleset: "Ruleset", action: str | None, clamp: Sequence[str] = (),
             numeric[c.name] = None
             fb_values[c.name] = str(raw)
             fb_index[c.name] = c.choices.index(str(raw))
-        else:
-            fb_values[c.name] = float(raw)
+        else:  # the float of the range nearest the value (rounded inwards: float_sets)
+            fb_values[c.name] = point_float(Fraction(raw), c.lo, c.hi)
     if action is None:
         actions = [c.name for c in ir.controls if c.role == "action"]
         action = actions[0] if actions else ir.controls[0].name

@@ -18,10 +18,11 @@ EXPECTED = {
     "ssc104_empty.ssc": [("SSC104", 13, "creep"), ("SSC104", 17, "stop")],
     "ssc105_violated.ssc": [("SSC105", 21, "go")],
     "ssc106_unreachable.ssc": [("SSC106", 18, None)],
-    "ssc107_timeout.ssc": [("SSC107", 11, "low")],
+    "ssc107_timeout.ssc": [("SSC107", 1, None)],
     "ssc108_no_mode.ssc": [("SSC108", 11, None)],
     "ssc110_first_match_trap.ssc": [("SSC110", 20, "emergency")],
     "ssc140_float_range.ssc": [("SSC140", 4, None), ("SSC140", 5, None)],
+    "ssc141_float_free_range.ssc": [("SSC141", 8, None), ("SSC104", 11, "go"), ("SSC104", 13, None)],
     "clean.ssc": [],
 }
 TIMEOUTS = {"ssc107_timeout.ssc": 1e-9}

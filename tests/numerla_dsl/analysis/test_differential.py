@@ -88,7 +88,7 @@ def _agree_with_sampling(gen, seed: int, v2: bool = False) -> None:
 def test_larger_random_files_analyse_without_errors_and_replay(gen) -> None:
     ir = gen.ir
     found = run_all(ir, LintOptions(timeout=20.0))
-    assert all(d.code.startswith("SSC10") or d.code in ("SSC110", "SSC140") for d in found)  # analysis codes only
+    assert all(d.code.startswith("SSC10") or d.code in ("SSC110", "SSC140", "SSC141") for d in found)  # analysis codes only
     assert "SSC107" not in {d.code for d in found}
     rs = Ruleset.from_ir(ir)
     for d in found:
