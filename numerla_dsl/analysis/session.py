@@ -12,7 +12,9 @@ against 0.6-1.3 ms for a scope with the few overlapping rules; the cost per quer
 the file.
 
 Every check gets the time left before the file's deadline as Z3's `timeout`; an `unknown` answer or an
-exhausted deadline is recorded as inconclusive (SSC107) and is never read as a pass.
+exhausted deadline is recorded as inconclusive (SSC107) and is never read as a pass. So is a Z3
+error (`Z3Exception`) and a model that gives no number for a variable (`smt.ModelValueError`): a
+Z3 failure is a diagnostic, never a traceback or a made-up witness.
 
 Witnesses: a model is turned into a counterexample (floats and exact rationals) and replayed. If the
 replay does not show the problem (the exact witness sits on a boundary and float rounding moves it
@@ -30,7 +32,7 @@ from typing import Any, Callable, Iterator, Literal, Optional, Sequence
 
 import z3
 
-from numerla_dsl.analysis.smt import SymbolicCompiler
+from numerla_dsl.analysis.smt import ModelValueError, SymbolicCompiler
 from numerla_dsl.analysis.witness import tidy
 from numerla_dsl.diagnostics import Counterexample
 from numerla_dsl.ir import Span
@@ -126,12 +128,17 @@ class Session:
             return Outcome("unknown", reason="timeout")
         self.solver.set("timeout", max(1, int(left * 1000)))
         self.stats.solver_checks += 1
-        result = self.solver.check(*assumptions)
-        if result == z3.sat:  # fetching a model costs about as much as a check: only when asked
-            return Outcome("sat", model=self.solver.model() if want_model else None)
-        if result == z3.unsat:
-            return Outcome("unsat", core=list(self.solver.unsat_core()) if want_core else [])
-        reason = self.solver.reason_unknown() or "unknown"
+        try:
+            result = self.solver.check(*assumptions)
+            if result == z3.sat:  # fetching a model costs about as much as a check: only when asked
+                return Outcome("sat", model=self.solver.model() if want_model else None)
+            if result == z3.unsat:
+                return Outcome("unsat", core=list(self.solver.unsat_core()) if want_core else [])
+            reason = self.solver.reason_unknown() or "unknown"
+        except z3.Z3Exception as e:  # a Z3 error is an undecided check (SSC107), never a crash
+            reason = f"Z3 error: {e}"
+            self.inconclusive.append(Inconclusive(check, what, rule, span, reason))
+            return Outcome("unknown", reason=reason)
         if self.time_left() <= 0 or "timeout" in reason or "canceled" in reason:
             reason = "timeout"
         self.inconclusive.append(Inconclusive(check, what, rule, span, reason))
@@ -198,8 +205,12 @@ class Session:
         out = self.query(region(Fraction(0)), check=check, what=what, rule=rule, span=span, want_model=True)
         if out.status != "sat" or out.model is None:
             return out.status, None
-        w = self.witness(out.model, region, build, shows, check=check, what=what, rule=rule, span=span,
-                         margins=MARGINS[1:])
+        try:
+            w = self.witness(out.model, region, build, shows, check=check, what=what, rule=rule, span=span,
+                             margins=MARGINS[1:])
+        except ModelValueError as e:  # sat, but the model names no mode: undecided, not a witness
+            self.inconclusive.append(Inconclusive(check, what, rule, span, f"the solver's model is unusable: {e}"))
+            return "unknown", None
         if w.replayed:
             w = Witness(tidy(w.counterexample, shows), True, w.margin)
         return "sat", w
@@ -245,7 +256,10 @@ class Session:
             if out.status == "unknown":
                 self.inconclusive.pop()
             if out.status == "sat" and out.model is not None:
-                cex = build(out.model)
+                try:
+                    cex = build(out.model)
+                except ModelValueError:  # (only the exact query's answer counts: `find`)
+                    return None
                 if shows(cex):
                     return cex
         return None

@@ -240,10 +240,12 @@ class SymbolicCompiler:
         out: dict[str, Fraction | str] = {}
         for v in self.ir.mode:
             if isinstance(v, RealVar):
-                out[v.name] = rational(model.eval(self._const(v.name, "Real"), model_completion=True))
+                out[v.name] = self._value(model, v.name, "Real")
             else:
                 assert isinstance(v, EnumVar)
-                k = model.eval(self._const(v.name, "Int"), model_completion=True).as_long()
+                k = int(self._value(model, v.name, "Int"))
+                if not 0 <= k < len(v.members):
+                    raise ModelValueError(f"{v.name} = {k} is no member index")
                 out[v.name] = v.members[k]
         return out
 
@@ -252,12 +254,21 @@ class SymbolicCompiler:
         for name in controls:
             c = self.controls[name]
             if isinstance(c, SymbolicChoice):
-                val = model.eval(self._const(f"{name}!value", "Int"), model_completion=True)
-                out[name] = c.choices[val.as_long()]
+                k = int(self._value(model, f"{name}!value", "Int"))
+                if not 0 <= k < len(c.choices):
+                    raise ModelValueError(f"{name} = {k} is no choice index")
+                out[name] = c.choices[k]
             else:
-                val = model.eval(self._const(f"{name}!value", "Real"), model_completion=True)
-                out[name] = rational(val)
+                out[name] = self._value(model, f"{name}!value", "Real")
         return out
+
+    def _value(self, model: z3.ModelRef, name: str, sort: str) -> Fraction:
+        """The number `model` gives the constant `name` (every unconstrained one too: completion)."""
+        try:
+            val = model.eval(self._const(name, sort), model_completion=True)
+        except z3.Z3Exception as e:
+            raise ModelValueError(f"Z3 could not evaluate {name}: {e}") from e
+        return rational(val)
 
 
 def sym(name: str) -> str:
@@ -297,17 +308,33 @@ def conjunction(parts: Sequence[str]) -> str:
     return _all(parts)
 
 
+class ModelValueError(ValueError):
+    """A model gave no number for a variable (not a numeral, or Z3 failed to say which): the
+    query's answer is then inconclusive (SSC107), never a crash or a made-up witness."""
+
+
 def rational(val: z3.ExprRef) -> Fraction:
-    """The exact value of a Z3 rational numeral."""
-    if z3.is_int_value(val):
-        return Fraction(val.as_long())
-    if z3.is_rational_value(val):
-        return Fraction(val.numerator_as_long(), val.denominator_as_long())
-    if z3.is_algebraic_value(val):
-        # (v2) an irrational root of a polynomial constraint: a nearby rational; the witness replay
-        # (and the interior retries) decide whether it shows the problem
-        return rational(val.approx(30))
-    raise ValueError(f"not a rational numeral: {val}")
+    """The exact value of a Z3 numeral (an algebraic one: a rational within 1e-30 of it).
+
+    Only numerals are read through Z3's numeral API: any other value kind (an expression left
+    unevaluated, an `epsilon` of an optimisation, a value whose evaluation was interrupted) is
+    simplified once and otherwise refused with `ModelValueError`, as is a Z3 error on the way."""
+    try:
+        if z3.is_int_value(val):
+            return Fraction(val.as_long())
+        if z3.is_rational_value(val):
+            return Fraction(val.numerator_as_long(), val.denominator_as_long())
+        if z3.is_algebraic_value(val):
+            # (v2) an irrational root of a polynomial constraint: a nearby rational; the witness
+            # replay (and the interior retries) decide whether it shows the problem
+            return rational(val.approx(30))
+        if z3.is_arith(val):
+            again = z3.simplify(val)
+            if z3.is_int_value(again) or z3.is_rational_value(again) or z3.is_algebraic_value(again):
+                return rational(again)
+    except z3.Z3Exception as e:
+        raise ModelValueError(f"Z3 could not give the value {val}: {e}") from e
+    raise ModelValueError(f"not a number: {val}")
 
 
 def controls_in(p: Pred) -> list[str]:

@@ -303,6 +303,8 @@ def _separating_halfspace(
 
     import z3
 
+    from numerla_dsl.analysis.smt import ModelValueError
+
     if len(known) > _LP_MAX_KNOWN:
         known = random.Random(seed).sample(list(known), _LP_MAX_KNOWN)
     opt = z3.Optimize()
@@ -324,11 +326,14 @@ def _separating_halfspace(
         opt.add(sk >= 0, affine(s) <= -1 + sk)
         slacks.append(sk)
     opt.minimize(z3.Sum(slacks))
-    if opt.check() != z3.sat:
+    try:  # a Z3 error or a model without numbers is no half-space (the caller has a fallback)
+        if opt.check() != z3.sat:
+            return None
+        model = opt.model()
+        coeffs = {n: _from_z3(model.eval(w[n], model_completion=True)) for n in names}
+        const = _from_z3(model.eval(c, model_completion=True))
+    except (z3.Z3Exception, ModelValueError):
         return None
-    model = opt.model()
-    coeffs = {n: _from_z3(model.eval(w[n], model_completion=True)) for n in names}
-    const = _from_z3(model.eval(c, model_completion=True))
     return _round_halfspace(coeffs, const, novel)
 
 
@@ -387,10 +392,10 @@ def _z3_rational(x: float | str) -> object:
 
 
 def _from_z3(v: object) -> Fraction:
-    import z3
+    """A model value as a Fraction: `smt.rational` (numerals only; `ModelValueError` otherwise)."""
+    from numerla_dsl.analysis.smt import rational
 
-    assert isinstance(v, z3.RatNumRef), v
-    return Fraction(v.numerator_as_long(), v.denominator_as_long())
+    return rational(v)  # type: ignore[arg-type]
 
 
 def _round_down(q: Fraction, decimals: int) -> Fraction:
