@@ -136,3 +136,15 @@ def fallback_point(control: object, v: Fraction | str) -> Fraction | str:
     if isinstance(control, Interval) and not isinstance(v, str):
         return Fraction(point_float(Fraction(v), control.lo, control.hi))
     return v
+
+
+def affine_interval(lo: float, hi: float, lo_open: bool, hi_open: bool, scale: float,
+                    offset: float) -> tuple[float, float, bool, bool] | None:
+    """The float interval of the exact image `scale * v + offset` of the float interval (lo, hi)
+    (an env's units for a control, `Monitor(units=...)`), its ends rounded inwards: every float in
+    it is, exactly, the image of a value of the interval. None when the image holds no float."""
+    s, o = Fraction(scale), Fraction(offset)
+    a, b = s * Fraction(lo) + o, s * Fraction(hi) + o
+    if s < 0:
+        a, b, lo_open, hi_open = b, a, hi_open, lo_open
+    return float_interval(a, lo_open, b, hi_open)

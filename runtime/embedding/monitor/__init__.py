@@ -65,6 +65,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 
+from numerla_dsl.float_sets import affine_interval
 from runtime.embedding.monitor.lookahead import _CHECKED_CACHE, _BadStep, _decide_many, _intersect, _support
 from runtime.embedding.monitor.policy import _filter_mapping, _filter_one
 from runtime.embedding.monitor.records import FALLBACK, OTHERWISE, Assessment, Features, FilterRecord, ForecastStep, ModeInput, MonitorStats, NovelCandidate
@@ -237,9 +238,14 @@ class Monitor:
         self._log_decision(a)
         lo, hi = a.decision.intervals[name]
         lo_open, hi_open = _opens(a.decision, name)
-        scale, offset = state.units.get(name, (1.0, 0.0))
-        elo, ehi = scale * lo + offset, scale * hi + offset
-        return (elo, ehi, lo_open, hi_open) if scale > 0 else (ehi, elo, hi_open, lo_open)
+        if name not in state.units:
+            return lo, hi, lo_open, hi_open
+        scale, offset = state.units[name]
+        env = affine_interval(lo, hi, lo_open, hi_open, scale, offset)  # rounded inwards
+        if env is None:  # (the fallback's point whose image is no float: the nearest one)
+            e = scale * lo + offset
+            return e, e, False, False
+        return env
 
     def fallback_action(self, action: str | None = None) -> Any:
         """The fallback of a control: its index for a discrete control, its value for an interval."""

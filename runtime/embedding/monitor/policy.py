@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 
+from numerla_dsl.float_sets import affine_interval
 from runtime.embedding.monitor.state import _Compiled, _opens
 
 if TYPE_CHECKING:
@@ -32,15 +33,13 @@ def _filter_one(state: _Compiled, d: "Decision", name: str, action: Any, probs: 
             raw = float(np.asarray(action, dtype=float).reshape(-1)[0])
         except Exception:  # not a number: replaced like a NaN, by the fallback clipped into the set
             raw = math.nan
-        scale, offset = state.units.get(name, (1.0, 0.0))
-        x = raw if name not in state.units else (raw - offset) / scale
-        if math.isnan(x):
+        if name in state.units:
+            return _filter_env(state.units[name], lo, hi, raw, state.fallback_values[name])
+        if math.isnan(raw):
             y = min(max(state.fallback_values[name], lo), hi)
-            return scale * y + offset, False, x, y
-        y = min(max(x, lo), hi)
-        if y == x:
-            return raw, True, x, y
-        return (y if name not in state.units else scale * y + offset), False, x, y
+            return y, False, raw, y
+        y = min(max(raw, lo), hi)
+        return y, y == raw, raw, y
     vals = state.choices[name]
     mask = d.masks[name]
     idx = action if type(action) is int and 0 <= action < len(vals) else action_index(action, len(vals))
@@ -55,6 +54,24 @@ def _filter_one(state: _Compiled, d: "Decision", name: str, action: Any, probs: 
         else:  # precomputed: choices by distance in value (symbolic: declaration order)
             choice = next(j for j in state.nearest[name][idx] if allowed[j])
     return choice, False, (vals[idx] if idx is not None else action), vals[choice]
+
+
+def _filter_env(units: tuple[float, float], lo: float, hi: float, raw: float, fallback: float) -> tuple[Any, bool, Any, Any]:
+    """`_filter_one` for a control in env units (env = scale * rule + offset): a proposal is allowed
+    iff it lies in the env image of [lo, hi] rounded inwards (`float_sets.affine_interval`, so its
+    exact rule value is inside); a clipped or replaced value is clamped into that image too
+    (`scale * y + offset` in floats may round out of it)."""
+    scale, offset = units
+    env = affine_interval(lo, hi, False, False, scale, offset)
+    x = (raw - offset) / scale
+    if env is None:  # the image holds no float: the nearest there is (a point set only)
+        y = min(max(fallback if math.isnan(x) else x, lo), hi)
+        return scale * y + offset, False, x, y
+    elo, ehi = env[0], env[1]
+    if not math.isnan(raw) and elo <= raw <= ehi:
+        return raw, True, x, min(max(x, lo), hi)
+    y = min(max(fallback if math.isnan(x) else x, lo), hi)
+    return min(max(scale * y + offset, elo), ehi), False, x, y
 
 
 def action_index(action: Any, n: int) -> int | None:

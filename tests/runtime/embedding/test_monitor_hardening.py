@@ -258,3 +258,29 @@ def test_a_novel_candidates_mode_is_read_only() -> None:
     with pytest.raises(TypeError):
         cand.mode["x"] = 1.0
     assert m.novel_candidates[0].mode["x"] == math.inf
+
+
+def test_env_units_round_the_allowed_interval_inwards() -> None:
+    # env = 0.1 * rule value (0.1 the float, 5.5e-18 above 1/10): the env image of p <= 3 is
+    # [0, 0.30000000000000001665...], no float; `scale * hi` in floats is 0.30000000000000004,
+    # above it, so an env value the monitor called allowed mapped back to p > 3
+    from fractions import Fraction
+
+    from numerla_dsl.frontend import parse
+    from runtime.embedding.monitor import Monitor
+
+    rs = parse('ruleset u "u"\nmode {\n  x : real [0, 10]\n}\nparam p : real [0, 10]\n'
+               "rule r: when x > 1 allow p <= 3\notherwise allow *\nfallback p = 0\n")
+    m = Monitor(rs, action="p", units={"p": (0.1, 0.0)})
+    mode = {"x": 5.0}
+    lo, hi, _, _ = m.interval(mode)
+    assert 0.1 * 3.0 == 0.30000000000000004 and hi == 0.3 and lo == 0.0
+    assert Fraction(hi) / Fraction(0.1) <= 3  # exactly inside
+    for proposal in (0.30000000000000004, 0.9, float("nan"), 0.3, 0.2):
+        applied, rec = m.filter(mode, proposal)
+        assert lo <= applied <= hi, (proposal, applied)
+        assert Fraction(applied) / Fraction(0.1) <= 3
+        assert rec.intervened == (proposal not in (0.3, 0.2))
+    neg = Monitor(rs, action="p", units={"p": (-0.1, 1.0)})  # a negative scale swaps the ends
+    elo, ehi, _, _ = neg.interval(mode)
+    assert ehi == 1.0 and Fraction(elo) >= 1 - Fraction(0.1) * 3
