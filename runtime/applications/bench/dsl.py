@@ -6,6 +6,9 @@ Figures (each next to the interpreter measured in the same run):
   (goal: median <= 10 us at 20 rules, more than 20x faster than the interpreter);
 * (v2) single-mode decide on the rewritten crosswalk files (rule families; v^2) against the
   version-1 file in the same run (goal: within 1.5x);
+* decisions with moving interval ends (30 rules; float-exact ends): single-mode latency against
+  the interpreter, and the batch against the single-mode function called once per mode (the
+  batch rounds a `+-x + c` end vectorised, any other moving end in a loop over the rows);
 * batch throughput in modes per second for 10^6 modes (goal: >= 5e6 modes/s at 20 rules on one
   core). The batch runs in a child process started with OPENBLAS/OMP/MKL threads = 1 (and torch
   threads = 1): the BLAS thread count is fixed when numpy loads, so it cannot be lowered later.
@@ -213,8 +216,53 @@ def _crosswalk(quick: bool) -> list[BenchResult]:
     return out
 
 
+def interval_rules(n_rules: int) -> str:
+    """A file whose allowed sets are intervals with ends that move with the mode: `x - c` (TwoSum,
+    the vectorised batch path), `x / 3 + y / 7` (exact integers, `float_sets.linear_end`), and
+    a band cut by both, so every decision rounds its ends to floats of the exact set."""
+    rules = "".join(
+        f"rule r{k}: when x >= {k} and x < {k + 1} allow "
+        + ("p >= x - 0.5, p <= x + y" if k % 3 == 0 else "p >= x / 3 + y / 7, p <= x + 10" if k % 3 == 1
+           else "p > 0.1 * x - 0.2 * y, p < x / 10 + 1")
+        + "\n" for k in range(n_rules))
+    return (f'ruleset intervals "moving interval bounds"\nmode {{\n  x : real [0, {n_rules}]\n  y : real [0, 10]\n}}\n'
+            f"param p : real [-10, {n_rules + 20}]\n{rules}otherwise allow *\nfallback p = 0\n")
+
+
+def _intervals(quick: bool) -> list[BenchResult]:
+    """Decisions whose allowed sets are intervals with moving ends (float-exact ends, issue 19):
+    the compiled single-mode function against the interpreter (exact Fractions), and the batch
+    against the single-mode function called once per mode, in the same run."""
+    import numpy as np
+
+    import numerla_dsl
+    from numerla_dsl.interpreter import Interpreter
+
+    n_rules = 30
+    rs = numerla_dsl.parse(interval_rules(n_rules), "intervals.ssc")
+    oracle = Interpreter(rs.ir)
+    rng = random.Random(4)
+    modes = [{"x": rng.uniform(0, n_rules), "y": rng.uniform(0, 10)} for _ in range(2000 if not quick else 300)]
+    for m in modes[:100]:
+        assert rs.decide(m).intervals == oracle.decide(m).intervals
+    fast = _latencies(rs.decide, modes, 5 if not quick else 2)
+    slow = _latencies(oracle.decide, modes[:300], 1)
+    X = np.array([[m["x"], m["y"]] for m in modes] * (50 if not quick else 10))
+    rs.decide_batch(X[:500])
+    batch_wall, _ = _timed(lambda: rs.decide_batch(X))
+    rows = X.tolist()[:5000]
+    single_wall, _ = _timed(lambda: [rs.decide(r) for r in rows])
+    return [
+        BenchResult(GROUP, f"decide, {n_rules} rules with moving interval ends, median", _pct(fast, 0.5), "us",
+                    baseline=_pct(slow, 0.5), baseline_name="interpreter median (exact Fractions)"),
+        BenchResult(GROUP, f"decide_batch, {n_rules} rules with moving interval ends", len(X) / batch_wall, "modes/s",
+                    baseline=len(rows) / single_wall, baseline_name="decide, one mode at a time"),
+    ]
+
+
 def run(quick: bool) -> list[BenchResult]:
     results: list[BenchResult] = []
+    results += _intervals(quick)
     results += _crosswalk(quick)
     for n_rules in (20, 200):
         results += _single(n_rules, quick)
