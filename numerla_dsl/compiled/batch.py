@@ -369,19 +369,28 @@ class BatchEvaluator:
                     out_iv[:] = static[:2]
                     out_open[:] = static[2:]
                 live = ~empty[rows]
-                # a side `+-x + c` (c a float): TwoSum, vectorised; other sides and near-ties: the
+                # a side `+-x + c` (c a float): TwoSum, vectorised; another linear side: in
+                # double-double, vectorised where that decides the rounding (`_linear_ends`); the
+                # rest (a polynomial side, an exact value that may be a float, near-ties): the
                 # single-mode rounding, a loop over those rows only
                 pending = [(lw >= 0), (hw >= 0)]
                 for col, winners, sides in ((0, lw, iv.lowers), (1, hw, iv.uppers)):
                     for i, sd in enumerate(sides):
-                        unit = _unit_side(sd)
                         sel = live & ~near & (winners == i)
-                        if unit is None or not sel.any():
+                        if not sel.any():
                             continue
-                        p, sign, k = unit
-                        val, opened = _sum_ends(sign * Xk[sel, p], k, sd.strict, lower=col == 0)
-                        out_iv[sel, col], out_open[sel, col] = val, opened
-                        pending[col] = pending[col] & ~sel
+                        unit = _unit_side(sd)
+                        if unit is not None:
+                            p, sign, k = unit
+                            val, opened = _sum_ends(sign * Xk[sel, p], k, sd.strict, lower=col == 0)
+                            out_iv[sel, col], out_open[sel, col] = val, opened
+                            pending[col] = pending[col] & ~sel
+                        elif sd.poly is None:
+                            at = np.flatnonzero(sel)
+                            val, done = _linear_ends(sd, Xk[at], lower=col == 0)
+                            at = at[done]
+                            out_iv[at, col], out_open[at, col] = val[done], False
+                            pending[col][at] = False
                 lo_v, hi_v, lo_o, hi_o = out_iv[:, 0], out_iv[:, 1], out_open[:, 0], out_open[:, 1]
                 no_float = (lo_v > hi_v) | ((lo_v == hi_v) & (lo_o | hi_o)) | (lo_o & hi_o & (np.nextafter(lo_v, np.inf) == hi_v))
                 for r in np.nonzero(live & (near | pending[0] | pending[1]))[0].tolist():
@@ -496,6 +505,70 @@ def _unit_side(sd: Any) -> tuple[int, float, float] | None:
     if c not in (1, -1) or k != sd.const:
         return None
     return p, float(c), k
+
+
+def _two_sum(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(a + b, its rounding error), exactly (Knuth's TwoSum)."""
+    s = a + b
+    bv = s - a
+    return s, (a - (s - bv)) + (b - bv)
+
+
+def _two_prod(a: np.ndarray, b: float) -> tuple[np.ndarray, np.ndarray]:
+    """(a * b, its rounding error), exactly (Dekker's product; numpy has no fused multiply-add),
+    for |a|, |b| below 2^996 and products above the subnormals (`_linear_ends` checks both)."""
+    p = a * b
+    t = 134217729.0 * a  # 2^27 + 1: splits a into two halves of 26 bits
+    ah = t - (t - a)
+    al = a - ah
+    tb = 134217729.0 * b
+    bh = tb - (tb - b)
+    bl = b - bh
+    return p, ((ah * bh - p) + ah * bl + al * bh) + al * bl
+
+
+def _linear_ends(sd: Any, X: np.ndarray, lower: bool) -> tuple[np.ndarray, np.ndarray]:
+    """The float ends (as `float_sets.linear_end`, closed) of a linear moving side at the rows of
+    `X`, and which rows that decides. The exact value e = sum c_p x_p + c_0 is computed in
+    double-double (each rational coefficient as two floats, each product exactly by `_two_prod`,
+    the sum by `_two_sum`), so e = f0 + r + d with f0 its nearest float, r known and |d| <= eb, a
+    bound of about 2^-95 of the terms' magnitudes. Where that puts e strictly between f0 and a
+    neighbour, the rounding is decided (e is no float: the end is closed); where it does not (e may
+    be the float f0 itself, or inputs beyond the split's range), the row is left to the exact loop.
+    Why not exact integers as `linear_end`: per row, Python ints; this is numpy throughout."""
+    n = len(X)
+    highs: list[np.ndarray] = []
+    low = np.zeros(n)
+    mag = np.zeros(n)
+    ok = np.ones(n, dtype=bool)
+    for p, c in sd.coeffs.items():
+        ch = float(c)
+        cl = float(c - Fraction(ch))
+        x = X[:, p]
+        ok &= (np.abs(x) < 1e150) & ((np.abs(x) > 1e-140) | (x == 0)) & (1e-140 < abs(ch) < 1e150)
+        ph, pl = _two_prod(x, ch)
+        highs.append(ph)
+        low = low + (pl + cl * x)
+        mag = mag + np.abs(ph)
+    c0h = float(sd.const)
+    c0l = float(sd.const - Fraction(c0h))
+    s = np.full(n, c0h)
+    for h in highs:
+        s, err = _two_sum(s, h)
+        low = low + err
+    low = low + c0l
+    mag = mag + abs(c0h)
+    f0, r = _two_sum(s, low)
+    k = len(highs) + 2
+    eb = 2.0**-95 * (k + 2) ** 2 * (2.0 * mag) + 2.0**-960
+    up = np.nextafter(f0, np.inf)
+    down = np.nextafter(f0, -np.inf)
+    with np.errstate(invalid="ignore"):
+        above = (r - eb > 0) & (r + eb < up - f0)  # e in (f0, up)
+        below = (r + eb < 0) & (r - eb > down - f0)  # e in (down, f0)
+    done = ok & (above | below) & np.isfinite(f0) & (np.abs(f0) < 1e300)
+    val = np.where(above, up, f0) if lower else np.where(above, f0, down)
+    return val, done
 
 
 def _sum_ends(a: np.ndarray, k: float, strict: bool, lower: bool) -> tuple[np.ndarray, np.ndarray]:

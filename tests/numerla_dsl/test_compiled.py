@@ -356,3 +356,31 @@ def test_a_long_rule_list_is_compiled_in_chunks_that_decide_as_one(forbid: bool)
         for e in ("a", "b"):
             mode = {"x": x, "e": e}
             assert_same_decision(rs.decide(mode), interp.decide(mode))
+
+
+_SIDE_COEFFS = ["1", "-1", "3", "0.1", "1 / 3", "-2 / 7", "0.000001", "1000000", "0.3"]
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(data=st.data())
+def test_batch_rounds_linear_moving_ends_as_the_single_mode_path(data: st.DataObject) -> None:
+    # moving interval ends other than `+-x + c` are rounded in double-double, vectorised, where
+    # that decides the rounding, else in the single-mode code: both must give the same floats and
+    # open flags, on random modes and on modes where the exact end is a float (x = 0, x = 3 y, ...)
+    a, b, c = (data.draw(st.sampled_from(_SIDE_COEFFS)) for _ in range(3))
+    k = data.draw(st.sampled_from(["0", "0.1", "-2.5", "1 / 3", "7"]))
+    op_lo, op_hi = data.draw(st.sampled_from([">", ">="])), data.draw(st.sampled_from(["<", "<="]))
+    text = ('ruleset lin "linear ends"\nmode {\n  x : real [-50, 50]\n  y : real [-50, 50]\n}\n'
+            "param p : real [-1000000000, 1000000000]\n"
+            f"rule r: when x > -40 allow p {op_lo} ({a}) * x + ({b}) * y + {k}, p {op_hi} ({c}) * x + 60\n"
+            "otherwise allow *\nfallback p = 0\n")
+    rs = parse(text)
+    floats = st.floats(-50, 50, allow_nan=False) | st.sampled_from([0.0, 3.0, -3.0, 0.1, 1 / 3, 30.0, 7.0, 21.0])
+    rows = data.draw(st.lists(st.tuples(floats, floats), min_size=1, max_size=40))
+    X = np.array(rows, dtype=float)
+    batch = rs.decide_batch(X)
+    for i, (x, y) in enumerate(rows):
+        one = rs.decide({"x": x, "y": y})
+        got = batch.decision(i)
+        assert (got.source, got.reason_code) == (one.source, one.reason_code), (x, y)
+        assert got.intervals == one.intervals and dict(got.interval_open) == dict(one.interval_open), (x, y, text)
