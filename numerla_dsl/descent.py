@@ -164,6 +164,13 @@ class _Parser:
         if self.nesting > MAX_NESTING:
             raise _Reject
 
+    def current(self) -> Tok:
+        """The next token (not taken); at the end of the item, the text is not for the fast path
+        (`fallback` or `rule r[` with nothing after: Lark's path reports it)."""
+        if self.i >= self.n:
+            raise _Reject
+        return self.toks[self.i]
+
     def last(self) -> Tok:
         return self.toks[self.i - 1]
 
@@ -279,7 +286,7 @@ class _Parser:
         return cst.RuleDecl(name, desc, when, allow, _span(first, self.last()), family)
 
     def family_index(self) -> cst.FamilyIndex:
-        start = self.toks[self.i]
+        start = self.current()
         name = self.name()
         self.take("IN")
         lo = self.signed_number()
@@ -302,7 +309,7 @@ class _Parser:
         return cst.FallbackDecl(items, _span(first, self.last()))
 
     def fallback_item(self) -> cst.FallbackItem:
-        start = self.toks[self.i]
+        start = self.current()
         name = self.name()
         self.take("EQUAL")
         value = self.value()

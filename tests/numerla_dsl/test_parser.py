@@ -252,3 +252,26 @@ def test_the_fast_path_on_the_bench_shapes() -> None:
 
     for make in SHAPES.values():
         assert _same(make(40))
+
+
+def test_an_item_cut_short_leaves_the_fast_path_and_is_a_syntax_error() -> None:
+    # the fmt fuzzer's finding (fuzz/corpus/fmt/descent_item_cut_short.ssc): `fallback` with
+    # nothing after it (or `fallback a = 1,`, `rule r[`) made the fast path index past its tokens,
+    # an internal error; it now hands the text to Lark's path, which reports SSC001
+    from pathlib import Path
+
+    from numerla_dsl.descent import parse_clean, tokens
+
+    for cut in ("fallback", "fallback a = 1,", "rule r[", "fallback # c\nruleset y"):
+        text = f"ruleset x\n{cut}\n"
+        assert parse_clean(text) is None
+        _, diags = check(text, "t.ssc")
+        assert diags and all(d.code in ("SSC001", "SSC005", "SSC007") for d in diags), [d.message for d in diags]
+    # every cut of a shipped file at a token boundary: the fast path parses it or declines, and
+    # the front end never reports an internal error
+    text = (Path(__file__).resolve().parents[2] / "rules" / "example.ssc").read_text()
+    for tok in tokens(text)[0]:
+        cut = text[: tok[3]]
+        parse_clean(cut)
+        _, diags = check(cut, "cut.ssc")
+        assert not any("internal" in d.message for d in diags), (cut[-40:], [d.message for d in diags])
