@@ -69,7 +69,7 @@ def check(p: "Pass") -> Gap:
         d = decide(p.compiled(), cex)
         return d.source == "fallback" and d.reason_code == "no_rule"
 
-    gaps = np.flatnonzero(p.sample.decider == -2) if p.sample is not None else np.zeros(0, int)
+    gaps = p.sample.rows_of(-2) if p.sample is not None else np.zeros(0, int)
     if gaps.size:  # a sample point certainly matched by no rule: the gap exists
         p.session.stats.decided_by_bounds += 1
         if p.ir.otherwise is not None:

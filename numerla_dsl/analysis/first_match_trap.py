@@ -74,7 +74,7 @@ def check_rule(p: "Pass", j: int) -> list[Diagnostic]:
         return []  # a set that moves with the mode: not checked (see the module doc)
     # Moving sets (not checked) and fixed sets that share an action with j's (no trap) are dropped
     # at once: each distinct set has an id, and the disjoint pairs of ids form a small table.
-    earlier = np.asarray(p.overlapping_live(j), dtype=np.int64)
+    earlier = p.overlapping_live(j)
     candidates = earlier[table.disjoint_from(j, earlier)].tolist()
     # The reference pass (`reduce_prefix=False`) asks the solver every query.
     sampled = _sampled_traps(p, j, candidates) if p.reduce_prefix else None
@@ -134,7 +134,7 @@ def _sampled_traps(p: "Pass", j: int, candidates: list[int]) -> dict[int, int]:
     s = p.sample
     if s is None or not candidates:
         return {}
-    rows = np.flatnonzero(np.isin(s.decider, candidates))
+    rows = np.concatenate([s.rows_of(i) for i in candidates])
     if not rows.size:
         return {}
     rows = rows[s.certainly_holds(p.ir.rules[j].when, rows, p.members, p.atoms)]

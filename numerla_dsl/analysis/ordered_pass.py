@@ -77,6 +77,7 @@ class Pass:
     _literals: dict[int, z3.BoolRef] = field(default_factory=dict)
     _conjunctions: dict[int, object] = field(default_factory=dict)
     _overlap: np.ndarray | None = None  # [i, j]: the boxes of rules i and j meet
+    _overlap_row: tuple = (-1, None)  # beyond `_OVERLAP_MATRIX_MAX` rules: the last row computed
     _live_mask: np.ndarray | None = None  # rule j is in `live` (the first `_live_marked` entries)
     _live_marked: int = 0
     reach: dict[str, bounds.Box] = field(default_factory=dict)  # requirement -> where it can break
@@ -137,9 +138,8 @@ class Pass:
         from numerla_dsl.analysis.implication import implies, implies_conj
 
         idx = np.asarray(candidates, dtype=np.int64)
-        mine = self._conjunction(i)
         for j in idx[self._hull_contains(idx, i)].tolist():
-            theirs = self._conjunction(j)
+            mine, theirs = self._conjunction(i), self._conjunction(j)
             if (implies_conj(mine, theirs) if mine is not None and theirs is not None
                     else implies(self.ir.rules[i].when, self.ir.rules[j].when)):
                 return j
@@ -175,10 +175,11 @@ class Pass:
             cached = self._prefix[i] = (known, np.flatnonzero(ok).tolist())
         return cached[1]
 
-    def overlapping_live(self, i: int) -> list[int]:
+    def overlapping_live(self, i: int) -> np.ndarray:
         """Every earlier rule that may decide and whose box meets rule i's (no implication
-        dropped: SSC110 asks which earlier rule decides where rule i holds, not the region)."""
-        return np.flatnonzero(self._live_before(i) & self._overlaps(i)).tolist()
+        dropped: SSC110 asks which earlier rule decides where rule i holds, not the region), as
+        an index array (a Python list of them per rule made the pass quadratic)."""
+        return np.flatnonzero(self._live_before(i) & self._overlaps(i))
 
     def _live_before(self, i: int) -> np.ndarray:
         if self._live_mask is None or len(self._live_mask) != len(self.boxes):
@@ -240,7 +241,9 @@ class Pass:
         For files up to `_OVERLAP_MATRIX_MAX` rules the whole matrix is computed at once on the
         first call (a few array operations instead of three per rule)."""
         if len(self.boxes) > self._OVERLAP_MATRIX_MAX:
-            return self._overlap_rows(slice(i, i + 1), i)[0]
+            if self._overlap_row[0] != i:  # the checks of one rule ask for its row several times
+                self._overlap_row = (i, self._overlap_rows(slice(i, i + 1), i)[0])
+            return self._overlap_row[1]
         return self.overlap_matrix()[i, :i]
 
     def overlap_matrix(self) -> np.ndarray | None:
@@ -303,7 +306,7 @@ class Pass:
         known = self._probes.get(i)
         if known is not None and (known[1] or want == "holds"):
             return known[0]
-        if known is None and self.sample is not None and (self.sample.decider == i).any():
+        if known is None and self.sample is not None and self.sample.decides_somewhere(i):
             known = self._probes[i] = ("decides", True)
             return known[0]
         if want == "holds":
@@ -337,7 +340,7 @@ class Pass:
         # First the sample points where the decider is already certain (no prefix to evaluate): each
         # repeated with random values of the controls (a box of mode and controls, vectorised).
         if self.sample is not None:
-            rows = np.flatnonzero(self.sample.decider == (-2 if i is None else i))[:8]
+            rows = self.sample.rows_of(-2 if i is None else i)[:8]
             if rows.size:
                 reps = 8
                 fixed = {n: np.repeat(self.sample.X[rows, k], reps) for k, n in enumerate(self.sample.reals)}

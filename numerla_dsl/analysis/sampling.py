@@ -43,6 +43,21 @@ class Sample:
     X: np.ndarray  # (M, n_reals) float64
     E: np.ndarray  # (M, n_enums) int member index
     decider: np.ndarray  # (M,) rule index certainly deciding, -2 certainly no rule holds, -1 unsure
+    _order: np.ndarray | None = field(default=None, repr=False)  # the rows sorted by decider (stable)
+    _keys: np.ndarray | None = field(default=None, repr=False)  # decider[_order]
+
+    def rows_of(self, i: int) -> np.ndarray:
+        """The rows (ascending) where `decider == i`, from an index built once: a comparison over
+        every point per rule made the pass quadratic (160,000 points at 10,000 rules)."""
+        if self._order is None:
+            self._order = np.argsort(self.decider, kind="stable")
+            self._keys = self.decider[self._order]
+        lo, hi = np.searchsorted(self._keys, [i, i + 1])
+        return self._order[lo:hi]
+
+    def decides_somewhere(self, i: int) -> bool:
+        """Rule i certainly decides at some sample point."""
+        return self.rows_of(i).size > 0
 
     def certainly_holds(self, pred: Pred, rows: np.ndarray, members: dict[str, list[str]],
                         atoms: dict | None = None) -> np.ndarray:

@@ -53,7 +53,7 @@ def check(p: "Pass", i: int) -> list[Diagnostic] | None:
     if not prefix:
         p.session.stats.decided_by_bounds += 1
         return None  # nothing earlier overlaps: it decides wherever it holds
-    if p.sample is not None and (p.sample.decider == i).any():  # it decides at a sample point
+    if p.sample is not None and p.sample.decides_somewhere(i):  # it decides at a sample point
         p.session.stats.decided_by_bounds += 1
         return None
     j = p.container(i, prefix)
