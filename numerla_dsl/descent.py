@@ -421,24 +421,22 @@ class _Parser:
         return left
 
     def disj(self):
-        left = self.conj()
-        if self.peek() != "OR":
-            return left
-        args = list(left.args) if isinstance(left, cst.OrP) else [left]
-        while self.peek() == "OR":
-            self.i += 1
-            args.append(self.conj())
-        return cst.OrP(args, _cover(left.span, args[-1].span))
+        return self.flat(self.conj, "OR", cst.OrP)
 
     def conj(self):
-        left = self.neg()
-        if self.peek() != "AND":
+        return self.flat(self.neg, "AND", cst.AndP)
+
+    def flat(self, operand, op: str, node):
+        """`operand (op operand)*` as one flat `node` (AndP, OrP), a parenthesised left one of
+        the same kind included, as Lark's path builds it."""
+        left = operand()
+        if self.peek() != op:
             return left
-        args = list(left.args) if isinstance(left, cst.AndP) else [left]
-        while self.peek() == "AND":
+        args = list(left.args) if isinstance(left, node) else [left]
+        while self.peek() == op:
             self.i += 1
-            args.append(self.neg())
-        return cst.AndP(args, _cover(left.span, args[-1].span))
+            args.append(operand())
+        return node(args, _cover(left.span, args[-1].span))
 
     def neg(self):
         if self.peek() != "NOT":
@@ -476,35 +474,24 @@ class _Parser:
 
     # -- expressions
     def expr(self):
-        left = self.term()
-        if self.peek() != "ADD_OP":
-            return left
-        if isinstance(left, cst.Sum):  # `(a + b) + c` is one flat sum, as Lark's path builds it
-            first, rest = left.first, list(left.rest)
-        else:
-            first, rest = left, []
-        toks = self.toks
-        while self.peek() == "ADD_OP":
-            op = toks[self.i][1]
-            self.i += 1
-            rest.append((op, self.term()))
-        return cst.Sum(first, rest, _cover(left.span, rest[-1][1].span))
+        return self.chain(self.term, ("ADD_OP",), cst.Sum)
 
     def term(self):
-        left = self.factor()
-        kind = self.peek()
-        if kind != "STAR" and kind != "SLASH":
+        return self.chain(self.factor, ("STAR", "SLASH"), cst.Product)
+
+    def chain(self, operand, ops: tuple[str, ...], node):
+        """`operand (op operand)*` as one flat `node` (Sum, Product): `(a + b) + c` is one sum, as
+        Lark's path builds it."""
+        left = operand()
+        if self.peek() not in ops:
             return left
-        if isinstance(left, cst.Product):
-            first, rest = left.first, list(left.rest)
-        else:
-            first, rest = left, []
-        while kind == "STAR" or kind == "SLASH":
-            op = self.toks[self.i][1]
+        first, rest = (left.first, list(left.rest)) if isinstance(left, node) else (left, [])
+        toks = self.toks
+        while self.peek() in ops:
+            op = toks[self.i][1]
             self.i += 1
-            rest.append((op, self.factor()))
-            kind = self.peek()
-        return cst.Product(first, rest, _cover(left.span, rest[-1][1].span))
+            rest.append((op, operand()))
+        return node(first, rest, _cover(left.span, rest[-1][1].span))
 
     def factor(self):
         if self.peek() != "ADD_OP":
