@@ -40,12 +40,17 @@ class _RegisterAfterGymnasium(importlib.abc.MetaPathFinder):
     import at every CLI start; gymnasium >= 1.0 no longer loads env plugins from entry points.
     """
 
+    registers_envs_after_gymnasium = True  # marks every copy of this hook (see find_spec)
+
     def find_spec(self, name: str, path: Any = None, target: Any = None) -> Any:
         if name != "gymnasium" or name in sys.modules:
             return None
         # Ask the other finders. The hook stays installed until gymnasium is really executed: a
         # bare `importlib.util.find_spec("gymnasium")` (numerla_dsl.extras.require) also lands here.
-        spec = next((s for f in sys.meta_path if f is not self and hasattr(f, "find_spec")
+        # Other copies of the hook are skipped too: when `runtime` is executed twice (coverage.py's
+        # `--cov=runtime...` does), two hooks asking each other would recurse without end.
+        spec = next((s for f in sys.meta_path
+                     if not getattr(f, "registers_envs_after_gymnasium", False) and hasattr(f, "find_spec")
                      for s in [f.find_spec(name, path, target)] if s is not None), None)
         if spec is None or spec.loader is None:
             return spec

@@ -101,3 +101,14 @@ def test_each_code_is_documented_beside_the_check_that_reports_it() -> None:
         source = (root / (module.replace(".", "/") + ".py")).read_text(encoding="utf-8")
         (var,) = [n for n, v in vars(__import__(module, fromlist=["_"])).items() if v is CODES[code]]
         assert source.count(var) >= 2, f"{module} defines {code} as {var} but never reports it"
+
+
+def test_the_registry_refuses_a_code_defined_twice() -> None:
+    import pytest
+
+    from numerla_dsl.codes import _registry
+    from numerla_dsl.diagnostics import Code
+
+    twin = Code("SSC103", "error", "another check with the vacuous rule's number", "x" * 80)
+    with pytest.raises(ValueError, match="defined twice: SSC103"):
+        _registry((CODES["SSC103"],), (twin,))
