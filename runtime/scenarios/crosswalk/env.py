@@ -67,7 +67,7 @@ from __future__ import annotations
 
 import copy
 from bisect import bisect_right
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 import gymnasium as gym
 import numpy as np
@@ -92,6 +92,14 @@ OBS_NAMES: tuple[str, ...] = (
 )  # fmt: skip
 
 UNSEEN = -1.0
+
+
+def mode_of(now: Sequence[float]) -> dict[str, float | str]:
+    """`info["mode"]`, the rules' input, from the current half of an observation (`OBS_NAMES[:5]`);
+    shared by every env that emits this observation (highway-env's and SUMO's)."""
+    return {"d_car": now[0], "v_car": now[2], "d_ped": now[1], "v_ped": now[3], "light": LIGHT_NAMES[int(now[4]) + 1]}
+
+
 NOISE_KEYS: tuple[str, ...] = ("distance", "speed", "dropout")
 GAPS: tuple[float, ...] = (15.0, 25.0, 35.0)
 _OBS_HIGH_NOW = np.array([200.0, 50.0, 30.0, 20.0, 2.0], dtype=np.float32)
@@ -382,16 +390,8 @@ class CrosswalkEnv(AbstractEnv):
         return self.decision_steps >= self._max_steps and not self._is_terminated()
 
     def _info(self, obs: np.ndarray, action: int | None = None) -> dict:
-        now = self._now
-        light_code = int(now[4])
         return {
-            "mode": {
-                "d_car": now[0],
-                "v_car": now[2],
-                "d_ped": now[1],
-                "v_ped": now[3],
-                "light": LIGHT_NAMES[light_code + 1],
-            },
+            "mode": mode_of(self._now),
             "true_mode": self.mode.name,
             "true_values": dict(zip(OBS_NAMES[:5], self._true)),
             "collision": self.collision,

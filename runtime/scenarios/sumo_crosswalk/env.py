@@ -62,7 +62,7 @@ import numpy as np
 from runtime.scenarios.crosswalk import scene
 from runtime.scenarios.crosswalk.reward import fill_reward_terms
 from runtime.scenarios.crosswalk.behaviours import JAYWALK_START_PROBABILITY, KNOWN_MODES
-from runtime.scenarios.crosswalk.env import ACTIONS, LIGHT_NAMES, UNSEEN, CrosswalkObservation
+from runtime.scenarios.crosswalk.env import ACTIONS, LIGHT_NAMES, UNSEEN, CrosswalkObservation, mode_of
 from runtime.scenarios.sumo_crosswalk import network
 
 STEP_LENGTH = 0.05  # [s] SUMO's step: two per decision
@@ -388,15 +388,8 @@ class SumoCrosswalkEnv(gym.Env):
         self._now = now
 
     def _info(self, action: int | None) -> dict:
-        now = self._now
         return {
-            "mode": {
-                "d_car": now[0],
-                "v_car": now[2],
-                "d_ped": now[1],
-                "v_ped": now[3],
-                "light": LIGHT_NAMES[int(now[4]) + 1],
-            },
+            "mode": mode_of(self._now),
             "true_mode": self.behaviour,
             "collision": self.collision,
             "arrived": self.arrived,
