@@ -284,7 +284,7 @@ def replay_counterexample(ruleset, trace_json: list[dict[str, Any]], after: int 
             # a start inside the decision step (`go@1`: bounded model checking) waits for the next one
             pending = float(inputs.get("pace@1", 1.4)) if inputs.get("go@1") == "walk" and not e.pedestrian.started else None
             value = float(steps[t]["action"][control.name])
-            applied = min(range(len(control.choices)), key=lambda i: abs(float(control.choices[i]) - value))
+            applied = _nearest_index(control, value)
         else:
             applied, _ = monitor.filter(info["mode"], full)
         _, _, terminated, truncated, info = env.step(applied)
@@ -293,6 +293,11 @@ def replay_counterexample(ruleset, trace_json: list[dict[str, Any]], after: int 
             break
     env.close()
     return Replay(bool(info["collision"]), gap, start)
+
+
+def _nearest_index(control: Any, value: float) -> int:
+    """The index of the control's choice nearest a trace's action value (traces print floats)."""
+    return min(range(len(control.choices)), key=lambda i: abs(float(control.choices[i]) - value))
 
 
 def replay(ruleset, trace_json: list[dict[str, Any]], horizon: int = 80) -> Replay:
@@ -322,7 +327,7 @@ def replay(ruleset, trace_json: list[dict[str, Any]], horizon: int = 80) -> Repl
             if start is not None and t == start and not e.pedestrian.started:
                 e.pedestrian.start(1.4)
             if t < len(actions):
-                index = min(range(len(control.choices)), key=lambda i: abs(float(control.choices[i]) - float(actions[t])))
+                index = _nearest_index(control, float(actions[t]))
                 applied, _ = monitor.filter(info["mode"], index)
             else:
                 applied, _ = monitor.filter(info["mode"], full)
