@@ -28,10 +28,17 @@ class BenchResult:
     ratio: float | None = None  # value / baseline
     baseline_name: str | None = None  # what the baseline measures
     goal: str | None = None  # the target, for the reader
+    met: bool | None = None  # whether the figure meets `goal`, where the group judges it
 
     def __post_init__(self) -> None:
         if self.ratio is None and self.baseline:
             self.ratio = self.value / self.baseline
+
+
+def _goal_cell(r: BenchResult) -> str:
+    if not r.goal:
+        return ""
+    return r.goal if r.met is None else f"{r.goal}: {'met' if r.met else 'MISSED'}"
 
 
 def run_groups(only: list[str] | None, json_path: Path | None, quick: bool) -> int:
@@ -65,7 +72,7 @@ def run_groups(only: list[str] | None, json_path: Path | None, quick: bool) -> i
             r.unit,
             "" if r.baseline is None else f"{r.baseline:.4g} ({r.baseline_name or 'baseline'})",
             "" if r.ratio is None else f"{r.ratio:.3g}",
-            r.goal or "",
+            _goal_cell(r),
         )
     console.print(table)
     if json_path is not None:

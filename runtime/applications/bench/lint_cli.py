@@ -8,14 +8,17 @@ the same run: `python -c pass` (the interpreter's start), and the same file with
 (`--select SSC0`: read, parse, type-check and lower only), next to each figure. The process's CPU
 time is reported too: on a shared machine the wall time also counts other processes' turns (and
 `--timeout` is wall-clock, so a loaded machine can turn a verdict into SSC107). The growth exponent
-per shape is the least-squares slope of log(wall time) against log(rules) over the sizes.
+per shape is the least-squares slope of log(wall time) against log(rules) over the sizes, and the
+slope over the last decade alone (1000 -> 10,000: at 100 rules start-up dominates and flatters the
+fit); a size cut by the time-out makes it a lower bound, reported as such. At 1000 rules the front
+end alone (`frontend.check`, in process, CPU) is timed against the lexer alone.
 
 Also the front end on one 130,000-term sum in a child process (issue 19: linear chains), with its
 peak memory.
 
-Goals (issue 20, on the bench's machine; `docs/performance.md` has the figures of this machine):
-every 1000-rule shape <= 1.5 s with a conclusive verdict (no SSC107), 10,000 rules <= 15 s, growth
-exponent <= 1.2.
+Goals (issue 20; each figure says whether it meets its goal): every 1000-rule shape <= 1.5 s with a
+conclusive verdict (no SSC107), 10,000 rules <= 15 s (conclusive too: a time-out is no verdict),
+growth exponent <= 1.2, the front end of 1000 rules <= 0.2 s.
 """
 
 from __future__ import annotations
@@ -38,7 +41,12 @@ from runtime.applications.bench.startup import ROOT, numerla_command
 GROUP = "lint-cli"
 SIZES = (100, 1000, 10000)
 QUICK_SIZES = (100, 1000)
-GOALS = {1000: "<= 1.5 s, conclusive", 10000: "<= 15 s"}
+# Issue 20's goals. "Conclusive" (no SSC107) is asked of 10,000 rules too: a time-out is no verdict.
+GOALS = {1000: "<= 1.5 s, conclusive", 10000: "<= 15 s, conclusive"}
+GOAL_SECONDS = {1000: 1.5, 10000: 15.0}
+GROWTH_GOAL = 1.2
+FRONT_END_RULES = 1000
+FRONT_END_GOAL = 0.2  # seconds of CPU: 1000 rules parsed and checked
 
 
 def lint_run(path: Path, extra: list[str] = ()) -> tuple[float, float, str]:
@@ -104,6 +112,46 @@ def _rules(text: str) -> int:
     return len(ir.rules) if ir is not None else 0
 
 
+def conclusive(found: str) -> bool:
+    """A verdict the user can act on: lint ran to its end (no SSC107 time-out, no crash)."""
+    return "SSC107" not in found and not found.startswith("exit")
+
+
+def front_end_cpu(text: str, repeat: int = 3) -> tuple[float, float]:
+    """Best-of-`repeat` CPU seconds of `frontend.check` (read text -> parse -> check -> lower) in
+    this process, and of the lexer alone (`descent.tokens`, the baseline: the least any front end
+    must do)."""
+    from numerla_dsl.descent import tokens
+    from numerla_dsl.frontend import check
+
+    def best(call) -> float:
+        times = []
+        for _ in range(repeat):
+            start = time.process_time()
+            call()
+            times.append(time.process_time() - start)
+        return min(times)
+
+    return best(lambda: check(text)), best(lambda: tokens(text))
+
+
+def _growth_results(shape: str, counts: list[int], times: list[float], cut: bool) -> list[BenchResult]:
+    """The growth exponent over every size, and over the last decade alone (at 100 rules the
+    process's start-up dominates, which flatters the fit over all sizes). A size cut short by the
+    time-out makes both a lower bound, so they cannot meet the goal."""
+    note = ", a run cut by the time-out: lower bound" if cut else ""
+    goal = f"<= {GROWTH_GOAL}"
+    out = []
+    k = growth(counts, times)
+    out.append(BenchResult(GROUP, f"{shape}: growth exponent (wall ~ rules^k), {counts[0]}-{counts[-1]}{note}", k,
+                           "k", goal=goal, met=not cut and k <= GROWTH_GOAL))
+    if len(counts) > 2:
+        k2 = growth(counts[-2:], times[-2:])
+        out.append(BenchResult(GROUP, f"{shape}: growth exponent, {counts[-2]}-{counts[-1]}{note}", k2, "k",
+                               goal=goal, met=not cut and k2 <= GROWTH_GOAL))
+    return out
+
+
 def run(quick: bool) -> list[BenchResult]:
     sizes = QUICK_SIZES if quick else SIZES
     shapes = os.environ.get("NUMERLA_BENCH_SHAPES")  # a comma-separated subset, for profiling runs
@@ -120,7 +168,7 @@ def run(quick: bool) -> list[BenchResult]:
         python = sorted(samples)[len(samples) // 2]
         out.append(BenchResult(GROUP, "python -c pass (median of 5)", python, "s"))
         for shape, make in chosen.items():
-            counts, times = [], []
+            counts, times, cut = [], [], False
             for n in sizes:
                 text = make(n)
                 path = Path(tmp) / f"{shape}_{n}.ssc"
@@ -130,21 +178,29 @@ def run(quick: bool) -> list[BenchResult]:
                 wall, cpu, found = lint_run(path)
                 out.append(BenchResult(GROUP, f"{shape}, {rules} rules, analyses off: {off_verdict}", off, "s",
                                        baseline=python, baseline_name="python -c pass"))
+                goal = GOALS.get(n)
+                met = None if goal is None else wall <= GOAL_SECONDS[n] and conclusive(found)
                 out.append(BenchResult(GROUP, f"{shape}, {rules} rules: {found}", wall, "s", baseline=off,
-                                       baseline_name="analyses off", goal=GOALS.get(n)))
+                                       baseline_name="analyses off", goal=goal, met=met))
                 out.append(BenchResult(GROUP, f"  {shape}, {rules} rules, CPU time", cpu, "s", baseline=off_cpu,
                                        baseline_name="analyses off, CPU"))
+                if n == FRONT_END_RULES:
+                    fe, lex = front_end_cpu(text)
+                    out.append(BenchResult(GROUP, f"  {shape}, {rules} rules, front end in process (CPU, best of 3)", fe,
+                                           "s", baseline=lex, baseline_name="the lexer alone",
+                                           goal=f"<= {FRONT_END_GOAL} s", met=fe <= FRONT_END_GOAL))
                 counts.append(rules)
                 times.append(wall)
-            out.append(BenchResult(GROUP, f"{shape}: growth exponent (wall ~ rules^k), {counts[0]}-{counts[-1]}",
-                                   growth(counts, times), "k", goal="<= 1.2"))
+                cut = cut or not conclusive(found)
+            out.extend(_growth_results(shape, counts, times, cut))
     if not shapes:
         seconds, mb, ok = long_sum()
         ok_text = "" if ok else " (did not lower!)"
         out.append(BenchResult(GROUP, f"front end, one {LONG_SUM_TERMS}-term sum{ok_text}", seconds, "s",
-                               baseline=python, baseline_name="python -c pass", goal="<= 5 s"))
-        out.append(BenchResult(GROUP, f"front end, one {LONG_SUM_TERMS}-term sum, peak memory", mb, "MB", goal="<= 500 MB"))
+                               baseline=python, baseline_name="python -c pass", goal="<= 5 s", met=ok and seconds <= 5))
+        out.append(BenchResult(GROUP, f"front end, one {LONG_SUM_TERMS}-term sum, peak memory", mb, "MB",
+                               goal="<= 500 MB", met=mb <= 500))
     return out
 
 
-__all__ = ["growth", "lint_run", "run", "verdict"]
+__all__ = ["conclusive", "front_end_cpu", "growth", "lint_run", "run", "verdict"]
