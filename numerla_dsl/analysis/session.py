@@ -24,6 +24,7 @@ times each atom's coefficient norm) inside push/pop, which asks the solver for a
 
 from __future__ import annotations
 
+import re
 import time
 from dataclasses import dataclass, field
 from fractions import Fraction
@@ -85,6 +86,12 @@ class Session:
         # Declared once at the base level (the solver keeps what a script declared; a pop would not).
         script = compiler.declarations + "".join(f"(declare-const |{n}| Bool)" for n in literals)
         self.solver.from_string(script + _asserts([*compiler.domain, *compiler.control_domain]))
+        # Each formula's text is parsed once (`_terms`) and its term asserted directly in every scope
+        # that holds it: a rule's negated guard enters the queries of many later rules, and Z3's
+        # parser (about 6 MB/s) parsing the same prefix again for each query made the pass quadratic
+        # on dense files (random, 3000 rules: 41 MB of text, 7 of 21 s).
+        self._parsed: dict[str, z3.BoolRef] = {}
+        self._literals = set(literals)
         self.timeout = timeout
         self.deadline = time.monotonic() + timeout
         self.inconclusive: list[Inconclusive] = []
@@ -96,16 +103,41 @@ class Session:
 
     def add(self, formulas: Sequence[str]) -> None:
         """Assert for good, at the base level (the assumptions, once they are known satisfiable)."""
-        self.solver.from_string(_asserts(formulas))
+        self._assert(formulas)
 
     @contextmanager
     def scope(self, formulas: Sequence[str]) -> Iterator[None]:
         self.solver.push()
         try:
-            self.solver.from_string(_asserts(formulas))
+            self._assert(formulas)
             yield
         finally:
             self.solver.pop()
+
+    def _assert(self, formulas: Sequence[str]) -> None:
+        ref, solver = self.ctx.ref(), self.solver.solver
+        for term in self._terms(formulas):
+            z3.Z3_solver_assert(ref, solver, term.as_ast())
+
+    def _terms(self, formulas: Sequence[str]) -> list[z3.BoolRef]:
+        """The Z3 term of each formula, the ones not seen before parsed in one batch against the
+        declarations they can use (the variables, and only the literals they name: the parser's
+        cost grows with the declarations it is given)."""
+        parsed = self._parsed
+        missing = list(dict.fromkeys(f for f in formulas if f not in parsed))
+        if missing:
+            body = _asserts(missing)
+            used = sorted(set(_LITERAL.findall(body)) & self._literals)
+            decls = self.compiler.declarations + "".join(f"(declare-const |{n}| Bool)" for n in used)
+            terms = z3.parse_smt2_string(decls + body, ctx=self.ctx)
+            if len(terms) != len(missing):  # (an assertion Z3 split or dropped: parse them one by one)
+                for f in missing:
+                    one = z3.parse_smt2_string(decls + _asserts([f]), ctx=self.ctx)
+                    parsed[f] = one[0] if len(one) == 1 else z3.And([one[k] for k in range(len(one))] or [z3.BoolVal(True, self.ctx)])
+            else:
+                for f, t in zip(missing, terms):
+                    parsed[f] = t
+        return [parsed[f] for f in formulas]
 
     def time_left(self) -> float:
         return self.deadline - time.monotonic()
@@ -263,6 +295,9 @@ class Session:
                 if shows(cex):
                     return cex
         return None
+
+
+_LITERAL = re.compile(r"\|([a-z]+![0-9]+)\|")
 
 
 def _asserts(formulas: Sequence[str]) -> str:
