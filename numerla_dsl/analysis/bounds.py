@@ -212,20 +212,34 @@ def _cmp_box(lin: Expr, op: str, box: Box) -> Box:
     if len(coeffs) == 1:
         (n, c), = coeffs.items()
         return _restrict(box, n, op if c.numerator > 0 else FLIPPED[op], solve_one(c, lin.const))
-    # One round of propagation: c_j x_j OP -(rest), rest ranging over the box.
-    out = box
+    return _propagate(coeffs, lin.const, op, box)
+
+
+def _propagate(coeffs: dict[str, Fraction], const: Fraction, op: str, box: Box) -> Box:
+    """One round of propagation through `sum c_j x_j + const OP 0` (two or more variables):
+    c_j x_j OP -(rest), the rest ranging over the box. The rest's range is the whole sum's range
+    minus x_j's own term (exact in rationals), so a comparison of n variables costs O(n), not
+    the O(n^2) of one range per variable."""
+    terms = []
+    lo = hi = const
     for n, c in coeffs.items():
-        rest = Linear(coeffs={m: d for m, d in coeffs.items() if m != n}, const=lin.const)
-        rlo, rhi = linear_range(rest, box)
+        a, _, b, _ = box.reals[n]
+        t_lo, t_hi = (c * a, c * b) if c > 0 else (c * b, c * a)
+        terms.append((n, c, t_lo, t_hi))
+        lo += t_lo
+        hi += t_hi
+    reals = dict(box.reals)
+    for n, c, t_lo, t_hi in terms:
+        rlo, rhi = lo - t_lo, hi - t_hi
         # c x + rest OP 0 has a solution only if c x OP' some value of -rest
         if op in ("<", "<="):
-            out = _restrict(out, n, "<=" if c > 0 else ">=", -rlo / c)
+            reals[n] = _restrict_span(reals[n], "<=" if c > 0 else ">=", -rlo / c)
         elif op in (">", ">="):
-            out = _restrict(out, n, ">=" if c > 0 else "<=", -rhi / c)
+            reals[n] = _restrict_span(reals[n], ">=" if c > 0 else "<=", -rhi / c)
         else:  # ==
             a, b = sorted((-rlo / c, -rhi / c))
-            out = _restrict(_restrict(out, n, ">=", a), n, "<=", b)
-    return out
+            reals[n] = _restrict_span(_restrict_span(reals[n], ">=", a), "<=", b)
+    return Box(reals, box.enums, box.void)
 
 
 def _empty_like(box: Box) -> Box:

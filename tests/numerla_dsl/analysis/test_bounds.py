@@ -137,3 +137,35 @@ def test_a_conjunction_of_atoms_equals_the_atom_by_atom_sweep(x, y, e, args, pos
     assert fast.is_empty() == swept.is_empty()
     if not fast.is_empty():
         assert (fast.reals, fast.enums) == (swept.reals, swept.enums)
+
+
+def _propagate_reference(coeffs: dict, const: Q, op: str, box: bounds.Box) -> bounds.Box:
+    """The straightforward propagation `_propagate` replaces: the rest's range recomputed from
+    scratch (a `Linear` and a `linear_range`) for every variable, O(n^2)."""
+    out = box
+    for n, c in coeffs.items():
+        rest = Linear(coeffs={m: d for m, d in coeffs.items() if m != n}, const=const)
+        rlo, rhi = bounds.linear_range(rest, box)
+        if op in ("<", "<="):
+            out = bounds._restrict(out, n, "<=" if c > 0 else ">=", -rlo / c)
+        elif op in (">", ">="):
+            out = bounds._restrict(out, n, ">=" if c > 0 else "<=", -rhi / c)
+        else:
+            a, b = sorted((-rlo / c, -rhi / c))
+            out = bounds._restrict(bounds._restrict(out, n, ">=", a), n, "<=", b)
+    return out
+
+
+COEFFS = [Q(1), Q(-1), Q(2), Q(-3, 2), Q(1, 3), Q(5)]
+
+
+@settings(max_examples=400, deadline=None)
+@given(ss=st.lists(spans, min_size=5, max_size=5), cs=st.lists(st.sampled_from(COEFFS), min_size=2, max_size=5),
+       k=st.sampled_from(GRID), op=st.sampled_from(["<", "<=", ">", ">=", "=="]))
+def test_multi_variable_propagation_equals_the_quadratic_reference(ss, cs, k, op):
+    names = ["a", "b", "c", "d", "e"]
+    box = bounds.Box(dict(zip(names, ss)), {})
+    coeffs = dict(zip(names, cs))
+    fast = bounds.pred_box(Cmp(expr=Linear(coeffs=coeffs, const=k), op=op), box)
+    slow = _propagate_reference(coeffs, k, op, box)
+    assert (fast.reals, fast.void) == (slow.reals, slow.void)
