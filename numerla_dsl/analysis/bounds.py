@@ -28,6 +28,8 @@ class Box:
     enums: dict[str, frozenset[str]]
     void: bool = False  # known empty (a false constant), whatever the intervals say
     _empty: Optional[bool] = field(default=None, compare=False, repr=False)  # `is_empty`, once known
+    # What the box's users derive from it once (it is immutable), e.g. `sampling`'s float bounds.
+    derived: dict = field(default_factory=dict, compare=False, repr=False)
 
     def is_empty(self) -> bool:
         if self._empty is None:

@@ -117,15 +117,13 @@ class _Evaluator:
             cert = np.abs(r) > got[1]
             val = _apply(np.sign(r), op) if op != "!=" else cert
             return (val if positive else ~val), cert
-        _, const, terms, op = plan
+        _, const, terms, op, w, abs_w = plan
         if self._absX is None:
             self._absX = np.abs(self.X)
-        r = np.full(self.M, const)
-        s = np.full(self.M, abs(const))
-        for name, f in terms:
-            k = self.col[name]
-            r = r + f * self.X[:, k]
-            s = s + abs(f) * self._absX[:, k]
+        cols = [self.col[name] for name, _ in terms]
+        # one product per point (the error bound holds for any order of the sum's terms)
+        r = self.X[:, cols] @ w + const
+        s = self._absX[:, cols] @ abs_w + abs(const)
         cert = np.abs(r) > _REL * s + 1e-300
         val = _apply(np.sign(r), op) if op != "!=" else cert
         if not positive:
@@ -179,7 +177,8 @@ class _Evaluator:
 
 def _plan(p: Cmp) -> tuple:
     """A comparison ready for float evaluation: ("const", truth) | ("one", var, op, f) meaning
-    `x op f` (f None: an equality no float meets) | ("multi", const, [(var, coeff)], op)."""
+    `x op f` (f None: an equality no float meets) | ("multi", const, [(var, coeff)], op, the
+    coefficients as an array, their absolute values)."""
     from numerla_dsl.compiled import float_threshold
 
     lin = p.expr
@@ -204,7 +203,9 @@ def _plan(p: Cmp) -> tuple:
             return ("const", th)
         return ("one", n, th[0], th[1])
     try:
-        return ("multi", float(lin.const), [(n, float(c)) for n, c in coeffs.items()], p.op)
+        terms = [(n, float(c)) for n, c in coeffs.items()]
+        w = np.array([f for _, f in terms])
+        return ("multi", float(lin.const), terms, p.op, w, np.abs(w))
     except OverflowError:  # a number beyond float64: never certain here, the solver decides
         return ("unsure",)
 
@@ -221,6 +222,16 @@ def _float_down(q: Fraction) -> float:
     f = float(q)
     n, d = f.as_integer_ratio()
     return f if n * q.denominator <= q.numerator * d else math.nextafter(f, -math.inf)
+
+
+def _inside(box: bounds.Box) -> tuple[np.ndarray, np.ndarray]:
+    """The smallest and the largest float inside each real interval of the box (in `box.reals`
+    order), computed once per box (a search probes the same box several times)."""
+    got = box.derived.get("inside")
+    if got is None:
+        got = box.derived["inside"] = (np.array([_float_up(lo) for lo, _, _, _ in box.reals.values()]),
+                                       np.array([_float_down(hi) for _, _, hi, _ in box.reals.values()]))
+    return got
 
 
 def _against(x: np.ndarray, op: str, f: float) -> np.ndarray:
@@ -437,8 +448,7 @@ def search(
     reals = list(box.reals)
     enums = list(box.enums)
     choices = choices or {}
-    lo = np.array([_float_up(box.reals[n][0]) for n in reals])
-    hi = np.array([_float_down(box.reals[n][2]) for n in reals])
+    lo, hi = _inside(box)
     if np.any(lo > hi):
         return None
     X = lo + (hi - lo) * rng.random((count, len(reals)))
@@ -462,8 +472,30 @@ def search(
             E[:, enums.index(n)] = values
         else:
             X[:, reals.index(n)] = values
+    atoms = {} if atoms is None else atoms
+    found = _first_hit(reals, enums, X, E, members, atoms, true, false, partial, excluded)
+    if found is not None or fixed:
+        return found
+    # The random points missed (a thin slab between two parallel half-spaces, a simplex in the
+    # corner of its bounding box): points on a few lines across the box where the comparisons
+    # change truth value, which the random draws almost never hit. Deterministic (no draw from
+    # `rng`), and tried only after the random points, so the points found before stay the same.
+    lines = _crossing_points(reals, lo, hi, X[0], [n in choices for n in reals], true, false, atoms)
+    if lines is None:
+        return None
+    E2 = E[np.arange(lines.shape[0]) % count]
+    return _first_hit(reals, enums, lines, E2, members, atoms, true, false,
+                      partial if partial is not None and not partial else None, excluded)
+
+
+def _first_hit(reals: list[str], enums: list[str], X: np.ndarray, E: np.ndarray, members, atoms: dict,
+               true: Sequence[Pred], false: Sequence[Pred], partial: list | None,
+               excluded) -> dict[str, Fraction | str] | None:
+    """The first point (row of X, E) where every `true` predicate certainly holds, every `false`
+    one certainly fails and `excluded` is False, exactly (see `search`)."""
     ev = _Evaluator(reals, enums, X, E, members, atoms)
-    ok = np.ones(count, bool)
+    ok = np.ones(X.shape[0], bool)
+
     def point(m: int) -> dict[str, Fraction | str]:
         out: dict[str, Fraction | str] = {n: Fraction(float(X[m, k])) for k, n in enumerate(reals)}
         for k, n in enumerate(enums):
@@ -487,3 +519,87 @@ def search(
         if not ok.any():
             return None
     return point(int(np.flatnonzero(ok)[0]))
+
+
+_MAX_LINES = 3  # lines across the box per search
+_MAX_CROSSING_POINTS = 256  # points on them, in all
+
+
+def _linear_rows(p: Pred, col: dict[str, int], atoms: dict, out: list) -> None:
+    """Append (weights over the real columns, constant) for each linear comparison in `p`, from
+    the comparison's float plan (`_plan`, cached in `atoms`); other atoms give no row."""
+    if isinstance(p, Cmp):
+        hit = atoms.get(id(p))
+        if hit is None or hit[0] is not p:
+            hit = atoms[id(p)] = (p, _plan(p))
+        plan = hit[1]
+        if plan[0] == "one" and plan[3] is not None and plan[1] in col:
+            w = np.zeros(len(col))
+            w[col[plan[1]]] = 1.0
+            out.append((w, -plan[3]))
+        elif plan[0] == "multi" and all(n in col for n, _ in plan[2]):
+            w = np.zeros(len(col))
+            for n, f in plan[2]:
+                w[col[n]] += f
+            out.append((w, plan[1]))
+    elif isinstance(p, (And, Or)):
+        for a in p.args:
+            _linear_rows(a, col, atoms, out)
+    elif isinstance(p, Not):
+        _linear_rows(p.arg, col, atoms, out)
+
+
+def _rows_of(p: Pred, reals: list[str], atoms: dict) -> list:
+    """`_linear_rows` of `p` over the columns `reals`, cached in `atoms` (next to the plans)."""
+    key = ("rows", id(p), tuple(reals))
+    hit = atoms.get(key)
+    if hit is None or hit[0] is not p:
+        rows: list = []
+        _linear_rows(p, {n: k for k, n in enumerate(reals)}, atoms, rows)
+        hit = atoms[key] = (p, rows)
+    return hit[1]
+
+
+def _crossing_points(reals: list[str], lo: np.ndarray, hi: np.ndarray, center: np.ndarray,
+                     pinned: list[bool], true: Sequence[Pred], false: Sequence[Pred],
+                     atoms: dict) -> np.ndarray | None:
+    """Points of the float box [lo, hi] on a few segments across it, midway between consecutive
+    places where a linear comparison of `true` or `false` changes sign: each segment runs from
+    the corner where a multi-variable comparison of `true` (else of `false`; else the main
+    diagonal) is lowest to the corner where it is highest, the other columns at `center`. Every
+    cell of the segment's arrangement of comparisons gets a point, so a region bounded by
+    parallel half-spaces (nested slabs) is met even when it is a sliver of the box. `pinned`
+    columns (discrete controls) keep their `center` value. None: no segment."""
+    if not reals:
+        return None
+    rows_true = [r for q in true for r in _rows_of(q, reals, atoms)]
+    rows = rows_true + [r for q in false for r in _rows_of(q, reals, atoms)]
+    if not rows:
+        return None
+    W = np.array([w for w, _ in rows])
+    b = np.array([k for _, k in rows])
+    free = ~np.asarray(pinned, bool)
+    directions: list[np.ndarray] = []
+    for w in [w for w, _ in rows if np.count_nonzero(w) > 1]:  # `true`'s first
+        sign = np.sign(w) * free
+        if not any(np.array_equal(sign, d) for d in directions):
+            directions.append(sign)
+        if len(directions) == _MAX_LINES - 1:
+            break
+    directions.append(free.astype(float))  # the main diagonal
+    per_line = max(2, _MAX_CROSSING_POINTS // len(directions))
+    out = []
+    for d in directions:
+        start = np.where(d > 0, lo, np.where(d < 0, hi, center))
+        end = np.where(d > 0, hi, np.where(d < 0, lo, center))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            a = b + W @ start
+            slope = W @ (end - start)
+            s = -a / slope
+        s = np.unique(s[np.isfinite(s) & (s > 0) & (s < 1)])
+        cuts = np.concatenate([[0.0], s, [1.0]])
+        mids = (cuts[:-1] + cuts[1:]) / 2
+        if mids.size > per_line:
+            mids = mids[np.linspace(0, mids.size - 1, per_line).astype(np.int64)]
+        out.append(start + mids[:, None] * (end - start))
+    return np.clip(np.concatenate(out), lo, hi)

@@ -134,3 +134,42 @@ def test_sample_deciders_are_exact_and_the_overlap_filter_changes_nothing(gen, s
             raise AssertionError(f"a decided sample point breaks the assumptions: {point}")
         first = next((k for k, r in enumerate(ir.rules) if holds(r.when, point)), -2)
         assert first == plain.decider[m], (point, first, plain.decider[m])
+
+
+@SETTINGS
+@given(gen=rulesets(max_rules=6), seed=st.integers(0, 2**16))
+def test_a_hit_on_the_crossing_segments_satisfies_its_predicates_exactly(gen, seed):
+    # count=1: the random round is the box's center only, so most hits come from the segments
+    ir = gen.ir
+    p, _ = built_pass(ir)
+    p.live = list(range(len(ir.rules)))
+    members = p.dimension_members
+    for i in range(len(ir.rules)):
+        true = [a.pred for a in ir.assumes] + [ir.rules[i].when]
+        false = [ir.rules[j].when for j in p.prefix(i)]
+        point = sampling.search(p.boxes[i], true, false, members, count=1, rng=np.random.default_rng(seed))
+        if point is not None:
+            assert p.decides_at(i, point), (ir.rules[i].name, point)
+
+
+def _slabs(n: int) -> I.RulesetIR:
+    from numerla_dsl.frontend import check
+
+    rules = "\n".join(f"rule r{k}:\n  when 1*x0 + 2*x1 + 3*x2 + 1*x3 + 2*x4 < {(k + 1) * 90 / n:.6f}\n  allow a <= 1\n"
+                      for k in range(n))
+    text = ("ruleset s\nmode {\n" + "".join(f"  x{k} : real [0, 10]\n" for k in range(5)) + "}\n"
+            "action a : {0, 1}\n" + rules + "otherwise allow *\nfallback a = 0\n")
+    ir, diags = check(text, "slabs.ssc")
+    assert ir is not None, diags
+    return ir
+
+
+def test_the_crossing_segments_find_where_each_nested_slab_decides():
+    # `L < c_k`, c_k rising: rule k decides on a slab a hundredth of the box's range of L, which
+    # random points of its (bounding) box almost never meet; the segments meet every slab
+    ir = _slabs(100)
+    p, _ = built_pass(ir)
+    for k in range(1, 100):
+        true, false = [ir.rules[k].when], [ir.rules[k - 1].when]
+        point = sampling.search(p.boxes[k], true, false, p.dimension_members, count=1)
+        assert point is not None and holds(ir.rules[k].when, point) and not holds(ir.rules[k - 1].when, point)
