@@ -107,7 +107,7 @@ def _report_no_float(p: "Pass", index: int | None, allow: AllowSet, span: Span |
         return p.decides_at(index, point) and (index is not None or p.ir.otherwise is not None)
 
     status, w = p.session.find(
-        lambda m: [*region(m), c.pred(narrow, True, m), c.pred(emp, False, m)],
+        _with(p, region, lambda m: [c.pred(narrow, True, m), c.pred(emp, False, m)]),
         lambda model: counterexample(c.mode_of(model)),
         shows,
         check="SSC104",
@@ -189,7 +189,7 @@ def _report_exact(p: "Pass", index: int | None, allow: AllowSet, span: Span | No
             w = Witness(tidy(cex, shows), True, Fraction(0))
     if w is None:
         status, w = p.session.find(
-            lambda m: [*region(m), c.pred(emp, True, m)],
+            _with(p, region, lambda m: [c.pred(emp, True, m)]),
             lambda model: counterexample(c.mode_of(model)),
             shows,
             check="SSC104",
@@ -217,8 +217,7 @@ def _report_exact(p: "Pass", index: int | None, allow: AllowSet, span: Span | No
 
 def check_rule(p: "Pass", i: int) -> list[Diagnostic]:
     rule = p.ir.rules[i]
-    return _report(p, i, rule.allow, rule.span, rule.name,
-                   lambda m: p.decides_region(i, m), p.boxes[i])
+    return _report(p, i, rule.allow, rule.span, rule.name, p.region(i), p.boxes[i])
 
 
 def check_otherwise(p: "Pass") -> list[Diagnostic]:
@@ -226,4 +225,12 @@ def check_otherwise(p: "Pass") -> list[Diagnostic]:
     if p.ir.otherwise is None:
         return []
     o = p.ir.otherwise
-    return _report(p, None, o.allow, o.span, None, p.none_holds_region, p.space)
+    return _report(p, None, o.allow, o.span, None, p.region(None), p.space)
+
+
+def _with(p: "Pass", region, extra):
+    """The region and the `extra` formulas; the prefix grown lazily (`Session.find`) except in the
+    reference pass (`reduce_prefix=False`), which asks the whole region."""
+    if p.reduce_prefix:
+        return region.plus(extra)
+    return lambda m: [*region(m), *extra(m)]

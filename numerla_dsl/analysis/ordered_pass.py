@@ -267,6 +267,57 @@ class Pass:
             ok &= (self._enum[None, :upto, k] & self._enum[rows][:, k, None]) != 0
         return ok
 
+    def model_point(self, model: z3.ModelRef) -> dict | None:
+        """The mode of a model as an exact point, or None if some value is no rational (an algebraic
+        number of a nonlinear file, or a value Z3 does not give): a lazily grown prefix may only
+        trust a point that is exactly the model's."""
+        point: dict = {}
+        c = self.compiler
+        try:
+            for v in self.ir.mode:
+                val = model.eval(c._const(v.name, "Int" if isinstance(v, EnumVar) else "Real"), model_completion=True)
+                if z3.is_int_value(val):
+                    q = Fraction(val.as_long())
+                elif z3.is_rational_value(val):
+                    q = Fraction(val.numerator_as_long(), val.denominator_as_long())
+                else:
+                    return None
+                if isinstance(v, EnumVar):
+                    if q.denominator != 1 or not 0 <= q < len(v.members):
+                        return None
+                    point[v.name] = v.members[int(q)]
+                else:
+                    point[v.name] = q
+        except z3.Z3Exception:
+            return None
+        return point
+
+    def holding_at(self, point: dict, candidates: list[int]) -> list[int] | None:
+        """The candidates whose guard holds exactly at `point` (a mode satisfying the assumptions),
+        their float hulls tested first (a guard can only hold inside its box); None if a guard
+        cannot be evaluated there."""
+        if not candidates:
+            return []
+        idx = np.asarray(candidates, dtype=np.int64)
+        reals = [v.name for v in self.ir.mode if not isinstance(v, EnumVar)]
+        if reals:
+            x = np.array([float(point[n]) for n in reals])
+            ok = np.all(self._lo[idx] <= x, axis=1) & np.all(self._hi[idx] >= x, axis=1)
+        else:
+            ok = np.ones(len(idx), bool)
+        enums = [v for v in self.ir.mode if isinstance(v, EnumVar)]
+        for k, v in enumerate(enums):
+            if len(v.members) <= 62:
+                ok &= (self._enum[idx, k] >> v.members.index(point[v.name])) & 1 == 1
+        try:
+            return [j for j in idx[ok].tolist() if holds(self.ir.rules[j].when, point)]
+        except (ValueError, KeyError, TypeError, ZeroDivisionError):
+            return None
+
+    def region(self, i: int | None) -> "DecidesRegion":
+        """Where rule i decides (None: where no rule holds), for `Session.find` to grow lazily."""
+        return DecidesRegion(self, i)
+
     def decides(self, i: int) -> list[str]:
         """Formulas for "rule i decides"."""
         return [self.when_text(i), *(self.when_text(j, False) for j in self.prefix(i))]
@@ -480,6 +531,43 @@ class Pass:
         if self._enum.shape[1]:
             ok &= np.all((a_enum & ~self._enum[idx]) == 0, axis=1)
         return [int(j) for j in idx[ok]]
+
+
+@dataclass(frozen=True)
+class DecidesRegion:
+    """The region where rule i decides (None: where no rule holds), and `extra` formulas, as
+    `Session.find` takes it (`session.LazyRegion`): `base` without the earlier rules, `prefix`
+    (the earlier rules, or the frontier), their negations, and which of them hold at a model.
+    Called with a margin it is the whole region (`Pass.decides_region`, `none_holds_region`)."""
+
+    p: Pass
+    i: int | None
+    extra: tuple = ()  # callables margin -> formulas
+
+    def plus(self, extra) -> "DecidesRegion":
+        return DecidesRegion(self.p, self.i, (*self.extra, extra))
+
+    @property
+    def prefix(self) -> list[int]:
+        return self.p.prefix(self.i) if self.i is not None else self.p.frontier()
+
+    def base(self, margin: Fraction) -> list[str]:
+        out = self.p.assumes_text(margin)
+        if self.i is not None:
+            out.append(self.p.when_text(self.i, True, margin))
+        for f in self.extra:
+            out += f(margin)
+        return out
+
+    def negation(self, j: int, margin: Fraction) -> str:
+        return self.p.when_text(j, False, margin)
+
+    def holding(self, model: z3.ModelRef, candidates: list[int]) -> list[int] | None:
+        point = self.p.model_point(model)
+        return None if point is None else self.p.holding_at(point, candidates)
+
+    def __call__(self, margin: Fraction) -> list[str]:
+        return [*self.base(margin), *(self.negation(j, margin) for j in self.prefix)]
 
 
 def new_pass(ir: RulesetIR, ruleset: object, timeout: float, reduce_prefix: bool = True) -> Pass:

@@ -274,7 +274,7 @@ def _check(p: "Pass", req: Require, index: int | None, name: str | None, allow: 
         return [c.pred(req.pred, True, m), allows(m), c.pred(req.constraint, False, m)]
 
     status, w = p.session.find(
-        lambda m: [*region(m), *broken(m)],
+        region.plus(broken) if p.reduce_prefix else lambda m: [*region(m), *broken(m)],  # (lazy prefix: `Session.find`)
         lambda model: counterexample(c.mode_of(model), c.action_of(model, names)),
         shows,
         check="SSC105",
@@ -293,8 +293,7 @@ def check_rule(p: "Pass", i: int) -> list[Diagnostic]:
     if not p.ir.requires:
         return out
     for req in p.ir.requires:
-        out += _check(p, req, i, rule.name, rule.allow, lambda m: p.decides_region(i, m),
-                      p.boxes[i], f"rule `{rule.name}`")
+        out += _check(p, req, i, rule.name, rule.allow, p.region(i), p.boxes[i], f"rule `{rule.name}`")
     return out
 
 
@@ -306,5 +305,5 @@ def check_rest(p: "Pass") -> list[Diagnostic]:
     else:
         allow, who = None, "the fallback"
     for req in p.ir.requires:
-        out += _check(p, req, None, None, allow, p.none_holds_region, p.space, who)
+        out += _check(p, req, None, None, allow, p.region(None), p.space, who)
     return out

@@ -24,12 +24,11 @@ times each atom's coefficient norm) inside push/pop, which asks the solver for a
 
 from __future__ import annotations
 
-import re
 import time
 from dataclasses import dataclass, field
 from fractions import Fraction
 from contextlib import contextmanager
-from typing import Any, Callable, Iterator, Literal, Optional, Sequence
+from typing import Any, Callable, Iterator, Literal, Optional, Protocol, Sequence
 
 import z3
 
@@ -75,6 +74,22 @@ class Stats:
     retries: int = 0
 
 
+class LazyRegion(Protocol):
+    """A region `base(m) and not when_j(m) for j in prefix` whose prefix `find` may add lazily:
+    only the rules `holding` finds true at a model (exactly) enter the query (`Pass.region`)."""
+
+    prefix: Sequence[int]
+
+    def __call__(self, margin: Fraction) -> list[str]: ...  # the whole region
+    def base(self, margin: Fraction) -> list[str]: ...
+    def negation(self, j: int, margin: Fraction) -> str: ...
+    def holding(self, model: z3.ModelRef, candidates: list[int]) -> list[int] | None: ...
+
+
+LAZY_MIN = 8  # a prefix this short is added whole
+LAZY_ROUNDS = 8  # rounds of a lazily grown prefix before the rest of it is added at once
+
+
 class Session:
     """One solver for the file: the mode space, the control domains and the assumptions at the base
     level, every query in its own push/pop scope holding only the formulas it is about."""
@@ -89,9 +104,11 @@ class Session:
         # Each formula's text is parsed once (`_terms`) and its term asserted directly in every scope
         # that holds it: a rule's negated guard enters the queries of many later rules, and Z3's
         # parser (about 6 MB/s) parsing the same prefix again for each query made the pass quadratic
-        # on dense files (random, 3000 rules: 41 MB of text, 7 of 21 s).
+        # on dense files (random, 3000 rules: 41 MB of text, 7 of 21 s). One parser context keeps
+        # the declarations: `parse_smt2_string` builds a new one per call (0.17 ms, against 0.03).
         self._parsed: dict[str, z3.BoolRef] = {}
-        self._literals = set(literals)
+        self._parser = z3.ParserContext(self.ctx)
+        self._parser.from_string(script)
         self.timeout = timeout
         self.deadline = time.monotonic() + timeout
         self.inconclusive: list[Inconclusive] = []
@@ -114,25 +131,24 @@ class Session:
         finally:
             self.solver.pop()
 
+    def extend(self, formulas: Sequence[str]) -> None:
+        """Assert more formulas in the current scope (a lazily grown prefix, `Pass.holding_at`)."""
+        self._assert(formulas)
+
     def _assert(self, formulas: Sequence[str]) -> None:
         ref, solver = self.ctx.ref(), self.solver.solver
         for term in self._terms(formulas):
             z3.Z3_solver_assert(ref, solver, term.as_ast())
 
     def _terms(self, formulas: Sequence[str]) -> list[z3.BoolRef]:
-        """The Z3 term of each formula, the ones not seen before parsed in one batch against the
-        declarations they can use (the variables, and only the literals they name: the parser's
-        cost grows with the declarations it is given)."""
+        """The Z3 term of each formula, the ones not seen before parsed in one batch."""
         parsed = self._parsed
         missing = list(dict.fromkeys(f for f in formulas if f not in parsed))
         if missing:
-            body = _asserts(missing)
-            used = sorted(set(_LITERAL.findall(body)) & self._literals)
-            decls = self.compiler.declarations + "".join(f"(declare-const |{n}| Bool)" for n in used)
-            terms = z3.parse_smt2_string(decls + body, ctx=self.ctx)
+            terms = self._parser.from_string(_asserts(missing))
             if len(terms) != len(missing):  # (an assertion Z3 split or dropped: parse them one by one)
                 for f in missing:
-                    one = z3.parse_smt2_string(decls + _asserts([f]), ctx=self.ctx)
+                    one = self._parser.from_string(_asserts([f]))
                     parsed[f] = one[0] if len(one) == 1 else z3.And([one[k] for k in range(len(one))] or [z3.BoolVal(True, self.ctx)])
             else:
                 for f, t in zip(missing, terms):
@@ -230,6 +246,8 @@ class Session:
         replay; an interior model does not. Only if that fails is the exact region asked (which
         decides sat/unsat), then the larger margins (`witness`).
         """
+        if hasattr(region, "holding") and self.time_left() > 0:
+            return self._find_lazy(region, build, shows, check=check, what=what, rule=rule, span=span)  # type: ignore[arg-type]
         if self.time_left() > 0:
             cex = self._interior(region, MARGINS[0], build, shows, check=check, what=what, rule=rule, span=span)
             if cex is not None:
@@ -246,6 +264,92 @@ class Session:
         if w.replayed:
             w = Witness(tidy(w.counterexample, shows), True, w.margin)
         return "sat", w
+
+    def _find_lazy(
+        self,
+        region: LazyRegion,
+        build: Callable[[z3.ModelRef], Counterexample],
+        shows: Callable[[Counterexample], bool],
+        **where: Any,
+    ) -> tuple[Status, Witness | None]:
+        """`find` with the prefix grown lazily (`grow`): the exact region decides sat/unsat first
+        (most of these queries are unsat, and a handful of the hundreds of earlier rules a dense
+        file overlaps make them so), then the witnesses are asked in `find`'s order (margin 1e-9,
+        the exact model, 1e-6, 1e-3), each starting from the rules the exact query needed. A
+        witness counts only if its replay shows the problem, whatever prefix found it."""
+        with self.scope(region.base(Fraction(0))):
+            out, added = self.grow(region, Fraction(0), [], **where)
+        if out.status != "sat" or out.model is None:
+            return out.status, None
+        cex = self._interior_lazy(region, MARGINS[0], added, build, shows, **where)
+        if cex is not None:
+            return "sat", Witness(tidy(cex, shows), True, MARGINS[0])
+        try:
+            first = build(out.model)
+        except ModelValueError as e:  # sat, but the model names no mode: undecided, not a witness
+            self.inconclusive.append(Inconclusive(where["check"], where["what"], where["rule"], where["span"],
+                                                  f"the solver's model is unusable: {e}"))
+            return "unknown", None
+        if shows(first):
+            return "sat", Witness(tidy(first, shows), True, Fraction(0))
+        for margin in MARGINS[1:]:
+            if self.time_left() <= 0:
+                break
+            self.stats.retries += 1
+            cex = self._interior_lazy(region, margin, added, build, shows, **where)
+            if cex is not None:
+                return "sat", Witness(tidy(cex, shows), True, margin)
+        return "sat", Witness(first, False, Fraction(0))
+
+    def grow(self, region: LazyRegion, margin: Fraction, added: list[int], assumptions: Callable[[list[int]], list] | None = None,
+             **where: Any) -> tuple[Outcome, list[int]]:
+        """Check `region(margin)` in the current scope (which holds `region.base(margin)`), its prefix
+        added lazily: `added` first, then, while a model is a mode where rules of the prefix not
+        yet added hold (`region.holding`, exact), their negations. The answer is that of the whole
+        region: unsat on part of the prefix is unsat on all of it, and a model where no other rule
+        of the prefix holds is a model of the whole. A model that cannot be read, or
+        `LAZY_ROUNDS` rounds, adds the rest at once; so does a prefix of `LAZY_MIN` rules or fewer. `assumptions(added)`: the literals to check
+        under (None: none). Returns the last outcome and the rules added."""
+        added = list(added)
+        have = set(added)
+        rest = [j for j in region.prefix if j not in have]
+        if len(rest) <= LAZY_MIN:  # a short prefix costs less than a round
+            added, rest = added + rest, []
+        if added:
+            self.extend([region.negation(j, margin) for j in added])
+        rounds = 0
+        while True:
+            lits = assumptions(added) if assumptions is not None else []
+            out = self.check(lits, want_model=True, want_core=assumptions is not None, **where)
+            if out.status != "sat" or not rest:
+                return out, added
+            more = region.holding(out.model, rest) if rounds < LAZY_ROUNDS else None
+            if more is None:
+                more = rest
+            elif not more:
+                return out, added  # no rule of the prefix holds at the model: a model of the whole
+            self.extend([region.negation(j, margin) for j in more])
+            added += more
+            taken = set(more)
+            rest = [j for j in rest if j not in taken]
+            rounds += 1
+
+    def _interior_lazy(self, region: LazyRegion, margin: Fraction, added: list[int],
+                       build: Callable[[z3.ModelRef], Counterexample], shows: Callable[[Counterexample], bool],
+                       **where: Any) -> Counterexample | None:
+        """`_interior` with the prefix grown lazily from `added` (an unknown is not recorded)."""
+        with self.scope(region.base(margin)):
+            out, _ = self.grow(region, margin, added, **where)
+            if out.status == "unknown":
+                self.inconclusive.pop()
+            if out.status == "sat" and out.model is not None:
+                try:
+                    cex = build(out.model)
+                except ModelValueError:
+                    return None
+                if shows(cex):
+                    return cex
+        return None
 
     def witness(
         self,
@@ -295,9 +399,6 @@ class Session:
                 if shows(cex):
                     return cex
         return None
-
-
-_LITERAL = re.compile(r"\|([a-z]+![0-9]+)\|")
 
 
 def _asserts(formulas: Sequence[str]) -> str:

@@ -10,11 +10,16 @@ earlier rule whose guard is exactly its box (one-variable bounds and enumeration
 contains rule i's proves it, and so does an earlier rule whose guard rule i's implies
 (`implication`, syntactic and exact: a rule repeated further down); that one rule is a minimal
 catching set (rule i is not vacuous).
+The query's prefix grows lazily (`Session.grow`): an earlier rule's literal and formula enter it
+only once a model is a mode where that rule holds, so it holds the rules that catch rule i's
+modes, not all the hundreds a dense file overlaps; unsat on part of the prefix is unsat on all of
+it, and the core names rules of that part.
 Called only for a rule that is not vacuous.
 """
 
 from __future__ import annotations
 
+from fractions import Fraction
 from typing import TYPE_CHECKING
 
 from numerla_dsl.analysis.reporting import diagnostic
@@ -68,20 +73,40 @@ def check(p: "Pass", i: int) -> list[Diagnostic] | None:
         p.session.stats.decided_by_bounds += 1
         return None
     what = f"whether rule `{rule.name}` ever decides"
-    lits = [p.fails_literal(j) for j in prefix]
-    scope = [p.when_text(i), *(f"(=> |fails!{j}| {p.when_text(j, False)})" for j in prefix)]
     if p.session.time_left() <= 0:
         p.session.check(check="SSC102", what=what, rule=rule.name, span=rule.span)  # records the time-out
         return None
-    with p.session.scope(scope):
-        out = p.session.check(lits, check="SSC102", what=what, rule=rule.name, span=rule.span, want_core=True)
+    guarded = _Guarded(p, i)
+    with p.session.scope([p.when_text(i)]):
+        # The prefix grows lazily (`Session.grow`); the reference pass asks it whole at once.
+        out, added = p.session.grow(guarded, Fraction(0), [] if p.reduce_prefix else prefix,
+                                    assumptions=lambda added: [p.fails_literal(j) for j in added],
+                                    check="SSC102", what=what, rule=rule.name, span=rule.span)
         if out.status != "unsat":
             return None
+        lits = [p.fails_literal(j) for j in added]
         core = out.core
         if len(core) > 1:  # one literal is already minimal: without it, rule i holds (not vacuous)
             core = p.session.minimal_core([], core, check="SSC102", what=what, rule=rule.name, span=rule.span)
     ids = {b.get_id() for b in core}
-    return _report(p, i, [j for j, b in zip(prefix, lits) if b.get_id() in ids])
+    return _report(p, i, [j for j, b in zip(added, lits) if b.get_id() in ids])
+
+
+class _Guarded:
+    """Rule i's prefix for `Session.grow`, each `not when_j` guarded by its literal (the core names
+    the catching rules): in a dense file (random, 3000 rules) a rule meets 100-500 earlier ones,
+    and a handful catch it."""
+
+    def __init__(self, p: "Pass", i: int):
+        self.p = p
+        self.region = p.region(i)
+        self.prefix = self.region.prefix
+
+    def negation(self, j: int, margin: Fraction) -> str:
+        return f"(=> |fails!{j}| {self.p.when_text(j, False)})"
+
+    def holding(self, model, candidates: list[int]) -> list[int] | None:
+        return self.region.holding(model, candidates)
 
 
 def _report(p: "Pass", i: int, catchers: list[int]) -> list[Diagnostic]:
