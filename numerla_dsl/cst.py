@@ -26,7 +26,7 @@ class Span:
     end: int
 
     def to_ir(self) -> ir.Span:
-        return ir.Span(
+        return ir.Span.trusted(
             line=self.line, column=self.column, end_line=self.end_line, end_column=self.end_column
         )
 

@@ -60,27 +60,34 @@ def _sort_key(key: str) -> tuple[bool, str]:
     return ("(" in key, key)
 
 
+_ZERO = Fraction(0)
+_ONE = Fraction(1)
+
+
 @dataclass(frozen=True)
 class Term:
     """An exact polynomial: monomial (sorted factor keys, with repeats) -> coefficient; the empty
-    monomial is the constant. `factors` maps each key to its factor."""
+    monomial is the constant. `factors` maps each key to its factor. Immutable: operations build
+    new dicts (and may share an operand's `factors`)."""
 
     coeffs: dict[tuple[str, ...], Fraction] = field(default_factory=dict)
     factors: dict[str, "str | Call"] = field(default_factory=dict)
 
     @staticmethod
     def number(q: Fraction) -> "Term":
-        return Term({(): Fraction(q)} if q else {}, {})
+        if type(q) is not Fraction:
+            q = Fraction(q)
+        return Term({(): q} if q else {}, {})
 
     @staticmethod
     def var(name: str) -> "Term":
-        return Term({(name,): Fraction(1)}, {name: name})
+        return Term({(name,): _ONE}, {name: name})
 
     @staticmethod
     def call(fn: str, args: Sequence["Term"]) -> "Term":
-        c = Call(fn=fn, args=[a.to_poly() for a in args])  # type: ignore[arg-type]
+        c = Call.trusted(fn=fn, args=[a.to_poly() for a in args])
         k = factor_key(c)
-        return Term({(k,): Fraction(1)}, {k: c})
+        return Term({(k,): _ONE}, {k: c})
 
     @property
     def is_const(self) -> bool:
@@ -88,7 +95,7 @@ class Term:
 
     @property
     def const(self) -> Fraction:
-        return self.coeffs.get((), Fraction(0))
+        return self.coeffs.get((), _ZERO)
 
     @property
     def degree(self) -> int:
@@ -96,29 +103,48 @@ class Term:
 
     @property
     def is_linear(self) -> bool:
-        return all(len(m) <= 1 and (not m or "(" not in m[0]) for m in self.coeffs)
+        for m in self.coeffs:
+            if len(m) > 1 or (m and "(" in m[0]):
+                return False
+        return True
 
     def scaled(self, k: Fraction) -> "Term":
+        if k == 1:
+            return self
         if k == 0:
             return Term()
+        if k == -1:
+            return Term({m: -c for m, c in self.coeffs.items()}, self.factors)
         return Term({m: c * k for m, c in self.coeffs.items()}, self.factors)
 
     def plus(self, other: "Term", sign: int = 1) -> "Term":
         coeffs = dict(self.coeffs)
+        get = coeffs.get
         for m, c in other.coeffs.items():
-            total = coeffs.get(m, Fraction(0)) + sign * c
-            if total == 0:
-                coeffs.pop(m, None)
-            else:
+            old = get(m)
+            if old is None:
+                if c:
+                    coeffs[m] = c if sign == 1 else -c
+                continue
+            total = old + c if sign == 1 else old - c
+            if total:
                 coeffs[m] = total
-        return Term(coeffs, {**self.factors, **other.factors})
+            else:
+                del coeffs[m]
+        if not other.factors:
+            factors = self.factors
+        elif not self.factors:
+            factors = other.factors
+        else:
+            factors = {**self.factors, **other.factors}
+        return Term(coeffs, factors)
 
     def times(self, other: "Term") -> "Term":
         coeffs: dict[tuple[str, ...], Fraction] = {}
         for m1, c1 in self.coeffs.items():
             for m2, c2 in other.coeffs.items():
                 m = tuple(sorted(m1 + m2, key=_sort_key))
-                total = coeffs.get(m, Fraction(0)) + c1 * c2
+                total = coeffs.get(m, _ZERO) + c1 * c2
                 if total == 0:
                     coeffs.pop(m, None)
                 else:
@@ -126,7 +152,7 @@ class Term:
         return Term(coeffs, {**self.factors, **other.factors})
 
     def power(self, n: int) -> "Term":
-        out = Term.number(Fraction(1))
+        out = Term.number(_ONE)
         for _ in range(n):
             out = out.times(self)
         return out
@@ -141,16 +167,20 @@ class Term:
 
     def to_poly(self) -> Poly:
         terms = [
-            Monomial(coeff=c, factors=[self.factors[k] for k in m])
+            Monomial.trusted(coeff=c, factors=[self.factors[k] for k in m])
             for m, c in sorted(self.coeffs.items(), key=lambda mc: (len(mc[0]), [_sort_key(k) for k in mc[0]]))
             if m
         ]
-        return Poly(terms=terms, const=self.const)
+        return Poly.trusted(terms=terms, const=self.const)
 
     def to_ir(self) -> Expr:
         """A `Linear` when the polynomial is linear (so v1 files keep their IR), else a `Poly`."""
         if self.is_linear:
-            return Linear(coeffs=dict(sorted((m[0], c) for m, c in self.coeffs.items() if m)), const=self.const)
+            coeffs = self.coeffs
+            const = coeffs.get((), _ZERO)
+            if len(coeffs) == 1 and () in coeffs:
+                return Linear.trusted(coeffs={}, const=const)
+            return Linear.trusted(coeffs=dict(sorted((m[0], c) for m, c in coeffs.items() if m)), const=const)
         return self.to_poly()
 
 

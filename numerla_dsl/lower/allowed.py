@@ -82,16 +82,16 @@ class AllowedSetLowering:
             if value is None:
                 return None
             values = [value] if op == "==" else [c for c in ctl.choices if c != value]
-            return ir.CtlIn(control=ctl.name, values=values, span=ispan, text=text)
+            return ir.CtlIn.trusted(control=ctl.name, values=values, span=ispan, text=text)
         bound = self.linear(other, "bound")
         if bound is None:
             return None
-        return ir.CtlCmp(control=ctl.name, op=op, bound=bound.to_ir(), span=ispan, text=text)  # type: ignore[arg-type]
+        return ir.CtlCmp.trusted(control=ctl.name, op=op, bound=bound.to_ir(), span=ispan, text=text)  # type: ignore[arg-type]
 
     def allowed(self, allow: cst.Allowed) -> ir.AllowSet | None:
         span, text = allow.span.to_ir(), self._src(allow.span)
         if isinstance(allow, cst.AllowAll):
-            return ir.AllowSet(constraints=[], span=span, text=text)
+            return ir.AllowSet.trusted(constraints=[], span=span, text=text)
         out: list[ir.Member | ir.Bound] = []
         ok = True
         for c in allow.constraints:
@@ -100,7 +100,7 @@ class AllowedSetLowering:
                 ok = False
             else:
                 out.extend(got)
-        return ir.AllowSet(constraints=out, span=span, text=text) if ok else None
+        return ir.AllowSet.trusted(constraints=out, span=span, text=text) if ok else None
 
     def _not_a_control(self, expr: cst.Expr, span: cst.Span) -> None:
         kind = self._kind_of(expr)
@@ -137,7 +137,7 @@ class AllowedSetLowering:
                 return None
             if c.negated:
                 values = [v for v in ctl.choices if v not in values]
-            return [ir.Member(control=ctl.name, values=values, span=span, text=text)]
+            return [ir.Member.trusted(control=ctl.name, values=values, span=span, text=text)]
         assert isinstance(c, cst.Compare)
         out: list[ir.Member | ir.Bound] = []
         for i, op_tok in enumerate(c.ops):
@@ -183,7 +183,7 @@ class AllowedSetLowering:
             if value is None:
                 return None
             values = [value] if op == "==" else [v for v in ctl.choices if v != value]
-            return ir.Member(control=ctl.name, values=values, span=ispan, text=text)
+            return ir.Member.trusted(control=ctl.name, values=values, span=ispan, text=text)
         bound = self.linear(other, "bound")
         if bound is None:
             return None
@@ -192,7 +192,7 @@ class AllowedSetLowering:
                 value = self.check_value(ctl, bound.const, self._src(other.span), other.span)
                 if value is None:
                     return None
-                return ir.Member(control=ctl.name, values=[v for v in ctl.choices if v != value], span=ispan, text=text)
+                return ir.Member.trusted(control=ctl.name, values=[v for v in ctl.choices if v != value], span=ispan, text=text)
             self.error("SSC003", op_tok.span,
                        f"`!=` on `{ctl.name}` is not allowed here" + (" (an interval minus a point is not an interval)" if isinstance(ctl, ir.Interval) else " (the value depends on the mode)"),
                        ["use `<` / `>` bounds" if isinstance(ctl, ir.Interval) else "use `not in {...}` with numbers"])
@@ -202,8 +202,8 @@ class AllowedSetLowering:
             if value is None:
                 return None
             if isinstance(ctl, ir.NumericChoice):
-                return ir.Member(control=ctl.name, values=[value], span=ispan, text=text)
-        return ir.Bound(control=ctl.name, op=op, bound=bound.to_ir(), span=ispan, text=text)  # type: ignore[arg-type]
+                return ir.Member.trusted(control=ctl.name, values=[value], span=ispan, text=text)
+        return ir.Bound.trusted(control=ctl.name, op=op, bound=bound.to_ir(), span=ispan, text=text)  # type: ignore[arg-type]
 
     # -- fallback and requirements ----------------------------------------------------------
     def fallback(self, decl: cst.FallbackDecl, controls: list) -> ir.Fallback | None:
@@ -251,11 +251,11 @@ class AllowedSetLowering:
                 ["the fallback needs one value for every action and param"],
             )
             ok = False
-        return ir.Fallback(values=values, span=decl.span.to_ir()) if ok else None
+        return ir.Fallback.trusted(values=values, span=decl.span.to_ir()) if ok else None
 
     def forbid(self, decl: cst.ForbidDecl) -> ir.Forbid | None:
         """(v2) A forbid: its condition, and the complement of each forbidden constraint."""
-        when = self.pred(decl.when, "when") if decl.when is not None else ir.Const(value=True, text="true")
+        when = self.pred(decl.when, "when") if decl.when is not None else ir.Const.trusted(value=True, text="true")
         allowed: list[ir.Member | ir.Bound] = []
         ok = when is not None
         for c in decl.constraints:
@@ -272,8 +272,8 @@ class AllowedSetLowering:
             return None
         first, last = decl.constraints[0].span, decl.constraints[-1].span
         aspan = first.cover(last)
-        return ir.Forbid(name=decl.name.text, description=decl.description, when=when,  # type: ignore[arg-type]
-                         allow=ir.AllowSet(constraints=allowed, span=aspan.to_ir(), text=self._src(aspan)),
+        return ir.Forbid.trusted(name=decl.name.text, description=decl.description, when=when,  # type: ignore[arg-type]
+                         allow=ir.AllowSet.trusted(constraints=allowed, span=aspan.to_ir(), text=self._src(aspan)),
                          span=decl.span.to_ir(), text=self._src(decl.span))
 
     def complement(self, c: cst.Pred, parts: list[ir.Member | ir.Bound]) -> list[ir.Member | ir.Bound] | None:
@@ -284,10 +284,10 @@ class AllowedSetLowering:
             static = all(isinstance(p, ir.Member) or constant_value(p.bound) is not None for p in parts)
             if static:  # a fixed set of choices: its complement
                 kept = [v for v in ctl.choices if not all(_member_allows(p, v) for p in parts)]
-                return [ir.Member(control=ctl.name, values=kept, span=span, text=text)]
+                return [ir.Member.trusted(control=ctl.name, values=kept, span=span, text=text)]
         if len(parts) == 1 and isinstance(parts[0], ir.Bound) and parts[0].op != "==":
             b = parts[0]
-            return [ir.Bound(control=b.control, op=ir.NEGATED[b.op], bound=b.bound, span=span, text=text)]  # type: ignore[arg-type]
+            return [ir.Bound.trusted(control=b.control, op=ir.NEGATED[b.op], bound=b.bound, span=span, text=text)]  # type: ignore[arg-type]
         why = ("the rest of an interval around a point or a band is not an interval" if isinstance(ctl, ir.Interval)
                else "a band that moves with the mode has no fixed complement")
         self.error("SSC003", c.span, f"`{self._src(c.span)}` cannot be forbidden: {why}",
@@ -302,11 +302,11 @@ class AllowedSetLowering:
             constraint = self.pred(p.right, "constraint")
         else:
             # `require NAME: CONSTRAINT` holds in every mode.
-            cond = ir.Const(value=True, span=p.span.to_ir(), text="true")
+            cond = ir.Const.trusted(value=True, span=p.span.to_ir(), text="true")
             constraint = self.pred(p, "constraint")
         if cond is None or constraint is None:
             return None
-        return ir.Require(name=decl.name.text, pred=cond, constraint=constraint, span=decl.span.to_ir())
+        return ir.Require.trusted(name=decl.name.text, pred=cond, constraint=constraint, span=decl.span.to_ir())
 
 
 

@@ -44,6 +44,22 @@ class ExpressionLowering:
     def linear(self, expr: cst.Pred, ctx: Context) -> _Lin | None:
         """The expression as an exact polynomial (None after reporting). Products, whole powers
         and min/max/abs calls are allowed (v2); division only by a non-zero number."""
+        kind = type(expr)
+        if kind is cst.Number:  # the two leaves first: most nodes are one of them
+            known = self.number_terms.get(expr.text)
+            if known is None:
+                value = self.number(expr.text, expr.span)
+                if value is None:
+                    return None
+                known = self.number_terms[expr.text] = Term.number(value)
+            return known
+        if kind is cst.Ref:
+            decl = self.names.get(expr.name)
+            if decl is not None and decl.kind == "real" and not self.index_values:
+                known = self.var_terms.get(expr.name)
+                if known is None:
+                    known = self.var_terms[expr.name] = Term.var(expr.name)
+                return known
         if self._is_pred(expr):
             self._not_a_number(expr, ctx)
             return None
@@ -207,28 +223,30 @@ class ExpressionLowering:
 
     # -- predicates -------------------------------------------------------------------------
     def pred(self, p: cst.Pred, ctx: Context) -> ir.Pred | None:
-        span = p.span.to_ir()
-        text = self._src(p.span)
         if not isinstance(p, cst.PRED_NODES):
             return self.named_pred(p, ctx)
+        if type(p) is cst.Compare and len(p.ops) == 1:  # the commonest node: no chain, no `And`
+            return self.compare(p.operands[0], p.ops[0], p.operands[1], ctx, p.span)
+        span = p.span.to_ir()
+        text = self._src(p.span)
         if isinstance(p, cst.BoolLit):
-            return ir.Const(value=p.value, span=span, text=text)
+            return ir.Const.trusted(value=p.value, span=span, text=text)
         if isinstance(p, cst.NotP):
             arg = self.pred(p.arg, ctx)
-            return None if arg is None else ir.Not(arg=arg, span=span, text=text)
+            return None if arg is None else ir.Not.trusted(arg=arg, span=span, text=text)
         if isinstance(p, (cst.AndP, cst.OrP)):
             args = [self.pred(a, ctx) for a in p.args]
             if any(a is None for a in args):
                 return None
             cls = ir.And if isinstance(p, cst.AndP) else ir.Or
-            return cls(args=args, span=span, text=text)
+            return cls.trusted(args=args, span=span, text=text)
         if isinstance(p, cst.Implies):
             left = self.pred(p.left, ctx)
             right = self.pred(p.right, ctx)
             if left is None or right is None:
                 return None
-            neg = ir.Not(arg=left, span=p.left.span.to_ir(), text=self._src(p.left.span))
-            return ir.Or(args=[neg, right], span=span, text=text)
+            neg = ir.Not.trusted(arg=left, span=p.left.span.to_ir(), text=self._src(p.left.span))
+            return ir.Or.trusted(args=[neg, right], span=span, text=text)
         if isinstance(p, cst.Compare):
             parts: list[ir.Pred | None] = []
             for i, op in enumerate(p.ops):
@@ -237,9 +255,7 @@ class ExpressionLowering:
                 parts.append(self.compare(left, op, right, ctx, pspan))
             if any(x is None for x in parts):
                 return None
-            if len(parts) == 1:
-                return parts[0].model_copy(update={"span": span, "text": text})  # type: ignore[union-attr]
-            return ir.And(args=parts, span=span, text=text)
+            return ir.And.trusted(args=parts, span=span, text=text)
         if isinstance(p, cst.Membership):
             return self.membership(p, ctx)
         raise TypeError(f"not a predicate: {p!r}")  # pragma: no cover
@@ -252,7 +268,7 @@ class ExpressionLowering:
             node = self.names[e.name].node
             if node is None:
                 return None  # the definition is broken, already reported
-            return ir.And(args=[node], span=e.span.to_ir(), text=e.name)  # type: ignore[list-item]
+            return ir.And.trusted(args=[node], span=e.span.to_ir(), text=e.name)  # type: ignore[list-item]
         if isinstance(e, cst.Ref) and e.name not in self.index_values:
             decl = self.names.get(e.name)
             if (decl is None and e.name in self.broken_names) or (decl is not None and decl.kind == "broken"):
@@ -285,9 +301,10 @@ class ExpressionLowering:
                                               (expr.name not in self.names and expr.name in self.broken_names))
 
     def compare(self, left: cst.Expr, op: cst.Name, right: cst.Expr, ctx: Context, span: cst.Span) -> ir.Pred | None:
-        ispan, text = span.to_ir(), self._src(span)
+        """One comparison `left op right`; `span` is the node's (the whole comparison's when it is
+        not part of a chain)."""
         kl, kr = self._kind_of(left), self._kind_of(right)
-        if "broken" in (kl, kr) or self._broken(left) or self._broken(right):
+        if kl == "broken" or kr == "broken" or (self.broken_names and (self._broken(left) or self._broken(right))):
             return None  # a variable whose declaration has an error: its kind is unknown
         if "enum" in (kl, kr):
             var, other, opname = (left, right, op.text) if kl == "enum" else (right, left, ir.FLIPPED[op.text])
@@ -299,8 +316,9 @@ class ExpressionLowering:
         b = self.linear(right, ctx)
         if a is None or b is None:
             return None
-        self._check_point(left, op.text, right, a, b)
-        return ir.Cmp(expr=a.plus(b, -1).to_ir(), op=op.text, span=ispan, text=text)  # type: ignore[arg-type]
+        if op.text == "==":
+            self._check_point(left, op.text, right, a, b)
+        return ir.Cmp.trusted(expr=a.plus(b, -1).to_ir(), op=op.text, span=span.to_ir(), text=self._src(span))  # type: ignore[arg-type]
 
     def _check_point(self, left: cst.Expr, op: str, right: cst.Expr, a: _Lin, b: _Lin) -> None:
         """`x == 30` where x is a real mode variable in [0, 20]: SSC006."""
@@ -341,7 +359,7 @@ class ExpressionLowering:
         if member is None:
             return None
         members = [member] if op == "==" else [m for m in node.members if m != member]
-        return ir.EnumIn(var=var.name, members=members, span=span.to_ir(), text=self._src(span))
+        return ir.EnumIn.trusted(var=var.name, members=members, span=span.to_ir(), text=self._src(span))
 
     def member(self, var: ir.EnumVar, name: str, span: cst.Span) -> str | None:
         if name in var.members:
@@ -391,7 +409,7 @@ class ExpressionLowering:
             if not ok:
                 return None
             members = [m for m in node.members if (m in chosen) != p.negated]
-            return ir.EnumIn(var=node.name, members=members, span=span, text=text)
+            return ir.EnumIn.trusted(var=node.name, members=members, span=span, text=text)
         if kind == "control" and ctx == "constraint":
             ctl = self.names[p.subject.name].node  # type: ignore[union-attr]
             if ctl is None:
@@ -401,7 +419,7 @@ class ExpressionLowering:
                 return None
             if p.negated:
                 values = [c for c in ctl.choices if c not in values]
-            return ir.CtlIn(control=ctl.name, values=values, span=span, text=text)
+            return ir.CtlIn.trusted(control=ctl.name, values=values, span=span, text=text)
         # A real expression in a set of numbers: a disjunction of equalities.
         lin = self.linear(p.subject, ctx)
         if lin is None:
@@ -415,7 +433,7 @@ class ExpressionLowering:
             value = self.number(item.text, item.span)
             if value is None:
                 return None
-            parts.append(ir.Cmp(expr=lin.plus(Term.number(value), -1).to_ir(), op="!=" if p.negated else "==",
+            parts.append(ir.Cmp.trusted(expr=lin.plus(Term.number(value), -1).to_ir(), op="!=" if p.negated else "==",
                                 span=item.span.to_ir(), text=f"{self._src(p.subject.span)} {'!=' if p.negated else '=='} {item.text}"))
         cls = ir.And if p.negated else ir.Or
-        return cls(args=parts, span=span, text=text)
+        return cls.trusted(args=parts, span=span, text=text)

@@ -5,12 +5,13 @@ scope, expression and allowed-set mixins; `lower_module` is the entry point.
 from __future__ import annotations
 
 import itertools
+import re
 from dataclasses import dataclass, field
 from fractions import Fraction
 
 from numerla_dsl import cst, deadline, ir
 from numerla_dsl.diagnostics import Diagnostic
-from numerla_dsl.nonlinear import constant_value
+from numerla_dsl.nonlinear import Term, constant_value
 from numerla_dsl.lower.allowed import AllowedSetLowering
 from numerla_dsl.lower.expressions import ExpressionLowering
 from numerla_dsl.lower.scope import MAX_INSTANCES, ScopeLowering, _Decl
@@ -45,9 +46,14 @@ class Lowerer(ScopeLowering, ExpressionLowering, AllowedSetLowering):
         self.diags: list[Diagnostic] = []
         self.names: dict[str, _Decl] = {}
         self.member_of: dict[str, list[str]] = {}  # enum member -> the enum variables having it
+        self.numbers: dict[str, Fraction] = {}  # number literal -> its value (`number`, only valid ones)
+        self.number_terms: dict[str, Term] = {}  # the same as lowered terms (immutable, so shared)
+        self.var_terms: dict[str, Term] = {}  # real mode variable -> its term
         self.item_index = 0
         self.rule_name: str | None = None
         self.index_values: dict[str, Fraction] = {}  # (v2) the indices of the family instance being lowered
+        self.index_texts: dict[str, str] = {}  # ... as `_src` writes them
+        self.index_pattern = re.compile(r"(?!)")  # ... and their names as words, in one pattern
 
     # -- entry point ------------------------------------------------------------------------
     def lower(self, module: cst.Module) -> ir.RulesetIR | None:
@@ -106,7 +112,7 @@ class Lowerer(ScopeLowering, ExpressionLowering, AllowedSetLowering):
 
         if fallback is None or any(d.severity == "error" for d in self.diags):
             return None  # (a broken fallback item is a syntax error, reported by the parser)
-        return ir.RulesetIR(
+        return ir.RulesetIR.trusted(
             name=header.name.text if header is not None else "unnamed",
             description=header.description if header is not None else None,
             source_path=self.path,
@@ -132,7 +138,7 @@ class Lowerer(ScopeLowering, ExpressionLowering, AllowedSetLowering):
             if mine:
                 decl.node, decl.is_pred = pred, True  # type: ignore[union-attr]
                 if pred is not None:
-                    acc.lets.append(ir.Let(name=item.name.text, pred=pred, span=item.span.to_ir(),
+                    acc.lets.append(ir.Let.trusted(name=item.name.text, pred=pred, span=item.span.to_ir(),
                                            text=self._src(item.expr.span)))
         else:
             lin = self.linear(item.expr, "let")
@@ -140,13 +146,13 @@ class Lowerer(ScopeLowering, ExpressionLowering, AllowedSetLowering):
                 decl.node = lin  # type: ignore[union-attr]
                 if lin is not None:
                     acc.lets.append(
-                        ir.Let(name=item.name.text, expr=lin.to_ir(), span=item.span.to_ir(), text=self._src(item.expr.span))
+                        ir.Let.trusted(name=item.name.text, expr=lin.to_ir(), span=item.span.to_ir(), text=self._src(item.expr.span))
                     )
 
     def _assume(self, item: cst.AssumeDecl, acc: "_Items") -> None:
         pred = self.pred(item.pred, "assume")
         if pred is not None:
-            acc.assumes.append(ir.Assume(pred=pred, span=item.span.to_ir()))
+            acc.assumes.append(ir.Assume.trusted(pred=pred, span=item.span.to_ir()))
 
     def _rule(self, item: cst.RuleDecl, acc: "_Items") -> None:
         self.rule_name = item.name.text
@@ -180,7 +186,7 @@ class Lowerer(ScopeLowering, ExpressionLowering, AllowedSetLowering):
         acc.otherwise_decl = item
         allow = self.allowed(item.allow)
         if allow is not None:
-            acc.otherwise = ir.Otherwise(allow=allow, span=item.span.to_ir())
+            acc.otherwise = ir.Otherwise.trusted(allow=allow, span=item.span.to_ir())
 
     def _fallback_item(self, item: cst.FallbackDecl, acc: "_Items") -> None:
         if acc.fallback_decl is not None:
@@ -235,8 +241,12 @@ class Lowerer(ScopeLowering, ExpressionLowering, AllowedSetLowering):
         out: list[ir.Rule] = []
         instances = self.instances(item)
         seen: dict[tuple, Diagnostic] = {}
+        if instances and instances[0][1]:
+            names = "|".join(re.escape(n) for n in instances[0][1])
+            self.index_pattern = re.compile(rf"\b(?:{names})\b")
         for name, values in instances:
             self.rule_name, self.index_values = name, values
+            self.index_texts = {n: str(v) for n, v in values.items()}
             before = len(self.diags)
             when = self.pred(item.when, "when")
             allow = self.allowed(item.allow)
@@ -251,7 +261,7 @@ class Lowerer(ScopeLowering, ExpressionLowering, AllowedSetLowering):
                     seen[key] = d
                     self.diags.append(d.model_copy(update={"notes": [f"in the instance `{name}` of the rule family `{item.name.text}`"] + list(d.notes)}))
             if when is not None and allow is not None:
-                out.append(ir.Rule(name=name, description=item.description, when=when, allow=allow, span=item.span.to_ir()))
+                out.append(ir.Rule.trusted(name=name, description=item.description, when=when, allow=allow, span=item.span.to_ir()))
         self.index_values = {}
         return out
 
@@ -298,18 +308,18 @@ def _fold(p: ir.Pred) -> ir.Pred:
     """A predicate with its constant comparisons folded (family instances: `or k == 19`)."""
     if isinstance(p, ir.Cmp):
         value = constant_value(p.expr)
-        return p if value is None else ir.Const(value=ir.COMPARE[p.op](value, 0), span=p.span, text=p.text)
+        return p if value is None else ir.Const.trusted(value=ir.COMPARE[p.op](value, 0), span=p.span, text=p.text)
     if isinstance(p, ir.Not):
         arg = _fold(p.arg)
-        return ir.Const(value=not arg.value, span=p.span, text=p.text) if isinstance(arg, ir.Const) else p.model_copy(update={"arg": arg})
+        return ir.Const.trusted(value=not arg.value, span=p.span, text=p.text) if isinstance(arg, ir.Const) else p.model_copy(update={"arg": arg})
     if isinstance(p, (ir.And, ir.Or)):
         unit = isinstance(p, ir.And)  # the neutral value: True for and, False for or
         args = [_fold(a) for a in p.args]
         if any(isinstance(a, ir.Const) and a.value != unit for a in args):
-            return ir.Const(value=not unit, span=p.span, text=p.text)
+            return ir.Const.trusted(value=not unit, span=p.span, text=p.text)
         args = [a for a in args if not isinstance(a, ir.Const)]
         if not args:
-            return ir.Const(value=unit, span=p.span, text=p.text)
+            return ir.Const.trusted(value=unit, span=p.span, text=p.text)
         return args[0] if len(args) == 1 else p.model_copy(update={"args": args})
     return p
 

@@ -66,8 +66,9 @@ class ScopeLowering:
         raw = self.text[span.start : span.end]
         if "\n" in raw or "  " in raw or "\t" in raw:
             raw = " ".join(_COMMENT.sub("", raw).split())
-        for name, value in self.index_values.items():  # a family instance: its index values
-            raw = re.sub(rf"\b{re.escape(name)}\b", str(value), raw)
+        if self.index_values:  # a family instance: its index values (each a number: no name in it)
+            shown = self.index_texts
+            raw = self.index_pattern.sub(lambda m: shown[m.group()], raw)
         return raw
 
     def _suggest(self, name: str, candidates: list[str]) -> list[str]:
@@ -76,6 +77,9 @@ class ScopeLowering:
 
     # -- numbers ----------------------------------------------------------------------------
     def number(self, text: str, span: cst.Span) -> Fraction | None:
+        known = self.numbers.get(text)  # a generated table repeats its numbers; Fraction(text) is slow
+        if known is not None:
+            return known
         m = _NUMBER.match(text)
         mant = m.group("mant") if m else text
         exp = int(m.group("exp")) if m and m.group("exp") else 0
@@ -87,7 +91,8 @@ class ScopeLowering:
                 [f"numbers have at most {MAX_DIGITS} digits and an exponent within ±{MAX_EXPONENT}"],
             )
             return None
-        return Fraction(text)
+        value = self.numbers[text] = Fraction(text)
+        return value
 
     # -- declarations -----------------------------------------------------------------------
     def declare(self, name: cst.Name, kind: str, node: object, index: int) -> bool:
@@ -158,7 +163,7 @@ class ScopeLowering:
             bounds = self.real_bounds(var.domain)
             if bounds is None:
                 return None
-            return ir.RealVar(name=var.name.text, lo=bounds[0], hi=bounds[1], span=span)
+            return ir.RealVar.trusted(name=var.name.text, lo=bounds[0], hi=bounds[1], span=span)
         values = self._set_values(var.domain, f"the enumeration `{var.name.text}`")
         if values is None:
             return None
@@ -171,7 +176,7 @@ class ScopeLowering:
                 [f"for a numeric mode variable write `{var.name.text} : real [LO, HI]`"],
             )
             return None
-        return ir.EnumVar(name=var.name.text, members=[str(v) for v, _ in values], span=span)
+        return ir.EnumVar.trusted(name=var.name.text, members=[str(v) for v, _ in values], span=span)
 
     def control(self, decl: cst.ControlDecl) -> ir.NumericChoice | ir.SymbolicChoice | ir.Interval | None:
         span = decl.span.to_ir()
@@ -180,7 +185,7 @@ class ScopeLowering:
             bounds = self.real_bounds(decl.domain)
             if bounds is None:
                 return None
-            return ir.Interval(role=role, name=decl.name.text, lo=bounds[0], hi=bounds[1], span=span)
+            return ir.Interval.trusted(role=role, name=decl.name.text, lo=bounds[0], hi=bounds[1], span=span)
         values = self._set_values(decl.domain, f"the {role} `{decl.name.text}`")
         if values is None:
             return None
@@ -195,8 +200,8 @@ class ScopeLowering:
             )
             return None
         if names:
-            return ir.SymbolicChoice(role=role, name=decl.name.text, choices=[str(v) for v, _ in values], span=span)
-        return ir.NumericChoice(role=role, name=decl.name.text, choices=[v for v, _ in values], span=span)
+            return ir.SymbolicChoice.trusted(role=role, name=decl.name.text, choices=[str(v) for v, _ in values], span=span)
+        return ir.NumericChoice.trusted(role=role, name=decl.name.text, choices=[v for v, _ in values], span=span)
 
 
 
