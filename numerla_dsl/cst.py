@@ -3,6 +3,11 @@
 The CST stays close to the text (lets unresolved, comparisons unnormalised, sums as written) so
 that the formatter can print it back and the front end can point diagnostics at exact places.
 `numerla_dsl.lower` checks it and turns it into the IR.
+
+The nodes are values: compared and hashed by their fields, never changed after they are built
+(`dataclasses.replace` makes a changed copy). They are not declared `frozen` only because a frozen
+dataclass's `__init__` sets each field through `object.__setattr__`, which made building them 4
+times slower, a third of a clean file's parse (issue 20).
 """
 
 from __future__ import annotations
@@ -14,7 +19,7 @@ from typing import Union
 from numerla_dsl import ir
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True, unsafe_hash=True)
 class Span:
     """1-based line/column, end_column past the last char; `start`/`end` are character offsets."""
 
@@ -40,13 +45,13 @@ class Span:
 # ---------------------------------------------------------------------------------------------
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True, unsafe_hash=True)
 class Name:
     text: str
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True, unsafe_hash=True)
 class SignedNumber:
     """A number literal with its optional sign, as written (the value is exact)."""
 
@@ -61,7 +66,7 @@ class SignedNumber:
 SetItem = Union[Name, SignedNumber]
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True, unsafe_hash=True)
 class SetLit:
     items: list[SetItem]
     span: Span
@@ -72,19 +77,19 @@ class SetLit:
 # ---------------------------------------------------------------------------------------------
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True, unsafe_hash=True)
 class Number:
     text: str
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True, unsafe_hash=True)
 class Ref:
     name: str
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True, unsafe_hash=True)
 class Signed:
     """Unary `-x` or `+x`."""
 
@@ -93,7 +98,7 @@ class Signed:
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True, unsafe_hash=True)
 class Sum:
     """`first (+|-) t1 (+|-) t2 ...`, flattened so that long sums do not nest."""
 
@@ -102,7 +107,7 @@ class Sum:
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True, unsafe_hash=True)
 class Product:
     """`first (*|/) f1 ...`, flattened like `Sum`."""
 
@@ -111,7 +116,7 @@ class Product:
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True, unsafe_hash=True)
 class Power:
     """(v2) `base ^ exponent`, the exponent a number literal (a whole number, checked in lowering)."""
 
@@ -120,7 +125,7 @@ class Power:
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True, unsafe_hash=True)
 class Call:
     """(v2) `name(arg, ...)`: `min`, `max`, `abs` (any other name is reported by the front end)."""
 
@@ -137,13 +142,13 @@ Expr = Union[Number, Ref, Signed, Sum, Product, Power, Call]
 # ---------------------------------------------------------------------------------------------
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True, unsafe_hash=True)
 class BoolLit:
     value: bool
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True, unsafe_hash=True)
 class Compare:
     """`e0 op0 e1 op1 e2 ...` (a chain when there are several operators)."""
 
@@ -152,7 +157,7 @@ class Compare:
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True, unsafe_hash=True)
 class Membership:
     subject: Expr
     negated: bool
@@ -160,25 +165,25 @@ class Membership:
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True, unsafe_hash=True)
 class NotP:
     arg: "Pred"
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True, unsafe_hash=True)
 class AndP:
     args: list["Pred"]
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True, unsafe_hash=True)
 class OrP:
     args: list["Pred"]
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True, unsafe_hash=True)
 class Implies:
     left: "Pred"
     right: "Pred"
@@ -197,7 +202,7 @@ PRED_NODES = (BoolLit, Compare, Membership, NotP, AndP, OrP, Implies)
 # ---------------------------------------------------------------------------------------------
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True, unsafe_hash=True)
 class RealDomain:
     lo: SignedNumber
     hi: SignedNumber
@@ -207,27 +212,27 @@ class RealDomain:
 Domain = Union[RealDomain, SetLit]
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True, unsafe_hash=True)
 class RulesetDecl:
     name: Name
     description: str | None
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True, unsafe_hash=True)
 class ModeVarDecl:
     name: Name
     domain: Domain
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True, unsafe_hash=True)
 class ModeDecl:
     vars: list[ModeVarDecl]
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True, unsafe_hash=True)
 class ControlDecl:
     role: str  # "action" | "param"
     name: Name
@@ -235,25 +240,25 @@ class ControlDecl:
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True, unsafe_hash=True)
 class LetDecl:
     name: Name
     expr: Pred  # an expression (a numeric let) or a predicate (v2: a named predicate)
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True, unsafe_hash=True)
 class AssumeDecl:
     pred: Pred
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True, unsafe_hash=True)
 class AllowAll:
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True, unsafe_hash=True)
 class AllowList:
     constraints: list[Pred]  # each a Compare or a Membership
     span: Span
@@ -262,7 +267,7 @@ class AllowList:
 Allowed = Union[AllowAll, AllowList]
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True, unsafe_hash=True)
 class FamilyIndex:
     """(v2) `k in LO..HI` of a rule family (both ends included)."""
 
@@ -272,7 +277,7 @@ class FamilyIndex:
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True, unsafe_hash=True)
 class RuleDecl:
     name: Name
     description: str | None
@@ -282,26 +287,26 @@ class RuleDecl:
     family: list[FamilyIndex] | None = None  # (v2) `rule band[k in 0..19]: ...`
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True, unsafe_hash=True)
 class OtherwiseDecl:
     allow: Allowed
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True, unsafe_hash=True)
 class FallbackItem:
     name: Name
     value: SetItem
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True, unsafe_hash=True)
 class FallbackDecl:
     items: list[FallbackItem]
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True, unsafe_hash=True)
 class ForbidDecl:
     """(v2) `forbid NAME ["desc"]: CONSTRAINT, ... [when PRED]`."""
 
@@ -312,7 +317,7 @@ class ForbidDecl:
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True, unsafe_hash=True)
 class RequireDecl:
     name: Name
     pred: Pred
@@ -324,7 +329,7 @@ class RequireDecl:
 # ---------------------------------------------------------------------------------------------
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True, unsafe_hash=True)
 class DynIf:
     """`if COND then A else B` in a dynamics expression."""
 
@@ -337,7 +342,7 @@ class DynIf:
 DynExpr = Union[Expr, DynIf]
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True, unsafe_hash=True)
 class DynInput:
     """`NAME : real [LO, HI]` or `NAME : {A, B}`: a nondeterministic input, drawn afresh each step."""
 
@@ -346,7 +351,7 @@ class DynInput:
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True, unsafe_hash=True)
 class DynDef:
     """`NAME = EXPR`: a local definition (`dt = 0.1` sets the step)."""
 
@@ -355,7 +360,7 @@ class DynDef:
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True, unsafe_hash=True)
 class DynNext:
     """`VAR' = EXPR`: the next value of a mode variable."""
 
@@ -364,7 +369,7 @@ class DynNext:
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True, unsafe_hash=True)
 class DynNextIn:
     """`VAR' in {A, B}`: the next value of an enumerated mode variable is any of these members."""
 
@@ -376,13 +381,13 @@ class DynNextIn:
 DynEntry = Union[DynInput, DynDef, DynNext, DynNextIn]
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True, unsafe_hash=True)
 class DynamicsDecl:
     entries: list[DynEntry]
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True, unsafe_hash=True)
 class StateDecl:
     """`init PRED`, `hazard PRED`, `safe PRED` or `invariant NAME: PRED`."""
 
@@ -409,7 +414,7 @@ Item = Union[
 ]
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True, unsafe_hash=True)
 class Comment:
     text: str  # including the leading '#'
     span: Span

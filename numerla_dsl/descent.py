@@ -27,7 +27,8 @@ from numerla_dsl import cst, deadline
 # alternative that matches wins, as in Lark): unbounded patterns first, then by length. `//`
 # (SLASH_COMMENT, an SSC001) and any character no terminal matches end the fast path.
 _TOKEN = re.compile(
-    r"(?P<WS>[ \t\f\r\n]+)"
+    r"[ \t\f\r]*(?:"  # (the blanks before a token are part of its match: half as many matches)
+    r"(?P<NL>\n)"
     r"|(?P<COMMENT>#[^\n]*)"
     r"|(?P<NUMBER>(\d+(\.(?!\.)\d*)?|\.\d+)([eE][+-]?\d+)?)"
     r"|(?P<STRING>\"([^\"\\\n]|\\.)*\")"
@@ -38,6 +39,7 @@ _TOKEN = re.compile(
     r"|(?P<ADD_OP>[+\-])"
     r"|(?P<PUNCT>[{}:\[\],=^()*'])"
     r"|(?P<SLASH>/(?!/))"
+    r"|(?P<END>\Z))"
 )
 _PUNCT = {"{": "LBRACE", "}": "RBRACE", ":": "COLON", "[": "LSQB", "]": "RSQB", ",": "COMMA", "=": "EQUAL",
           "^": "CIRCUMFLEX", "(": "LPAR", ")": "RPAR", "*": "STAR", "'": "PRIME"}
@@ -69,18 +71,17 @@ def tokens(text: str) -> tuple[list[Tok], list[cst.Comment]] | None:
     keywords = _KEYWORDS
     punct = _PUNCT
     for m in _TOKEN.finditer(text):
-        start = m.start()
-        if start != pos:
+        if m.start() != pos:
             return None
-        kind = m.lastgroup
-        value = m.group()
         pos = m.end()
-        if kind == "WS":
-            newlines = value.count("\n")
-            if newlines:
-                line += newlines
-                line_start = start + value.rindex("\n") + 1
+        kind = m.lastgroup
+        if kind == "NL":
+            line += 1
+            line_start = pos
             continue
+        index = m.lastindex
+        start = m.start(index)
+        value = m.group(index)
         col = start - line_start + 1
         if kind == "NAME":
             kind = keywords.get(value, "NAME")
@@ -90,6 +91,8 @@ def tokens(text: str) -> tuple[list[Tok], list[cst.Comment]] | None:
             own = text[line_start:start].strip() == ""
             comments.append(cst.Comment(value.rstrip(), cst.Span(line, col, line, col + len(value), start, pos), own))
             continue
+        elif kind == "END":
+            break
         append((kind, value, start, pos, line, col))
     if pos != len(text):
         return None

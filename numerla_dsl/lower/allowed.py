@@ -89,6 +89,11 @@ class AllowedSetLowering:
         return ir.CtlCmp.trusted(control=ctl.name, op=op, bound=bound.to_ir(), span=ispan, text=text)  # type: ignore[arg-type]
 
     def allowed(self, allow: cst.Allowed) -> ir.AllowSet | None:
+        if self.shared is not None:  # (a rule family's: see `_shared`)
+            return self._shared(allow, self._allowed)
+        return self._allowed(allow)
+
+    def _allowed(self, allow: cst.Allowed) -> ir.AllowSet | None:
         span, text = allow.span.to_ir(), self._src(allow.span)
         if isinstance(allow, cst.AllowAll):
             return ir.AllowSet.trusted(constraints=[], span=span, text=text)

@@ -18,6 +18,7 @@ _CONTEXT_WORDS = {
     "bound": "the bound of an allowed-set constraint",
     "constraint": "a `require` constraint",
 }
+_DEPENDS = object()  # (`_shared`) a node that names a family index
 _FUNCTIONS = {"min": "two or more", "max": "two or more", "abs": "one"}
 _NONLINEAR_HELP = ("allowed: sums, products and whole powers (`v^2`) of mode variables and lets, "
                    "`min(...)`, `max(...)`, `abs(...)`, and division by a non-zero number")
@@ -223,6 +224,26 @@ class ExpressionLowering:
 
     # -- predicates -------------------------------------------------------------------------
     def pred(self, p: cst.Pred, ctx: Context) -> ir.Pred | None:
+        if self.shared is not None:  # in a rule family: what does not mention an index is lowered once
+            return self._shared(p, self._pred, ctx)
+        return self._pred(p, ctx)
+
+    def _shared(self, node, lower, *args):
+        """`lower(node, *args)`, lowered once per rule family when `node`'s text names no index
+        (then every instance lowers it to the same IR: only an index's value differs between
+        them); a result with diagnostics is not kept, so each instance reports them as before."""
+        key = id(node)  # (the family's CST outlives `shared`)
+        hit = self.shared.get(key)
+        if hit is not None and hit is not _DEPENDS:
+            return hit
+        before = len(self.diags)
+        out = lower(node, *args)
+        if hit is None and out is not None and len(self.diags) == before:
+            free = self.index_words.search(self.text[node.span.start : node.span.end]) is None
+            self.shared[key] = out if free else _DEPENDS
+        return out
+
+    def _pred(self, p: cst.Pred, ctx: Context) -> ir.Pred | None:
         if not isinstance(p, cst.PRED_NODES):
             return self.named_pred(p, ctx)
         if type(p) is cst.Compare and len(p.ops) == 1:  # the commonest node: no chain, no `And`

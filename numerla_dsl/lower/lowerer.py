@@ -54,6 +54,8 @@ class Lowerer(ScopeLowering, ExpressionLowering, AllowedSetLowering):
         self.index_values: dict[str, Fraction] = {}  # (v2) the indices of the family instance being lowered
         self.index_texts: dict[str, str] = {}  # ... as `_src` writes them
         self.index_pattern = re.compile(r"(?!)")  # ... and their names as words, in one pattern
+        self.index_words = self.index_pattern  # ... and any token that may be one (`_shared`)
+        self.shared: dict[int, object] | None = None  # (v2) a family's index-free lowered nodes (`_shared`)
 
     # -- entry point ------------------------------------------------------------------------
     def lower(self, module: cst.Module) -> ir.RulesetIR | None:
@@ -244,6 +246,10 @@ class Lowerer(ScopeLowering, ExpressionLowering, AllowedSetLowering):
         if instances and instances[0][1]:
             names = "|".join(re.escape(n) for n in instances[0][1])
             self.index_pattern = re.compile(rf"\b(?:{names})\b")
+            # a name token, even right after a digit (`2k` lexes as `2`, `k`): over-finding only
+            # keeps a node from being shared
+            self.index_words = re.compile(rf"(?<![A-Za-z_])(?:{names})(?![A-Za-z0-9_])")
+            self.shared = {}
         for name, values in instances:
             self.rule_name, self.index_values = name, values
             self.index_texts = {n: str(v) for n, v in values.items()}
@@ -263,6 +269,7 @@ class Lowerer(ScopeLowering, ExpressionLowering, AllowedSetLowering):
             if when is not None and allow is not None:
                 out.append(ir.Rule.trusted(name=name, description=item.description, when=when, allow=allow, span=item.span.to_ir()))
         self.index_values = {}
+        self.shared = None
         return out
 
     def instances(self, item: cst.RuleDecl) -> list[tuple[str, dict[str, Fraction]]]:

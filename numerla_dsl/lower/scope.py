@@ -91,7 +91,7 @@ class ScopeLowering:
                 [f"numbers have at most {MAX_DIGITS} digits and an exponent within ±{MAX_EXPONENT}"],
             )
             return None
-        value = self.numbers[text] = Fraction(text)
+        value = self.numbers[text] = _decimal(text, mant, exp) if m and mant.strip(".") else Fraction(text)
         return value
 
     # -- declarations -----------------------------------------------------------------------
@@ -203,6 +203,17 @@ class ScopeLowering:
             return ir.SymbolicChoice.trusted(role=role, name=decl.name.text, choices=[str(v) for v, _ in values], span=span)
         return ir.NumericChoice.trusted(role=role, name=decl.name.text, choices=[v for v, _ in values], span=span)
 
+
+
+def _decimal(text: str, mant: str, exp: int) -> Fraction:
+    """`Fraction(text)` for a decimal literal `[+-]mant[e exp]`, from its digits (Fraction's own
+    string parsing is about twice as slow; the two agree: `tests/numerla_dsl/test_lower.py`)."""
+    whole, _, frac = mant.partition(".")
+    n = int(whole + frac)
+    if text[0] == "-":
+        n = -n
+    scale = len(frac) - exp
+    return Fraction(n * 10**-scale) if scale <= 0 else Fraction(n, 10**scale)
 
 
 def _members(members: list[str]) -> str:

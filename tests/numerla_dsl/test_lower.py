@@ -6,6 +6,8 @@ from fractions import Fraction
 from pathlib import Path
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from numerla_dsl import ir
 from numerla_dsl.frontend import check, parse_ir
@@ -348,3 +350,18 @@ def test_the_first_otherwise_stays_the_files_otherwise() -> None:
     # with the duplicates removed, the file's `otherwise` is the first one written
     text = HEAD + "rule a: when d > 1 allow *\notherwise allow throttle <= 0\n" + TAIL
     assert [c.op for c in parse_ir(text).otherwise.allow.constraints] == ["<="]
+
+
+@settings(max_examples=400, deadline=None)
+@given(whole=st.text("0123456789", max_size=6), frac=st.none() | st.text("0123456789", max_size=6),
+       sign=st.sampled_from(["", "-", "+"]), exp=st.none() | st.integers(-40, 40))
+def test_the_fast_decimal_reading_equals_fractions(whole: str, frac: str | None, sign: str, exp: int | None) -> None:
+    from numerla_dsl.lower.scope import _NUMBER, _decimal
+
+    text = sign + whole + ("" if frac is None else "." + frac) + ("" if exp is None else f"e{exp}")
+    m = _NUMBER.match(text)
+    if not (whole + (frac or "")):
+        return  # no digits: not a number literal (the lexer gives none)
+    assert m is not None
+    got = _decimal(text, m.group("mant"), int(m.group("exp") or 0))
+    assert type(got) is Fraction and got == Fraction(text)
