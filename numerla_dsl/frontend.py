@@ -153,9 +153,10 @@ def check(text: str, path: str | None = None) -> tuple[ir.RulesetIR | None, list
         with paused():  # (see gc_pause: full collections made the front end superlinear)
             parsed = parse_module(text, path)
             result, diags = lower_module(parsed.module, text, path, parsed.broken_names, parsed.broken_items)
-        diags = parsed.diagnostics + diags
-        if result is not None:  # the safety model (dynamics, init, hazard): checked, not kept here
-            diags += check_safety(parsed.module, result, text, path)[1]
+            diags = parsed.diagnostics + diags
+            if result is not None:  # the safety model (dynamics, init, hazard): checked, not kept here
+                diags += check_safety(parsed.module, result, text, path)[1]
+            del parsed  # the CST is freed inside the pause: the collection after it scans only the IR
         if any(d.severity == "error" for d in diags):
             result = None
         return result, sorted(diags, key=Diagnostic.sort_key)

@@ -376,28 +376,37 @@ def _trusted(cls: type[_Node]) -> Callable[..., Any]:
     (the same `__dict__` in field order, defaults and default factories, `model_fields_set` the
     names given), in about 60 % of its time. pydantic's own `model_construct` is slower than
     validating (it is written for generality), hence this one. Only for values of the right types
-    (`tests/numerla_dsl/test_frontend_digests.py` re-validates every node the front end builds)."""
-    env: dict[str, Any] = {"new": object.__new__, "put": object.__setattr__, "cls": cls, "UNSET": _UNSET}
-    params, body, entries = [], [], []
+    (`tests/numerla_dsl/test_frontend_digests.py` re-validates every node the front end builds).
+
+    The nodes built with the same optional fields share one `model_fields_set` set: a frozen
+    model's set is never changed (pydantic copies it first: `model_copy`, `copy`), and the
+    collector has a third fewer objects to scan after the front end."""
+    optional = [name for name, f in cls.model_fields.items() if not f.is_required()]
     required = [name for name, f in cls.model_fields.items() if f.is_required()]
+    sets = [set(required) | {name for k, name in enumerate(optional) if mask >> k & 1} for mask in range(1 << len(optional))]
+    env: dict[str, Any] = {"new": object.__new__, "put": object.__setattr__, "cls": cls, "UNSET": _UNSET, "sets": sets}
+    params, body, entries = [], [], []
     for name, f in cls.model_fields.items():
         if f.is_required():
             params.append(name)
         else:
+            bit = 1 << optional.index(name)
             params.append(f"{name}=UNSET")
-            env[f"default_{name}"] = f.default
-            fill = f"{name} = make_{name}()" if f.default_factory is not None else f"{name} = default_{name}"
             if f.default_factory is not None:
                 env[f"make_{name}"] = f.default_factory
-            body += [f"    if {name} is UNSET:", f"        {fill}", "    else:", f"        given.add({name!r})"]
+                fill = f"{name} = make_{name}()"
+            else:
+                env[f"default_{name}"] = f.default
+                fill = f"{name} = default_{name}"
+            body += [f"    if {name} is UNSET:", f"        {fill}", "    else:", f"        given |= {bit}"]
         entries.append(f"{name!r}: {name}")
     source = "\n".join([
         f"def trusted(*, {', '.join(params)}):",
-        f"    given = {{{', '.join(repr(n) for n in required)}}}" if required else "    given = set()",
+        "    given = 0",
         *body,
         "    o = new(cls)",
         f"    put(o, '__dict__', {{{', '.join(entries)}}})",
-        "    put(o, '__pydantic_fields_set__', given)",
+        "    put(o, '__pydantic_fields_set__', sets[given])",
         "    put(o, '__pydantic_extra__', None)",
         "    put(o, '__pydantic_private__', None)",
         "    return o",
