@@ -103,7 +103,18 @@ def _root(
     """Symbolic safety constraints, a runtime shield, COLA and SSCA for self-driving agents."""
 
 
+# Commands that end once their output is written: what their front end and analyses build lives
+# until exit, so the collector freezes it instead of rescanning it (numerla_dsl/gc_pause.py; not
+# `lsp`, which lives long). Set here, at the process's entry, not in the command: a test that
+# invokes a command in its own process must not be frozen.
+ONE_SHOT = frozenset(("lint", "fmt", "explain", "compile", "diff", "verify"))
+
+
 def main() -> None:
+    if len(sys.argv) > 1 and sys.argv[1] in ONE_SHOT:
+        from numerla_dsl import gc_pause
+
+        gc_pause.one_shot()
     try:
         app()
     except ModuleNotFoundError as e:
