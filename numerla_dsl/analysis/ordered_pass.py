@@ -80,6 +80,7 @@ class Pass:
     _overlap_row: tuple = (-1, None)  # beyond `_OVERLAP_MATRIX_MAX` rules: the last row computed
     _live_mask: np.ndarray | None = None  # rule j is in `live` (the first `_live_marked` entries)
     _live_marked: int = 0
+    _open: np.ndarray | None = None  # [j]: rule j is live and no later live rule covers it (yet)
     reach: dict[str, bounds.Box] = field(default_factory=dict)  # requirement -> where it can break
     empty_preds: dict[tuple, Pred] = field(default_factory=dict)  # allowed set -> "it is empty"
     allow_reach: dict[tuple, bool] = field(default_factory=dict)  # (requirement, set) -> can break it
@@ -91,6 +92,7 @@ class Pass:
     _lo: np.ndarray | None = None
     _hi: np.ndarray | None = None
     _enum: np.ndarray | None = None
+    _cols: tuple | None = None  # _lo, _hi, _enum transposed (`_overlap_rows`)
 
     @functools.cached_property
     def dimension_members(self) -> dict[str, list[str]]:
@@ -169,10 +171,17 @@ class Pass:
         known = bisect.bisect_left(self.live, i)  # live rules before i (`live` is ascending)
         cached = self._prefix.get(i)
         if cached is None or cached[0] != known:
-            ok = self._live_before(i) & self._overlaps(i)
-            if self.covered_by is not None:
-                ok &= self.covered_by[:i] >= i
-            cached = self._prefix[i] = (known, np.flatnonzero(ok).tolist())
+            if known == len(self.live) and self._open is not None:
+                # rule i is at the pass's front: the candidates are the open rules (the covered
+                # ones have covered_by < i), and only their boxes are compared with rule i's
+                cand = np.flatnonzero(self._open[:i])
+                ok = cand[self._overlaps(i)[cand]]
+            else:
+                mask = self._live_before(i) & self._overlaps(i)
+                if self.covered_by is not None:
+                    mask &= self.covered_by[:i] >= i
+                ok = np.flatnonzero(mask)
+            cached = self._prefix[i] = (known, ok.tolist())
         return cached[1]
 
     def overlapping_live(self, i: int) -> np.ndarray:
@@ -195,11 +204,14 @@ class Pass:
         candidates are rule i's own prefix, so the cost is that of rule i's own queries."""
         candidates = self.prefix(i)
         self.live.append(i)
+        n = len(self.ir.rules)
+        if self._open is None:
+            self._open = np.zeros(n, bool)
+        self._open[i] = True
         if not self.reduce_prefix:
             return
         from numerla_dsl.analysis.implication import implies, implies_conj
 
-        n = len(self.ir.rules)
         if self.covered_by is None:
             self.covered_by = np.full(n, n, dtype=np.int64)
         if not candidates:
@@ -212,11 +224,13 @@ class Pass:
         for j in idx[ok].tolist():
             if self.exact[i] and self.boxes[j].within(self.boxes[i]):
                 self.covered_by[j] = i  # i's guard is exactly its box, and j's box lies inside it
+                self._open[j] = False
                 continue
             theirs = self._conjunction(j)
             if (implies_conj(theirs, mine) if mine is not None and theirs is not None
                     else implies(self.ir.rules[j].when, self.ir.rules[i].when)):
                 self.covered_by[j] = i
+                self._open[j] = False
 
     def _conjunction(self, i: int):
         """Rule i's guard indexed for `implication.implies_conj` (None: not a conjunction of atoms)."""
@@ -255,16 +269,24 @@ class Pass:
             self._overlap = self._overlap_rows(slice(0, n), n)
         return self._overlap
 
+    def overlap_row(self, i: int) -> np.ndarray:
+        """(n,) bool: the boxes of every rule that meet rule i's (row i of `overlap_matrix`)."""
+        return self._overlap_rows(slice(i, i + 1), len(self.boxes))[0]
+
     def _overlap_rows(self, rows: slice, upto: int) -> np.ndarray:
         """[r, j] for the rules r in `rows` and j < upto: their boxes meet (one 2-D comparison per
         dimension: a reduction over a short last axis costs several times more)."""
         lo, hi = self._lo[rows], self._hi[rows]
+        if self._cols is None:  # per dimension, the bounds of all rules contiguous (a strided column costs more)
+            self._cols = (np.ascontiguousarray(self._lo.T), np.ascontiguousarray(self._hi.T),
+                          np.ascontiguousarray(self._enum.T))
+        lo_t, hi_t, enum_t = self._cols
         ok = np.ones((lo.shape[0], upto), bool)
         for k in range(lo.shape[1]):
-            ok &= self._lo[None, :upto, k] <= hi[:, k, None]
-            ok &= self._hi[None, :upto, k] >= lo[:, k, None]
+            ok &= lo_t[None, k, :upto] <= hi[:, k, None]
+            ok &= hi_t[None, k, :upto] >= lo[:, k, None]
         for k in range(self._enum.shape[1]):
-            ok &= (self._enum[None, :upto, k] & self._enum[rows][:, k, None]) != 0
+            ok &= (enum_t[None, k, :upto] & self._enum[rows][:, k, None]) != 0
         return ok
 
     def model_point(self, model: z3.ModelRef) -> dict | None:
@@ -361,11 +383,11 @@ class Pass:
             known = self._probes[i] = ("decides", True)
             return known[0]
         if want == "holds":
-            point = self.search(i, [], self.boxes[i], prefix=False)
+            point = self.search(i, [], self.boxes[i], prefix=False, answer_only=True)
             known = ("holds", False) if point is not None else ("neither", True)
         else:
             holding: list = []
-            point = self.search(i, [], self.boxes[i], partial=holding)
+            point = self.search(i, [], self.boxes[i], partial=holding, answer_only=True)
             known = ("decides" if point is not None else "holds" if holding or known else "neither", True)
         self._probes[i] = known
         return known[0]
@@ -405,10 +427,10 @@ class Pass:
 
     def search(self, i: int | None, extra: list[Pred], box: bounds.Box,
                choices: dict[str, list] | None = None, partial: list | None = None,
-               prefix: bool = True) -> dict | None:
+               prefix: bool = True, answer_only: bool = False) -> dict | None:
         """A seeded random point of `box` (vectorised, `sampling.search`) where the assumptions and
         `extra` certainly hold and rule i certainly decides (None: no rule holds), or None. With
-        `prefix` False, rule i need only hold there."""
+        `prefix` False, rule i need only hold there; `answer_only`: see `sampling.search`."""
         if i is None:
             true, earlier = [a.pred for a in self.ir.assumes], self.frontier()
         else:
@@ -422,7 +444,8 @@ class Pass:
 
         return sampling.search(box, true + extra, false, self.dimension_members,
                                choices, rng=self.rng, atoms=self.atoms,
-                               partial=partial, excluded=any_holds if boxed else None)
+                               partial=partial, excluded=any_holds if boxed else None,
+                               answer_only=answer_only)
 
     def box_rules_hold(self, rules: list[int], reals: list[str], enums: list[str], X: np.ndarray,
                        E: np.ndarray) -> np.ndarray:
@@ -478,6 +501,7 @@ class Pass:
         n_enums = sum(1 for v in self.ir.mode if isinstance(v, EnumVar))
         enum = enum.reshape(len(rows), n_enums).astype(np.int64)
         self._lo, self._hi, self._enum = lo[:-1], hi[:-1], enum[:-1]
+        self._cols = None
         self._assumed = (lo[-1], hi[-1], enum[-1])
         self._build_box_table()
         return True
@@ -631,8 +655,10 @@ def _checks(p: Pass, out: list[Diagnostic]) -> None:
         # wall-clock limit): what is cut short is SSC107, never a pass.
         stopped = not p.build_boxes(assumed, p.session.deadline)
         if not stopped:
+            matrix = p.overlap_matrix()
             p.sample = sampling.sample(ir, p.boxes, assumed, atoms=p.atoms, table=p.box_table,
-                                       overlap=p.overlap_matrix(), deadline=p.session.deadline)
+                                       overlap=matrix if matrix is not None else p.overlap_row,
+                                       deadline=p.session.deadline)
         for i in range(len(ir.rules)):
             if stopped or p.session.time_left() <= 0:
                 rest = ir.rules[i:]

@@ -24,7 +24,7 @@ import math
 import time
 from dataclasses import dataclass, field
 from fractions import Fraction
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -306,11 +306,12 @@ BUDGET_PER_RULE = 2048  # point evaluations per rule, on average, for the whole 
 
 def sample(ir: RulesetIR, boxes: Sequence[bounds.Box], space: bounds.Box, per_rule: int = 16,
            uniform: int = 512, seed: int = 0, atoms: dict | None = None,
-           table: BoxTable | None = None, overlap: np.ndarray | None = None,
+           table: BoxTable | None = None, overlap: "np.ndarray | Callable[[int], np.ndarray] | None" = None,
            deadline: float | None = None, budget: int | None = None) -> Sample:
     """Which rule decides at each sample point. `table` (exact-box rules) gives tighter draws;
-    `overlap[i, j]` (the boxes of rules i and j meet, conservatively) lets each rule be evaluated
-    only on the points of boxes that meet its own.
+    `overlap[i, j]` (the boxes of rules i and j meet, conservatively; a matrix, or a function
+    giving row i, for files too large for the matrix) lets each rule be evaluated only on the
+    points of boxes that meet its own.
 
     Bounded: the rules are evaluated in order until `budget` point evaluations (default
     `BUDGET_PER_RULE` per rule: nested rules keep most points open to the end, which made the
@@ -371,14 +372,32 @@ def sample(ir: RulesetIR, boxes: Sequence[bounds.Box], space: bounds.Box, per_ru
         n = len(ir.rules)
         # The sampled points' column ranges: a box bound outside them cannot reject any point.
         space_bounds = (X.min(axis=0), X.max(axis=0), [len(members[e]) for e in enums])
-        owner = np.repeat(np.array([n if drawn[k][0] is None else drawn[k][0] for k in keep]), counts)
-        meets = np.concatenate([overlap, np.ones((n, 1), bool)], axis=1)  # column n: the uniform points
+        # The points of rule j's box are the rows first[k] .. first[k] + counts[k] - 1 for k =
+        # slot[j] (-1: nothing drawn); the uniform points come last.
+        slot = np.full(n, -1, np.int64)
+        owners = np.array([drawn[k][0] for k in keep if drawn[k][0] is not None], np.int64)
+        slot[owners] = np.arange(owners.size)
+        uniform_slot = len(keep) - 1 if drawn[keep[-1]][0] is None else None
+        by_row = callable(overlap)  # rows computed on demand (a file too large for the matrix)
+        row_of = overlap if by_row else overlap.__getitem__
         open_ = ok.copy()  # still looking for their first rule
         for i, rule in enumerate(ir.rules):
             if budget <= 0 or (deadline is not None and i % 16 == 0 and time.monotonic() > deadline):
                 decider[open_] = -1
                 break
-            idx = np.flatnonzero(meets[i][owner] & open_)
+            ks = slot[row_of(i)]
+            ks = ks[ks >= 0]
+            if uniform_slot is not None:
+                ks = np.append(ks, uniform_slot)
+            lens = counts[ks]
+            total = int(lens.sum())
+            if total == 0:
+                continue
+            # the rows of those boxes, ascending (ranges laid end to end)
+            idx = np.repeat(first[ks] - np.concatenate([[0], np.cumsum(lens)[:-1]]), lens) + np.arange(total)
+            idx = idx[open_[idx]]
+            if by_row:  # there, gathering the candidates costs too (if much less per point)
+                budget -= total // 8
             if idx.size == 0:
                 continue
             budget -= idx.size
@@ -428,6 +447,7 @@ def search(
     partial: list | None = None,
     fixed: dict[str, np.ndarray] | None = None,
     excluded=None,
+    answer_only: bool = False,
 ) -> dict[str, Fraction | str] | None:
     """An exact point of `box` where every `true` predicate certainly holds and every `false` one
     certainly fails, among `count` random points of `rng` (the box's center first), or None.
@@ -440,7 +460,8 @@ def search(
     a dimension listed in `choices` (a discrete numeric control) is drawn from its values inside the
     box instead. `members` names the members of every enumerated dimension. A certain verdict at a
     float point is exact (see the module doc), so the point needs no exact re-check; None proves
-    nothing.
+    nothing. `answer_only`: the caller uses only whether a point was found (and whether `partial`
+    got one), not which point; the answer is the same, found sooner (`rng` advances the same).
     """
     if box.is_empty():
         return None
@@ -473,19 +494,29 @@ def search(
         else:
             X[:, reals.index(n)] = values
     atoms = {} if atoms is None else atoms
+    if fixed:
+        return _first_hit(reals, enums, X, E, members, atoms, true, false, partial, excluded)
+
+    def on_segments() -> dict[str, Fraction | str] | None:
+        # Points on a few segments across the box where the comparisons change truth value (a
+        # thin slab between two parallel half-spaces, a simplex in the corner of its bounding
+        # box), which random draws almost never hit. Deterministic: no draw from `rng`.
+        lines = _crossing_points(reals, lo, hi, X[0], [n in choices for n in reals], true, false, atoms)
+        if lines is None:
+            return None
+        E2 = E[np.arange(lines.shape[0]) % count]
+        return _first_hit(reals, enums, lines, E2, members, atoms, true, false,
+                          partial if partial is not None and not partial else None, excluded)
+
+    if answer_only:  # the same answer in the other order: the segments first (they hit more often)
+        found = on_segments()
+        if found is not None:
+            return found
+        return _first_hit(reals, enums, X, E, members, atoms, true, false,
+                          partial if partial is not None and not partial else None, excluded)
+    # The random points first, so the points found before the segments existed stay the same.
     found = _first_hit(reals, enums, X, E, members, atoms, true, false, partial, excluded)
-    if found is not None or fixed:
-        return found
-    # The random points missed (a thin slab between two parallel half-spaces, a simplex in the
-    # corner of its bounding box): points on a few lines across the box where the comparisons
-    # change truth value, which the random draws almost never hit. Deterministic (no draw from
-    # `rng`), and tried only after the random points, so the points found before stay the same.
-    lines = _crossing_points(reals, lo, hi, X[0], [n in choices for n in reals], true, false, atoms)
-    if lines is None:
-        return None
-    E2 = E[np.arange(lines.shape[0]) % count]
-    return _first_hit(reals, enums, lines, E2, members, atoms, true, false,
-                      partial if partial is not None and not partial else None, excluded)
+    return found if found is not None else on_segments()
 
 
 def _first_hit(reals: list[str], enums: list[str], X: np.ndarray, E: np.ndarray, members, atoms: dict,
@@ -549,14 +580,21 @@ def _linear_rows(p: Pred, col: dict[str, int], atoms: dict, out: list) -> None:
         _linear_rows(p.arg, col, atoms, out)
 
 
-def _rows_of(p: Pred, reals: list[str], atoms: dict) -> list:
-    """`_linear_rows` of `p` over the columns `reals`, cached in `atoms` (next to the plans)."""
+def _rows_of(p: Pred, reals: list[str], atoms: dict) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
+    """`p`'s linear comparisons over the columns `reals` as (weights (R, d), constants (R,)) and
+    the distinct sign patterns of its multi-variable ones, cached in `atoms` (next to the plans)."""
     key = ("rows", id(p), tuple(reals))
     hit = atoms.get(key)
     if hit is None or hit[0] is not p:
         rows: list = []
         _linear_rows(p, {n: k for k, n in enumerate(reals)}, atoms, rows)
-        hit = atoms[key] = (p, rows)
+        W = np.array([w for w, _ in rows]).reshape(len(rows), len(reals))
+        signs: list[np.ndarray] = []
+        for w in W[np.count_nonzero(W, axis=1) > 1]:
+            sign = np.sign(w)
+            if len(signs) < _MAX_LINES and not any(np.array_equal(sign, d) for d in signs):
+                signs.append(sign)
+        hit = atoms[key] = (p, (W, np.array([k for _, k in rows]), signs))
     return hit[1]
 
 
@@ -572,34 +610,34 @@ def _crossing_points(reals: list[str], lo: np.ndarray, hi: np.ndarray, center: n
     columns (discrete controls) keep their `center` value. None: no segment."""
     if not reals:
         return None
-    rows_true = [r for q in true for r in _rows_of(q, reals, atoms)]
-    rows = rows_true + [r for q in false for r in _rows_of(q, reals, atoms)]
-    if not rows:
+    parts = [_rows_of(q, reals, atoms) for q in [*true, *false]]
+    parts = [r for r in parts if r[0].shape[0]]
+    if not parts:
         return None
-    W = np.array([w for w, _ in rows])
-    b = np.array([k for _, k in rows])
+    W = parts[0][0] if len(parts) == 1 else np.concatenate([r[0] for r in parts])
+    b = parts[0][1] if len(parts) == 1 else np.concatenate([r[1] for r in parts])
     free = ~np.asarray(pinned, bool)
     directions: list[np.ndarray] = []
-    for w in [w for w, _ in rows if np.count_nonzero(w) > 1]:  # `true`'s first
-        sign = np.sign(w) * free
-        if not any(np.array_equal(sign, d) for d in directions):
-            directions.append(sign)
-        if len(directions) == _MAX_LINES - 1:
-            break
-    directions.append(free.astype(float))  # the main diagonal
-    per_line = max(2, _MAX_CROSSING_POINTS // len(directions))
-    out = []
-    for d in directions:
-        start = np.where(d > 0, lo, np.where(d < 0, hi, center))
-        end = np.where(d > 0, hi, np.where(d < 0, lo, center))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            a = b + W @ start
-            slope = W @ (end - start)
-            s = -a / slope
-        s = np.unique(s[np.isfinite(s) & (s > 0) & (s < 1)])
-        cuts = np.concatenate([[0.0], s, [1.0]])
-        mids = (cuts[:-1] + cuts[1:]) / 2
-        if mids.size > per_line:
-            mids = mids[np.linspace(0, mids.size - 1, per_line).astype(np.int64)]
-        out.append(start + mids[:, None] * (end - start))
-    return np.clip(np.concatenate(out), lo, hi)
+    for _, _, signs in parts:  # `true`'s first
+        for sign in signs:
+            d = sign * free
+            if len(directions) < _MAX_LINES - 1 and not any(np.array_equal(d, e) for e in directions):
+                directions.append(d)
+    diagonal = free.astype(float)
+    if not any(np.array_equal(diagonal, e) for e in directions):
+        directions.append(diagonal)
+    D = np.array(directions)  # (L, d)
+    start = np.where(D > 0, lo, np.where(D < 0, hi, center))
+    end = np.where(D > 0, hi, np.where(D < 0, lo, center))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = -(start @ W.T + b) / ((end - start) @ W.T)  # (L, R): where each comparison is 0
+    s = np.where(np.isfinite(s) & (s > 0) & (s < 1), s, np.nan)
+    # the cuts of each segment in order (NaN, no cut, sorts last), and a point midway in each cell
+    cuts = np.sort(np.concatenate([np.zeros((len(D), 1)), s, np.ones((len(D), 1))], axis=1), axis=1)
+    mids = (cuts[:, :-1] + cuts[:, 1:]) / 2  # (L, R + 1)
+    line, cell = np.nonzero(np.isfinite(mids))
+    if line.size > _MAX_CROSSING_POINTS:
+        keep = np.linspace(0, line.size - 1, _MAX_CROSSING_POINTS).astype(np.int64)
+        line, cell = line[keep], cell[keep]
+    m = mids[line, cell]
+    return np.clip(start[line] + m[:, None] * (end - start)[line], lo, hi)

@@ -15,8 +15,11 @@ from __future__ import annotations
 
 from fractions import Fraction
 
+import numpy as np
+import pytest
 import z3
 from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from numerla_dsl.analysis import ordered_pass, sampling
 from numerla_dsl.interpreter import holds
@@ -142,3 +145,32 @@ def test_a_sample_cut_short_changes_no_verdict(text: str) -> None:
     finally:
         sampling.BUDGET_PER_RULE = saved
     assert _verdicts(cut) == _verdicts(full), text
+
+
+def _reference_prefix(p: ordered_pass.Pass, i: int) -> list[int]:
+    """The prefix by its definition: live rules before i whose boxes meet rule i's (the overlap
+    row) and that no live rule before i covers."""
+    ok = p._live_before(i) & p._overlap_rows(slice(i, i + 1), i)[0]
+    if p.covered_by is not None:
+        ok &= p.covered_by[:i] >= i
+    return [int(j) for j in np.flatnonzero(ok)]
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(text=nested_files(), matrix=st.booleans())
+def test_the_prefix_from_the_open_rules_is_the_defined_one(text: str, matrix: bool) -> None:
+    # every prefix the pass computes (with the overlap matrix, or row by row as beyond
+    # `_OVERLAP_MATRIX_MAX` rules) against the definition
+    ir = _ir(text)
+    original = ordered_pass.Pass.prefix
+
+    def checked(self, i):
+        got = original(self, i)
+        assert got == _reference_prefix(self, i), (i, got)
+        return got
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(ordered_pass.Pass, "prefix", checked)
+        if not matrix:
+            mp.setattr(ordered_pass.Pass, "_OVERLAP_MATRIX_MAX", 0)
+        ordered_pass.run(ir, 10.0)

@@ -127,6 +127,8 @@ def test_sample_deciders_are_exact_and_the_overlap_filter_changes_nothing(gen, s
     plain = sampling.sample(ir, p.boxes, assumed, seed=seed, table=p.box_table)
     filtered = sampling.sample(ir, p.boxes, assumed, seed=seed, table=p.box_table, overlap=p.overlap_matrix())
     assert (plain.decider == filtered.decider).all()
+    by_row = sampling.sample(ir, p.boxes, assumed, seed=seed, table=p.box_table, overlap=p.overlap_row)
+    assert (plain.decider == by_row.decider).all()
     members = {v.name: list(v.members) for v in ir.mode if isinstance(v, I.EnumVar)}
     for m in np.flatnonzero(plain.decider != -1)[:150]:
         point = plain.point(int(m), members)
