@@ -11,7 +11,8 @@ Z3 spends 7-10 ms per `check(assumptions)` on the full set (it propagates every 
 against 0.6-1.3 ms for a scope with the few overlapping rules; the cost per query must not grow with
 the file.
 
-Every check gets the time left before the file's deadline as Z3's `timeout`; an `unknown` answer or an
+Every check runs under Z3's `timeout`, at most the time left before the file's deadline plus a
+slack of 2 % of the time-out (at most 0.2 s; lowered only when needed); an `unknown` answer or an
 exhausted deadline is recorded as inconclusive (SSC107) and is never read as a pass. So is a Z3
 error (`Z3Exception`) and a model that gives no number for a variable (`smt.ModelValueError`): a
 Z3 failure is a diagnostic, never a traceback or a made-up witness.
@@ -111,6 +112,8 @@ class Session:
         self._parser.from_string(script)
         self.timeout = timeout
         self.deadline = time.monotonic() + timeout
+        self._z3_timeout: float | None = None  # the timeout (s) last given to Z3
+        self._slack = min(0.2, 0.02 * timeout)  # how far past the deadline a check may run
         self.inconclusive: list[Inconclusive] = []
         self.stats = Stats()
 
@@ -174,7 +177,12 @@ class Session:
         if left <= 0:
             self.inconclusive.append(Inconclusive(check, what, rule, span, "timeout"))
             return Outcome("unknown", reason="timeout")
-        self.solver.set("timeout", max(1, int(left * 1000)))
+        if self._z3_timeout is None or self._z3_timeout > left + self._slack:
+            # Setting a parameter costs more than a small check (it reconfigures the solver: 1 of
+            # 3 s of the SSC102 checks on enums, 3000 rules), so the timeout is only lowered when
+            # it would let a check run more than `_slack` past the deadline.
+            self.solver.set("timeout", max(1, int(left * 1000)))
+            self._z3_timeout = left
         self.stats.solver_checks += 1
         try:
             result = self.solver.check(*assumptions)

@@ -9,7 +9,9 @@ point or at a random point of its box (`Pass.probe`) disproves shadowing without
 earlier rule whose guard is exactly its box (one-variable bounds and enumeration tests) and whose box
 contains rule i's proves it, and so does an earlier rule whose guard rule i's implies
 (`implication`, syntactic and exact: a rule repeated further down); that one rule is a minimal
-catching set (rule i is not vacuous).
+catching set (rule i is not vacuous). Last before the solver: a point of rule i's box outside
+every earlier overlapping rule's box (`uncovered`, a box difference on float hulls), where rule i
+is then checked to decide exactly; it finds the slivers random points miss in dense files.
 The query's prefix grows lazily (`Session.grow`): an earlier rule's literal and formula enter it
 only once a model is a mode where that rule holds, so it holds the rules that catch rule i's
 modes, not all the hundreds a dense file overlaps; unsat on part of the prefix is unsat on all of
@@ -19,8 +21,11 @@ Called only for a rule that is not vacuous.
 
 from __future__ import annotations
 
+import itertools
 from fractions import Fraction
 from typing import TYPE_CHECKING
+
+import numpy as np
 
 from numerla_dsl.analysis.reporting import diagnostic
 from numerla_dsl.diagnostics import Code, Diagnostic
@@ -72,6 +77,9 @@ def check(p: "Pass", i: int) -> list[Diagnostic] | None:
     if p.probe(i) == "decides":  # it decides at a random point of its box
         p.session.stats.decided_by_bounds += 1
         return None
+    if p.reduce_prefix and _decides_outside(p, i, prefix):  # at a point outside every earlier box
+        p.session.stats.decided_by_bounds += 1
+        return None
     what = f"whether rule `{rule.name}` ever decides"
     if p.session.time_left() <= 0:
         p.session.check(check="SSC102", what=what, rule=rule.name, span=rule.span)  # records the time-out
@@ -90,6 +98,29 @@ def check(p: "Pass", i: int) -> list[Diagnostic] | None:
             core = p.session.minimal_core([], core, check="SSC102", what=what, rule=rule.name, span=rule.span)
     ids = {b.get_id() for b in core}
     return _report(p, i, [j for j, b in zip(added, lits) if b.get_id() in ids])
+
+
+def _decides_outside(p: "Pass", i: int, prefix: list[int], tries: int = 8) -> bool:
+    """Rule i decides at a point of its box outside the boxes of its prefix (`uncovered.pieces`),
+    checked exactly there: the assumptions and rule i's guard hold, and no rule of the prefix does."""
+    from numerla_dsl.analysis.uncovered import pieces
+    from numerla_dsl.interpreter import holds
+    from numerla_dsl.ir import EnumVar
+
+    idx = np.asarray(prefix, dtype=np.int64)
+    reals = [v.name for v in p.ir.mode if not isinstance(v, EnumVar)]
+    enums = [v for v in p.ir.mode if isinstance(v, EnumVar)]
+    when = p.ir.rules[i].when
+    for lo, hi, en in itertools.islice(pieces(p._lo[i], p._hi[i], p._enum[i], p._lo[idx], p._hi[idx], p._enum[idx]), tries):
+        point: dict = {n: Fraction((float(a) + float(b)) / 2) for n, a, b in zip(reals, lo, hi)}
+        options = [[m for k, m in enumerate(v.members) if (int(mask) >> k) & 1 or len(v.members) > 62][:4]
+                   for v, mask in zip(enums, en)]
+        for members in itertools.product(*options):
+            point.update({v.name: m for v, m in zip(enums, members)})
+            if (holds(when, point) and all(holds(a.pred, point) for a in p.ir.assumes)
+                    and p.holding_at(point, prefix) == []):
+                return True
+    return False
 
 
 class _Guarded:
