@@ -39,7 +39,8 @@ _TOKEN = re.compile(
     r"|(?P<ADD_OP>[+\-])"
     r"|(?P<PUNCT>[{}:\[\],=^()*'])"
     r"|(?P<SLASH>/(?!/))"
-    r"|(?P<END>\Z))"
+    r"|(?P<END>\Z)"
+    r"|(?P<BAD>.))"  # (any other character: every character is in some match, so no gap goes unseen)
 )
 _PUNCT = {"{": "LBRACE", "}": "RBRACE", ":": "COLON", "[": "LSQB", "]": "RSQB", ",": "COMMA", "=": "EQUAL",
           "^": "CIRCUMFLEX", "(": "LPAR", ")": "RPAR", "*": "STAR", "'": "PRIME"}
@@ -71,17 +72,13 @@ def tokens(text: str) -> tuple[list[Tok], list[cst.Comment]] | None:
     keywords = _KEYWORDS
     punct = _PUNCT
     for m in _TOKEN.finditer(text):
-        if m.start() != pos:
-            return None
-        pos = m.end()
         kind = m.lastgroup
         if kind == "NL":
             line += 1
-            line_start = pos
+            line_start = m.end()
             continue
-        index = m.lastindex
-        start = m.start(index)
-        value = m.group(index)
+        start, pos = m.span(m.lastindex)
+        value = text[start:pos]
         col = start - line_start + 1
         if kind == "NAME":
             kind = keywords.get(value, "NAME")
@@ -93,6 +90,8 @@ def tokens(text: str) -> tuple[list[Tok], list[cst.Comment]] | None:
             continue
         elif kind == "END":
             break
+        elif kind == "BAD":
+            return None
         append((kind, value, start, pos, line, col))
     if pos != len(text):
         return None

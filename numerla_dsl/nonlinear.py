@@ -173,6 +173,36 @@ class Term:
         ]
         return Poly.trusted(terms=terms, const=self.const)
 
+    def minus_ir(self, other: "Term") -> Expr:
+        """`self.plus(other, -1).to_ir()` (a comparison's `left - right`), built directly when
+        both are linear."""
+        if not (self.is_linear and other.is_linear):
+            return self.plus(other, -1).to_ir()
+        const = _ZERO
+        coeffs: dict[str, Fraction] = {}
+        for m, c in self.coeffs.items():
+            if m:
+                coeffs[m[0]] = c
+            else:
+                const = c
+        for m, c in other.coeffs.items():
+            if not m:
+                const = const - c
+                continue
+            name = m[0]
+            old = coeffs.get(name)
+            if old is None:
+                coeffs[name] = -c
+            else:
+                total = old - c
+                if total:
+                    coeffs[name] = total
+                else:
+                    del coeffs[name]
+        if len(coeffs) > 1:
+            coeffs = dict(sorted(coeffs.items()))
+        return Linear.trusted(coeffs=coeffs, const=const)
+
     def to_ir(self) -> Expr:
         """A `Linear` when the polynomial is linear (so v1 files keep their IR), else a `Poly`."""
         if self.is_linear:

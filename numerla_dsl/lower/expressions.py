@@ -339,7 +339,7 @@ class ExpressionLowering:
             return None
         if op.text == "==":
             self._check_point(left, op.text, right, a, b)
-        return ir.Cmp.trusted(expr=a.plus(b, -1).to_ir(), op=op.text, span=span.to_ir(), text=self._src(span))  # type: ignore[arg-type]
+        return ir.Cmp.trusted(expr=a.minus_ir(b), op=op.text, span=span.to_ir(), text=self._src(span))  # type: ignore[arg-type]
 
     def _check_point(self, left: cst.Expr, op: str, right: cst.Expr, a: _Lin, b: _Lin) -> None:
         """`x == 30` where x is a real mode variable in [0, 20]: SSC006."""
@@ -454,7 +454,7 @@ class ExpressionLowering:
             value = self.number(item.text, item.span)
             if value is None:
                 return None
-            parts.append(ir.Cmp.trusted(expr=lin.plus(Term.number(value), -1).to_ir(), op="!=" if p.negated else "==",
+            parts.append(ir.Cmp.trusted(expr=lin.minus_ir(Term.number(value)), op="!=" if p.negated else "==",
                                 span=item.span.to_ir(), text=f"{self._src(p.subject.span)} {'!=' if p.negated else '=='} {item.text}"))
         cls = ir.And if p.negated else ir.Or
         return cls.trusted(args=parts, span=span, text=text)

@@ -59,3 +59,18 @@ def test_z3_term_has_the_exact_value(t: Term, point) -> None:
     term = to_z3(e, lambda n: z3.RealVal(str(vals[n]), ctx), lambda q: z3.RealVal(str(q), ctx))
     got = z3.simplify(term)
     assert Fraction(got.numerator_as_long(), got.denominator_as_long()) == exact(e, vals)
+
+
+def test_minus_ir_is_the_difference_as_ir() -> None:
+    from fractions import Fraction as F
+
+    from numerla_dsl.nonlinear import Term
+
+    x, y, two, half = Term.var("x"), Term.var("y"), Term.number(F(2)), Term.number(F(1, 2))
+    terms = [x, y, two, half, Term.number(F(0)), x.plus(two), y.plus(x.scaled(F(3))), x.plus(half, -1), x.times(y),
+             Term.call("abs", [x]), x.plus(y).plus(two)]
+    for a in terms:
+        for b in terms:
+            got, want = a.minus_ir(b), a.plus(b, -1).to_ir()
+            assert got == want and type(got) is type(want) and list(getattr(got, "coeffs", {})) == list(getattr(want, "coeffs", {}))
+            assert got.model_dump_json() == want.model_dump_json()
