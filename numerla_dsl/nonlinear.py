@@ -91,7 +91,8 @@ class Term:
 
     @property
     def is_const(self) -> bool:
-        return all(not m for m in self.coeffs)
+        coeffs = self.coeffs
+        return not coeffs or (len(coeffs) == 1 and () in coeffs)
 
     @property
     def const(self) -> Fraction:
@@ -99,7 +100,7 @@ class Term:
 
     @property
     def degree(self) -> int:
-        return max((len(m) for m in self.coeffs), default=0)
+        return max(map(len, self.coeffs), default=0)
 
     @property
     def is_linear(self) -> bool:

@@ -18,6 +18,7 @@ _CONTEXT_WORDS = {
     "bound": "the bound of an allowed-set constraint",
     "constraint": "a `require` constraint",
 }
+_PRED_TYPES = frozenset(cst.PRED_NODES)  # (the CST's classes are final: a type test is exact)
 _DEPENDS = object()  # (`_shared`) a node that names a family index
 _FUNCTIONS = {"min": "two or more", "max": "two or more", "abs": "one"}
 _NONLINEAR_HELP = ("allowed: sums, products and whole powers (`v^2`) of mode variables and lets, "
@@ -31,9 +32,10 @@ class ExpressionLowering:
     def _is_pred(self, e: cst.Pred) -> bool:
         """Whether a parsed node is a condition (rather than a number): a predicate node or the
         name of a named predicate."""
-        if isinstance(e, cst.PRED_NODES):
+        kind = type(e)
+        if kind in _PRED_TYPES:
             return True
-        return self._kind_of(e) == "plet"  # type: ignore[arg-type]
+        return kind is cst.Ref and self._kind_of(e) == "plet"  # type: ignore[arg-type]
 
     def _not_a_number(self, e: cst.Pred, ctx: Context) -> None:
         shown = self._src(e.span)
@@ -244,7 +246,7 @@ class ExpressionLowering:
         return out
 
     def _pred(self, p: cst.Pred, ctx: Context) -> ir.Pred | None:
-        if not isinstance(p, cst.PRED_NODES):
+        if type(p) not in _PRED_TYPES:
             return self.named_pred(p, ctx)
         if type(p) is cst.Compare and len(p.ops) == 1:  # the commonest node: no chain, no `And`
             return self.compare(p.operands[0], p.ops[0], p.operands[1], ctx, p.span)
