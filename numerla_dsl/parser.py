@@ -95,11 +95,15 @@ def parse_module(text: str, path: str | None = None) -> ParseResult:
     """Parse a whole rule file. Never raises on bad input: problems become SSC001 diagnostics.
 
     A file without syntax errors takes the fast path (`descent`); any other takes Lark's, which
-    gives the SSC001 diagnostics and the recovery (the same CST for the items that parse)."""
-    module = parse_clean(text)
-    if module is not None:
-        return ParseResult(module)
-    return parse_with_lark(text, path)
+    gives the SSC001 diagnostics and the recovery (the same CST for the items that parse). The
+    collector is paused meanwhile (`gc_pause`: the growing CST made a 10,000-rule parse 2 s, not 0.7)."""
+    from numerla_dsl.gc_pause import paused
+
+    with paused():
+        module = parse_clean(text)
+        if module is not None:
+            return ParseResult(module)
+        return parse_with_lark(text, path)
 
 
 def parse_with_lark(text: str, path: str | None = None) -> ParseResult:
