@@ -415,9 +415,16 @@ def _trusted(cls: type[_Node]) -> Callable[..., Any]:
     return env["trusted"]
 
 
-for _cls in (Span, RealVar, EnumVar, NumericChoice, SymbolicChoice, Interval, Linear, Call, Monomial, Poly, Const, Cmp,
-             EnumIn, CtlCmp, CtlIn, And, Or, Not, Member, Bound, AllowSet, Let, Assume, Rule, Otherwise, Fallback,
-             Forbid, Require, RulesetIR):
-    _cls.trusted = staticmethod(_trusted(_cls))  # type: ignore[assignment]
-del _cls
+class _TrustedOnFirstUse:
+    """`Node.trusted`, generated on its first use and then kept on the class (a plain attribute
+    from then on): generating all of them at import cost 15 ms of every process's start."""
+
+    def __get__(self, obj: object, cls: type[_Node]) -> Callable[..., Any]:
+        made = _trusted(cls)
+        if not cls.__subclasses__():  # (kept on a base, it would shadow this for its subclasses)
+            type.__setattr__(cls, "trusted", staticmethod(made))
+        return made
+
+
+_Node.trusted = _TrustedOnFirstUse()  # type: ignore[assignment]
 
