@@ -302,6 +302,10 @@ class BoxTable:
 
 
 BUDGET_PER_RULE = 2048  # point evaluations per rule, on average, for the whole sample
+# The sample also stops when, over a window of rules, it spent more than `_PAYS` rules' budgets per
+# rule it showed to decide: a point costs ~0.1 us, a search for the rule's witness ~300 us.
+_WINDOW = 16
+_PAYS = 16
 
 
 def sample(ir: RulesetIR, boxes: Sequence[bounds.Box], space: bounds.Box, per_rule: int = 16,
@@ -315,8 +319,10 @@ def sample(ir: RulesetIR, boxes: Sequence[bounds.Box], space: bounds.Box, per_ru
 
     Bounded: the rules are evaluated in order until `budget` point evaluations (default
     `BUDGET_PER_RULE` per rule: nested rules keep most points open to the end, which made the
-    sample quadratic in the rule count) or the `deadline` (`time.monotonic()`) are spent; the points
-    still open then are unsure (-1). A prefilter cut short proves less, never something false."""
+    sample quadratic in the rule count) or the `deadline` (`time.monotonic()`) are spent, or (with
+    `overlap`) a window of rules spent far more per rule it decided than a search would cost; the
+    points still open then are unsure (-1). A prefilter cut short proves less, never something
+    false."""
     budget = BUDGET_PER_RULE * max(1, len(ir.rules)) if budget is None else budget
     rng = np.random.default_rng(seed)
     reals = [v.name for v in ir.mode if isinstance(v, RealVar)]
@@ -380,21 +386,28 @@ def sample(ir: RulesetIR, boxes: Sequence[bounds.Box], space: bounds.Box, per_ru
         uniform_slot = len(keep) - 1 if drawn[keep[-1]][0] is None else None
         by_row = callable(overlap)  # rows computed on demand (a file too large for the matrix)
         row_of = overlap if by_row else overlap.__getitem__
+        uniform_rows = _UniformRows(X, first, counts, uniform_slot, [spans[k] for k in keep])
         open_ = ok.copy()  # still looking for their first rule
+        window = [budget, 0]  # the budget at the window's start, the rules decided in it
         for i, rule in enumerate(ir.rules):
+            if i % _WINDOW == 0 and i:
+                spent, decided, window = window[0] - budget, window[1], [budget, 0]
+                if spent > _PAYS * BUDGET_PER_RULE * max(1, decided):
+                    budget = 0  # it no longer pays (nested rules keep every point open): stop
             if budget <= 0 or (deadline is not None and i % 16 == 0 and time.monotonic() > deadline):
                 decider[open_] = -1
                 break
             ks = slot[row_of(i)]
             ks = ks[ks >= 0]
-            if uniform_slot is not None:
-                ks = np.append(ks, uniform_slot)
             lens = counts[ks]
             total = int(lens.sum())
+            # the rows of those boxes, ascending (ranges laid end to end), and the uniform points
+            # that can lie in rule i's box
+            idx = np.repeat(first[ks] - np.concatenate([[0], np.cumsum(lens)[:-1]]), lens) + np.arange(total)
+            idx = np.concatenate([idx, uniform_rows.inside(slot[i])])
+            total = idx.size
             if total == 0:
                 continue
-            # the rows of those boxes, ascending (ranges laid end to end)
-            idx = np.repeat(first[ks] - np.concatenate([[0], np.cumsum(lens)[:-1]]), lens) + np.arange(total)
             idx = idx[open_[idx]]
             if by_row:  # there, gathering the candidates costs too (if much less per point)
                 budget -= total // 8
@@ -406,11 +419,13 @@ def sample(ir: RulesetIR, boxes: Sequence[bounds.Box], space: bounds.Box, per_ru
                 hit = table.holds_at(i, X, E, idx, space_bounds)
                 decider[idx[hit]] = i
                 open_[idx[hit]] = False
+                window[1] += bool(hit.any())
                 continue
             v, c = _Evaluator(reals, enums, X[idx], E[idx], members, atoms).eval(rule.when)
             hit = v if c is None else v & c
             decider[idx[hit]] = i
             open_[idx[hit]] = False
+            window[1] += bool(hit.any())
             if c is not None:
                 decider[idx[~c]] = -1
                 open_[idx[~c]] = False
@@ -433,6 +448,38 @@ def sample(ir: RulesetIR, boxes: Sequence[bounds.Box], space: bounds.Box, per_ru
             decider[idx[~c]] = -1
             idx = idx[~v & c]
     return Sample(reals, enums, X, E, decider)
+
+
+class _UniformRows:
+    """The sample's uniform points (over the whole space) that may lie in a given box: sorted by
+    the real column in which the rules' boxes are narrowest, so the candidates for one box are a
+    slice (two binary searches) instead of all of them. Exact: every float point of a box lies
+    within its inner float bounds, so a point outside them certainly fails that rule."""
+
+    def __init__(self, X: np.ndarray, first: np.ndarray, counts: np.ndarray, slot: int | None,
+                 spans: list[tuple[np.ndarray, np.ndarray]]):
+        self.rows = np.zeros(0, np.int64) if slot is None else first[slot] + np.arange(counts[slot])
+        self.col: int | None = None
+        if slot is None or X.shape[1] == 0 or len(spans) < 2:
+            return
+        lo = np.array([sp[0] for sp in spans])
+        hi = np.array([sp[1] for sp in spans])
+        width = np.maximum(hi[slot] - lo[slot], 1e-300)
+        self.col = int(np.argmin(np.mean(np.minimum((hi - lo) / width, 1.0), axis=0)))
+        values = X[self.rows, self.col]
+        order = np.argsort(values, kind="stable")
+        self.rows, self.keys = self.rows[order], values[order]
+        self.lo, self.hi = lo[:, self.col], hi[:, self.col]
+
+    def inside(self, k: int) -> np.ndarray:
+        """The uniform rows that may lie in the box of slot k (-1: no box, none)."""
+        if self.col is None:
+            return self.rows if k >= 0 else self.rows[:0]
+        if k < 0:
+            return self.rows[:0]
+        a = np.searchsorted(self.keys, self.lo[k], side="left")
+        b = np.searchsorted(self.keys, self.hi[k], side="right")
+        return self.rows[a:b]
 
 
 def search(
