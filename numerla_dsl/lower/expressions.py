@@ -56,20 +56,23 @@ class ExpressionLowering:
                     return None
                 known = self.number_terms[expr.text] = Term.number(value)
             return known
-        if kind is cst.Ref:
-            decl = self.names.get(expr.name)
-            if decl is not None and decl.kind == "real" and not self.index_values:
-                known = self.var_terms.get(expr.name)
-                if known is None:
-                    known = self.var_terms[expr.name] = Term.var(expr.name)
-                return known
+        if kind is cst.Ref:  # (the common cases of `ref`, without its errors)
+            name = expr.name
+            if name in self.index_values:  # (an index is never a declared name: SSC005)
+                return Term.number(self.index_values[name])
+            decl = self.names.get(name)
+            if decl is not None:
+                if decl.kind == "real":
+                    known = self.var_terms.get(name)
+                    if known is None:
+                        known = self.var_terms[name] = Term.var(name)
+                    return known
+                if decl.kind == "let" and not decl.is_pred and decl.order < self.item_index:
+                    return decl.node  # type: ignore[return-value]  # None if the let itself was broken
         if self._is_pred(expr):
             self._not_a_number(expr, ctx)
             return None
-        if isinstance(expr, cst.Number):
-            value = self.number(expr.text, expr.span)
-            return None if value is None else Term.number(value)
-        if isinstance(expr, cst.Ref):
+        if kind is cst.Ref:
             return self.ref(expr, ctx)
         if isinstance(expr, cst.Signed):
             inner = self.linear(expr.arg, ctx)

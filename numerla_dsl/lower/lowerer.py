@@ -54,6 +54,7 @@ class Lowerer(ScopeLowering, ExpressionLowering, AllowedSetLowering):
         self.index_values: dict[str, Fraction] = {}  # (v2) the indices of the family instance being lowered
         self.index_texts: dict[str, str] = {}  # ... as `_src` writes them
         self.index_pattern = re.compile(r"(?!)")  # ... and their names as words, in one pattern
+        self.index_pieces: dict[tuple[int, int], list[str]] = {}  # ... a span's text split at them (`_src`)
         self.index_words = self.index_pattern  # ... and any token that may be one (`_shared`)
         self.shared: dict[int, object] | None = None  # (v2) a family's index-free lowered nodes (`_shared`)
 
@@ -245,7 +246,8 @@ class Lowerer(ScopeLowering, ExpressionLowering, AllowedSetLowering):
         seen: dict[tuple, Diagnostic] = {}
         if instances and instances[0][1]:
             names = "|".join(re.escape(n) for n in instances[0][1])
-            self.index_pattern = re.compile(rf"\b(?:{names})\b")
+            self.index_pattern = re.compile(rf"\b({names})\b")
+            self.index_pieces = {}
             # a name token, even right after a digit (`2k` lexes as `2`, `k`): over-finding only
             # keeps a node from being shared
             self.index_words = re.compile(rf"(?<![A-Za-z_])(?:{names})(?![A-Za-z0-9_])")
@@ -318,7 +320,9 @@ def _fold(p: ir.Pred) -> ir.Pred:
         return p if value is None else ir.Const.trusted(value=ir.COMPARE[p.op](value, 0), span=p.span, text=p.text)
     if isinstance(p, ir.Not):
         arg = _fold(p.arg)
-        return ir.Const.trusted(value=not arg.value, span=p.span, text=p.text) if isinstance(arg, ir.Const) else p.model_copy(update={"arg": arg})
+        if isinstance(arg, ir.Const):
+            return ir.Const.trusted(value=not arg.value, span=p.span, text=p.text)
+        return p if arg is p.arg else p.model_copy(update={"arg": arg})
     if isinstance(p, (ir.And, ir.Or)):
         unit = isinstance(p, ir.And)  # the neutral value: True for and, False for or
         args = [_fold(a) for a in p.args]
@@ -327,7 +331,11 @@ def _fold(p: ir.Pred) -> ir.Pred:
         args = [a for a in args if not isinstance(a, ir.Const)]
         if not args:
             return ir.Const.trusted(value=unit, span=p.span, text=p.text)
-        return args[0] if len(args) == 1 else p.model_copy(update={"args": args})
+        if len(args) == 1:
+            return args[0]
+        if len(args) == len(p.args) and all(a is b for a, b in zip(args, p.args)):
+            return p  # nothing folded (the copy would be equal)
+        return p.model_copy(update={"args": args})
     return p
 
 

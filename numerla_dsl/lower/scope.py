@@ -63,12 +63,20 @@ class ScopeLowering:
     def _src(self, span: cst.Span) -> str:
         """The source of a span on one line: comments dropped, whitespace runs collapsed (for
         messages and the IR's `text`, which explain prints)."""
+        if self.index_values:  # a family instance: its index values (each a number: no name in it)
+            pieces = self.index_pieces.get((span.start, span.end))
+            if pieces is None:  # the text around the index names, split once per family
+                pieces = self.index_pieces[(span.start, span.end)] = self.index_pattern.split(self._raw(span))
+            if len(pieces) == 1:
+                return pieces[0]
+            shown = self.index_texts
+            return "".join([piece if k % 2 == 0 else shown[piece] for k, piece in enumerate(pieces)])
+        return self._raw(span)
+
+    def _raw(self, span: cst.Span) -> str:
         raw = self.text[span.start : span.end]
         if "\n" in raw or "  " in raw or "\t" in raw:
             raw = " ".join(_COMMENT.sub("", raw).split())
-        if self.index_values:  # a family instance: its index values (each a number: no name in it)
-            shown = self.index_texts
-            raw = self.index_pattern.sub(lambda m: shown[m.group()], raw)
         return raw
 
     def _suggest(self, name: str, candidates: list[str]) -> list[str]:
