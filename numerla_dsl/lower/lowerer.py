@@ -347,6 +347,9 @@ def lower_module(
     broken_names: set[str] | None = None,
     broken_items: set[str] | None = None,
 ) -> tuple[ir.RulesetIR | None, list[Diagnostic]]:
+    from numerla_dsl.gc_pause import paused
+
     lowerer = Lowerer(text, path, broken_names, broken_items)
-    result = lowerer.lower(module)
+    with paused():  # (as in `parse_module`: a growing IR rescanned by every full collection)
+        result = lowerer.lower(module)
     return result, lowerer.diags
