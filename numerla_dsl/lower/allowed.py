@@ -34,11 +34,30 @@ class AllowedSetLowering:
             value = self.control_value(ctl, item)
             if value is None:
                 ok = False
-            elif value not in chosen:
+            else:
                 chosen.append(value)
         if not ok:
             return None
-        return [c for c in ctl.choices if c in chosen]
+        return self.in_order(ctl, chosen)
+
+    # A discrete control's choices compared by key (the name, or a number's numerator and
+    # denominator): Fraction's == is Python code, and a set was compared with every choice,
+    # choices x members times per constraint.
+    def _choice_keys(self, ctl) -> dict:
+        keys = self.choice_keys.get(ctl.name)
+        if keys is None:
+            keys = self.choice_keys[ctl.name] = {_key(c): c for c in ctl.choices}
+        return keys
+
+    def in_order(self, ctl, values: list) -> list:
+        """The choices of `ctl` among `values`, in declaration order."""
+        wanted = {_key(v) for v in values}
+        return [c for k, c in self._choice_keys(ctl).items() if k in wanted]
+
+    def others(self, ctl, values: list) -> list:
+        """The choices of `ctl` not among `values`, in declaration order."""
+        unwanted = {_key(v) for v in values}
+        return [c for k, c in self._choice_keys(ctl).items() if k not in unwanted]
 
     def control_value(self, ctl, item: cst.SetItem, code: str = "SSC006") -> Fraction | str | None:
         if isinstance(item, cst.Name):
@@ -60,7 +79,7 @@ class AllowedSetLowering:
                            [f"`{ctl.name}` is declared `real [{_q(ctl.lo)}, {_q(ctl.hi)}]`"])
                 return None
             return value
-        if value not in ctl.choices:
+        if _key(value) not in self._choice_keys(ctl):
             notes = self._suggest(str(value), [str(c) for c in ctl.choices]) if symbolic else []
             self.error(code, span, f"`{shown}` is not a choice of `{ctl.name}`", notes + [f"its choices are {_choices(ctl)}"])
             return None
@@ -81,7 +100,7 @@ class AllowedSetLowering:
             value = self.check_value(ctl, other.name, other.name, other.span)
             if value is None:
                 return None
-            values = [value] if op == "==" else [c for c in ctl.choices if c != value]
+            values = [value] if op == "==" else self.others(ctl, [value])
             return ir.CtlIn.trusted(control=ctl.name, values=values, span=ispan, text=text)
         bound = self.linear(other, "bound")
         if bound is None:
@@ -141,7 +160,7 @@ class AllowedSetLowering:
             if values is None:
                 return None
             if c.negated:
-                values = [v for v in ctl.choices if v not in values]
+                values = self.others(ctl, values)
             return [ir.Member.trusted(control=ctl.name, values=values, span=span, text=text)]
         assert isinstance(c, cst.Compare)
         out: list[ir.Member | ir.Bound] = []
@@ -187,7 +206,7 @@ class AllowedSetLowering:
             value = self.check_value(ctl, other.name, other.name, other.span)
             if value is None:
                 return None
-            values = [value] if op == "==" else [v for v in ctl.choices if v != value]
+            values = [value] if op == "==" else self.others(ctl, [value])
             return ir.Member.trusted(control=ctl.name, values=values, span=ispan, text=text)
         bound = self.linear(other, "bound")
         if bound is None:
@@ -197,7 +216,7 @@ class AllowedSetLowering:
                 value = self.check_value(ctl, bound.const, self._src(other.span), other.span)
                 if value is None:
                     return None
-                return ir.Member.trusted(control=ctl.name, values=[v for v in ctl.choices if v != value], span=ispan, text=text)
+                return ir.Member.trusted(control=ctl.name, values=self.others(ctl, [value]), span=ispan, text=text)
             self.error("SSC003", op_tok.span,
                        f"`!=` on `{ctl.name}` is not allowed here" + (" (an interval minus a point is not an interval)" if isinstance(ctl, ir.Interval) else " (the value depends on the mode)"),
                        ["use `<` / `>` bounds" if isinstance(ctl, ir.Interval) else "use `not in {...}` with numbers"])
@@ -313,6 +332,10 @@ class AllowedSetLowering:
             return None
         return ir.Require.trusted(name=decl.name.text, pred=cond, constraint=constraint, span=decl.span.to_ir())
 
+
+
+def _key(v: Fraction | str) -> object:
+    return v if isinstance(v, str) else (v.numerator, v.denominator)
 
 
 def _member_allows(p: ir.Member | ir.Bound, v: Fraction | str) -> bool:

@@ -444,7 +444,7 @@ class ExpressionLowering:
             if values is None:
                 return None
             if p.negated:
-                values = [c for c in ctl.choices if c not in values]
+                values = self.others(ctl, values)
             return ir.CtlIn.trusted(control=ctl.name, values=values, span=span, text=text)
         # A real expression in a set of numbers: a disjunction of equalities.
         lin = self.linear(p.subject, ctx)

@@ -49,6 +49,7 @@ class Lowerer(ScopeLowering, ExpressionLowering, AllowedSetLowering):
         self.numbers: dict[str, Fraction] = {}  # number literal -> its value (`number`, only valid ones)
         self.number_terms: dict[str, Term] = {}  # the same as lowered terms (immutable, so shared)
         self.var_terms: dict[str, Term] = {}  # real mode variable -> its term
+        self.choice_keys: dict[str, dict] = {}  # discrete control -> its choices by key (`in_order`)
         self.item_index = 0
         self.rule_name: str | None = None
         self.index_values: dict[str, Fraction] = {}  # (v2) the indices of the family instance being lowered
