@@ -146,7 +146,6 @@ class AllowedSetLowering:
                        ["each constraint is `NAME in {...}`, `NAME not in {...}`, `NAME == V`, `NAME != V` or `NAME CMP LINEAR`"])
 
     def allow_constraint(self, c: cst.Pred) -> list[ir.Member | ir.Bound] | None:
-        span, text = c.span.to_ir(), self._src(c.span)
         if isinstance(c, cst.Membership):
             if self._broken(c.subject):
                 return None
@@ -161,7 +160,7 @@ class AllowedSetLowering:
                 return None
             if c.negated:
                 values = self.others(ctl, values)
-            return [ir.Member.trusted(control=ctl.name, values=values, span=span, text=text)]
+            return [ir.Member.trusted(control=ctl.name, values=values, span=c.span.to_ir(), text=self._src(c.span))]
         assert isinstance(c, cst.Compare)
         out: list[ir.Member | ir.Bound] = []
         for i, op_tok in enumerate(c.ops):
