@@ -86,10 +86,16 @@ def check_rule(p: "Pass", j: int) -> list[Diagnostic]:
         replayed = cex is not None
         if cex is None:
             both = AllowSet.model_construct(constraints=[*ri.allow.constraints, *rj.allow.constraints])
-            formulas = [*p.decides(i), p.when_text(j), sc.pred(empty_pred(ir, ri.allow), False),
-                        sc.pred(empty_pred(ir, rj.allow), False), sc.pred(empty_pred(ir, both)), sc.allows(ri.allow)]
-            out = p.session.query(formulas, check="SSC110", what=f"whether rule `{ri.name}` drops rule `{rj.name}`'s restriction",
-                                  rule=rj.name, span=rj.span, want_model=True)
+            rest = [p.when_text(j), sc.pred(empty_pred(ir, ri.allow), False),  # (with "rule i decides")
+                    sc.pred(empty_pred(ir, rj.allow), False), sc.pred(empty_pred(ir, both)), sc.allows(ri.allow)]
+            where = dict(check="SSC110", what=f"whether rule `{ri.name}` drops rule `{rj.name}`'s restriction",
+                         rule=rj.name, span=rj.span)
+            if p.reduce_prefix and p.session.time_left() > 0:  # rule i's prefix grown lazily (`Session.grow`)
+                region = p.region(i).plus(lambda m, rest=rest: rest)
+                with p.session.scope(region.base(Fraction(0))):
+                    out, _ = p.session.grow(region, Fraction(0), [], **where)
+            else:
+                out = p.session.query([*p.decides(i), *rest], want_model=True, **where)
             if out.status != "sat":
                 if out.status == "unknown":
                     return []  # recorded as inconclusive (SSC107)
@@ -107,7 +113,7 @@ def check_rule(p: "Pass", j: int) -> list[Diagnostic]:
             cex = counterexample(sc.mode_of(out.model), sc.action_of(out.model, controls))
             replayed = _replays(p, i, j, cex)
         for margin in MARGINS if not replayed else ():  # an interior witness, whose floats show it
-            strong = [*p.decides_region(i, margin), p.when_text(j, True, margin), *formulas[2:]]
+            strong = [*p.decides_region(i, margin), p.when_text(j, True, margin), *rest[1:]]
             again = p.session.query(strong, check="SSC110", what=f"an interior witness for rule `{rj.name}`",
                                     rule=rj.name, span=rj.span, want_model=True)
             if again.status == "sat":
