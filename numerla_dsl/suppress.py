@@ -73,6 +73,8 @@ def comment_start(line: str) -> int | None:
 def noqa_directives(text: str) -> list[Noqa]:
     out: list[Noqa] = []
     for number, line in enumerate(text.split("\n"), start=1):
+        if "#" not in line:  # (most lines: no comment, so no character-by-character scan)
+            continue
         start = comment_start(line)
         if start is None:
             continue
@@ -111,6 +113,9 @@ def filter_diagnostics(
     by_line = {d.line: d for d in directives}
     rules = _rule_lines(ir)
     rule_at_header = {start: (name, start, end) for name, (start, end) in rules.items()}
+    # A rule suppresses from its header line only: the headers without a directive cannot match,
+    # so they are left out (each diagnostic looked at every rule: 3.5 s on a 10,000-rule file).
+    rule_at_header = {line: rule for line, rule in rule_at_header.items() if line in by_line}
     kept: list[Diagnostic] = []
     for d in diagnostics:
         if ir is None and d.severity == "error":

@@ -90,3 +90,54 @@ def test_comment_start_skips_hashes_inside_strings(line: str) -> None:
         k += 1
     if i is not None:
         assert line[i] == "#" and unescaped % 2 == 0
+
+
+def _reference_filter(diagnostics, text, ir):
+    """The first, brute-force reading of `noqa` (every rule header per diagnostic), to compare
+    the linear one with."""
+    from numerla_dsl.suppress import _matching, _rule_lines, noqa_directives
+
+    directives = noqa_directives(text)
+    by_line = {d.line: d for d in directives}
+    rule_at_header = {start: (name, start, end) for name, (start, end) in _rule_lines(ir).items()}
+    kept = []
+    for d in diagnostics:
+        directive = _matching(by_line.get(d.line), d.code)
+        if directive is None:
+            for line, (name, start, end) in rule_at_header.items():
+                if d.rule == name or start <= d.line <= end:
+                    directive = _matching(by_line.get(line), d.code)
+                    if directive is not None:
+                        break
+        if directive is None:
+            kept.append(d)
+    return kept
+
+
+_COPY = """rule r{i}:{h}
+  when x >= {lo}{w}
+  allow a == {v}
+"""
+_DIRECTIVES = ["", "  # noqa", "  # noqa: SSC102", "  # noqa: SSC103, SSC110"]
+
+
+@given(st.lists(st.tuples(st.integers(0, 3), st.sampled_from(_DIRECTIVES), st.sampled_from(_DIRECTIVES),
+                          st.integers(0, 1)), min_size=1, max_size=10),
+       st.lists(st.tuples(st.integers(1, 60), st.sampled_from(["SSC102", "SSC103", "SSC104", "SSC110"]),
+                          st.integers(-1, 9)), max_size=30))
+def test_noqa_drops_what_the_brute_force_reading_drops(rules, placed):
+    """Directives on rule headers and guard lines, diagnostics anywhere (on a line, about a rule):
+    the linear filter keeps exactly what looking at every rule for every diagnostic keeps."""
+    from numerla_dsl.diagnostics import Diagnostic
+    from numerla_dsl.frontend import check
+    from numerla_dsl.suppress import filter_diagnostics
+
+    body = "".join(_COPY.format(i=i, lo=lo, h=h, w=w, v=v) for i, (lo, h, w, v) in enumerate(rules))
+    text = "ruleset m\nmode {\n  x : real [0, 10]\n}\naction a : {1, 0}\n\n" + body + "\nfallback a = 0\n"
+    ir, _ = check(text, "m.ssc")
+    assert ir is not None
+    found = [Diagnostic(code=code, severity="warning", message="m", path="m.ssc", line=line, column=1,
+                        rule=f"r{k}" if 0 <= k < len(rules) else None) for line, code, k in placed]
+    kept = [d for d in filter_diagnostics(found, text, ir, "m.ssc") if d.code != "SSC030"]
+    key = lambda d: (d.code, d.line, d.rule or "")  # noqa: E731
+    assert sorted(map(key, kept)) == sorted(map(key, _reference_filter(found, text, ir)))
