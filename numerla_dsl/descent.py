@@ -59,6 +59,7 @@ _ITEM_STARTS = frozenset(("RULESET", "MODE", "ACTION", "PARAM", "LET", "ASSUME",
 MAX_NESTING = 10
 
 Tok = tuple  # (type, value, start, end, line, column)
+_END: Tok = ("$END", "", -1, -1, 0, 0)  # (the sentinel after an item's tokens: its type is all that is read)
 
 
 def tokens(text: str) -> tuple[list[Tok], list[cst.Comment]] | None:
@@ -140,25 +141,24 @@ class _Parser:
     __slots__ = ("toks", "i", "n", "nesting")
 
     def __init__(self, toks: list[Tok]):
+        self.n = len(toks)
+        toks.append(_END)  # a sentinel: the next token's type is always toks[i][0], "$END" at the end
         self.toks = toks
         self.i = 0
-        self.n = len(toks)
         self.nesting = 0
 
     # -- token helpers
     def peek(self) -> str:
-        return self.toks[self.i][0] if self.i < self.n else "$END"
+        return self.toks[self.i][0]
 
     def peek2(self) -> str:
         return self.toks[self.i + 1][0] if self.i + 1 < self.n else "$END"
 
     def take(self, kind: str) -> Tok:
-        i = self.i
-        if i < self.n:
-            t = self.toks[i]
-            if t[0] == kind:
-                self.i = i + 1
-                return t
+        t = self.toks[self.i]
+        if t[0] == kind:  # (never the sentinel's "$END")
+            self.i += 1
+            return t
         raise _Reject
 
     def deeper(self) -> None:
@@ -485,18 +485,18 @@ class _Parser:
         """`operand (op operand)*` as one flat `node` (Sum, Product): `(a + b) + c` is one sum, as
         Lark's path builds it."""
         left = operand()
-        if self.peek() not in ops:
+        toks = self.toks
+        if toks[self.i][0] not in ops:
             return left
         first, rest = (left.first, list(left.rest)) if isinstance(left, node) else (left, [])
-        toks = self.toks
-        while self.peek() in ops:
+        while toks[self.i][0] in ops:
             op = toks[self.i][1]
             self.i += 1
             rest.append((op, operand()))
         return node(first, rest, _cover(left.span, rest[-1][1].span))
 
     def factor(self):
-        if self.peek() != "ADD_OP":
+        if self.toks[self.i][0] != "ADD_OP":
             return self.power()
         self.deeper()
         sign = self.take("ADD_OP")
@@ -506,7 +506,7 @@ class _Parser:
 
     def power(self):
         base = self.primary()
-        if self.peek() != "CIRCUMFLEX":
+        if self.toks[self.i][0] != "CIRCUMFLEX":
             return base
         self.i += 1
         exp = self.take("NUMBER")
