@@ -203,20 +203,29 @@ def _fixed_sets(ir: RulesetIR, time_left) -> list[dict | None]:
     from numerla_dsl.compiled.guards import _Compiler
     from numerla_dsl.compiled.plans import _plan_allow
 
+    from numerla_dsl.analysis.empty_predicate import allow_key
+
     comp = _Compiler(ir)
     out: list[dict | None] = []
+    known: dict[tuple, dict | None] = {}  # one plan per distinct set (rules share a few: slabs, 10,000 rules: 1 s)
     for k, r in enumerate(ir.rules):
         if k % 64 == 0 and time_left() <= 0:
             out += [None] * (len(ir.rules) - k)
             break
-        plan = _plan_allow(comp, r.allow, f"rule {r.name!r}")
-        if not plan.is_static or any(not d.static.any() for d in plan.discrete.values()) or any(
-                iv.static_empty for iv in plan.intervals.values()):
-            out.append(None)  # moving, or empty (SSC104's business)
-            continue
-        out.append({**{n: d.static for n, d in plan.discrete.items()},
-                    **{n: (iv.lo, iv.hi, (iv.lo_open, iv.hi_open)) for n, iv in plan.intervals.items()}})
+        key = allow_key(r.allow)
+        if key not in known:
+            known[key] = _fixed(_plan_allow(comp, r.allow, f"rule {r.name!r}"))
+        out.append(known[key])
     return out
+
+
+def _fixed(plan) -> dict | None:
+    """A plan's fixed set (see `_fixed_sets`), or None."""
+    if not plan.is_static or any(not d.static.any() for d in plan.discrete.values()) or any(
+            iv.static_empty for iv in plan.intervals.values()):
+        return None  # moving, or empty (SSC104's business)
+    return {**{n: d.static for n, d in plan.discrete.items()},
+            **{n: (iv.lo, iv.hi, (iv.lo_open, iv.hi_open)) for n, iv in plan.intervals.items()}}
 
 
 class _SetTable:
