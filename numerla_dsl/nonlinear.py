@@ -62,6 +62,7 @@ def _sort_key(key: str) -> tuple[bool, str]:
 
 _ZERO = Fraction(0)
 _ONE = Fraction(1)
+_MINUS_ONE = Fraction(-1)
 
 
 @dataclass(frozen=True)
@@ -188,12 +189,12 @@ class Term:
                 const = c
         for m, c in other.coeffs.items():
             if not m:
-                const = const - c
+                const = -c if const is _ZERO else const - c
                 continue
             name = m[0]
             old = coeffs.get(name)
             if old is None:
-                coeffs[name] = -c
+                coeffs[name] = _MINUS_ONE if c is _ONE else -c  # (`x` on the right: one shared -1)
             else:
                 total = old - c
                 if total:
