@@ -508,7 +508,8 @@ def search(
     box instead. `members` names the members of every enumerated dimension. A certain verdict at a
     float point is exact (see the module doc), so the point needs no exact re-check; None proves
     nothing. `answer_only`: the caller uses only whether a point was found (and whether `partial`
-    got one), not which point; the answer is the same, found sooner (`rng` advances the same).
+    got one), not which point; the answer is the same, found sooner (`rng` advances the same),
+    and the points' reals are floats (exact values all the same), not Fractions.
     """
     if box.is_empty():
         return None
@@ -553,14 +554,14 @@ def search(
             return None
         E2 = E[np.arange(lines.shape[0]) % count]
         return _first_hit(reals, enums, lines, E2, members, atoms, true, false,
-                          partial if partial is not None and not partial else None, excluded)
+                          partial if partial is not None and not partial else None, excluded, not answer_only)
 
     if answer_only:  # the same answer in the other order: the segments first (they hit more often)
         found = on_segments()
         if found is not None:
             return found
         return _first_hit(reals, enums, X, E, members, atoms, true, false,
-                          partial if partial is not None and not partial else None, excluded)
+                          partial if partial is not None and not partial else None, excluded, False)
     # The random points first, so the points found before the segments existed stay the same.
     found = _first_hit(reals, enums, X, E, members, atoms, true, false, partial, excluded)
     return found if found is not None else on_segments()
@@ -568,14 +569,16 @@ def search(
 
 def _first_hit(reals: list[str], enums: list[str], X: np.ndarray, E: np.ndarray, members, atoms: dict,
                true: Sequence[Pred], false: Sequence[Pred], partial: list | None,
-               excluded) -> dict[str, Fraction | str] | None:
+               excluded, exact: bool = True) -> dict[str, Fraction | str] | None:
     """The first point (row of X, E) where every `true` predicate certainly holds, every `false`
-    one certainly fails and `excluded` is False, exactly (see `search`)."""
+    one certainly fails and `excluded` is False, exactly (see `search`); its reals as Fractions,
+    or (`exact` False, for a caller that only asks whether there is one) as the same floats."""
     ev = _Evaluator(reals, enums, X, E, members, atoms)
     ok = np.ones(X.shape[0], bool)
 
     def point(m: int) -> dict[str, Fraction | str]:
-        out: dict[str, Fraction | str] = {n: Fraction(float(X[m, k])) for k, n in enumerate(reals)}
+        row = X[m].tolist()
+        out: dict = {n: Fraction(row[k]) if exact else row[k] for k, n in enumerate(reals)}
         for k, n in enumerate(enums):
             out[n] = members[n][int(E[m, k])]
         return out
@@ -627,58 +630,64 @@ def _linear_rows(p: Pred, col: dict[str, int], atoms: dict, out: list) -> None:
         _linear_rows(p.arg, col, atoms, out)
 
 
-def _rows_of(p: Pred, reals: list[str], atoms: dict) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
-    """`p`'s linear comparisons over the columns `reals` as (weights (R, d), constants (R,)) and
-    the distinct sign patterns of its multi-variable ones, cached in `atoms` (next to the plans)."""
-    key = ("rows", id(p), tuple(reals))
+def _rows_of(p: Pred, reals: tuple[str, ...], atoms: dict) -> tuple:
+    """`p`'s linear comparisons over the columns `reals` as (weights (R, d), constants (R,), the
+    same as lists, the distinct sign patterns of its multi-variable ones as tuples), cached in
+    `atoms` (next to the plans)."""
+    key = ("rows", id(p), reals)
     hit = atoms.get(key)
     if hit is None or hit[0] is not p:
         rows: list = []
         _linear_rows(p, {n: k for k, n in enumerate(reals)}, atoms, rows)
         W = np.array([w for w, _ in rows]).reshape(len(rows), len(reals))
-        signs: list[np.ndarray] = []
+        b = np.array([k for _, k in rows])
+        signs: list[tuple] = []
         for w in W[np.count_nonzero(W, axis=1) > 1]:
-            sign = np.sign(w)
-            if len(signs) < _MAX_LINES and not any(np.array_equal(sign, d) for d in signs):
+            sign = tuple(np.sign(w).tolist())
+            if len(signs) < _MAX_LINES and sign not in signs:
                 signs.append(sign)
-        hit = atoms[key] = (p, (W, np.array([k for _, k in rows]), signs))
+        hit = atoms[key] = (p, (W, b, W.tolist(), b.tolist(), signs))
     return hit[1]
 
 
 def _crossing_points(reals: list[str], lo: np.ndarray, hi: np.ndarray, center: np.ndarray,
                      pinned: list[bool], true: Sequence[Pred], false: Sequence[Pred],
-                     atoms: dict) -> np.ndarray | None:
+                     atoms: dict, scalar: bool | None = None) -> np.ndarray | None:
     """Points of the float box [lo, hi] on a few segments across it, midway between consecutive
     places where a linear comparison of `true` or `false` changes sign: each segment runs from
     the corner where a multi-variable comparison of `true` (else of `false`; else the main
     diagonal) is lowest to the corner where it is highest, the other columns at `center`. Every
     cell of the segment's arrangement of comparisons gets a point, so a region bounded by
     parallel half-spaces (nested slabs) is met even when it is a sliver of the box. `pinned`
-    columns (discrete controls) keep their `center` value. None: no segment."""
+    columns (discrete controls) keep their `center` value. None: no segment. `scalar` forces
+    one of the two implementations (tests); by default the size of the problem chooses."""
     if not reals:
         return None
-    parts = [_rows_of(q, reals, atoms) for q in [*true, *false]]
-    parts = [r for r in parts if r[0].shape[0]]
+    key = tuple(reals)
+    parts = [r for r in (_rows_of(q, key, atoms) for q in [*true, *false]) if r[2]]
     if not parts:
         return None
+    free = [0.0 if pin else 1.0 for pin in pinned]
+    directions: list[tuple] = []
+    for part in parts:  # `true`'s first
+        for sign in part[4]:
+            d = sign if not any(pinned) else tuple(x * f for x, f in zip(sign, free))
+            if len(directions) < _MAX_LINES - 1 and d not in directions:
+                directions.append(d)
+    if tuple(free) not in directions:
+        directions.append(tuple(free))  # the main diagonal
+    if scalar is None:
+        scalar = len(directions) * sum(len(part[2]) for part in parts) * len(reals) <= _SCALAR_WORK
+    if scalar:
+        return _crossing_points_scalar(lo, hi, center, directions, parts)
     W = parts[0][0] if len(parts) == 1 else np.concatenate([r[0] for r in parts])
     b = parts[0][1] if len(parts) == 1 else np.concatenate([r[1] for r in parts])
-    free = ~np.asarray(pinned, bool)
-    directions: list[np.ndarray] = []
-    for _, _, signs in parts:  # `true`'s first
-        for sign in signs:
-            d = sign * free
-            if len(directions) < _MAX_LINES - 1 and not any(np.array_equal(d, e) for e in directions):
-                directions.append(d)
-    diagonal = free.astype(float)
-    if not any(np.array_equal(diagonal, e) for e in directions):
-        directions.append(diagonal)
     D = np.array(directions)  # (L, d)
-    start = np.where(D > 0, lo, np.where(D < 0, hi, center))
-    end = np.where(D > 0, hi, np.where(D < 0, lo, center))
+    half = (hi - lo) / 2  # the segment from the low corner to the high one (up to rounding: clipped)
+    start, end = center - D * half, center + D * half
     with np.errstate(divide="ignore", invalid="ignore"):
         s = -(start @ W.T + b) / ((end - start) @ W.T)  # (L, R): where each comparison is 0
-    s = np.where(np.isfinite(s) & (s > 0) & (s < 1), s, np.nan)
+    s = np.where(np.isfinite(s) & (s > _END) & (s < 1 - _END), s, np.nan)
     # the cuts of each segment in order (NaN, no cut, sorts last), and a point midway in each cell
     cuts = np.sort(np.concatenate([np.zeros((len(D), 1)), s, np.ones((len(D), 1))], axis=1), axis=1)
     mids = (cuts[:, :-1] + cuts[:, 1:]) / 2  # (L, R + 1)
@@ -688,3 +697,34 @@ def _crossing_points(reals: list[str], lo: np.ndarray, hi: np.ndarray, center: n
         line, cell = line[keep], cell[keep]
     m = mids[line, cell]
     return np.clip(start[line] + m[:, None] * (end - start)[line], lo, hi)
+
+
+_SCALAR_WORK = 256  # segments x comparisons x columns below which plain floats beat array calls
+_END = 1e-9  # a sign change this close to a segment's end makes no cell of its own (rounding decides it)
+
+
+def _crossing_points_scalar(lo: np.ndarray, hi: np.ndarray, center: np.ndarray,
+                            directions: list[tuple], parts: list) -> np.ndarray:
+    """`_crossing_points` for a small problem, in Python floats (a few dozen products cost less
+    than the array calls); the same points up to rounding."""
+    lo_l, hi_l, c_l = lo.tolist(), hi.tolist(), center.tolist()
+    half = [(h - l) / 2 for l, h in zip(lo_l, hi_l)]
+    rows = [(w, k) for part in parts for w, k in zip(part[2], part[3])]
+    out = []
+    for d in directions:
+        start = [c - x * h for c, x, h in zip(c_l, d, half)]
+        step = [2 * x * h for x, h in zip(d, half)]
+        cuts = [0.0, 1.0]
+        for w, k in rows:
+            slope = sum(a * e for a, e in zip(w, step))
+            if slope != 0:
+                t = -(k + sum(a * x for a, x in zip(w, start))) / slope
+                if _END < t < 1 - _END:
+                    cuts.append(t)
+        cuts.sort()
+        for t0, t1 in zip(cuts, cuts[1:]):
+            m = (t0 + t1) / 2
+            out.append([x + m * e for x, e in zip(start, step)])
+    if len(out) > _MAX_CROSSING_POINTS:
+        out = [out[int(j)] for j in np.linspace(0, len(out) - 1, _MAX_CROSSING_POINTS)]
+    return np.clip(np.array(out).reshape(len(out), len(lo_l)), lo, hi)

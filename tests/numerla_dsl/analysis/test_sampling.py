@@ -175,3 +175,30 @@ def test_the_crossing_segments_find_where_each_nested_slab_decides():
         true, false = [ir.rules[k].when], [ir.rules[k - 1].when]
         point = sampling.search(p.boxes[k], true, false, p.dimension_members, count=1)
         assert point is not None and holds(ir.rules[k].when, point) and not holds(ir.rules[k - 1].when, point)
+
+
+@SETTINGS
+@given(gen=rulesets(max_rules=6))
+def test_the_scalar_crossing_points_are_the_array_ones(gen):
+    # the two implementations of `_crossing_points` (plain floats for small problems): the same
+    # points, up to rounding
+    ir = gen.ir
+    p, _ = built_pass(ir)
+    p.live = list(range(len(ir.rules)))
+    for i in range(len(ir.rules)):
+        box = p.boxes[i]
+        if box.is_empty():
+            continue
+        lo, hi = sampling._inside(box)
+        if np.any(lo > hi):
+            continue
+        reals = list(box.reals)
+        center = np.clip((lo + hi) / 2, lo, hi)
+        true = [a.pred for a in ir.assumes] + [ir.rules[i].when]
+        false = [ir.rules[j].when for j in p.prefix(i)]
+        args = (reals, lo, hi, center, [False] * len(reals), true, false, p.atoms)
+        fast, arrays = sampling._crossing_points(*args, scalar=True), sampling._crossing_points(*args, scalar=False)
+        assert (fast is None) == (arrays is None)
+        if fast is not None:
+            scale = np.maximum(np.abs(lo), np.abs(hi)) + 1
+            assert fast.shape == arrays.shape and np.all(np.abs(fast - arrays) <= 1e-9 * scale), (fast, arrays)
