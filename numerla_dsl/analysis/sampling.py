@@ -685,9 +685,13 @@ def _crossing_points(reals: list[str], lo: np.ndarray, hi: np.ndarray, center: n
     D = np.array(directions)  # (L, d)
     half = (hi - lo) / 2  # the segment from the low corner to the high one (up to rounding: clipped)
     start, end = center - D * half, center + D * half
+    step = end - start
+    slope = step @ W.T
     with np.errstate(divide="ignore", invalid="ignore"):
-        s = -(start @ W.T + b) / ((end - start) @ W.T)  # (L, R): where each comparison is 0
-    s = np.where(np.isfinite(s) & (s > _END) & (s < 1 - _END), s, np.nan)
+        s = -(start @ W.T + b) / slope  # (L, R): where each comparison is 0
+    # (a comparison constant along the segment, up to rounding, changes sign nowhere on it)
+    moves = np.abs(slope) > _FLAT * (np.abs(step) @ np.abs(W).T)
+    s = np.where(moves & np.isfinite(s) & (s > _END) & (s < 1 - _END), s, np.nan)
     # the cuts of each segment in order (NaN, no cut, sorts last), and a point midway in each cell
     cuts = np.sort(np.concatenate([np.zeros((len(D), 1)), s, np.ones((len(D), 1))], axis=1), axis=1)
     mids = (cuts[:, :-1] + cuts[:, 1:]) / 2  # (L, R + 1)
@@ -700,6 +704,7 @@ def _crossing_points(reals: list[str], lo: np.ndarray, hi: np.ndarray, center: n
 
 
 _SCALAR_WORK = 256  # segments x comparisons x columns below which plain floats beat array calls
+_FLAT = 1e-12  # a comparison whose slope along a segment is below this share of its terms': constant there
 _END = 1e-9  # a sign change this close to a segment's end makes no cell of its own (rounding decides it)
 
 
@@ -717,7 +722,7 @@ def _crossing_points_scalar(lo: np.ndarray, hi: np.ndarray, center: np.ndarray,
         cuts = [0.0, 1.0]
         for w, k in rows:
             slope = sum(a * e for a, e in zip(w, step))
-            if slope != 0:
+            if abs(slope) > _FLAT * sum(abs(a * e) for a, e in zip(w, step)):
                 t = -(k + sum(a * x for a, x in zip(w, start))) / slope
                 if _END < t < 1 - _END:
                     cuts.append(t)
