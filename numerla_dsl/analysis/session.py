@@ -87,7 +87,7 @@ class LazyRegion(Protocol):
     def holding(self, model: z3.ModelRef, candidates: list[int]) -> list[int] | None: ...
 
 
-LAZY_MIN = 8  # a prefix this short is added whole
+LAZY_MIN = 64  # a prefix this short is added whole (enums, 3000 rules: rounds on prefixes of 10-60 rules cost more than the whole)
 LAZY_ROUNDS = 8  # rounds of a lazily grown prefix before the rest of it is added at once
 
 
