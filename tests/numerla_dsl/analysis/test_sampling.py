@@ -114,6 +114,14 @@ def test_a_search_hit_satisfies_its_predicates_exactly(gen, seed):
         point = p.search(i, [], p.boxes[i])
         if point is not None:
             assert p.decides_at(i, point), (ir.rules[i].name, point)
+        # count=1: the random round is the box's center only, so most hits come from the
+        # crossing segments
+        true = [a.pred for a in ir.assumes] + [ir.rules[i].when]
+        false = [ir.rules[j].when for j in p.prefix(i)]
+        point = sampling.search(p.boxes[i], true, false, p.dimension_members, count=1,
+                                rng=np.random.default_rng(seed))
+        if point is not None:
+            assert p.decides_at(i, point), (ir.rules[i].name, point)
     point = p.search(None, [], p.space)
     if point is not None:
         assert p.decides_at(None, point)
@@ -136,22 +144,6 @@ def test_sample_deciders_are_exact_and_the_overlap_filter_changes_nothing(gen, s
             raise AssertionError(f"a decided sample point breaks the assumptions: {point}")
         first = next((k for k, r in enumerate(ir.rules) if holds(r.when, point)), -2)
         assert first == plain.decider[m], (point, first, plain.decider[m])
-
-
-@SETTINGS
-@given(gen=rulesets(max_rules=6), seed=st.integers(0, 2**16))
-def test_a_hit_on_the_crossing_segments_satisfies_its_predicates_exactly(gen, seed):
-    # count=1: the random round is the box's center only, so most hits come from the segments
-    ir = gen.ir
-    p, _ = built_pass(ir)
-    p.live = list(range(len(ir.rules)))
-    members = p.dimension_members
-    for i in range(len(ir.rules)):
-        true = [a.pred for a in ir.assumes] + [ir.rules[i].when]
-        false = [ir.rules[j].when for j in p.prefix(i)]
-        point = sampling.search(p.boxes[i], true, false, members, count=1, rng=np.random.default_rng(seed))
-        if point is not None:
-            assert p.decides_at(i, point), (ir.rules[i].name, point)
 
 
 def _slabs(n: int) -> I.RulesetIR:
