@@ -31,7 +31,7 @@ from numerla_dsl.analysis.witness import (
     tidy,
 )
 from numerla_dsl.diagnostics import Code, Diagnostic
-from numerla_dsl.ir import AllowSet, Const, Interval, Span
+from numerla_dsl.ir import AllowSet, And, Const, Interval, Not, Span
 
 if TYPE_CHECKING:
     from numerla_dsl.analysis.ordered_pass import Pass
@@ -106,17 +106,27 @@ def _report_no_float(p: "Pass", index: int | None, allow: AllowSet, span: Span |
             return False
         return p.decides_at(index, point) and (index is not None or p.ir.otherwise is not None)
 
-    status, w = p.session.find(
-        _with(p, region, lambda m: [c.pred(narrow, True, m), c.pred(emp, False, m)]),
-        lambda model: counterexample(c.mode_of(model)),
-        shows,
-        check="SSC104",
-        what=f"whether {who} can allow an interval that holds no float",
-        rule=name,
-        span=span,
-    )
-    if status != "sat" or w is None or not w.replayed:  # narrow is no proof: only a replay shows it
-        return []
+    # First a float point where the rule decides and the set is narrow (the sample, then random
+    # points): the solver's model may sit where the rule holds only in rationals (`x == 3.86`), and
+    # its replay then shows no fallback while a float mode elsewhere would.
+    w = None
+    point = p.find_point(index, And(args=[narrow, Not(arg=emp)]), box)
+    if point is not None:
+        cex = counterexample({v.name: point[v.name] for v in p.ir.mode})
+        if shows(cex):
+            w = Witness(tidy(cex, shows), True, Fraction(0))
+    if w is None:
+        status, w = p.session.find(
+            _with(p, region, lambda m: [c.pred(narrow, True, m), c.pred(emp, False, m)]),
+            lambda model: counterexample(c.mode_of(model)),
+            shows,
+            check="SSC104",
+            what=f"whether {who} can allow an interval that holds no float",
+            rule=name,
+            span=span,
+        )
+        if status != "sat" or w is None or not w.replayed:  # narrow is no proof: only a replay shows it
+            return []
     shown, declared = _no_float_sets(p, w.counterexample)
     what_set = f"the allowed interval ({shown})" if shown else "an allowed interval"
     note = ("the declared range holds no float (SSC141 gives the range to declare instead)"

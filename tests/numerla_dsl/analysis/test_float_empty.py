@@ -63,6 +63,37 @@ def test_a_declared_range_without_a_float_is_empty_for_every_decider() -> None:
             assert "`p` in [2.64, 2.64]" in d.message and "SSC141" in d.notes[0]
 
 
+def test_a_rule_whose_solver_model_holds_only_in_rationals_is_still_reported() -> None:
+    # found by test_differential (random seed): r0 holds where `e2 == m2_0` and where `x0 == 3.86`
+    # exactly, which no float is; the solver's model sat on x0 = 3.86, whose float replay decides no
+    # rule, so r0 went unreported although every float mode with e2 == m2_0 falls back empty
+    text = ('ruleset gen "a generated rule file"\n'
+            '\n'
+            'mode {\n'
+            '  x0 : real [0, 16]\n'
+            '  x1 : real [0, 1]\n'
+            '  e2 : {m2_0, m2_1, m2_2}\n'
+            '  x3 : real [0, 1]\n'
+            '  x4 : real [0, 1]\n'
+            '  e5 : {m5_0, m5_1}\n'
+            '}\n'
+            '\n'
+            'action p0 : real [3.63, 3.63]\n'
+            'action a1 : {0}\n'
+            'assume e2 not in {m2_1}\n'
+            '\n'
+            'rule r0:\n'
+            '  when not ((e2 not in {m2_0}) and (x0 - 4 != -0.14))\n'
+            '  allow *\n'
+            '\n'
+            'fallback p0 = 3.63, a1 = 0\n')
+    ir, found = _lint(text)
+    assert _reported(found) == {"r0"}
+    (d,) = [d for d in found if d.code == "SSC104"]
+    got = Ruleset.from_ir(ir).decide(dict(d.counterexample.mode))
+    assert (got.source, got.reason_code) == ("fallback", "empty_set")
+
+
 def test_each_kind_of_float_empty_interval_is_reported_with_a_replayed_witness() -> None:
     text = HEAD + "param p : real [0, 5]\n\nforbid f: p > 2.64 when x > 8\n\n" \
                   "rule point: when x > 9.5 allow p == 2.64\n" \
