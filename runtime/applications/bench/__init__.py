@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import importlib
 import json
+import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -33,6 +35,16 @@ class BenchResult:
     def __post_init__(self) -> None:
         if self.ratio is None and self.baseline:
             self.ratio = self.value / self.baseline
+
+
+def timings(fn: Callable[[], object], repeat: int, clock: Callable[[], float] = time.perf_counter) -> list[float]:
+    """The sorted times of `repeat` calls of `fn` by `clock` (the first is the best of them)."""
+    out = []
+    for _ in range(repeat):
+        start = clock()
+        fn()
+        out.append(clock() - start)
+    return sorted(out)
 
 
 def _goal_cell(r: BenchResult) -> str:

@@ -15,7 +15,7 @@ import math
 import time
 
 from numerla_dsl.random_rules import generate, poly_generate
-from runtime.applications.bench import BenchResult
+from runtime.applications.bench import BenchResult, timings
 
 SIZES = (10, 100, 1000)
 def _lint_v2(quick: bool) -> list[BenchResult]:
@@ -86,17 +86,8 @@ def naive(ir, stride: int = 1) -> float:
     return once + (time.perf_counter() - start) * stride
 
 
-def _times(fn, repeat: int) -> list[float]:
-    out = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        out.append(time.perf_counter() - t)
-    return sorted(out)
-
-
 def _time(fn, repeat: int) -> float:
-    return _times(fn, repeat)[0]
+    return timings(fn, repeat)[0]
 
 
 def run(quick: bool) -> list[BenchResult]:
@@ -113,7 +104,7 @@ def run(quick: bool) -> list[BenchResult]:
             raise RuntimeError(f"the generated {n}-rule file does not pass the front end: {diags[:3]}")
         repeat = 1 if quick else 5  # best of 5: single runs on these machines vary by +-20%
         run_all(ir, options)  # warm-up: imports, first z3 context
-        runs = _times(lambda: run_all(ir, options), repeat)
+        runs = timings(lambda: run_all(ir, options), repeat)
         value = runs[0]
         base = naive(ir, stride=1 if n < 1000 else (20 if quick else 10))
         goal = {100: "<= 0.2 s", 1000: "<= 1 s"}.get(n)

@@ -10,12 +10,11 @@ scale. Figures are the best of three repetitions (these machines are shared and 
 from __future__ import annotations
 
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
 
-from runtime.applications.bench import BenchResult
+from runtime.applications.bench import BenchResult, timings
 
 RULES = Path(__file__).resolve().parents[3] / "rules"
 
@@ -33,15 +32,6 @@ def _modes(ruleset, n: int, seed: int = 0) -> np.ndarray:  # noqa: ANN001
     return np.stack(cols, axis=1)
 
 
-def _best(fn, repeat: int = 3) -> float:  # noqa: ANN001
-    times = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return min(times)
-
-
 def run(quick: bool) -> list[BenchResult]:
     import numerla_dsl
     from numerla_dsl.target.c import generate
@@ -55,11 +45,11 @@ def run(quick: bool) -> list[BenchResult]:
             src = generate(rs, prefix=path.stem)
             lib = CLibrary(build(src, folder, "gcc", "-O2"), src)
             X = _modes(rs, n_c)
-            c_ns = _best(lambda: lib.decide_batch(X)) / n_c * 1e9
+            c_ns = timings(lambda: lib.decide_batch(X), 3)[0] / n_c * 1e9
             rows = X[:n_py].tolist()
             decide = rs.decide
-            py_ns = _best(lambda: [decide(r) for r in rows]) / n_py * 1e9
-            batch_ns = _best(lambda: rs.decide_batch(X[:n_py * 4])) / (n_py * 4) * 1e9
+            py_ns = timings(lambda: [decide(r) for r in rows], 3)[0] / n_py * 1e9
+            batch_ns = timings(lambda: rs.decide_batch(X[:n_py * 4]), 3)[0] / (n_py * 4) * 1e9
             name = path.name
             out.append(BenchResult("codegen", f"C decide ({name})", c_ns, "ns/decision", py_ns, None,
                                    "Python Ruleset.decide", "tens of ns"))

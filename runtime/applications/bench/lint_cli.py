@@ -34,7 +34,7 @@ import time
 from collections import Counter
 from pathlib import Path
 
-from runtime.applications.bench import BenchResult
+from runtime.applications.bench import BenchResult, timings
 from runtime.applications.bench.lint_shapes import SHAPES
 from runtime.applications.bench.startup import ROOT, numerla_command
 
@@ -124,15 +124,8 @@ def front_end_cpu(text: str, repeat: int = 3) -> tuple[float, float]:
     from numerla_dsl.descent import tokens
     from numerla_dsl.frontend import check
 
-    def best(call) -> float:
-        times = []
-        for _ in range(repeat):
-            start = time.process_time()
-            call()
-            times.append(time.process_time() - start)
-        return min(times)
-
-    return best(lambda: check(text)), best(lambda: tokens(text))
+    return (timings(lambda: check(text), repeat, time.process_time)[0],
+            timings(lambda: tokens(text), repeat, time.process_time)[0])
 
 
 def _growth_results(shape: str, counts: list[int], times: list[float], cut: bool) -> list[BenchResult]:
