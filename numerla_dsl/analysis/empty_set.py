@@ -79,6 +79,16 @@ def _report(p: "Pass", index: int | None, allow: AllowSet, span: Span | None, na
     return _report_exact(p, index, allow, span, name, region, box) or _report_no_float(p, index, allow, span, name, region, box)
 
 
+def _point_witness(p: "Pass", index: int | None, pred, box: bounds.Box, shows) -> Witness | None:
+    """A witness without the solver: a point where rule `index` decides and `pred` holds
+    (`Pass.find_point`), if its float replay `shows` the problem; else None."""
+    point = p.find_point(index, pred, box)
+    if point is None:
+        return None
+    cex = counterexample({v.name: point[v.name] for v in p.ir.mode})
+    return Witness(tidy(cex, shows), True, Fraction(0)) if shows(cex) else None
+
+
 def _report_no_float(p: "Pass", index: int | None, allow: AllowSet, span: Span | None, name: str | None,
                      region, box: bounds.Box) -> list[Diagnostic]:
     """An interval whose exact set is not empty but holds no float (`p > x, p < x + 1e-20`): the
@@ -109,12 +119,7 @@ def _report_no_float(p: "Pass", index: int | None, allow: AllowSet, span: Span |
     # First a float point where the rule decides and the set is narrow (the sample, then random
     # points): the solver's model may sit where the rule holds only in rationals (`x == 3.86`), and
     # its replay then shows no fallback while a float mode elsewhere would.
-    w = None
-    point = p.find_point(index, And(args=[narrow, Not(arg=emp)]), box)
-    if point is not None:
-        cex = counterexample({v.name: point[v.name] for v in p.ir.mode})
-        if shows(cex):
-            w = Witness(tidy(cex, shows), True, Fraction(0))
+    w = _point_witness(p, index, And(args=[narrow, Not(arg=emp)]), box, shows)
     if w is None:
         status, w = p.session.find(
             _with(p, region, lambda m: [c.pred(narrow, True, m), c.pred(emp, False, m)]),
@@ -190,14 +195,10 @@ def _report_exact(p: "Pass", index: int | None, allow: AllowSet, span: Span | No
             return False
         return p.decides_at(index, float_point(cex)) and (index is not None or p.ir.otherwise is not None)
 
-    point = p.find_point(index, emp, box)
-    w = None
-    if point is not None:  # a witness without the solver, if its float replay shows the problem
-        cex = counterexample({v.name: point[v.name] for v in p.ir.mode})
-        if shows(cex):
-            p.session.stats.decided_by_bounds += 1
-            w = Witness(tidy(cex, shows), True, Fraction(0))
-    if w is None:
+    w = _point_witness(p, index, emp, box, shows)
+    if w is not None:
+        p.session.stats.decided_by_bounds += 1
+    else:
         status, w = p.session.find(
             _with(p, region, lambda m: [c.pred(emp, True, m)]),
             lambda model: counterexample(c.mode_of(model)),
