@@ -112,10 +112,9 @@ def filter_diagnostics(
     directives = noqa_directives(text)
     by_line = {d.line: d for d in directives}
     rules = _rule_lines(ir)
-    rule_at_header = {start: (name, start, end) for name, (start, end) in rules.items()}
     # A rule suppresses from its header line only: the headers without a directive cannot match,
     # so they are left out (each diagnostic looked at every rule: 3.5 s on a 10,000-rule file).
-    rule_at_header = {line: rule for line, rule in rule_at_header.items() if line in by_line}
+    rule_at_header = {start: (name, start, end) for name, (start, end) in rules.items() if start in by_line}
     kept: list[Diagnostic] = []
     for d in diagnostics:
         if ir is None and d.severity == "error":
