@@ -62,6 +62,8 @@ class Pass:
     live: list[int] = field(default_factory=list)  # earlier rules that may decide, in order
     choice_names: dict[str, list[str]] | None = None  # symbolic controls' choices
     _probes: dict[int, tuple[str, bool]] = field(default_factory=dict)  # (answer, earlier rules checked)
+    vacuity: dict[int, bool] = field(default_factory=dict)  # rule -> vacuous, where SSC103 decided it
+    catchers: dict[int, list[int]] = field(default_factory=dict)  # shadowed rule -> SSC102's catching set
     sample: sampling.Sample | None = None
     atoms: dict = field(default_factory=dict)  # comparisons planned for float evaluation (sampling)
     # The searches' random points: one seeded generator, drawn in the pass's fixed order, so the
@@ -93,6 +95,16 @@ class Pass:
     _hi: np.ndarray | None = None
     _enum: np.ndarray | None = None
     _cols: tuple | None = None  # _lo, _hi, _enum transposed (`_overlap_rows`)
+
+    @functools.cached_property
+    def twins(self) -> list[int | None]:
+        """Each rule's first earlier rule with the same guard (`same_guard`), or None; all None in
+        the reference pass, which derives every verdict afresh."""
+        if not self.reduce_prefix:
+            return [None] * len(self.ir.rules)
+        from numerla_dsl.analysis.same_guard import earlier_twins
+
+        return earlier_twins(self.ir.rules)
 
     @functools.cached_property
     def dimension_members(self) -> dict[str, list[str]]:
@@ -486,14 +498,20 @@ class Pass:
         guard holds there. False (nothing built) when the `deadline` (`time.monotonic()`) passed."""
         assume = And(args=[a.pred for a in self.ir.assumes]) if self.ir.assumes else None
         self.boxes = []
+        twins = self.twins
         for k, r in enumerate(self.ir.rules):
             if deadline is not None and k % 64 == 0 and time.monotonic() > deadline:
                 return False
+            if twins[k] is not None:  # the same guard as an earlier rule: the same box
+                self.boxes.append(self.boxes[twins[k]])
+                continue
             b = bounds.pred_box(r.when, assumed)
             self.boxes.append(b if assume is None or b.is_empty() else bounds.pred_box(assume, b))
         if assume is not None:
             assumed = bounds.pred_box(assume, assumed)
-        self.exact = [bounds.is_exact(r.when) for r in self.ir.rules]
+        self.exact = []
+        for r, t in zip(self.ir.rules, twins):
+            self.exact.append(bounds.is_exact(r.when) if t is None else self.exact[t])
         reals = [v.name for v in self.ir.mode if not isinstance(v, EnumVar)]
         enums = [v for v in self.ir.mode if isinstance(v, EnumVar)]
         rows = [self._float_row(b, reals, enums) for b in [*self.boxes, assumed]]

@@ -9,7 +9,9 @@ point or at a random point of its box (`Pass.probe`) disproves shadowing without
 earlier rule whose guard is exactly its box (one-variable bounds and enumeration tests) and whose box
 contains rule i's proves it, and so does an earlier rule whose guard rule i's implies
 (`implication`, syntactic and exact: a rule repeated further down); that one rule is a minimal
-catching set (rule i is not vacuous). Last before the solver: a point of rule i's box outside
+catching set (rule i is not vacuous). A rule with the same guard as an earlier one
+(`same_guard`) is caught by that rule, or, if that one is shadowed, by the rules that catch it.
+Last before the solver: a point of rule i's box outside
 every earlier overlapping rule's box (`uncovered`, a box difference on float hulls), where rule i
 is then checked to decide exactly; it finds the slivers random points miss in dense files.
 The query's prefix grows lazily (`Session.grow`): an earlier rule's literal and formula enter it
@@ -59,6 +61,10 @@ or delete it if it is redundant.
 
 def check(p: "Pass", i: int) -> list[Diagnostic] | None:
     rule = p.ir.rules[i]
+    twin = p.twins[i]
+    if twin is not None:  # an earlier rule with the same guard (`same_guard`), and rule i is not vacuous
+        p.session.stats.decided_by_bounds += 1
+        return _report(p, i, p.catchers.get(twin, [twin]))
     prefix = p.prefix(i)
     if not prefix:
         p.session.stats.decided_by_bounds += 1
@@ -143,6 +149,7 @@ class _Guarded:
 def _report(p: "Pass", i: int, catchers: list[int]) -> list[Diagnostic]:
     rule = p.ir.rules[i]
     p.status[i] = "shadowed"
+    p.catchers[i] = catchers
     names = ", ".join(f"`{p.ir.rules[j].name}`" for j in catchers)
     notes = [
         f"rule `{p.ir.rules[j].name}` at line {p.ir.rules[j].span.line}"

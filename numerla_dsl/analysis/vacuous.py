@@ -3,7 +3,7 @@
 Contract: `space and assumes and when_i` is unsat iff rule i is vacuous (its `when` holds for no
 mode). Prefilters: an empty bound-propagation box of the guard proves vacuity, and the guard holding
 (with the assumptions) at a sample point or a random point of its box disproves it, both without
-the solver.
+the solver; a rule with the same guard as an earlier one (`same_guard`) takes that rule's answer.
 Returns None when the rule is not vacuous (or the solver could not tell: never a pass, SSC107).
 """
 
@@ -42,21 +42,28 @@ Fix: correct the condition, or delete the rule.
 
 def check(p: "Pass", i: int) -> list[Diagnostic] | None:
     rule = p.ir.rules[i]
-    if p.boxes[i].is_empty():
+    twin = p.twins[i]
+    if twin is not None and twin in p.vacuity:  # an earlier rule's guard, the same (`same_guard`)
         p.session.stats.decided_by_bounds += 1
-        vacuous = True
+        if not p.vacuity[twin]:
+            p.vacuity[i] = False
+            return None
+    elif p.boxes[i].is_empty():
+        p.session.stats.decided_by_bounds += 1
     elif p.probe(i, "holds") != "neither":  # the rule holds at a point of its box
         p.session.stats.decided_by_bounds += 1
+        p.vacuity[i] = False
         return None
     else:
         out = p.session.query(
             [p.when_text(i)], check="SSC103", what=f"whether rule `{rule.name}` can hold", rule=rule.name, span=rule.span
         )
         if out.status != "unsat":
+            if out.status == "sat":
+                p.vacuity[i] = False
             return None
-        vacuous = True
+    p.vacuity[i] = True
     p.status[i] = "vacuous"
-    assert vacuous
     text = f" `{rule.when.text}`" if rule.when.text else ""
     return [
         diagnostic(
