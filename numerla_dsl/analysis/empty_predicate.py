@@ -169,25 +169,64 @@ def float_width(ir: RulesetIR, control: str) -> Fraction:
 
 
 def _interval_sides(control: str, constraints: Sequence[Member | Bound], guard: Pred | None
-                    ) -> tuple[list[tuple[Expr, Pred | None]], list[tuple[Expr, Pred | None]]]:
+                    ) -> tuple[list[tuple[Expr, Pred | None, bool]], list[tuple[Expr, Pred | None, bool]]]:
     """The lower and upper bounds that `constraints` put on the interval control `control`, each
-    with the condition under which it is in force (None: always). A `Member` on an interval is the
-    point it names (`ir_check`: exactly one value)."""
-    lowers: list[tuple[Expr, Pred | None]] = []
-    uppers: list[tuple[Expr, Pred | None]] = []
+    with the condition under which it is in force (None: always) and whether the end is closed
+    (`>=`, `<=`, `==`). A `Member` on an interval is the point it names (`ir_check`: exactly one
+    value), closed on both sides."""
+    lowers: list[tuple[Expr, Pred | None, bool]] = []
+    uppers: list[tuple[Expr, Pred | None, bool]] = []
     for k in constraints:
         if k.control != control:
             continue
         if isinstance(k, Member):
             point = Linear(const=Fraction(k.values[0]))
-            lowers.append((point, guard))
-            uppers.append((point, guard))
+            lowers.append((point, guard, True))
+            uppers.append((point, guard, True))
             continue
         if k.op in (">", ">=", "=="):
-            lowers.append((k.bound, guard))
+            lowers.append((k.bound, guard, k.op != ">"))
         if k.op in ("<", "<=", "=="):
-            uppers.append((k.bound, guard))
+            uppers.append((k.bound, guard, k.op != "<"))
     return lowers, uppers
+
+
+def _narrow_pairs(ir: RulesetIR, allow: AllowSet, skip_float_ends: bool) -> Pred:
+    """Some interval control's (lower, upper) pair in force lies less than `float_width` apart
+    (`narrow_pred`); with `skip_float_ends`, only the pairs where neither end is a closed end at
+    a float constant (`no_float_pred`)."""
+    parts: list[Pred] = []
+    for c in ir.controls:
+        if not isinstance(c, Interval):
+            continue
+        lowers, uppers = _interval_sides(c.name, allow.constraints, None)
+        lowers.insert(0, (Linear(const=c.lo), None, True))  # the declared range is closed
+        uppers.insert(0, (Linear(const=c.hi), None, True))
+        for f in ir.forbids:
+            more_lo, more_hi = _interval_sides(c.name, f.allow.constraints, f.when)
+            lowers += more_lo
+            uppers += more_hi
+        if skip_float_ends:
+            lowers = [x for x in lowers if not _closed_float(x)]
+            uppers = [x for x in uppers if not _closed_float(x)]
+        w = Linear(const=float_width(ir, c.name))
+        for lo, lo_when, _ in lowers:
+            for hi, hi_when, _ in uppers:
+                when = [g for g in (lo_when, hi_when) if g is not None]
+                parts.append(_all([*when, _cmp(_sub(_sub(hi, lo), w), "<")]))
+    return _any(parts)
+
+
+def _closed_float(side: tuple[Expr, Pred | None, bool]) -> bool:
+    """A closed end at a constant that is exactly a float (`p >= 0`, the declared range's 15)."""
+    bound, _, closed = side
+    value = constant_value(bound) if closed else None
+    if value is None:
+        return False
+    try:
+        return Fraction(float(value)) == value
+    except OverflowError:
+        return False
 
 
 def narrow_pred(ir: RulesetIR, allow: AllowSet) -> Pred:
@@ -199,20 +238,18 @@ def narrow_pred(ir: RulesetIR, allow: AllowSet) -> Pred:
     condition holds (a forbid may narrow a set that the rule leaves wide). The predicate is an
     over-approximation of "the set holds no float" (an interval at least `float_width` wide holds
     one), which is why a witness counts only once replayed."""
-    parts: list[Pred] = []
-    for c in ir.controls:
-        if not isinstance(c, Interval):
-            continue
-        lowers, uppers = _interval_sides(c.name, allow.constraints, None)
-        lowers.insert(0, (Linear(const=c.lo), None))
-        uppers.insert(0, (Linear(const=c.hi), None))
-        for f in ir.forbids:
-            more_lo, more_hi = _interval_sides(c.name, f.allow.constraints, f.when)
-            lowers += more_lo
-            uppers += more_hi
-        w = Linear(const=float_width(ir, c.name))
-        for lo, lo_when in lowers:
-            for hi, hi_when in uppers:
-                when = [g for g in (lo_when, hi_when) if g is not None]
-                parts.append(_all([*when, _cmp(_sub(_sub(hi, lo), w), "<")]))
-    return _any(parts)
+    return _narrow_pairs(ir, allow, False)
+
+
+def no_float_pred(ir: RulesetIR, allow: AllowSet) -> Pred:
+    """A weaker over-approximation of "some interval control's set is not empty and holds no
+    float" than `narrow_pred` (which it implies): only the pairs of bounds where neither end is a
+    closed end at a float constant (the declared range's `[0, 15]`, `p >= 2.5`).
+
+    Why that is sound: where the set is not empty and holds no float, its tightest lower and upper
+    bounds in force are less than `float_width` apart; if a tightest end can be taken closed at a
+    float constant, that float lies in the (non-empty) set, so the tightest ends can be taken open
+    or off the floats, which is one of the pairs kept. A set like `p <= v + 1` over `[0, 15]` has
+    no such pair: it always holds 0 where it is not empty. False on a box (`bounds.truth`) means
+    no mode there can show SSC104's no-float fallback, so the solver is not asked."""
+    return _narrow_pairs(ir, allow, True)

@@ -19,7 +19,7 @@ from fractions import Fraction
 from typing import TYPE_CHECKING
 
 from numerla_dsl.analysis import bounds
-from numerla_dsl.analysis.empty_predicate import allow_key, empty_controls, empty_pred, narrow_pred
+from numerla_dsl.analysis.empty_predicate import allow_key, empty_controls, empty_pred, narrow_pred, no_float_pred
 from numerla_dsl.interpreter import holds
 from numerla_dsl.analysis.reporting import diagnostic, mode_text, replay_note
 from numerla_dsl.analysis.session import Witness
@@ -96,6 +96,17 @@ def _report_no_float(p: "Pass", index: int | None, allow: AllowSet, span: Span |
     mode where the set is narrower than a few ulps (`narrow_pred`) and not exactly empty; the
     witness counts only if the compiled function, fed its floats, shows the empty set."""
     key = allow_key(allow)
+    # First the pairs of bounds that can hold no float at all (`no_float_pred`, weaker than
+    # `narrow`): a set over `[0, 15]` cut only by moving upper bounds always holds 0 where it is
+    # not empty, so no mode shows the fallback and the solver is not asked (on the 1000-rule
+    # `random` bench file, 19 of 19 such queries, all sat and none replayed).
+    possible = p.empty_preds.get(("no float", key))
+    if possible is None:
+        possible = p.empty_preds[("no float", key)] = no_float_pred(p.ir, allow)
+    if isinstance(possible, Const) and not possible.value:
+        return []
+    if bounds.truth(possible, box) is False:
+        return []
     narrow = p.empty_preds.get(("narrow", key))
     if narrow is None:
         narrow = p.empty_preds[("narrow", key)] = narrow_pred(p.ir, allow)
