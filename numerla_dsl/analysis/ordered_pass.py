@@ -380,13 +380,20 @@ class Pass:
 
     # --- a cheap witness: a point of the rule's box -------------------------------------------
 
+    # A "holds" probe evaluates the prefix too when it has at most this many guards outside the
+    # box table: each costs an evaluation on the points where rule i holds, less than a second
+    # search (crosswalk's rules, mostly caught by `implied` later, meet 5-50 earlier ones).
+    _PROBE_PREFIX = 2
+
     def probe(self, i: int, want: Literal["holds", "decides"] = "decides") -> Literal["decides", "holds", "neither"]:
         """Does rule i certainly decide at a sample point (`sampling`), or else at a random point of
         its box (`search`)? Does it at least hold at one of those points?
 
         "decides" proves rule i is neither vacuous nor shadowed, "holds" that it is not vacuous, without
-        a solver call; "neither" proves nothing. With `want="holds"` the earlier rules are not
-        evaluated (the answer is "holds" even where the rule might also decide). Cached per rule.
+        a solver call; "neither" proves nothing. With `want="holds"` the earlier rules are evaluated
+        only when at most `_PROBE_PREFIX` of them are guards outside the box table: then the one
+        search answers the later "decides" too (nested slabs: one search per rule instead of two),
+        else the answer is "holds" even where the rule might also decide. Cached per rule.
         """
         known = self._probes.get(i)
         if known is not None and (known[1] or want == "holds"):
@@ -394,13 +401,14 @@ class Pass:
         if known is None and self.sample is not None and self.sample.decides_somewhere(i):
             known = self._probes[i] = ("decides", True)
             return known[0]
-        if want == "holds":
+        if want == "holds" and sum(not self.box_table.listed[j] for j in self.prefix(i)) > self._PROBE_PREFIX:
             point = self.search(i, [], self.boxes[i], prefix=False, answer_only=True)
             known = ("holds", False) if point is not None else ("neither", True)
-        else:
-            holding: list = []
-            point = self.search(i, [], self.boxes[i], partial=holding, answer_only=True)
-            known = ("decides" if point is not None else "holds" if holding or known else "neither", True)
+            self._probes[i] = known
+            return known[0]
+        holding: list = []
+        point = self.search(i, [], self.boxes[i], partial=holding, answer_only=True)
+        known = ("decides" if point is not None else "holds" if holding or known else "neither", True)
         self._probes[i] = known
         return known[0]
 
