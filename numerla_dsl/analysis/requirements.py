@@ -21,8 +21,11 @@ from __future__ import annotations
 from fractions import Fraction
 from typing import TYPE_CHECKING, Callable
 
+import numpy as np
+
 from numerla_dsl.analysis import bounds
 from numerla_dsl.analysis.empty_predicate import allow_key
+from numerla_dsl.analysis.piece_search import find_in_pieces
 from numerla_dsl.analysis.reporting import action_text, diagnostic, mode_text, replay_note
 from numerla_dsl.analysis.session import Witness
 from numerla_dsl.analysis.smt import controls_in
@@ -201,11 +204,36 @@ def reach(p: "Pass", req: Require) -> bounds.Box:
     return box
 
 
+def _misses(p: "Pass", req: Require, i: int) -> bool:
+    """Rule i's box certainly misses `reach` (their float hulls, rounded outwards, are disjoint):
+    one array comparison per requirement for every rule at once, instead of an exact box
+    intersection per rule (most rules of a file are far from where a requirement can break)."""
+    box = reach(p, req)
+    miss = box.derived.get("rules missed")
+    if miss is None:
+        from numerla_dsl.ir import EnumVar
+
+        reals = [v.name for v in p.ir.mode if not isinstance(v, EnumVar)]
+        enums = [v for v in p.ir.mode if isinstance(v, EnumVar)]
+        lo, hi, bits = p._float_row(box, reals, enums)
+        meet = np.all(p._lo <= np.asarray(hi, float), axis=1) & np.all(p._hi >= np.asarray(lo, float), axis=1)
+        if enums:
+            meet &= np.all((p._enum & np.asarray(bits, np.int64)) != 0, axis=1)
+        miss = box.derived["rules missed"] = ~meet
+    return bool(miss[i])
+
+
 def _allowed_somewhere(p: "Pass", req: Require, allow: AllowSet | None) -> bool:
     """Can the allowed set hold an offending action anywhere in the space? Decided once per
     (requirement, set): sets like `throttle <= 0` recur across a file and exclude every breaking
-    action whatever the mode (a box over the whole space: sound for every rule's box)."""
-    key = (req.name, None if allow is None else allow_key(allow))
+    action whatever the mode (a box over the whole space: sound for every rule's box). The set is
+    keyed by its constraints on the controls the requirement names, the only ones `violation`
+    reads (`throttle <= 0, target_speed <= 12` and `throttle <= 0` are one set here)."""
+    if allow is None:
+        key: tuple = (req.name, None)
+    else:
+        mentioned = controls_in(req.constraint)
+        key = (req.name, tuple(k for k, c in zip(allow_key(allow), allow.constraints) if c.control in mentioned))
     hit = p.allow_reach.get(key)
     if hit is None:
         ext, _ = control_box(p, p.space, controls_in(req.constraint))
@@ -215,7 +243,8 @@ def _allowed_somewhere(p: "Pass", req: Require, allow: AllowSet | None) -> bool:
 
 def _check(p: "Pass", req: Require, index: int | None, name: str | None, allow: AllowSet | None,
            region: Callable, box: bounds.Box, who: str) -> list[Diagnostic]:
-    if reach(p, req).intersect(box).is_empty():  # no action breaks it anywhere in the box
+    if (index is not None and _misses(p, req, index)) or reach(p, req).intersect(box).is_empty():
+        # no action breaks it anywhere in the box
         p.session.stats.decided_by_bounds += 1
         return []
     names = controls_in(req.constraint)
@@ -262,12 +291,18 @@ def _check(p: "Pass", req: Require, index: int | None, name: str | None, allow: 
         ]
 
     point = p.find_point(index, broken_pred, ext, choices, narrowed)
-    if point is not None:  # a witness without the solver, if its float replay shows the problem
-        mode = {v.name: point[v.name] for v in p.ir.mode}
-        cex = counterexample(mode, {n: point[n] for n in names})
-        if shows(cex):
-            p.session.stats.decided_by_bounds += 1
-            return report(Witness(tidy(cex, shows), True, Fraction(0)))
+    for attempt in range(2):  # a witness without the solver, if its float replay shows the problem
+        if point is not None:
+            mode = {v.name: point[v.name] for v in p.ir.mode}
+            cex = counterexample(mode, {n: point[n] for n in names})
+            if shows(cex):
+                p.session.stats.decided_by_bounds += 1
+                return report(Witness(tidy(cex, shows), True, Fraction(0)))
+        if attempt or index is None or not p.reduce_prefix:
+            break
+        # then the slivers of the rule's box that its prefix leaves open (the reference pass,
+        # `reduce_prefix=False`, asks the solver)
+        point = find_in_pieces(p, index, broken_pred, narrowed, choices)
     allows = (lambda m: c.fallback_allows()) if allow is None else (lambda m: c.allows(allow, m))
 
     def broken(m: Fraction) -> list[str]:
