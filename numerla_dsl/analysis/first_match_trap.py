@@ -234,6 +234,7 @@ class _SetTable:
     def __init__(self, sets: list[dict | None]):
         self.sets = sets
         self.distinct: list[dict] = []
+        self._parts: list[list[tuple]] = []  # per distinct set: its controls' sets as `_parts` gives them
         keys: dict[str, int] = {}
         ids = []
         for s in sets:
@@ -244,6 +245,7 @@ class _SetTable:
             if key not in keys:
                 keys[key] = len(self.distinct)
                 self.distinct.append(s)
+                self._parts.append(_parts(s))
             ids.append(keys[key])
         self.ids = np.asarray(ids, dtype=np.int64)
         # id -> (distinct + 1,) int8: 1 disjoint from that set, 0 not, -1 not computed yet; the
@@ -259,21 +261,37 @@ class _SetTable:
             row = self._rows[sid] = np.full(len(self.distinct) + 1, -1, np.int8)
             row[-1] = 0
         wanted = self.ids[earlier]
-        for t in np.unique(wanted[row[wanted] < 0]).tolist():
-            row[t] = _disjoint(self.distinct[t], self.distinct[sid])
+        todo = wanted[row[wanted] < 0]
+        if todo.size:
+            mine = self._parts[sid]
+            for t in set(todo.tolist()):
+                row[t] = _disjoint(self._parts[t], mine)
         return row[wanted] == 1
 
 
-def _disjoint(a: dict, b: dict) -> bool:
-    """Two fixed product sets share no action: some control's sets are disjoint."""
-    for name, x in a.items():
-        y = b[name]
+def _parts(s: dict) -> list[tuple]:
+    """A fixed set as (control, allowed choices as a bit mask) and (control, interval) pairs, by
+    control name: a disjointness test on Python ints costs a fraction of one on the
+    boolean arrays (3218 tests per 1000 rules on the random bench file)."""
+    out: list[tuple] = []
+    for name, x in sorted(s.items(), key=lambda kv: kv[0]):
+        if isinstance(x, tuple):
+            out.append((name, x))
+        else:
+            out.append((name, sum(1 << k for k in np.flatnonzero(x).tolist())))
+    return out
+
+
+def _disjoint(a: list[tuple], b: list[tuple]) -> bool:
+    """Two fixed product sets (`_parts`: the same controls, by name) share no action:
+    some control's sets are disjoint."""
+    for (_, x), (_, y) in zip(a, b):
         if isinstance(x, tuple):
             (lo1, hi1, (lo1o, hi1o)), (lo2, hi2, (lo2o, hi2o)) = x, y
             lo, lo_open = max((lo1, lo1o), (lo2, lo2o))
             hi, hi_open = min((hi1, not hi1o), (hi2, not hi2o))
             if lo > hi or (lo == hi and (lo_open or not hi_open)):
                 return True
-        elif not (x & y).any():
+        elif not x & y:
             return True
     return False

@@ -28,3 +28,53 @@ def test_fixed_sets_equal_one_plan_per_rule(shape: str) -> None:
     shared = _fixed_sets(ir, lambda: 1.0)
     assert len(shared) == len(each) and all(_same(a, b) for a, b in zip(shared, each))
     assert any(s is not None for s in shared)
+
+
+# ------------------------------------------------------------ which pairs of fixed sets are disjoint
+
+from fractions import Fraction
+
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from numerla_dsl.analysis.first_match_trap import _SetTable
+
+_ENDS = [Fraction(k, 2) for k in range(-2, 5)]
+
+
+@st.composite
+def fixed_sets(draw) -> dict:
+    """A fixed set over a discrete control `a` (5 choices) and an interval control `p`, keyed in
+    either order (the plans' order is the compiler's)."""
+    mask = np.array(draw(st.lists(st.booleans(), min_size=5, max_size=5)))
+    lo, hi = sorted(draw(st.lists(st.sampled_from(_ENDS), min_size=2, max_size=2)))
+    flags = (draw(st.booleans()), draw(st.booleans()))
+    items = [("a", mask), ("p", (lo, hi, flags))]
+    return dict(items if draw(st.booleans()) else items[::-1])
+
+
+def _inside(x: Fraction, iv: tuple) -> bool:
+    lo, hi, (lo_open, hi_open) = iv
+    return (lo < x or (x == lo and not lo_open)) and (x < hi or (x == hi and not hi_open))
+
+
+def _share(a: dict, b: dict) -> bool:
+    """An action in both: a common choice, and a point of both intervals among their ends and the
+    midpoints of any two ends (a non-empty intersection holds its midpoint or its closed end)."""
+    ends = [a["p"][0], a["p"][1], b["p"][0], b["p"][1]]
+    points = ends + [(x + y) / 2 for x in ends for y in ends]
+    return bool((a["a"] & b["a"]).any()) and any(_inside(x, a["p"]) and _inside(x, b["p"]) for x in points)
+
+
+@settings(max_examples=300, deadline=None)
+@given(sets=st.lists(st.one_of(st.none(), fixed_sets()), min_size=2, max_size=8), j=st.integers(0, 7))
+def test_disjoint_from_says_which_fixed_sets_share_no_action(sets: list, j: int) -> None:
+    j %= len(sets)
+    table = _SetTable(sets)
+    earlier = np.arange(len(sets))
+    got = table.disjoint_from(j, earlier) if sets[j] is not None else None
+    if got is None:
+        return
+    want = [s is not None and not _share(s, sets[j]) for s in sets]
+    assert got.tolist() == want
+    assert table.disjoint_from(j, earlier).tolist() == want  # (the row, once filled, is reused)
