@@ -107,6 +107,14 @@ class Pass:
         return earlier_twins(self.ir.rules)
 
     @functools.cached_property
+    def grid(self):
+        """The boxes on the exact grid of their bounds (`box_cover.Grid`), built on first use after
+        `build_boxes`; None when an enumeration is too large for a member mask."""
+        from numerla_dsl.analysis.box_cover import Grid
+
+        return Grid.of(self.boxes, self.ir.mode)
+
+    @functools.cached_property
     def dimension_members(self) -> dict[str, list[str]]:
         """The members of every enumerated dimension a box can have: mode enumerations and symbolic
         controls (requirement checks lift controls to variables)."""

@@ -11,9 +11,12 @@ contains rule i's proves it, and so does an earlier rule whose guard rule i's im
 (`implication`, syntactic and exact: a rule repeated further down); that one rule is a minimal
 catching set (rule i is not vacuous). A rule with the same guard as an earlier one
 (`same_guard`) is caught by that rule, or, if that one is shadowed, by the rules that catch it.
-Last before the solver: a point of rule i's box outside
-every earlier overlapping rule's box (`uncovered`, a box difference on float hulls), where rule i
-is then checked to decide exactly; it finds the slivers random points miss in dense files.
+Then the exact box cover (`box_cover`): if the boxes of the earlier rules whose guards are exactly
+their boxes cover rule i's box, a deletion-minimal set of them catches rule i; a cell outside all
+of them where rule i decides (checked exactly) disproves it. Last before the solver: a point of
+rule i's box outside every earlier overlapping rule's box (`uncovered`, a box difference on float
+hulls), where rule i is then checked to decide exactly; it finds the slivers random points miss in
+dense files.
 The query's prefix grows lazily (`Session.grow`): an earlier rule's literal and formula enter it
 only once a model is a mode where that rule holds, so it holds the rules that catch rule i's
 modes, not all the hundreds a dense file overlaps; unsat on part of the prefix is unsat on all of
@@ -80,6 +83,14 @@ def check(p: "Pass", i: int) -> list[Diagnostic] | None:
     if j is not None:  # rule i's guard implies an earlier rule's (`implication`): that one catches it
         p.session.stats.decided_by_bounds += 1
         return _report(p, i, [j])
+    if p.reduce_prefix:
+        found = _box_cover(p, i, prefix)
+        if found is True:
+            p.session.stats.decided_by_bounds += 1
+            return None
+        if found:
+            p.session.stats.decided_by_bounds += 1
+            return _report(p, i, found)
     if p.probe(i) == "decides":  # it decides at a random point of its box
         p.session.stats.decided_by_bounds += 1
         return None
@@ -127,6 +138,29 @@ def _decides_outside(p: "Pass", i: int, prefix: list[int], tries: int = 8) -> bo
                     and p.holding_at(point, prefix) == []):
                 return True
     return False
+
+
+def _box_cover(p: "Pass", i: int, prefix: list[int]) -> list[int] | bool | None:
+    """The earlier rules whose guards are exactly their boxes, if those boxes cover rule i's
+    (`box_cover`, exact): a minimal set of them catches rule i. True: a point of rule i's box
+    outside all of them where rule i decides (checked exactly, against the whole prefix). None:
+    neither (the solver is asked)."""
+    from numerla_dsl.analysis.box_cover import Covered
+    from numerla_dsl.interpreter import holds
+
+    grid = p.grid
+    exact = [j for j in prefix if p.exact[j]]
+    if grid is None or not exact:
+        return None
+    out = grid.cover(i, exact)
+    if isinstance(out, Covered):
+        return grid.minimal(i, out.used)
+    if out is None:
+        return None
+    point = grid.point(out)
+    decides = (holds(p.ir.rules[i].when, point) and all(holds(a.pred, point) for a in p.ir.assumes)
+               and p.holding_at(point, prefix) == [])
+    return True if decides else None
 
 
 class _Guarded:
