@@ -495,8 +495,9 @@ class Pass:
         )
 
     def compiled(self):
-        """The compiled SSC function, built on the first replay (lazily: a replay decides a few modes,
-        so only the rules that decide them generate the code of their moving bounds)."""
+        """The compiled SSC function for the replays, built lazily (`Ruleset(lazy=True)`): a chunk
+        of rules is compiled when a replay's decision first reaches it, and a rule's moving bounds
+        when it first decides, so replays that stop early in the file do not pay for all of it."""
         if self.ruleset is None:
             from numerla_dsl.compiled import Ruleset
 

@@ -74,6 +74,7 @@ class BatchEvaluator:
     def _batch(self) -> None:
         """Build the batch tables once: the analyses and a single-mode monitor never need them."""
         if not self._batch_built:
+            self._plan_rules(len(self.ir.rules))  # (a lazy `Ruleset` plans the rest first)
             self._build_batch()
             self._batch_built = True
 

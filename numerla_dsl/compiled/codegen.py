@@ -22,6 +22,7 @@ from numerla_dsl.compiled.plans import _AllowPlan, _IntervalPlan, _plan_allow, _
 from numerla_dsl.float_sets import ends_empty, float_interval, linear_end, linear_form, lower_end, sum_end, upper_end
 
 CORE_CHUNK = 256  # lines of `_core` per generated function (`_core_chunks`)
+LAZY_CHUNK = 64  # rules per chunk of `_core` built on first use (`Ruleset(lazy=True)`, `_lazy_chunk`)
 
 
 class SingleModeCodegen:
@@ -122,8 +123,7 @@ class SingleModeCodegen:
         """A stand-in for `_dynK` that generates and compiles it on its first call, then replaces
         itself in the generated code's globals (later calls go straight to the real function)."""
         def first_call(*xs: Any) -> Decision:
-            source = self._plan_code(plan, k, env, args)
-            exec(compile(source, f"<numerla ruleset {self.ir.name} rule {k}>", "exec"), env)  # noqa: S102
+            self._exec(self._plan_code(plan, k, env, args), f"<numerla ruleset {self.ir.name} rule {k}>")
             return env[f"_dyn{k}"](*xs)
 
         return first_call
@@ -287,50 +287,40 @@ class SingleModeCodegen:
         return self._decided(index, masks, {}, {})
 
     def _build_single(self) -> None:
-        """Generate the single-mode Python functions for this rule file (numbers only, via repr)."""
+        """Generate the single-mode Python functions for this rule file (numbers only, via repr).
+
+        Eager: every rule's line of `_core` now, in chunks of `CORE_CHUNK` lines. Lazy: only the
+        entry points; `_core` is a chain of chunks of `LAZY_CHUNK` rules, each planned, generated
+        and compiled when a decision first reaches it (`_lazy_chunk`), so a few replays that stop
+        early in the file cost a few chunks, not the whole file."""
         ir = self.ir
         env: dict[str, Any] = {"_slow": self._slow, "_BOOLS": (bool, np.bool_)}
+        self._env = env
         self._ends_cache: dict[int, Any] = {}  # `_float_ends`: per interval plan, its static ends and side enders
         args = ", ".join(f"x{i}" if isinstance(v, I.RealVar) else f"i{i}" for i, v in enumerate(ir.mode))
-        body: list[str] = []  # the lines of `_core` after its `def` (split in chunks below)
-        dyn: list[str] = []
         # (v2) forbids: their conditions first; where one holds, the decision is the rule's set
         # intersected with theirs (`_forbid_select`, generated once per combination)
         self._forbid_cache: dict[tuple, Any] = {}
         self._forbid_env: dict[str, Any] = {}
         self._args = args
-        fsel = ""
+        self._fsel = ""
         if ir.forbids:
-            conds = ", ".join(self._tree_code(self._comp.nnf(f.when), env) for f in ir.forbids)
-            body.append(f"    fb = ({conds},)")
             env["_NOFB"] = (False,) * len(ir.forbids)
             env["_fsel"] = self._forbid_select
-            fsel = " if fb == _NOFB else _fsel({k}, fb, (" + args + ",))"
-        for k, (tree, plan) in enumerate(zip(self._guards, self._plans)):
-            if not k & 255:
-                deadline.check("compiling the rules")
-            cond = self._tree_code(tree, env)
-            alt = fsel.format(k=k)
-            if plan.is_static:
-                env[f"_D{k}"] = self._static_decision(plan, k)
-                body.append(f"    if {cond}: return _D{k}{alt}")
-            elif self._lazy:
-                env[f"_dyn{k}"] = self._deferred(plan, k, env, args)
-                body.append(f"    if {cond}: return _dyn{k}({args}){alt}")
-            else:
-                dyn.append(self._plan_code(plan, k, env, args))
-                body.append(f"    if {cond}: return _dyn{k}({args}){alt}")
-        alt = fsel.format(k=None)
-        if self._other_plan is None:
-            env["_DO"] = self._fallback("no_rule", reason_text("no_rule", None))
-            body.append("    return _DO")
-        elif self._other_plan.is_static:
-            env["_DO"] = self._static_decision(self._other_plan, None)
-            body.append(f"    return _DO{alt}")
+            self._fsel = " if fb == _NOFB else _fsel({k}, fb, (" + args + ",))"
+        sources: list[str] = []
+        if self._lazy:
+            self._chunks_built = 0
+            env["_core"] = self._chunk_stub(0)
         else:
-            dyn.append(self._plan_code(self._other_plan, None, env, args))
-            body.append(f"    return _dynO({args}){alt}")
-        sources = dyn + self._core_chunks(body, args, bool(ir.forbids))
+            dyn: list[str] = []
+            body: list[str] = [self._forbid_head(env)] if ir.forbids else []  # `_core`'s lines after its `def`
+            for k in range(len(ir.rules)):
+                if not k & 255:
+                    deadline.check("compiling the rules")
+                body.append(self._rule_line(k, env, dyn))
+            body.append(self._otherwise_line(env, dyn))
+            sources = dyn + self._core_chunks(body, args, bool(ir.forbids))
         n = len(ir.mode)
         # Entry points: anything unusual (missing key, non-float, out of range, unknown member)
         # goes to `_slow`, which classifies it exactly (fallback) or raises ValueError.
@@ -358,13 +348,93 @@ class SingleModeCodegen:
                     lines.append("    except (KeyError, TypeError): return _slow(m)")
             lines.append("    return _core(" + ", ".join(f"v{i}" for i in range(n)) + ")")
             sources.append("\n".join(lines) + "\n")
-        self._source = "\n".join(sources)
+        self._source_parts = []
         for src in sources:  # one compile per function: a deadline (lint --timeout) is checked between
             deadline.check("compiling the rules")
-            exec(compile(src, f"<numerla ruleset {ir.name}>", "exec"), env)  # noqa: S102 - numbers only
-        self._core = env["_core"]
+            self._exec(src, f"<numerla ruleset {ir.name}>")
+        self._core = env["_core"]  # (lazy: the stub of the first chunk, which then calls the chunk)
         self._fast_map = env["_fast_map"]
         self._fast_vec = env["_fast_vec"]
+
+    @property
+    def _source(self) -> str:
+        """The generated Python source compiled so far (lazy: the chunks reached so far)."""
+        return "\n".join(self._source_parts)
+
+    def _exec(self, src: str, filename: str) -> None:
+        exec(compile(src, filename, "exec"), self._env)  # noqa: S102 - numbers only
+        self._source_parts.append(src)
+
+    def _forbid_head(self, env: dict[str, Any]) -> str:
+        """(v2) The first line of `_core`: the forbids' conditions at the mode, as the tuple `fb`."""
+        conds = ", ".join(self._tree_code(self._comp.nnf(f.when), env) for f in self.ir.forbids)
+        return f"    fb = ({conds},)"
+
+    def _rule_line(self, k: int, env: dict[str, Any], dyn: list[str]) -> str:
+        """Rule k's line of `_core` (`if guard: return decision`); the code of a moving set goes
+        to `dyn` (eager) or is generated on the rule's first decision (lazy, `_deferred`)."""
+        tree, plan, args = self._guards[k], self._plans[k], self._args
+        cond = self._tree_code(tree, env)
+        alt = self._fsel.format(k=k)
+        if plan.is_static:
+            env[f"_D{k}"] = self._static_decision(plan, k)
+            return f"    if {cond}: return _D{k}{alt}"
+        if self._lazy:
+            env[f"_dyn{k}"] = self._deferred(plan, k, env, args)
+        else:
+            dyn.append(self._plan_code(plan, k, env, args))
+        return f"    if {cond}: return _dyn{k}({args}){alt}"
+
+    def _otherwise_line(self, env: dict[str, Any], dyn: list[str]) -> str:
+        """The last line of `_core`: `otherwise`'s decision, or the no-rule fallback."""
+        alt = self._fsel.format(k=None)
+        if self._other_plan is None:
+            env["_DO"] = self._fallback("no_rule", reason_text("no_rule", None))
+            return "    return _DO"
+        if self._other_plan.is_static:
+            env["_DO"] = self._static_decision(self._other_plan, None)
+            return f"    return _DO{alt}"
+        dyn.append(self._plan_code(self._other_plan, None, env, self._args))
+        return f"    return _dynO({self._args}){alt}"
+
+    def _chunk_stub(self, j: int) -> Any:
+        """(lazy) A stand-in for chunk j of `_core` that builds it on its first call; the chunk then
+        replaces it in the generated code's globals, so later decisions call the chunk directly."""
+        def first_call(*xs: Any) -> Decision:
+            return self._lazy_chunk(j)(*xs)
+
+        return first_call
+
+    def _lazy_chunk(self, j: int) -> Any:
+        """(lazy) Chunk j of `_core`: the lines of rules j*LAZY_CHUNK ... (j+1)*LAZY_CHUNK - 1, the
+        same lines as the eager build's, ending in a call of chunk j+1 (a stub until it is reached),
+        or, in the last chunk, `otherwise`'s line. Chunk j is reached only through chunk j-1, so the
+        chunks are built in rule order, as the eager build plans and generates them."""
+        env = self._env
+        name = "_core" if j == 0 else f"_core{j}"
+        if j < self._chunks_built:  # (a stub called again: it was captured, as `self._core` is)
+            return env[name]
+        assert j == self._chunks_built, "lazy chunks are built in order"
+        deadline.check("compiling the rules")  # lint --timeout bounds the build for the replays
+        n = len(self.ir.rules)
+        lo, hi = j * LAZY_CHUNK, min((j + 1) * LAZY_CHUNK, n)
+        self._plan_rules(hi)
+        forbids = bool(self.ir.forbids)
+        extra = ", fb" if forbids else ""
+        dyn: list[str] = []
+        lines = [f"def {name}({self._args}{extra if j else ''}):"]
+        if j == 0 and forbids:
+            lines.append(self._forbid_head(env))
+        lines += [self._rule_line(k, env, dyn) for k in range(lo, hi)]
+        if hi < n:
+            env[f"_core{j + 1}"] = self._chunk_stub(j + 1)
+            lines.append(f"    return _core{j + 1}({self._args}{extra})")
+        else:
+            lines.append(self._otherwise_line(env, dyn))
+        for src in [*dyn, "\n".join(lines) + "\n"]:
+            self._exec(src, f"<numerla ruleset {self.ir.name} rules {lo}-{hi - 1}>")
+        self._chunks_built = j + 1
+        return env[name]
 
     @staticmethod
     def _core_chunks(body: list[str], args: str, forbids: bool) -> list[str]:

@@ -16,7 +16,7 @@ from numerla_dsl.compiled.codegen import SingleModeCodegen
 from numerla_dsl.decision import Decision
 from numerla_dsl.float_sets import point_float
 from numerla_dsl.compiled.guards import _Compiler
-from numerla_dsl.compiled.plans import Lowered, _plan_allow
+from numerla_dsl.compiled.plans import Lowered, _AllowPlan, _plan_allow
 from numerla_dsl.compiled.torch_mask import TorchMask
 
 
@@ -32,9 +32,12 @@ class Ruleset(SingleModeCodegen, BatchEvaluator, TorchMask):
     mode_names: list[str]
 
     def __init__(self, ir: I.RulesetIR, *, lazy: bool = False):
-        """`lazy`: generate each rule's code for a mode-dependent allowed set on the first decision
-        by that rule (the same code; a one-off cost at that decision). For one-shot users that
-        decide a few modes (the analyses' replays); a monitor keeps the default, all code up front."""
+        """`lazy`: compile the rules on demand, for one-shot users that decide a few modes (the
+        analyses' replays): a chunk of `LAZY_CHUNK` rules (guards, plans, generated code) when a
+        decision first reaches it, and a rule's code for a mode-dependent allowed set on its first
+        decision. The same code and the same decisions as the default's, at a one-off cost at the
+        decision that needs it; a malformed IR's ValueError (and lint's `DeadlineExceeded`) then
+        comes from that decision. A monitor keeps the default: all code up front."""
         self.ir = ir
         self.mode_names = [v.name for v in ir.mode]
         self._lazy = lazy
@@ -125,7 +128,9 @@ class Ruleset(SingleModeCodegen, BatchEvaluator, TorchMask):
 
     def lowered(self) -> "Lowered":
         """The compiled form that the code generators (`numerla_dsl.target`: C, ONNX) translate, so
-        that every target decides from the same rows, guard trees and allowed-set plans as this one."""
+        that every target decides from the same rows, guard trees and allowed-set plans as this one
+        (complete for a lazy `Ruleset` too: every rule is planned first)."""
+        self._plan_rules(len(self.ir.rules))
         return Lowered(
             rows=tuple(self._comp.rows),
             guards=tuple(self._guards),
@@ -150,15 +155,29 @@ class Ruleset(SingleModeCodegen, BatchEvaluator, TorchMask):
         if len(set(self.mode_names)) != len(self.mode_names):
             raise ValueError("duplicate mode variable names")
         self._fallback_masks, self._fallback_intervals = self._fallback_sets()
-        self._guards, self._plans = [], []
-        for k, r in enumerate(ir.rules):
-            if not k & 255:  # lint --timeout bounds the build for the witness replays (`deadline`)
-                deadline.check("compiling the rules")
-            self._guards.append(comp.nnf(r.when))
-            self._plans.append(_plan_allow(comp, r.allow, f"rule {r.name!r}"))
-        self._other_plan = _plan_allow(comp, ir.otherwise.allow, "otherwise") if ir.otherwise else None
+        self._guards: list = []  # per rule, in rule order: its guard in NNF and its allowed-set plan
+        self._plans: list[_AllowPlan] = []
+        self._other_plan: _AllowPlan | None = None
+        self._planned_all = False
+        if not self._lazy:
+            self._plan_rules(len(ir.rules))
         self._build_single()
         self._batch_built = False  # the batch tables are built on the first batch call (`_batch`)
+
+    def _plan_rules(self, upto: int) -> None:
+        """The guards and plans of the rules before `upto` (and `otherwise`'s once all are), in
+        rule order; lazily, on the first decision that reaches them (see `__init__`)."""
+        comp, rules = self._comp, self.ir.rules
+        for k in range(len(self._guards), upto):
+            if not k & 255:  # lint --timeout bounds the build for the witness replays (`deadline`)
+                deadline.check("compiling the rules")
+            r = rules[k]
+            self._guards.append(comp.nnf(r.when))
+            self._plans.append(_plan_allow(comp, r.allow, f"rule {r.name!r}"))
+        if upto >= len(rules) and not self._planned_all:
+            ir = self.ir
+            self._other_plan = _plan_allow(comp, ir.otherwise.allow, "otherwise") if ir.otherwise else None
+            self._planned_all = True
 
     def _fallback_sets(self) -> tuple[dict[str, np.ndarray], dict[str, tuple[float, float]]]:
         masks: dict[str, np.ndarray] = {}
