@@ -1,9 +1,10 @@
 """SSC103: a vacuous rule.
 
 Contract: `space and assumes and when_i` is unsat iff rule i is vacuous (its `when` holds for no
-mode). Prefilters: an empty bound-propagation box of the guard proves vacuity, and the guard holding
-(with the assumptions) at a sample point or a random point of its box disproves it, both without
-the solver; a rule with the same guard as an earlier one (`same_guard`) takes that rule's answer.
+mode). Prefilters: an empty bound-propagation box of the guard proves vacuity; a non-empty box that
+is exactly the guard (one-variable bounds and enumeration tests, no assumptions) disproves it, and
+so does the guard holding (with the assumptions) at a sample point or a random point of its box,
+all without the solver; a rule with the same guard as an earlier one (`same_guard`) takes that rule's answer.
 Returns None when the rule is not vacuous (or the solver could not tell: never a pass, SSC107).
 """
 
@@ -50,6 +51,10 @@ def check(p: "Pass", i: int) -> list[Diagnostic] | None:
             return None
     elif p.boxes[i].is_empty():
         p.session.stats.decided_by_bounds += 1
+    elif p.exact[i] and not p.ir.assumes:  # the guard is exactly its box, and the box has modes
+        p.session.stats.decided_by_bounds += 1
+        p.vacuity[i] = False
+        return None
     elif p.probe(i, "holds") != "neither":  # the rule holds at a point of its box
         p.session.stats.decided_by_bounds += 1
         p.vacuity[i] = False
