@@ -84,6 +84,7 @@ def check_rule(p: "Pass", j: int) -> list[Diagnostic]:
         # below (the sets are fixed and disjoint): it is sat, with a replayed witness, no solver.
         cex = _sampled_witness(p, i, j, sampled.get(i)) if sampled is not None else None
         replayed = cex is not None
+        added: list[int] | None = None  # the prefix rules the lazily grown exact query needed
         if cex is None:
             both = AllowSet.model_construct(constraints=[*ri.allow.constraints, *rj.allow.constraints])
             rest = [p.when_text(j), sc.pred(empty_pred(ir, ri.allow), False),  # (with "rule i decides")
@@ -93,7 +94,7 @@ def check_rule(p: "Pass", j: int) -> list[Diagnostic]:
             if p.reduce_prefix and p.session.time_left() > 0:  # rule i's prefix grown lazily (`Session.grow`)
                 region = p.region(i).plus(lambda m, rest=rest: rest)
                 with p.session.scope(region.base(Fraction(0))):
-                    out, _ = p.session.grow(region, Fraction(0), [], **where)
+                    out, added = p.session.grow(region, Fraction(0), [], **where)
             else:
                 out = p.session.query([*p.decides(i), *rest], want_model=True, **where)
             if out.status != "sat":
@@ -113,9 +114,14 @@ def check_rule(p: "Pass", j: int) -> list[Diagnostic]:
             cex = counterexample(sc.mode_of(out.model), sc.action_of(out.model, controls))
             replayed = _replays(p, i, j, cex)
         for margin in MARGINS if not replayed else ():  # an interior witness, whose floats show it
-            strong = [*p.decides_region(i, margin), p.when_text(j, True, margin), *rest[1:]]
-            again = p.session.query(strong, check="SSC110", what=f"an interior witness for rule `{rj.name}`",
-                                    rule=rj.name, span=rj.span, want_model=True)
+            interior = dict(check="SSC110", what=f"an interior witness for rule `{rj.name}`", rule=rj.name, span=rj.span)
+            if added is not None:  # grown lazily too, from the rules the exact query needed
+                strong = p.region(i).plus(lambda m, rest=rest: [p.when_text(j, True, m), *rest[1:]])
+                with p.session.scope(strong.base(margin)):
+                    again, _ = p.session.grow(strong, margin, added, **interior)
+            else:
+                again = p.session.query([*p.decides_region(i, margin), p.when_text(j, True, margin), *rest[1:]],
+                                        want_model=True, **interior)
             if again.status == "sat":
                 c2 = counterexample(sc.mode_of(again.model), sc.action_of(again.model, controls))
                 if _replays(p, i, j, c2):
