@@ -22,6 +22,7 @@ from numerla_dsl.analysis import bounds
 from numerla_dsl.analysis.empty_predicate import allow_key, empty_controls, empty_pred, narrow_pred, no_float_pred
 from numerla_dsl.interpreter import holds
 from numerla_dsl.analysis.reporting import diagnostic, mode_text, replay_note
+from numerla_dsl.analysis.piece_search import find_in_pieces
 from numerla_dsl.analysis.session import Witness
 from numerla_dsl.analysis.witness import (
     assumptions_hold,
@@ -81,12 +82,19 @@ def _report(p: "Pass", index: int | None, allow: AllowSet, span: Span | None, na
 
 def _point_witness(p: "Pass", index: int | None, pred, box: bounds.Box, shows) -> Witness | None:
     """A witness without the solver: a point where rule `index` decides and `pred` holds
-    (`Pass.find_point`), if its float replay `shows` the problem; else None."""
+    (`Pass.find_point`, then the pieces of the rule's box outside its prefix,
+    `piece_search.find_in_pieces`, except in the reference pass), if its float replay `shows`
+    the problem; else None."""
     point = p.find_point(index, pred, box)
-    if point is None:
-        return None
-    cex = counterexample({v.name: point[v.name] for v in p.ir.mode})
-    return Witness(tidy(cex, shows), True, Fraction(0)) if shows(cex) else None
+    for attempt in range(2):
+        if point is not None:
+            cex = counterexample({v.name: point[v.name] for v in p.ir.mode})
+            if shows(cex):
+                return Witness(tidy(cex, shows), True, Fraction(0))
+        if attempt or index is None or not p.reduce_prefix:
+            return None
+        point = find_in_pieces(p, index, pred, bounds.pred_box(pred, box))
+    return None
 
 
 def _report_no_float(p: "Pass", index: int | None, allow: AllowSet, span: Span | None, name: str | None,

@@ -14,6 +14,7 @@ from fractions import Fraction
 import pytest
 
 from numerla_dsl.analysis import bounds, no_mode, ordered_pass, requirements
+from numerla_dsl.analysis.empty_predicate import empty_pred
 from numerla_dsl.analysis.piece_search import find_in_pieces
 from numerla_dsl.analysis.smt import controls_in
 from numerla_dsl.frontend import check
@@ -43,6 +44,10 @@ def test_a_point_of_a_piece_is_one_where_the_rule_decides(shape: str, n: int) ->
             if point is not None:
                 found += 1
                 assert p.decides_at(i, point), (rule.name, point)
+            emp = empty_pred(ir, rule.allow)  # (SSC104's search)
+            point = find_in_pieces(p, i, emp, bounds.pred_box(emp, p.boxes[i]))
+            if point is not None:
+                assert p.decides_at(i, point) and holds(emp, point), (rule.name, point)
             for req in ir.requires:
                 names = controls_in(req.constraint)
                 broken = requirements.violation(p, req, rule.allow)
