@@ -78,8 +78,8 @@ class Grid:
             lo[:, d] = [2 * rank[a] + (1 if a_open else 0) for a, a_open, _, _ in spans]
             hi[:, d] = [2 * rank[z] - (1 if z_open else 0) for _, _, z, z_open in spans]
             values.append(vals)
-        masks = [[sum(1 << m for m, name in enumerate(v.members) if name in b.enums[v.name]) for v in enums]
-                 for b in boxes]
+        bits = [{name: 1 << m for m, name in enumerate(v.members)} for v in enums]
+        masks = [[sum(bit[name] for name in b.enums[v.name]) for v, bit in zip(enums, bits)] for b in boxes]
         enum = np.array(masks, dtype=np.int64).reshape(n, len(enums))
         for j in np.flatnonzero(empty):  # an empty box meets nothing
             lo[j], hi[j], enum[j] = 1, 0, 0
