@@ -305,6 +305,7 @@ BUDGET_PER_RULE = 2048  # point evaluations per rule, on average, for the whole 
 # The sample also stops when, over a window of rules, it spent more than `_PAYS` rules' budgets per
 # rule it showed to decide: a point costs ~0.1 us, a search for the rule's witness ~300 us.
 _WINDOW = 16
+_COLUMN_SLICE = 1024  # candidate points of one rule from the sorted column, at most (else its overlap row)
 _PAYS = 16
 
 
@@ -386,7 +387,15 @@ def sample(ir: RulesetIR, boxes: Sequence[bounds.Box], space: bounds.Box, per_ru
         uniform_slot = len(keep) - 1 if drawn[keep[-1]][0] is None else None
         by_row = callable(overlap)  # rows computed on demand (a file too large for the matrix)
         row_of = overlap if by_row else overlap.__getitem__
-        uniform_rows = _UniformRows(X, first, counts, uniform_slot, [spans[k] for k in keep])
+        kept_spans = [spans[k] for k in keep]
+        uniform_rows = _UniformRows(X, first, counts, uniform_slot, kept_spans)
+        # Without the matrix, an overlap row costs a pass over every box per rule: every point
+        # sorted by one column too, and where a rule's slice inside its box's bounds there is
+        # short, its candidates are that slice (points of other boxes too: they fail the rule,
+        # certainly or not at all); a long slice (a wide box in that column) takes the row.
+        by_column = _UniformRows(X, first, counts, uniform_slot, kept_spans, rows=np.arange(M)) if by_row else None
+        if by_column is not None and by_column.col is None:
+            by_column = None
         open_ = ok.copy()  # still looking for their first rule
         window = [budget, 0]  # the budget at the window's start, the rules decided in it
         for i, rule in enumerate(ir.rules):
@@ -397,14 +406,16 @@ def sample(ir: RulesetIR, boxes: Sequence[bounds.Box], space: bounds.Box, per_ru
             if budget <= 0 or (deadline is not None and i % 16 == 0 and time.monotonic() > deadline):
                 decider[open_] = -1
                 break
-            ks = slot[row_of(i)]
-            ks = ks[ks >= 0]
-            lens = counts[ks]
-            total = int(lens.sum())
-            # the rows of those boxes, ascending (ranges laid end to end), and the uniform points
-            # that can lie in rule i's box
-            idx = np.repeat(first[ks] - np.concatenate([[0], np.cumsum(lens)[:-1]]), lens) + np.arange(total)
-            idx = np.concatenate([idx, uniform_rows.inside(slot[i])])
+            idx = by_column.inside(slot[i]) if by_column is not None else None
+            if idx is None or idx.size > _COLUMN_SLICE:
+                ks = slot[row_of(i)]
+                ks = ks[ks >= 0]
+                lens = counts[ks]
+                total = int(lens.sum())
+                # the rows of those boxes, ascending (ranges laid end to end), and the uniform
+                # points that can lie in rule i's box
+                idx = np.repeat(first[ks] - np.concatenate([[0], np.cumsum(lens)[:-1]]), lens) + np.arange(total)
+                idx = np.concatenate([idx, uniform_rows.inside(slot[i])])
             total = idx.size
             if total == 0:
                 continue
@@ -451,20 +462,26 @@ def sample(ir: RulesetIR, boxes: Sequence[bounds.Box], space: bounds.Box, per_ru
 
 
 class _UniformRows:
-    """The sample's uniform points (over the whole space) that may lie in a given box: sorted by
-    the real column in which the rules' boxes are narrowest, so the candidates for one box are a
-    slice (two binary searches) instead of all of them. Exact: every float point of a box lies
-    within its inner float bounds, so a point outside them certainly fails that rule."""
+    """Sample rows that may lie in a given box: sorted by the real column in which the rules'
+    boxes are narrowest, so the candidates for one box are a slice (two binary searches) instead
+    of all of them. Exact: every float point of a box lies within its inner float bounds, so a
+    point outside them certainly fails that rule. By default the rows are the uniform points
+    (over the whole space); `rows` gives others (every point, for a file without the overlap
+    matrix)."""
 
     def __init__(self, X: np.ndarray, first: np.ndarray, counts: np.ndarray, slot: int | None,
-                 spans: list[tuple[np.ndarray, np.ndarray]]):
-        self.rows = np.zeros(0, np.int64) if slot is None else first[slot] + np.arange(counts[slot])
+                 spans: list[tuple[np.ndarray, np.ndarray]], rows: np.ndarray | None = None):
+        if rows is not None:
+            self.rows = rows
+        else:
+            self.rows = np.zeros(0, np.int64) if slot is None else first[slot] + np.arange(counts[slot])
         self.col: int | None = None
-        if slot is None or X.shape[1] == 0 or len(spans) < 2:
+        if (rows is None and slot is None) or X.shape[1] == 0 or len(spans) < 2:
             return
         lo = np.array([sp[0] for sp in spans])
         hi = np.array([sp[1] for sp in spans])
-        width = np.maximum(hi[slot] - lo[slot], 1e-300)
+        ref = slot if slot is not None else len(spans) - 1  # the widest box: the space, if drawn
+        width = np.maximum(hi[ref] - lo[ref], 1e-300)
         self.col = int(np.argmin(np.mean(np.minimum((hi - lo) / width, 1.0), axis=0)))
         values = X[self.rows, self.col]
         order = np.argsort(values, kind="stable")
@@ -472,7 +489,7 @@ class _UniformRows:
         self.lo, self.hi = lo[:, self.col], hi[:, self.col]
 
     def inside(self, k: int) -> np.ndarray:
-        """The uniform rows that may lie in the box of slot k (-1: no box, none)."""
+        """The rows that may lie in the box of slot k (-1: no box, none)."""
         if self.col is None:
             return self.rows if k >= 0 else self.rows[:0]
         if k < 0:

@@ -194,3 +194,45 @@ def test_the_scalar_crossing_points_are_the_array_ones(gen):
         if fast is not None:
             scale = np.maximum(np.abs(lo), np.abs(hi)) + 1
             assert fast.shape == arrays.shape and np.all(np.abs(fast - arrays) <= 1e-9 * scale), (fast, arrays)
+
+
+def _bands(n: int) -> I.RulesetIR:
+    """`k <= v < k + 1 and room >= f(k) * v - g(k) and light != red`: narrow boxes in `v`."""
+    from numerla_dsl.frontend import check
+
+    rules = "\n".join(f"rule b{k}:\n  when {k} <= v < {k + 1} and room >= {0.25 + 0.125 * k} * v - {0.0625 * k * (k + 1)}"
+                      f" and light != red\n  allow a <= 1\n" for k in range(n))
+    text = (f"ruleset b\nmode {{\n  v : real [0, {n}]\n  room : real [0, {n * n}]\n  light : {{red, yellow, green}}\n}}\n"
+            "action a : {0, 1}\n" + rules + "otherwise allow *\nfallback a = 0\n")
+    ir, diags = check(text, "bands.ssc")
+    assert ir is not None, diags
+    return ir
+
+
+def test_the_sorted_column_gives_every_band_the_deciders_of_the_overlap_matrix():
+    # beyond the overlap matrix (`overlap` a row function) a rule's candidates are the points
+    # inside its box's bounds in one sorted column: the same deciders, and each band decides
+    ir = _bands(80)
+    p, assumed = built_pass(ir)
+    filtered = sampling.sample(ir, p.boxes, assumed, table=p.box_table, overlap=p.overlap_matrix())
+    by_row = sampling.sample(ir, p.boxes, assumed, table=p.box_table, overlap=p.overlap_row)
+    assert (filtered.decider == by_row.decider).all()
+    assert all(by_row.decides_somewhere(k) for k in range(len(ir.rules)))
+
+
+@SETTINGS
+@given(gen=rulesets(max_rules=6), seed=st.integers(0, 2**16))
+def test_the_sorted_column_slice_holds_every_point_of_a_box(gen, seed):
+    # `_UniformRows.inside(k)`: a superset of the rows whose point lies in slot k's float bounds
+    ir = gen.ir
+    p, _ = built_pass(ir)
+    spans = [sampling._inside(b) for b in p.boxes if not b.is_empty()]
+    spans = [sp for sp in spans if not np.any(sp[0] > sp[1])]
+    if len(spans) < 2:
+        return
+    reals, _, X, _ = points(gen, seed)
+    rows = np.arange(X.shape[0])
+    index = sampling._UniformRows(X, np.zeros(0, np.int64), np.zeros(0, np.int64), None, spans, rows=rows)
+    for k, (lo, hi) in enumerate(spans):
+        inside = np.flatnonzero(np.all((X >= lo) & (X <= hi), axis=1))
+        assert set(inside.tolist()) <= set(index.inside(k).tolist())
