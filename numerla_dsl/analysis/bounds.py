@@ -9,6 +9,7 @@ so a verdict here is as exact as the solver's; an undecided case goes to the sol
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Optional
@@ -101,18 +102,38 @@ def linear_range(lin: Expr, box: Box) -> tuple[Fraction, Fraction]:
     """The closed hull of the values `lin` takes on the box (interval arithmetic for a `Poly`)."""
     if not isinstance(lin, Linear):
         return value_range(lin, box.reals)
-    lo = hi = lin.const
-    for n, c in lin.coeffs.items():
+    if not lin.coeffs:
+        return lin.const, lin.const
+    scale, lo, hi, _ = _scaled_terms(lin.coeffs, lin.const, box)
+    return Fraction(lo, scale), Fraction(hi, scale)
+
+
+def _scaled_terms(coeffs: dict[str, Fraction], const: Fraction,
+                  box: Box) -> tuple[int, int, int, list[tuple[str, int, int, int, int]]]:
+    """`sum c_j x_j + const` over the box in integers over one common denominator `scale`: (scale,
+    the sum's lowest and highest value, and per term (name, c's numerator and denominator, the
+    term's lowest and highest value)), all but scale and the denominators scaled by it. Exact;
+    a Fraction operation normalises by a gcd each time, and the boxes of a file's multi-variable
+    guards were mostly that."""
+    spans = []
+    dens = [const.denominator]
+    for n, c in coeffs.items():
         a, _, b, _ = box.reals[n]
-        if c >= 0:
-            lo += c * a
-            hi += c * b
-        else:
-            lo += c * b
-            hi += c * a
-    return lo, hi
-
-
+        q = c.denominator
+        spans.append((n, c.numerator, q, a, b))
+        dens.append(q * a.denominator)
+        dens.append(q * b.denominator)
+    scale = math.lcm(*dens)
+    lo = hi = const.numerator * (scale // const.denominator)
+    terms = []
+    for n, p, q, a, b in spans:
+        ta = p * a.numerator * (scale // (q * a.denominator))
+        tb = p * b.numerator * (scale // (q * b.denominator))
+        t_lo, t_hi = (ta, tb) if p > 0 else (tb, ta)
+        terms.append((n, p, q, t_lo, t_hi))
+        lo += t_lo
+        hi += t_hi
+    return scale, lo, hi, terms
 
 
 def _restrict_span(span: Span1, op: str, value: Fraction) -> Span1:
@@ -220,28 +241,39 @@ def _cmp_box(lin: Expr, op: str, box: Box) -> Box:
 def _propagate(coeffs: dict[str, Fraction], const: Fraction, op: str, box: Box) -> Box:
     """One round of propagation through `sum c_j x_j + const OP 0` (two or more variables):
     c_j x_j OP -(rest), the rest ranging over the box. The rest's range is the whole sum's range
-    minus x_j's own term (exact in rationals), so a comparison of n variables costs O(n), not
-    the O(n^2) of one range per variable."""
-    terms = []
-    lo = hi = const
-    for n, c in coeffs.items():
-        a, _, b, _ = box.reals[n]
-        t_lo, t_hi = (c * a, c * b) if c > 0 else (c * b, c * a)
-        terms.append((n, c, t_lo, t_hi))
-        lo += t_lo
-        hi += t_hi
+    minus x_j's own term, so a comparison of n variables costs O(n), not the O(n^2) of one range
+    per variable; the arithmetic is on integers over a common denominator (`_scaled_terms`), and
+    a bound becomes a Fraction only where it narrows the interval."""
+    scale, lo, hi, terms = _scaled_terms(coeffs, const, box)
     reals = dict(box.reals)
-    for n, c, t_lo, t_hi in terms:
+    for n, p, q, t_lo, t_hi in terms:
         rlo, rhi = lo - t_lo, hi - t_hi
-        # c x + rest OP 0 has a solution only if c x OP' some value of -rest
+        # c x + rest OP 0 has a solution only if c x OP' some value of -rest; -rest / c is
+        # -rest * q / (scale * p), as num / den with den > 0
+        den = scale * abs(p)
+        sign = -1 if p > 0 else 1
         if op in ("<", "<="):
-            reals[n] = _restrict_span(reals[n], "<=" if c > 0 else ">=", -rlo / c)
+            num = sign * rlo * q  # x <= num / den (p > 0) or x >= num / den (p < 0)
+            reals[n] = _narrowed(reals[n], p > 0, num, den)
         elif op in (">", ">="):
-            reals[n] = _restrict_span(reals[n], ">=" if c > 0 else "<=", -rhi / c)
+            num = sign * rhi * q
+            reals[n] = _narrowed(reals[n], p < 0, num, den)
         else:  # ==
-            a, b = sorted((-rlo / c, -rhi / c))
+            a, b = sorted((Fraction(sign * rlo * q, den), Fraction(sign * rhi * q, den)))
             reals[n] = _restrict_span(_restrict_span(reals[n], ">=", a), "<=", b)
     return Box(reals, box.enums, box.void)
+
+
+def _narrowed(span: Span1, upper: bool, num: int, den: int) -> Span1:
+    """`span` intersected with `x <= num / den` (`upper`) or `x >= num / den` (den > 0): the
+    closed bound replaces an end only where it is strictly tighter (`_restrict_span`)."""
+    lo, ls, hi, hs = span
+    if upper:
+        if num * hi.denominator < hi.numerator * den:
+            return (lo, ls, Fraction(num, den), False)
+    elif num * lo.denominator > lo.numerator * den:
+        return (Fraction(num, den), False, hi, hs)
+    return span
 
 
 def _empty_like(box: Box) -> Box:

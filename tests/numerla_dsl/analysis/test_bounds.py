@@ -139,13 +139,25 @@ def test_a_conjunction_of_atoms_equals_the_atom_by_atom_sweep(x, y, e, args, pos
         assert (fast.reals, fast.enums) == (swept.reals, swept.enums)
 
 
+def _linear_range_reference(lin: Linear, box: bounds.Box) -> tuple[Q, Q]:
+    """Interval arithmetic term by term in Fractions (what `linear_range` computes in integers)."""
+    lo = hi = lin.const
+    for n, c in lin.coeffs.items():
+        a, _, b, _ = box.reals[n]
+        if c >= 0:
+            lo, hi = lo + c * a, hi + c * b
+        else:
+            lo, hi = lo + c * b, hi + c * a
+    return lo, hi
+
+
 def _propagate_reference(coeffs: dict, const: Q, op: str, box: bounds.Box) -> bounds.Box:
     """The straightforward propagation `_propagate` replaces: the rest's range recomputed from
     scratch (a `Linear` and a `linear_range`) for every variable, O(n^2)."""
     out = box
     for n, c in coeffs.items():
         rest = Linear(coeffs={m: d for m, d in coeffs.items() if m != n}, const=const)
-        rlo, rhi = bounds.linear_range(rest, box)
+        rlo, rhi = _linear_range_reference(rest, box)
         if op in ("<", "<="):
             out = bounds._restrict(out, n, "<=" if c > 0 else ">=", -rlo / c)
         elif op in (">", ">="):
@@ -167,5 +179,36 @@ def test_multi_variable_propagation_equals_the_quadratic_reference(ss, cs, k, op
     box = bounds.Box(dict(zip(names, ss)), {})
     coeffs = dict(zip(names, cs))
     fast = bounds.pred_box(Cmp(expr=Linear(coeffs=coeffs, const=k), op=op), box)
+    slow = _propagate_reference(coeffs, k, op, box)
+    assert (fast.reals, fast.void) == (slow.reals, slow.void)
+
+
+# rationals of any denominator (a guard's decimal constants are k / 10^m; thirds, sevenths...)
+rationals = st.fractions(min_value=-1000, max_value=1000, max_denominator=10**6)
+wide_spans = st.tuples(rationals, st.booleans(), rationals, st.booleans()).map(
+    lambda t: (min(t[0], t[2]), t[1], max(t[0], t[2]), t[3])
+)
+
+
+@settings(max_examples=400, deadline=None)
+@given(ss=st.lists(wide_spans, min_size=4, max_size=4), cs=st.lists(rationals, min_size=1, max_size=4),
+       k=rationals)
+def test_the_integer_linear_range_is_the_fraction_one(ss, cs, k):
+    # `linear_range` works on integers over a common denominator: exactly the Fraction values
+    names = ["a", "b", "c", "d"]
+    box = bounds.Box(dict(zip(names, ss)), {})
+    lin = Linear(coeffs=dict(zip(names, cs)), const=k)
+    assert bounds.linear_range(lin, box) == _linear_range_reference(lin, box)
+
+
+@settings(max_examples=400, deadline=None)
+@given(ss=st.lists(wide_spans, min_size=4, max_size=4),
+       cs=st.lists(rationals.filter(lambda q: q != 0), min_size=2, max_size=4),
+       k=rationals, op=st.sampled_from(["<", "<=", ">", ">=", "=="]))
+def test_propagation_over_any_denominators_equals_the_fraction_reference(ss, cs, k, op):
+    names = ["a", "b", "c", "d"]
+    box = bounds.Box(dict(zip(names, ss)), {})
+    coeffs = dict(zip(names, cs))
+    fast = bounds._propagate(coeffs, k, op, box)
     slow = _propagate_reference(coeffs, k, op, box)
     assert (fast.reals, fast.void) == (slow.reals, slow.void)
