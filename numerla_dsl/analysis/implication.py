@@ -80,7 +80,11 @@ def _direction(u: "_Upper") -> tuple[tuple, Fraction, bool]:
     if not coeffs:
         return ((), -k, strict)  # a constant comparison: 0 OP -k
     names = sorted(coeffs)
-    scale = abs(coeffs[names[0]])
+    scale = coeffs[names[0]]
+    if scale.denominator == 1 and (scale.numerator == 1 or scale.numerator == -1):
+        # the common unit first coefficient: the same values without a Fraction division each
+        return (tuple((n, coeffs[n]) for n in names), -k, strict)
+    scale = abs(scale)
     return (tuple((n, coeffs[n] / scale) for n in names), -k / scale, strict)
 
 
@@ -120,20 +124,22 @@ _Upper = tuple[dict[str, Fraction], Fraction, bool]
 
 
 def _uppers(c: Cmp) -> list[_Upper] | None:
-    coeffs = {n: q for n, q in c.expr.coeffs.items() if q != 0}
+    coeffs = {n: q for n, q in c.expr.coeffs.items() if q.numerator != 0}
     k = c.expr.const
-    neg = {n: -q for n, q in coeffs.items()}
     if c.op == "<":
         return [(coeffs, k, True)]
     if c.op == "<=":
         return [(coeffs, k, False)]
+    if c.op == "!=":
+        return None  # `!=`: only the same node implies it
+    neg = {n: -q for n, q in coeffs.items()}
     if c.op == ">":
         return [(neg, -k, True)]
     if c.op == ">=":
         return [(neg, -k, False)]
     if c.op == "==":
         return [(coeffs, k, False), (neg, -k, False)]
-    return None  # `!=`: only the same node implies it
+    return None
 
 
 def _upper_implies(a: _Upper, b: _Upper) -> bool:
