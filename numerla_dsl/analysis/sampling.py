@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 import time
+from operator import mul
 from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Callable, Sequence
@@ -121,11 +122,14 @@ class _Evaluator:
         if self._absX is None:
             self._absX = np.abs(self.X)
         cols = [self.col[name] for name, _ in terms]
-        # one product per point (the error bound holds for any order of the sum's terms)
-        r = self.X[:, cols] @ w + const
-        s = self._absX[:, cols] @ abs_w + abs(const)
+        # one product per point (the error bound holds for any order of the sum's terms); a
+        # comparison over every column in order needs no gathered copy
+        whole = len(cols) == self.X.shape[1] and cols == list(range(len(cols)))
+        X, absX = (self.X, self._absX) if whole else (self.X[:, cols], self._absX[:, cols])
+        r = X @ w + const
+        s = absX @ abs_w + abs(const)
         cert = np.abs(r) > _REL * s + 1e-300
-        val = _apply(np.sign(r), op) if op != "!=" else cert
+        val = COMPARE[op](r, 0) if op != "!=" else cert  # (the sign of r against 0, as `_apply`)
         if not positive:
             val = ~val
         return val, cert
@@ -232,6 +236,12 @@ def _inside(box: bounds.Box) -> tuple[np.ndarray, np.ndarray]:
         got = box.derived["inside"] = (np.array([_float_up(lo) for lo, _, _, _ in box.reals.values()]),
                                        np.array([_float_down(hi) for _, _, hi, _ in box.reals.values()]))
     return got
+
+
+def _clip(X: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """`np.clip(X, lo, hi)` for lo <= hi and no NaN, in two ufunc calls (np.clip's dispatch costs
+    several times more on the small arrays of a search)."""
+    return np.minimum(np.maximum(X, lo), hi)
 
 
 def _against(x: np.ndarray, op: str, f: float) -> np.ndarray:
@@ -342,7 +352,7 @@ def sample(ir: RulesetIR, boxes: Sequence[bounds.Box], space: bounds.Box, per_ru
     if not space.is_empty():
         drawn.append((None, space))
     spans = [inner(j, b) for j, b in drawn]
-    keep = [k for k, (lo, hi) in enumerate(spans) if not np.any(lo > hi)]  # no float inside: skip
+    keep = [k for k, (lo, hi) in enumerate(spans) if not (lo > hi).any()]  # no float inside: skip
     if not keep:
         empty = np.zeros((0, len(reals)))
         return Sample(reals, enums, empty, np.zeros((0, len(enums)), np.int64), np.zeros(0, np.int64))
@@ -352,7 +362,7 @@ def sample(ir: RulesetIR, boxes: Sequence[bounds.Box], space: bounds.Box, per_ru
     first = np.concatenate([[0], np.cumsum(counts)[:-1]])
     X = L + (H - L) * rng.random(L.shape)
     X[first] = (L[first] + H[first]) / 2
-    X = np.clip(X, L, H)
+    X = _clip(X, L, H)
     E = np.zeros((X.shape[0], len(enums)), dtype=np.int64)
     for k, n in enumerate(enums):
         names = members[n]
@@ -535,11 +545,11 @@ def search(
     enums = list(box.enums)
     choices = choices or {}
     lo, hi = _inside(box)
-    if np.any(lo > hi):
+    if (lo > hi).any():
         return None
     X = lo + (hi - lo) * rng.random((count, len(reals)))
     X[0] = (lo + hi) / 2
-    X = np.clip(X, lo, hi)
+    X = _clip(X, lo, hi)
     for k, n in enumerate(reals):
         if n in choices:
             a, _, b, _ = box.reals[n]
@@ -569,7 +579,7 @@ def search(
         lines = _crossing_points(reals, lo, hi, X[0], [n in choices for n in reals], true, false, atoms)
         if lines is None:
             return None
-        E2 = E[np.arange(lines.shape[0]) % count]
+        E2 = E[:lines.shape[0]] if lines.shape[0] <= count else E[np.arange(lines.shape[0]) % count]
         return _first_hit(reals, enums, lines, E2, members, atoms, true, false,
                           partial if partial is not None and not partial else None, excluded, not answer_only)
 
@@ -591,7 +601,7 @@ def _first_hit(reals: list[str], enums: list[str], X: np.ndarray, E: np.ndarray,
     one certainly fails and `excluded` is False, exactly (see `search`); its reals as Fractions,
     or (`exact` False, for a caller that only asks whether there is one) as the same floats."""
     ev = _Evaluator(reals, enums, X, E, members, atoms)
-    ok = np.ones(X.shape[0], bool)
+    ok = None  # (never updated in place: an evaluated array may be shared)
 
     def point(m: int) -> dict[str, Fraction | str]:
         row = X[m].tolist()
@@ -602,21 +612,24 @@ def _first_hit(reals: list[str], enums: list[str], X: np.ndarray, E: np.ndarray,
 
     for q in true:
         v, c = ev.eval(q)
-        ok &= v if c is None else v & c
+        hit = v if c is None else v & c
+        ok = hit if ok is None else ok & hit
         if not ok.any():
             return None
+    if ok is None:
+        ok = np.ones(X.shape[0], bool)
     if partial is not None:
-        partial.append(point(int(np.flatnonzero(ok)[0])))
+        partial.append(point(int(ok.argmax())))  # the first point where they hold
     if excluded is not None:
-        ok &= ~excluded(reals, enums, X, E)
+        ok = ok & ~excluded(reals, enums, X, E)
         if not ok.any():
             return None
     for q in false:
         v, c = ev.eval(q)
-        ok &= ~v if c is None else ~v & c
+        ok = ok & ~v if c is None else ok & ~v & c
         if not ok.any():
             return None
-    return point(int(np.flatnonzero(ok)[0]))
+    return point(int(ok.argmax()))
 
 
 _MAX_LINES = 3  # lines across the box per search
@@ -632,11 +645,11 @@ def _linear_rows(p: Pred, col: dict[str, int], atoms: dict, out: list) -> None:
             hit = atoms[id(p)] = (p, _plan(p))
         plan = hit[1]
         if plan[0] == "one" and plan[3] is not None and plan[1] in col:
-            w = np.zeros(len(col))
+            w = [0.0] * len(col)
             w[col[plan[1]]] = 1.0
             out.append((w, -plan[3]))
         elif plan[0] == "multi" and all(n in col for n, _ in plan[2]):
-            w = np.zeros(len(col))
+            w = [0.0] * len(col)
             for n, f in plan[2]:
                 w[col[n]] += f
             out.append((w, plan[1]))
@@ -654,16 +667,18 @@ def _rows_of(p: Pred, reals: tuple[str, ...], atoms: dict) -> tuple:
     key = ("rows", id(p), reals)
     hit = atoms.get(key)
     if hit is None or hit[0] is not p:
-        rows: list = []
+        rows: list = []  # built as lists: a guard has a few rows, and array calls cost more
         _linear_rows(p, {n: k for k, n in enumerate(reals)}, atoms, rows)
-        W = np.array([w for w, _ in rows]).reshape(len(rows), len(reals))
-        b = np.array([k for _, k in rows])
+        w_rows = [w for w, _ in rows]
+        b_row = [float(k) for _, k in rows]
         signs: list[tuple] = []
-        for w in W[np.count_nonzero(W, axis=1) > 1]:
-            sign = tuple(np.sign(w).tolist())
-            if len(signs) < _MAX_LINES and sign not in signs:
-                signs.append(sign)
-        hit = atoms[key] = (p, (W, b, W.tolist(), b.tolist(), signs))
+        for w in w_rows:
+            if sum(1 for x in w if x != 0) > 1:
+                sign = tuple(float((x > 0) - (x < 0)) for x in w)
+                if len(signs) < _MAX_LINES and sign not in signs:
+                    signs.append(sign)
+        W = np.array(w_rows, dtype=float).reshape(len(rows), len(reals))
+        hit = atoms[key] = (p, (W, np.array(b_row, dtype=float), w_rows, b_row, signs))
     return hit[1]
 
 
@@ -717,7 +732,7 @@ def _crossing_points(reals: list[str], lo: np.ndarray, hi: np.ndarray, center: n
         keep = np.linspace(0, line.size - 1, _MAX_CROSSING_POINTS).astype(np.int64)
         line, cell = line[keep], cell[keep]
     m = mids[line, cell]
-    return np.clip(start[line] + m[:, None] * (end - start)[line], lo, hi)
+    return _clip(start[line] + m[:, None] * (end - start)[line], lo, hi)
 
 
 _SCALAR_WORK = 256  # segments x comparisons x columns below which plain floats beat array calls
@@ -738,9 +753,10 @@ def _crossing_points_scalar(lo: np.ndarray, hi: np.ndarray, center: np.ndarray,
         step = [2 * x * h for x, h in zip(d, half)]
         cuts = [0.0, 1.0]
         for w, k in rows:
-            slope = sum(a * e for a, e in zip(w, step))
-            if abs(slope) > _FLAT * sum(abs(a * e) for a, e in zip(w, step)):
-                t = -(k + sum(a * x for a, x in zip(w, start))) / slope
+            terms = list(map(mul, w, step))  # (map: the same sums, in the same order, as a loop)
+            slope = sum(terms)
+            if abs(slope) > _FLAT * sum(map(abs, terms)):
+                t = -(k + sum(map(mul, w, start))) / slope
                 if _END < t < 1 - _END:
                     cuts.append(t)
         cuts.sort()
@@ -749,4 +765,4 @@ def _crossing_points_scalar(lo: np.ndarray, hi: np.ndarray, center: np.ndarray,
             out.append([x + m * e for x, e in zip(start, step)])
     if len(out) > _MAX_CROSSING_POINTS:
         out = [out[int(j)] for j in np.linspace(0, len(out) - 1, _MAX_CROSSING_POINTS)]
-    return np.clip(np.array(out).reshape(len(out), len(lo_l)), lo, hi)
+    return _clip(np.array(out).reshape(len(out), len(lo_l)), lo, hi)
