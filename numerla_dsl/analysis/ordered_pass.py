@@ -301,6 +301,13 @@ class Pass:
             self._cols = (np.ascontiguousarray(self._lo.T), np.ascontiguousarray(self._hi.T),
                           np.ascontiguousarray(self._enum.T))
         lo_t, hi_t, enum_t = self._cols
+        if lo.shape[0] == 1:  # one row (files beyond the matrix): every dimension in one comparison
+            meet = lo_t[:, :upto] <= hi[0][:, None]
+            meet &= hi_t[:, :upto] >= lo[0][:, None]
+            ok = np.logical_and.reduce(meet, axis=0) if meet.shape[0] else np.ones(upto, bool)
+            if self._enum.shape[1]:
+                ok &= np.logical_and.reduce((enum_t[:, :upto] & self._enum[rows][0][:, None]) != 0, axis=0)
+            return ok[None, :]
         ok = np.ones((lo.shape[0], upto), bool)
         for k in range(lo.shape[1]):
             ok &= lo_t[None, k, :upto] <= hi[:, k, None]

@@ -70,3 +70,18 @@ def test_a_nested_slab_costs_one_search(monkeypatch):
     assert out == []
     assert len(searches) <= len(ir.rules), len(searches)
     assert all(answer == "decides" for _, _, answer in probes)
+
+
+@SETTINGS
+@given(gen=rulesets(max_rules=6))
+def test_one_overlap_row_is_the_matrix_row(gen):
+    # beyond `_OVERLAP_MATRIX_MAX` rules the rows are computed one at a time (every dimension in
+    # one comparison): the same booleans as the matrix's
+    from tests.numerla_dsl.analysis.test_sampling import built_pass
+
+    p, _ = built_pass(gen.ir)
+    n = len(p.boxes)
+    matrix = p._overlap_rows(slice(0, n), n)
+    for i in range(n):
+        for upto in (i, n):
+            assert (p._overlap_rows(slice(i, i + 1), upto)[0] == matrix[i, :upto]).all()
