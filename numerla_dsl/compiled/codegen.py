@@ -16,7 +16,7 @@ from numerla_dsl import deadline
 from numerla_dsl import ir as I
 from numerla_dsl import nonlinear as NL
 from numerla_dsl.compiled.mode_input import _MISSING, _NUMBER_TYPES, raw_values, read_value
-from numerla_dsl.decision import Decision, reason_text
+from numerla_dsl.decision import Decision, ReadOnlyDict, reason_text
 from numerla_dsl.compiled.guards import _TINY, _U, _and, _Row, _Tree, float_threshold
 from numerla_dsl.compiled.plans import _AllowPlan, _IntervalPlan, _plan_allow, _Side
 from numerla_dsl.float_sets import ends_empty, float_interval, linear_end, linear_form, lower_end, sum_end, upper_end
@@ -33,13 +33,7 @@ class SingleModeCodegen:
         """A Python boolean expression for row `rid` over locals x0, x1, ... (exact, see module doc)."""
         row = self._comp.rows[rid]
         if len(row.coeffs) == 1:
-            p, c = row.coeffs[0]  # c is +1 or -1 (canonical rows)
-            up = c.numerator > 0
-            t = -row.const if up else row.const
-            op = (">" if row.strict else ">=") if up else ("<" if row.strict else "<=")
-            th = float_threshold(t, op)
-            assert not isinstance(th, bool)  # constant rows were folded at compile time
-            return f"(x{p} {th[0]} {th[1]!r})"
+            return f"({self._one_row_code(rid)})"
         terms = []
         for p, c in row.coeffs:
             cf = float(c)
@@ -50,6 +44,46 @@ class SingleModeCodegen:
         env[f"_row{rid}"] = row
         args = "(" + ", ".join(f"x{i}" if isinstance(v, I.RealVar) else "0" for i, v in enumerate(self.ir.mode)) + ",)"
         return f"((_r := {expr}) > {eps!r} or (_r >= {-eps!r} and _row{rid}.exact({args})))"
+
+    def _one_row_code(self, rid: int) -> str:
+        """`x3 >= 1.25`: a row over one variable as one exact float comparison (`float_threshold`)."""
+        text = self._row_text.get(rid)
+        if text is None:
+            comp = self._comp
+            row = comp.rows[rid]
+            p, c = row.coeffs[0]  # c is +1 or -1 (canonical rows)
+            th = comp.thresholds.get(rid)
+            if th is None:
+                up = c.numerator > 0
+                op = (">" if row.strict else ">=") if up else ("<" if row.strict else "<=")
+                th = float_threshold(-row.const if up else row.const, op)  # type: ignore[assignment]
+                assert not isinstance(th, bool)  # constant rows were folded at compile time
+            text = self._row_text[rid] = f"x{p} {th[0]} {th[1]!r}"
+        return text
+
+    def _cond_code(self, tree: _Tree, env: dict[str, Any], in_and: bool = False) -> str:
+        """`_tree_code` without the parentheses Python's precedence makes redundant (`and` binds
+        tighter than `or`, comparisons tighter than both): the same expression, evaluated in the same
+        order, for a whole `if` condition. Python's parser spends about 40 % of its time on the
+        parentheses of a guard line, and compiling is a third of building the function."""
+        kind = tree[0]
+        if kind == "row":
+            if len(self._comp.rows[tree[1]].coeffs) == 1:
+                return self._one_row_code(tree[1])
+            return self._row_code(tree[1], env)  # (parenthesised: an `or` over the near-tie)
+        if kind == "enum":
+            _, p, idx = tree
+            if len(idx) == 1:
+                return f"i{p} == {next(iter(idx))}"
+            name = f"_set{len(env)}"
+            env[name] = idx
+            return f"i{p} in {name}"
+        if kind == "and":
+            return " and ".join(self._cond_code(k, env, True) for k in tree[1])
+        if kind == "or":
+            text = " or ".join(self._cond_code(k, env) for k in tree[1])
+            return f"({text})" if in_and else text
+        return self._tree_code(tree, env)  # const, poly: as `_tree_code` writes them
 
     def _args_tuple(self) -> str:
         return "(" + ", ".join(f"x{i}" if isinstance(v, I.RealVar) else "0" for i, v in enumerate(self.ir.mode)) + ",)"
@@ -90,24 +124,39 @@ class SingleModeCodegen:
 
     def _static_decision(self, plan: _AllowPlan, index: int | None) -> Decision:
         """The decision of an allowed set that does not move with the mode (or its empty-set fallback)."""
+        parts = self._static_parts(plan)
+        if isinstance(parts, str):
+            return self._fallback("empty_set", reason_text("empty_set", None, rule=plan.label, control=parts))
+        return self._decided(index, *parts)
+
+    def _static_parts(self, plan: _AllowPlan) -> Any:
+        """A static plan's read-only masks, intervals and open ends (shared by the decisions of the
+        rules with this allowed set: `plans.allow_key`), or the name of its first empty control."""
+        got = self._static_cache.get(id(plan.discrete))
+        if got is not None and got[0] is plan.discrete:  # (the dict kept in the entry: its id stays its own)
+            return got[1]
+        parts: Any = None
         for ctl in self.ir.controls:  # declaration order: the first empty control is the reason
             name = ctl.name
             if (name in plan.discrete and not plan.discrete[name].static.any()) or (
                 name in plan.intervals and (plan.intervals[name].static_empty or _static_floats(plan.intervals[name]) is None)
             ):  # (an exact interval that holds no float is empty too: float_sets)
-                return self._fallback("empty_set", reason_text("empty_set", None, rule=plan.label, control=name))
-        masks = {}
-        for name, d in plan.discrete.items():
-            m = d.static.copy()
-            m.flags.writeable = False
-            masks[name] = m
-        floats = {n: _static_floats(iv) for n, iv in plan.intervals.items()}
-        return self._decided(
-            index,
-            masks,
-            {n: (f[0], f[1]) for n, f in floats.items()},  # type: ignore[index]
-            {n: (f[2], f[3]) for n, f in floats.items()},  # type: ignore[index]
-        )
+                parts = name
+                break
+        if parts is None:
+            masks = {}
+            for name, d in plan.discrete.items():
+                m = d.static.copy()
+                m.flags.writeable = False
+                masks[name] = m
+            floats = {n: _static_floats(iv) for n, iv in plan.intervals.items()}
+            parts = (
+                ReadOnlyDict(masks),
+                ReadOnlyDict({n: (f[0], f[1]) for n, f in floats.items()}),  # type: ignore[index]
+                ReadOnlyDict({n: (f[2], f[3]) for n, f in floats.items()}),  # type: ignore[index]
+            )
+        self._static_cache[id(plan.discrete)] = (plan.discrete, parts)
+        return parts
 
     def _side_code(self, side: _Side) -> str:
         """A float expression for a moving bound, in the same operation order as `_side_values`."""
@@ -297,6 +346,8 @@ class SingleModeCodegen:
         env: dict[str, Any] = {"_slow": self._slow, "_BOOLS": (bool, np.bool_)}
         self._env = env
         self._ends_cache: dict[int, Any] = {}  # `_float_ends`: per interval plan, its static ends and side enders
+        self._row_text: dict[int, str] = {}  # `_one_row_code`: per one-variable row
+        self._static_cache: dict[int, Any] = {}  # `_static_parts`: per static plan (by its `discrete`)
         args = ", ".join(f"x{i}" if isinstance(v, I.RealVar) else f"i{i}" for i, v in enumerate(ir.mode))
         # (v2) forbids: their conditions first; where one holds, the decision is the rule's set
         # intersected with theirs (`_forbid_select`, generated once per combination)
@@ -374,7 +425,7 @@ class SingleModeCodegen:
         """Rule k's line of `_core` (`if guard: return decision`); the code of a moving set goes
         to `dyn` (eager) or is generated on the rule's first decision (lazy, `_deferred`)."""
         tree, plan, args = self._guards[k], self._plans[k], self._args
-        cond = self._tree_code(tree, env)
+        cond = self._cond_code(tree, env)
         alt = self._fsel.format(k=k)
         if plan.is_static:
             env[f"_D{k}"] = self._static_decision(plan, k)

@@ -30,12 +30,17 @@ def float_threshold(t: Fraction, op: str) -> tuple[str, float] | bool:
     with a float costs ten times more, and a 1000-rule file has tens of thousands of thresholds).
     A t beyond the float range gives a constant.
     """
+    return _threshold(t.numerator, t.denominator, op)
+
+
+def _threshold(num: int, den: int, op: str) -> tuple[str, float] | bool:
+    """`float_threshold` of num / den (den > 0), from the integers."""
     try:
-        f = float(t)
+        f = num / den  # correctly rounded, as float(Fraction) is
     except OverflowError:
-        return (op in ("<", "<=")) == (t > 0)
+        return (op in ("<", "<=")) == (num > 0)
     n, d = f.as_integer_ratio()
-    a, b = n * t.denominator, t.numerator * d  # f - t has the sign of a - b
+    a, b = n * den, num * d  # f - t has the sign of a - b
     if op == ">":
         return (">=" if a > b else ">", f)
     if op == ">=":
@@ -102,6 +107,9 @@ class _Compiler:
         self.polys: list[_PolyAtom] = []
         self.poly_ids: dict[tuple[str, bool], int] = {}
         self.real_names = tuple(v.name if isinstance(v, I.RealVar) else None for v in ir.mode)
+        self.real_pos = {v.name: i for i, v in enumerate(ir.mode) if isinstance(v, I.RealVar)}
+        # (op, float) of each one-variable row, as `float_threshold` gave it at registration (codegen)
+        self.thresholds: dict[int, tuple[str, float]] = {}
         # |x| <= mag[p] for every in-space mode, for the error bounds of multi-variable rows.
         self.mag = [
             float(max(abs(v.lo), abs(v.hi))) * (1 + 4 * _U) if isinstance(v, I.RealVar) else 0.0
@@ -134,6 +142,28 @@ class _Compiler:
         if rid is None:
             rid = self.row_ids[key] = len(self.rows)
             self.rows.append(_Row(((p, _ONE if up else _MINUS_ONE),), const, strict))
+            self.thresholds[rid] = th
+        return ("row", rid)
+
+    def _one_cmp(self, p: int, c: Fraction, const: Fraction, op: str) -> _Tree:
+        """`c x_p + const OP 0` (c != 0, OP an order) as `cmp` gives it, with the row looked up
+        before any Fraction is built (most comparisons of a rule file are of this form)."""
+        flip = op == "<" or op == "<="
+        cn = c.numerator
+        k = const if c.denominator == 1 and (cn == 1 or cn == -1) else const / abs(c)
+        kn, kd = k.numerator, k.denominator
+        rn = -kn if flip else kn  # the row's constant is rn / kd
+        up = (cn > 0) != flip
+        strict = op == ">" or op == "<"
+        key = (((p, 1 if up else -1, 1),), rn, kd, strict)
+        rid = self.row_ids.get(key)
+        if rid is None:  # `_one_row`, with the threshold from the integers
+            th = _threshold(-rn if up else rn, kd, (">" if strict else ">=") if up else ("<" if strict else "<="))
+            if isinstance(th, bool):  # beyond the float range: a constant
+                return ("const", th)
+            rid = self.row_ids[key] = len(self.rows)
+            self.rows.append(_Row(((p, _ONE if up else _MINUS_ONE),), -k if flip else k, strict))
+            self.thresholds[rid] = th
         return ("row", rid)
 
     def row(self, coeffs: dict[int, Fraction], const: Fraction, strict: bool) -> _Tree:
@@ -159,6 +189,8 @@ class _Compiler:
         if rid is None:
             rid = self.row_ids[key] = len(self.rows)
             self.rows.append(_Row(items, const, strict))
+            if len(items) == 1:
+                self.thresholds[rid] = th  # type: ignore[assignment]  # (set above: not a bool)
         return ("row", rid)
 
     def check_poly(self, e: I.Poly, where: str) -> None:
@@ -241,6 +273,19 @@ class _Compiler:
 
     # -- guards --------------------------------------------------------------------------------
     def nnf(self, p: Any, positive: bool = True) -> _Tree:
+        t = type(p)
+        if t is I.Cmp:  # the common cases first, by exact type (the IR's nodes are not subclassed)
+            e, op = p.expr, (p.op if positive else I.NEGATED[p.op])
+            if type(e) is I.Linear and len(e.coeffs) == 1 and op in _ORDER_OPS:
+                (name, c), = e.coeffs.items()
+                pos = self.real_pos.get(name)
+                const = e.const
+                if pos is not None and c and type(c) is Fraction and type(const) is Fraction:
+                    return self._one_cmp(pos, c, const, op)
+            return self.expr_cmp(e, op, p.text or "comparison")
+        if t is I.And:
+            kids = [self.nnf(a, positive) for a in p.args]
+            return _and(kids) if positive else _or(kids)
         if isinstance(p, I.Const):
             return ("const", p.value == positive)
         if isinstance(p, I.Cmp):

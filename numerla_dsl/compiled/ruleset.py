@@ -4,6 +4,7 @@ modules of this package.
 
 from __future__ import annotations
 
+import dataclasses
 from fractions import Fraction
 from typing import Mapping, Sequence
 
@@ -16,7 +17,7 @@ from numerla_dsl.compiled.codegen import SingleModeCodegen
 from numerla_dsl.decision import Decision
 from numerla_dsl.float_sets import point_float
 from numerla_dsl.compiled.guards import _Compiler
-from numerla_dsl.compiled.plans import Lowered, _AllowPlan, _plan_allow
+from numerla_dsl.compiled.plans import Lowered, _AllowPlan, _plan_allow, allow_key
 from numerla_dsl.compiled.torch_mask import TorchMask
 
 
@@ -159,6 +160,7 @@ class Ruleset(SingleModeCodegen, BatchEvaluator, TorchMask):
         self._plans: list[_AllowPlan] = []
         self._other_plan: _AllowPlan | None = None
         self._planned_all = False
+        self._known_plans: dict[tuple, _AllowPlan] = {}  # one plan per distinct allowed set (`allow_key`)
         if not self._lazy:
             self._plan_rules(len(ir.rules))
         self._build_single()
@@ -167,13 +169,22 @@ class Ruleset(SingleModeCodegen, BatchEvaluator, TorchMask):
     def _plan_rules(self, upto: int) -> None:
         """The guards and plans of the rules before `upto` (and `otherwise`'s once all are), in
         rule order; lazily, on the first decision that reaches them (see `__init__`)."""
-        comp, rules = self._comp, self.ir.rules
+        comp, rules, known = self._comp, self.ir.rules, self._known_plans
         for k in range(len(self._guards), upto):
             if not k & 255:  # lint --timeout bounds the build for the witness replays (`deadline`)
                 deadline.check("compiling the rules")
             r = rules[k]
             self._guards.append(comp.nnf(r.when))
-            self._plans.append(_plan_allow(comp, r.allow, f"rule {r.name!r}"))
+            label = f"rule {r.name!r}"
+            key = allow_key(r.allow)
+            plan = known.get(key) if key is not None else None
+            if plan is None:
+                plan = _plan_allow(comp, r.allow, label)
+                if key is not None:
+                    known[key] = plan
+            else:  # the same constraints: the same plan (its parts shared, read-only) but for the label
+                plan = dataclasses.replace(plan, label=label)
+            self._plans.append(plan)
         if upto >= len(rules) and not self._planned_all:
             ir = self.ir
             self._other_plan = _plan_allow(comp, ir.otherwise.allow, "otherwise") if ir.otherwise else None
