@@ -146,7 +146,7 @@ def _sampled_traps(p: "Pass", j: int, candidates: list[int]) -> dict[int, int]:
     s = p.sample
     if s is None or not candidates:
         return {}
-    rows = np.concatenate([s.rows_of(i) for i in candidates])
+    rows = s.rows_of_any(np.asarray(candidates, dtype=np.int64))
     if not rows.size:
         return {}
     rows = rows[s.certainly_holds(p.ir.rules[j].when, rows, p.members, p.atoms)]

@@ -56,6 +56,20 @@ class Sample:
         lo, hi = np.searchsorted(self._keys, [i, i + 1])
         return self._order[lo:hi]
 
+    def rows_of_any(self, rules: np.ndarray) -> np.ndarray:
+        """`rows_of(i)` for each i of `rules`, concatenated in that order, in a few array
+        operations (SSC110 asks it of the hundreds of earlier rules that meet a rule)."""
+        if self._order is None:
+            self.rows_of(-1)  # (builds the index)
+        lo = np.searchsorted(self._keys, rules, side="left")
+        hi = np.searchsorted(self._keys, rules, side="right")
+        lens = hi - lo
+        total = int(lens.sum())
+        if not total:
+            return self._order[:0]
+        offsets = np.repeat(lo - (np.cumsum(lens) - lens), lens)  # group start minus its output start
+        return self._order[np.arange(total) + offsets]
+
     def decides_somewhere(self, i: int) -> bool:
         """Rule i certainly decides at some sample point."""
         return self.rows_of(i).size > 0

@@ -236,3 +236,12 @@ def test_the_sorted_column_slice_holds_every_point_of_a_box(gen, seed):
     for k, (lo, hi) in enumerate(spans):
         inside = np.flatnonzero(np.all((X >= lo) & (X <= hi), axis=1))
         assert set(inside.tolist()) <= set(index.inside(k).tolist())
+
+
+@settings(max_examples=200, deadline=None)
+@given(deciders=st.lists(st.integers(-2, 7), max_size=40), rules=st.lists(st.integers(-2, 8), max_size=6))
+def test_rows_of_any_is_rows_of_each_rule_in_turn(deciders: list[int], rules: list[int]) -> None:
+    m = len(deciders)
+    s = sampling.Sample([], [], np.zeros((m, 0)), np.zeros((m, 0), np.int64), np.asarray(deciders, np.int64))
+    want = [r for i in rules for r in s.rows_of(i).tolist()]
+    assert s.rows_of_any(np.asarray(rules, np.int64)).tolist() == want
