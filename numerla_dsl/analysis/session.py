@@ -282,31 +282,34 @@ class Session:
     ) -> tuple[Status, Witness | None]:
         """`find` with the prefix grown lazily (`grow`): the exact region decides sat/unsat first
         (most of these queries are unsat, and a handful of the hundreds of earlier rules a dense
-        file overlaps make them so), then the witnesses are asked in `find`'s order (margin 1e-9,
-        the exact model, 1e-6, 1e-3), each starting from the rules the exact query needed. A
-        witness counts only if its replay shows the problem, whatever prefix found it."""
+        file overlaps make them so), then the witnesses: the exact model, which is in hand, then
+        the margins 1e-9, 1e-6, 1e-3, each starting from the rules the exact query needed. A
+        witness counts only if its replay shows the problem, whatever prefix found it. (The exact
+        model replays more often than not on the bench's random shape, 6 of 7 sat queries at 3000
+        rules, and each interior query is one more solver call; the same witnesses are tried as
+        in `find`, so the answer and whether a witness replays are the same, only which one.)"""
         with self.scope(region.base(Fraction(0))):
             out, added = self.grow(region, Fraction(0), [], **where)
         if out.status != "sat" or out.model is None:
             return out.status, None
-        cex = self._interior_lazy(region, MARGINS[0], added, build, shows, **where)
-        if cex is not None:
-            return "sat", Witness(tidy(cex, shows), True, MARGINS[0])
         try:
-            first = build(out.model)
-        except ModelValueError as e:  # sat, but the model names no mode: undecided, not a witness
-            self.inconclusive.append(Inconclusive(where["check"], where["what"], where["rule"], where["span"],
-                                                  f"the solver's model is unusable: {e}"))
-            return "unknown", None
-        if shows(first):
+            first, unusable = build(out.model), None
+        except ModelValueError as e:
+            first, unusable = None, e
+        if first is not None and shows(first):
             return "sat", Witness(tidy(first, shows), True, Fraction(0))
-        for margin in MARGINS[1:]:
-            if self.time_left() <= 0:
-                break
-            self.stats.retries += 1
+        for k, margin in enumerate(MARGINS):
+            if k and (unusable is not None or self.time_left() <= 0):
+                break  # (an unusable exact model: only the first margin, as `find` asks it before that model)
+            if k:
+                self.stats.retries += 1
             cex = self._interior_lazy(region, margin, added, build, shows, **where)
             if cex is not None:
                 return "sat", Witness(tidy(cex, shows), True, margin)
+        if unusable is not None:  # sat, but the model names no mode: undecided, not a witness
+            self.inconclusive.append(Inconclusive(where["check"], where["what"], where["rule"], where["span"],
+                                                  f"the solver's model is unusable: {unusable}"))
+            return "unknown", None
         return "sat", Witness(first, False, Fraction(0))
 
     def grow(self, region: LazyRegion, margin: Fraction, added: list[int], assumptions: Callable[[list[int]], list] | None = None,
