@@ -39,7 +39,15 @@ def find_in_pieces(p: "Pass", i: int, extra: Pred, box: bounds.Box, choices: dic
     idx = np.asarray(prefix, dtype=np.int64)
     reals = [v.name for v in p.ir.mode if not isinstance(v, EnumVar)]
     enums = [v for v in p.ir.mode if isinstance(v, EnumVar)]
-    for lo, hi, en in itertools.islice(pieces(p._lo[i], p._hi[i], p._enum[i], p._lo[idx], p._hi[idx], p._enum[idx]), tries):
+    # The difference starts from rule i's hull cut to `box`'s (a requirement's premise, an empty
+    # set's region: often a small part of the rule's box, which most pieces of the whole box miss).
+    b_lo, b_hi, b_en = p._float_row(box, reals, enums)
+    lo0 = np.maximum(p._lo[i], np.asarray(b_lo, float))
+    hi0 = np.minimum(p._hi[i], np.asarray(b_hi, float))
+    en0 = p._enum[i] & np.asarray(b_en, np.int64)
+    if np.any(lo0 > hi0) or np.any(en0 == 0):
+        return None
+    for lo, hi, en in itertools.islice(pieces(lo0, hi0, en0, p._lo[idx], p._hi[idx], p._enum[idx]), tries):
         piece = _within(box, reals, lo, hi, enums, en)
         if piece.is_empty():
             continue
