@@ -130,8 +130,8 @@ def _report_no_float(p: "Pass", index: int | None, allow: AllowSet, span: Span |
         point = float_point(cex)
         if not assumptions_hold(p.ir, cex) or holds(emp, point):
             return False
-        d = decide(p.compiled(), cex)
-        if d.source != "fallback" or d.reason_code != "empty_set":
+        d = decide(p.compiled(), cex, index)
+        if d is None or d.source != "fallback" or d.reason_code != "empty_set":
             return False
         return p.decides_at(index, point) and (index is not None or p.ir.otherwise is not None)
 
@@ -207,10 +207,10 @@ def _report_exact(p: "Pass", index: int | None, allow: AllowSet, span: Span | No
     def shows(cex) -> bool:
         if not assumptions_hold(p.ir, cex) or not holds(emp, float_point(cex)):
             return False
-        d = decide(p.compiled(), cex)
+        d = decide(p.compiled(), cex, index)
         # The compiled function answers an empty set with the fallback; the rule it was trying must
         # be this one (exactly: the first rule holding at the float point, `Pass.decides_at`).
-        if d.source != "fallback" or d.reason_code != "empty_set":
+        if d is None or d.source != "fallback" or d.reason_code != "empty_set":
             return False
         return p.decides_at(index, float_point(cex)) and (index is not None or p.ir.otherwise is not None)
 

@@ -188,8 +188,10 @@ def _replays(p: "Pass", i: int, j: int, cex) -> bool:
 
     ruleset = p.compiled()
     try:
-        decision = decide(ruleset, cex)
+        decision = decide(ruleset, cex, i)  # (None: no rule up to i decides, the rest not compiled)
     except ValueError:
+        return False
+    if decision is None:
         return False
     point = {k: (v if isinstance(v, str) else Fraction(v)) for k, v in cex.mode.items()}
     return decided_by(decision, i) and action_allowed(ruleset, decision, cex.action or {}) and holds(p.ir.rules[j].when, point)

@@ -263,7 +263,9 @@ def _check(p: "Pass", req: Require, index: int | None, name: str | None, allow: 
     def shows(cex) -> bool:
         if not assumptions_hold(p.ir, cex) or not requirement_broken(p.ir, req.pred, req.constraint, cex):
             return False
-        d = decide(p.compiled(), cex)
+        d = decide(p.compiled(), cex, None if allow is None else index)
+        if d is None:  # no rule up to `index` decides there
+            return False
         if allow is None:
             if not (d.source == "fallback" and d.reason_code == "no_rule"):
                 return False

@@ -61,8 +61,10 @@ def assumptions_hold(ir: RulesetIR, cex: Counterexample) -> bool:
     return all(holds(a.pred, point) for a in ir.assumes)
 
 
-def decide(ruleset, cex: Counterexample):
-    return ruleset.decide(dict(cex.mode))
+def decide(ruleset, cex: Counterexample, last: int | None = None):
+    """The compiled function's decision at the float witness; with `last`, None where no rule up
+    to rule `last` decides (`Ruleset.decide_within`: the rest of the file is not compiled for it)."""
+    return ruleset.decide(dict(cex.mode)) if last is None else ruleset.decide_within(dict(cex.mode), last)
 
 
 def decided_by(decision, index: int | None) -> bool:

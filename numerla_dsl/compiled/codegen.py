@@ -25,6 +25,10 @@ CORE_CHUNK = 256  # lines of `_core` per generated function (`_core_chunks`)
 LAZY_CHUNK = 64  # rules per chunk of `_core` built on first use (`Ruleset(lazy=True)`, `_lazy_chunk`)
 
 
+class _Beyond(Exception):
+    """(lazy) A decision reached a chunk after the rule `Ruleset.decide_within` asks about."""
+
+
 class SingleModeCodegen:
     """The single-mode evaluator of `Ruleset` (a mixin: it reads the compiled guards and plans)."""
 
@@ -452,6 +456,8 @@ class SingleModeCodegen:
         """(lazy) A stand-in for chunk j of `_core` that builds it on its first call; the chunk then
         replaces it in the generated code's globals, so later decisions call the chunk directly."""
         def first_call(*xs: Any) -> Decision:
+            if self._last is not None and j * LAZY_CHUNK > self._last and j >= self._chunks_built:
+                raise _Beyond  # (`decide_within`: only rules up to `_last` are asked about)
             return self._lazy_chunk(j)(*xs)
 
         return first_call

@@ -13,7 +13,7 @@ import numpy as np
 from numerla_dsl import deadline
 from numerla_dsl import ir as I
 from numerla_dsl.compiled.batch import BatchEvaluator
-from numerla_dsl.compiled.codegen import SingleModeCodegen
+from numerla_dsl.compiled.codegen import SingleModeCodegen, _Beyond
 from numerla_dsl.decision import Decision
 from numerla_dsl.float_sets import point_float
 from numerla_dsl.compiled.guards import _Compiler
@@ -42,6 +42,7 @@ class Ruleset(SingleModeCodegen, BatchEvaluator, TorchMask):
         self.ir = ir
         self.mode_names = [v.name for v in ir.mode]
         self._lazy = lazy
+        self._last: int | None = None  # (lazy) `decide_within`: no chunk after this rule is built
         self._compile()
 
     # -- construction / serialisation ---------------------------------------------------------
@@ -94,6 +95,23 @@ class Ruleset(SingleModeCodegen, BatchEvaluator, TorchMask):
         if isinstance(mode, np.ndarray) and mode.ndim == 1 and mode.dtype.kind in "biuf":
             return self._fast_vec(mode.tolist())
         return self._slow(mode)
+
+    def decide_within(self, mode: Mapping[str, float | str | int] | Sequence[float] | np.ndarray,
+                      last: int | None) -> Decision | None:
+        """`decide(mode)`, or None where that needs rules after rule `last` that a lazy `Ruleset`
+        has not compiled yet (no rule up to `last` holds at the mode, so rule `last` or an earlier
+        one does not decide there): what a replay asking "does rule i decide here?" needs, without
+        compiling the rest of the file. `last` None: `decide`. The default (eager) function, all
+        compiled, always gives the decision."""
+        if last is None or not self._lazy:
+            return self.decide(mode)
+        self._last = last
+        try:
+            return self.decide(mode)
+        except _Beyond:
+            return None
+        finally:
+            self._last = None
 
     def allows(self, decision: Decision, control: str, value: float | str) -> bool:
         """Whether `value` of `control` is in `decision`'s allowed set."""

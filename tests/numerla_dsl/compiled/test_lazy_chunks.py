@@ -123,3 +123,52 @@ def test_a_lazy_function_batches_and_lowers_every_rule() -> None:
         assert np.array_equal(got.masks["p"] if "p" in got.masks else got.intervals["p"],
                               ref.masks["p"] if "p" in ref.masks else ref.intervals["p"])
         assert len(rs.lowered().guards) == 9
+
+
+def _first_holding(ir, mode: dict) -> int | None:
+    """The first rule whose guard holds at an in-space mode, exactly (the interpreter's `holds`)."""
+    from fractions import Fraction
+
+    from numerla_dsl.interpreter import holds
+
+    point = {k: (v if isinstance(v, str) else Fraction(v)) for k, v in mode.items()}
+    return next((k for k, r in enumerate(ir.rules) if holds(r.when, point)), None)
+
+
+@SETTINGS
+@given(st.data())
+def test_decide_within_gives_the_decision_or_none_where_no_rule_up_to_last_decides(data: st.DataObject) -> None:
+    # what the witness replays ask ("does rule i decide here?"): the eager decision, or None, and
+    # None only where the first rule holding is after `last` (or none holds); no chunk that starts
+    # after `last` is built for it
+    gen = data.draw(rulesets(max_rules=12, v2=data.draw(st.booleans(), "v2")))
+    size = data.draw(st.integers(1, 4), "LAZY_CHUNK")
+    n = len(gen.ir.rules)
+    eager = Ruleset.from_ir(gen.ir)
+    with chunk_size(size):
+        lazy = Ruleset.from_ir(gen.ir, lazy=True)
+        for m in data.draw(st.lists(modes(gen), min_size=1, max_size=25)):
+            last = data.draw(st.none() | st.integers(0, max(0, n - 1)), "last")
+            before = lazy._chunks_built
+            got, expected = lazy.decide_within(m, last), eager.decide(m)
+            if got is None:
+                assert last is not None and lazy._chunks_built == max(before, last // size + 1)
+                first = _first_holding(gen.ir, m)
+                assert first is None or first > last, (first, last, m)
+                assert not (expected.source == "rule" and expected.index <= last)
+            else:
+                assert_same_decision(got, expected, f"mode {m}, last {last}\n{gen.text}")
+            assert_same_decision(eager.decide_within(m, last), expected)  # (eager: always the decision)
+
+
+def test_decide_within_stops_at_the_chunk_of_the_last_rule_asked_about() -> None:
+    ir, _ = check(_slabs(12), "s.ssc")
+    with chunk_size(2):
+        rs = Ruleset.from_ir(ir, lazy=True)
+        assert rs.decide_within({"x": 3.5, "e": "a"}, 3).index == 3
+        assert rs._chunks_built == 2
+        assert rs.decide_within({"x": 9.5, "e": "a"}, 4) is None  # rule 9 decides: chunks 3-4 not built
+        assert rs._chunks_built == 3
+        assert rs.decide_within({"x": 100.0, "e": "a"}, 2).reason_code == "out_of_range"  # before any rule
+        assert rs.decide({"x": 9.5, "e": "a"}).index == 9 and rs._chunks_built == 5
+        assert rs.decide_within({"x": 9.5, "e": "a"}, 4).index == 9  # built: the decision itself
