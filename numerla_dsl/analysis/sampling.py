@@ -614,6 +614,11 @@ def _first_hit(reals: list[str], enums: list[str], X: np.ndarray, E: np.ndarray,
     """The first point (row of X, E) where every `true` predicate certainly holds, every `false`
     one certainly fails and `excluded` is False, exactly (see `search`); its reals as Fractions,
     or (`exact` False, for a caller that only asks whether there is one) as the same floats."""
+    if X.shape[0] <= _SCALAR_POINTS:
+        try:
+            return _first_hit_scalar(reals, enums, X, E, members, atoms, true, false, partial, excluded, exact)
+        except _NotScalar:
+            pass
     ev = _Evaluator(reals, enums, X, E, members, atoms)
     ok = None  # (never updated in place: an evaluated array may be shared)
 
@@ -644,6 +649,120 @@ def _first_hit(reals: list[str], enums: list[str], X: np.ndarray, E: np.ndarray,
         if not ok.any():
             return None
     return point(int(ok.argmax()))
+
+
+_SCALAR_POINTS = 8  # points up to which `_first_hit` evaluates in plain floats (array calls cost more)
+
+
+class _NotScalar(Exception):
+    """A predicate `_certainly` does not evaluate (a polynomial): the arrays do."""
+
+
+def _first_hit_scalar(reals: list[str], enums: list[str], X: np.ndarray, E: np.ndarray, members,
+                      atoms: dict, true: Sequence[Pred], false: Sequence[Pred], partial: list | None,
+                      excluded, exact: bool) -> dict[str, Fraction | str] | None:
+    """`_first_hit` for a few points, point by point in plain floats (`_certainly`); raises
+    `_NotScalar` (before anything else) when some predicate needs the arrays."""
+    if not all(_scalar(q, atoms) for q in true) or not all(_scalar(q, atoms) for q in false):
+        raise _NotScalar
+    col = {n: k for k, n in enumerate(reals)}
+    ecol = {n: k for k, n in enumerate(enums)}
+    rows, erows = X.tolist(), E.tolist()
+
+    def point(m: int) -> dict[str, Fraction | str]:
+        out: dict = {n: Fraction(rows[m][k]) if exact else rows[m][k] for k, n in enumerate(reals)}
+        for k, n in enumerate(enums):
+            out[n] = members[n][int(erows[m][k])]
+        return out
+
+    holding = [m for m in range(len(rows))
+               if all(_certainly(q, rows[m], erows[m], col, ecol, members, atoms, True) == 1 for q in true)]
+    if not holding:
+        return None
+    if partial is not None:
+        partial.append(point(holding[0]))
+    if excluded is not None:
+        out = excluded(reals, enums, X[holding], E[holding])
+        holding = [m for m, gone in zip(holding, out.tolist()) if not gone]
+    for m in holding:
+        if all(_certainly(q, rows[m], erows[m], col, ecol, members, atoms, True) == 0 for q in false):
+            return point(m)
+    return None
+
+
+def _scalar(p: Pred, atoms: dict) -> bool:
+    """`p` has no polynomial comparison (`_certainly` evaluates it), cached in `atoms`."""
+    key = ("scalar", id(p))
+    hit = atoms.get(key)
+    if hit is None or hit[0] is not p:
+        if isinstance(p, Cmp):
+            ok = isinstance(p.expr, Linear)
+        elif isinstance(p, (And, Or)):
+            ok = all(_scalar(a, atoms) for a in p.args)
+        elif isinstance(p, Not):
+            ok = _scalar(p.arg, atoms)
+        else:
+            ok = True
+        hit = atoms[key] = (p, ok)
+    return hit[1]
+
+
+def _certainly(p: Pred, x: list[float], e: list[int], col: dict[str, int], ecol: dict[str, int], members,
+               atoms: dict, positive: bool) -> int:
+    """`_Evaluator` at one point: 1 `p` certainly holds there, 0 it certainly fails, -1 unsure
+    (three-valued: a certain false argument decides a conjunction, a certain true one a
+    disjunction). Raises `_NotScalar` for a polynomial comparison."""
+    if isinstance(p, Cmp):
+        hit = atoms.get(id(p))
+        if hit is None or hit[0] is not p:
+            hit = atoms[id(p)] = (p, _plan(p))
+        plan = hit[1]
+        kind = plan[0]
+        if kind == "const":
+            return int(plan[1] == positive)
+        if kind == "one":
+            _, name, op, f = plan
+            val = COMPARE[op](x[col[name]], f) if f is not None else op == "!="
+            return int(val == positive)
+        if kind == "unsure":
+            return -1
+        if kind == "poly":
+            raise _NotScalar
+        _, const, terms, op, w, abs_w = plan
+        r = s = 0.0
+        for (name, f), a in zip(terms, abs_w.tolist()):
+            v = x[col[name]]
+            r += v * f
+            s += abs(v) * a
+        r += const
+        s += abs(const)
+        if not abs(r) > _REL * s + 1e-300:
+            return -1
+        val = COMPARE[op](r, 0) if op != "!=" else True
+        return int(val == positive)
+    if isinstance(p, (And, Or)):
+        conj = isinstance(p, And) == positive
+        unsure = False
+        for a in p.args:
+            t = _certainly(a, x, e, col, ecol, members, atoms, positive)
+            if t == -1:
+                unsure = True
+            elif t != conj:  # a certain false argument of a conjunction (true of a disjunction)
+                return t
+        return -1 if unsure else int(conj)
+    if isinstance(p, EnumIn):
+        hit = atoms.get(id(p))
+        if hit is None or hit[0] is not p:
+            names = members[p.var]
+            table = np.zeros(len(names), bool)
+            table[[names.index(m) for m in p.members if m in names]] = True
+            hit = atoms[id(p)] = (p, table)
+        return int(bool(hit[1][e[ecol[p.var]]]) == positive)
+    if isinstance(p, Not):
+        return _certainly(p.arg, x, e, col, ecol, members, atoms, not positive)
+    if isinstance(p, Const):
+        return int(p.value == positive)
+    return -1  # control atoms: never certain
 
 
 _MAX_LINES = 3  # lines across the box per search

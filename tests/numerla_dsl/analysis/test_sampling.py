@@ -245,3 +245,30 @@ def test_rows_of_any_is_rows_of_each_rule_in_turn(deciders: list[int], rules: li
     s = sampling.Sample([], [], np.zeros((m, 0)), np.zeros((m, 0), np.int64), np.asarray(deciders, np.int64))
     want = [r for i in rules for r in s.rows_of(i).tolist()]
     assert s.rows_of_any(np.asarray(rules, np.int64)).tolist() == want
+
+
+@SETTINGS
+@given(gen=rulesets(max_rules=6), seed=st.integers(0, 2**16))
+def test_the_scalar_first_hit_is_the_array_one(gen, seed):
+    # `_first_hit` evaluates up to `_SCALAR_POINTS` points in plain floats: the same point, the
+    # same partial point, on points biased to thresholds and to the zero sets of comparisons
+    import pytest
+
+    ir = gen.ir
+    reals, enums, X, E = points(gen, seed, n=64)
+    members = {v.name: list(v.members) for v in ir.mode if isinstance(v, I.EnumVar)}
+    atoms: dict = {}
+    guards = [r.when for r in ir.rules]
+    for start in range(0, 64, 8):
+        Xs, Es = X[start:start + 8], E[start:start + 8]
+        for k in range(len(guards)):
+            true = [a.pred for a in ir.assumes] + [guards[k]]
+            false = guards[:k]
+            got = []
+            for limit in (8, 0):
+                with pytest.MonkeyPatch.context() as mp:
+                    mp.setattr(sampling, "_SCALAR_POINTS", limit)
+                    partial: list = []
+                    hit = sampling._first_hit(reals, enums, Xs, Es, members, atoms, true, false, partial, None)
+                    got.append((hit, partial))
+            assert got[0] == got[1], (k, got)
