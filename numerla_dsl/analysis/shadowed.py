@@ -148,9 +148,11 @@ def _box_cover(p: "Pass", i: int, prefix: list[int]) -> list[int] | bool | None:
     from numerla_dsl.analysis.box_cover import Covered
     from numerla_dsl.interpreter import holds
 
-    grid = p.grid
     exact = [j for j in prefix if p.exact[j]]
-    if grid is None or not exact:
+    if not exact:  # (before the grid: a file without exact-box rules never builds it)
+        return None
+    grid = p.grid
+    if grid is None:
         return None
     out = grid.cover(i, exact)
     if isinstance(out, Covered):
