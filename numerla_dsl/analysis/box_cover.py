@@ -135,8 +135,9 @@ class Grid:
 
     def _meeting(self, lo: tuple, hi: tuple, en: tuple, cand: list[int]) -> tuple[list[int], list[float]]:
         """The candidates that meet the piece, and how much of it each takes (cells times members);
-        vectorised for many candidates, a plain loop for a few (numpy's per-call cost dominates)."""
-        if len(cand) > 8:
+        vectorised for many candidates, a plain loop for up to 48 (numpy costs about 60 us a piece
+        whatever the count, the loop about 1 us per candidate)."""
+        if len(cand) > 48:
             idx = np.asarray(cand, dtype=np.int64)
             L, H, E = self.lo[idx], self.hi[idx], self.enum[idx]
             a_lo, a_hi, a_en = np.array(lo), np.array(hi), np.array(en, dtype=np.int64)

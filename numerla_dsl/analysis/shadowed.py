@@ -75,11 +75,14 @@ def check(p: "Pass", i: int) -> list[Diagnostic] | None:
     if p.sample is not None and p.sample.decides_somewhere(i):  # it decides at a sample point
         p.session.stats.decided_by_bounds += 1
         return None
-    j = p.container(i, prefix)
+    # Where every earlier rule in question is an exact box, the box cover below decides what the
+    # one-rule tests would (a containing box is its first and only piece); they are skipped there.
+    boxes_only = p.reduce_prefix and p.grid is not None and all(p.exact[j] for j in prefix)
+    j = None if boxes_only else p.container(i, prefix)
     if j is not None:  # one earlier rule holds on all of rule i's box: it alone catches rule i
         p.session.stats.decided_by_bounds += 1
         return _report(p, i, [j])
-    j = p.implied(i, prefix)
+    j = None if boxes_only else p.implied(i, prefix)
     if j is not None:  # rule i's guard implies an earlier rule's (`implication`): that one catches it
         p.session.stats.decided_by_bounds += 1
         return _report(p, i, [j])
