@@ -77,7 +77,7 @@ def check(p: "Pass", i: int) -> list[Diagnostic] | None:
         return None
     # Where every earlier rule in question is an exact box, the box cover below decides what the
     # one-rule tests would (a containing box is its first and only piece); they are skipped there.
-    boxes_only = p.reduce_prefix and p.grid is not None and all(p.exact[j] for j in prefix)
+    boxes_only = p.reduce_prefix and all(p.exact[j] for j in prefix) and p.grid is not None
     j = None if boxes_only else p.container(i, prefix)
     if j is not None:  # one earlier rule holds on all of rule i's box: it alone catches rule i
         p.session.stats.decided_by_bounds += 1
