@@ -340,7 +340,9 @@ def sample(ir: RulesetIR, boxes: Sequence[bounds.Box], space: bounds.Box, per_ru
     """Which rule decides at each sample point. `table` (exact-box rules) gives tighter draws;
     `overlap[i, j]` (the boxes of rules i and j meet, conservatively; a matrix, or a function
     giving row i, for files too large for the matrix) lets each rule be evaluated only on the
-    points of boxes that meet its own.
+    points of boxes that meet its own; with a function, a rule whose box is narrow in the
+    column the boxes are narrowest in takes the points inside its bounds there instead (every
+    point sorted by that column once, `_COLUMN_SLICE`), and needs no row.
 
     Bounded: the rules are evaluated in order until `budget` point evaluations (default
     `BUDGET_PER_RULE` per rule: nested rules keep most points open to the end, which made the
