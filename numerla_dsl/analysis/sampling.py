@@ -420,8 +420,9 @@ def sample(ir: RulesetIR, boxes: Sequence[bounds.Box], space: bounds.Box, per_ru
         # short, its candidates are that slice (points of other boxes too: they fail the rule,
         # certainly or not at all); a long slice (a wide box in that column) takes the row.
         by_column = _UniformRows(X, first, counts, uniform_slot, kept_spans, rows=np.arange(M)) if by_row else None
-        if by_column is not None and by_column.col is None:
-            by_column = None
+        if by_column is not None and (by_column.col is None
+                                      or min(by_column.size(k) for k in range(len(keep))) > _COLUMN_SLICE):
+            by_column = None  # (no slot's slice is short: every rule takes its row)
         open_ = ok.copy()  # still looking for their first rule
         window = [budget, 0]  # the budget at the window's start, the rules decided in it
         for i, rule in enumerate(ir.rules):
@@ -432,8 +433,9 @@ def sample(ir: RulesetIR, boxes: Sequence[bounds.Box], space: bounds.Box, per_ru
             if budget <= 0 or (deadline is not None and i % 16 == 0 and time.monotonic() > deadline):
                 decider[open_] = -1
                 break
-            idx = by_column.inside(slot[i]) if by_column is not None else None
-            if idx is None or idx.size > _COLUMN_SLICE:
+            short = by_column is not None and by_column.size(slot[i]) <= _COLUMN_SLICE
+            idx = by_column.inside(slot[i]) if short else None
+            if idx is None:
                 ks = slot[row_of(i)]
                 ks = ks[ks >= 0]
                 lens = counts[ks]
@@ -511,8 +513,16 @@ class _UniformRows:
         self.col = int(np.argmin(np.mean(np.minimum((hi - lo) / width, 1.0), axis=0)))
         values = X[self.rows, self.col]
         order = np.argsort(values, kind="stable")
-        self.rows, self.keys = self.rows[order], values[order]
-        self.lo, self.hi = lo[:, self.col], hi[:, self.col]
+        self.rows, keys = self.rows[order], values[order]
+        # every slot's slice at once (two binary searches per slot, in two array calls)
+        self.start = np.searchsorted(keys, lo[:, self.col], side="left").tolist()
+        self.end = np.searchsorted(keys, hi[:, self.col], side="right").tolist()
+
+    def size(self, k: int) -> int:
+        """How many rows `inside(k)` gives."""
+        if self.col is None:
+            return len(self.rows) if k >= 0 else 0
+        return max(0, self.end[k] - self.start[k]) if k >= 0 else 0
 
     def inside(self, k: int) -> np.ndarray:
         """The rows that may lie in the box of slot k (-1: no box, none)."""
@@ -520,9 +530,7 @@ class _UniformRows:
             return self.rows if k >= 0 else self.rows[:0]
         if k < 0:
             return self.rows[:0]
-        a = np.searchsorted(self.keys, self.lo[k], side="left")
-        b = np.searchsorted(self.keys, self.hi[k], side="right")
-        return self.rows[a:b]
+        return self.rows[self.start[k]:self.end[k]]
 
 
 def search(
