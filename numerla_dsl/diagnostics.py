@@ -27,6 +27,7 @@ class Code:
     doc: str = ""
 
 
+# defer_build (both models): validators built on the first diagnostic, not at every start-up.
 class Counterexample(BaseModel):
     """A witness that reproduces the problem when fed to the compiled function (and `numerla explain`).
 
@@ -34,7 +35,7 @@ class Counterexample(BaseModel):
     "p/q" strings), enumeration members are strings.
     """
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", defer_build=True)
 
     mode: dict[str, float | str]
     action: dict[str, float | str] | None = None
@@ -42,7 +43,7 @@ class Counterexample(BaseModel):
 
 
 class Diagnostic(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", defer_build=True)
 
     code: str  # stable: SSC001..SSC008 front end, SSC101..SSC108 analyses, see docs/codes.md
     severity: Severity

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable
@@ -185,6 +184,8 @@ def lint_paths(paths: list[str], options: LintOptions | None = None) -> list[Fil
     jobs = options.jobs or (os.cpu_count() or 1)
     if len(paths) < 2 or jobs < 2 or not options.chosen_analyses():
         return [lint_file(p, options) for p in paths]
+    from concurrent.futures import ProcessPoolExecutor  # (here: multiprocessing is 5 ms of a one-file start-up)
+
     results: list[FileResult] = []
     with ProcessPoolExecutor(max_workers=min(jobs, len(paths))) as pool:
         futures = [pool.submit(lint_file, p, options) for p in paths]

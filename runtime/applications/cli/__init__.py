@@ -43,11 +43,15 @@ COMMANDS: dict[str, tuple[str, str]] = {
 HELP = "Symbolic safety constraints, a runtime shield, COLA and SSCA for self-driving agents."
 
 
-def _module_commands(module_name: str) -> dict[str, Any]:
-    """Every command that `module_name` registers, as click commands (imports the module)."""
+def _module_commands(module_name: str, only: str | None = None) -> dict[str, Any]:
+    """Every command that `module_name` registers, as click commands (imports the module); with
+    `only`, just that one (and any registered without an explicit name): building the click
+    command of each of `numerla_dsl.cli`'s six is 3 ms of `numerla lint`'s start-up."""
     module = importlib.import_module(module_name)
     sub = typer.Typer(add_completion=False, pretty_exceptions_enable=False)
     module.register(sub)
+    if only is not None:
+        sub.registered_commands = [c for c in sub.registered_commands if c.name in (None, only)]
     group = typer.main.get_group(sub)
     return dict(group.commands)
 
@@ -62,7 +66,7 @@ class LazyGroup(TyperGroup):
         entry = COMMANDS.get(cmd_name)
         if entry is None:
             return None
-        return _module_commands(entry[0]).get(cmd_name)
+        return _module_commands(entry[0], only=cmd_name).get(cmd_name)
 
     def format_commands(self, ctx: Any, formatter: Any) -> None:
         # From the table, so that `numerla --help` imports no command module.
