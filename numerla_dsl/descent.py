@@ -57,6 +57,9 @@ _ITEM_STARTS = frozenset(("RULESET", "MODE", "ACTION", "PARAM", "LET", "ASSUME",
 # and, comparison, sum, product, power, parentheses, and the counted one), so 10 stays below
 # MAX_DEPTH (100) and within Python's recursion limit.
 MAX_NESTING = 10
+# The tokens after a number or name that make it more than a leaf (`_Parser.expr`): an operator,
+# a power, or the call's parenthesis.
+_LEAF_ENDS_NOT = frozenset(("ADD_OP", "STAR", "SLASH", "CIRCUMFLEX", "LPAR"))
 
 Tok = tuple  # (type, value, start, end, line, column)
 _END: Tok = ("$END", "", -1, -1, 0, 0)  # (the sentinel after an item's tokens: its type is all that is read)
@@ -476,6 +479,15 @@ class _Parser:
 
     # -- expressions
     def expr(self):
+        # Most operands are a lone number or name: built here, they skip the six calls below
+        # (sum, product, sign, power, primary), a tenth of the parse of a generated file.
+        toks = self.toks
+        i = self.i
+        t = toks[i]
+        kind = t[0]
+        if (kind == "NUMBER" or kind == "NAME") and toks[i + 1][0] not in _LEAF_ENDS_NOT:  # (the sentinel ends toks)
+            self.i = i + 1
+            return cst.Number(t[1], _tok_span(t)) if kind == "NUMBER" else cst.Ref(t[1], _tok_span(t))
         return self.chain(self.term, ("ADD_OP",), cst.Sum)
 
     def term(self):

@@ -383,7 +383,8 @@ def _trusted(cls: type[_Node]) -> Callable[..., Any]:
     optional = [name for name, f in cls.model_fields.items() if not f.is_required()]
     required = [name for name, f in cls.model_fields.items() if f.is_required()]
     sets = [set(required) | {name for k, name in enumerate(optional) if mask >> k & 1} for mask in range(1 << len(optional))]
-    env: dict[str, Any] = {"new": object.__new__, "put": object.__setattr__, "cls": cls, "UNSET": _UNSET, "sets": sets}
+    env: dict[str, Any] = {"new": object.__new__, "cls": cls, "UNSET": _UNSET, "sets": sets,
+                           **{f"set{k}": _slot_setter(cls, name) for k, name in enumerate(_SLOTS)}}
     params, body, entries = [], [], []
     for name, f in cls.model_fields.items():
         if f.is_required():
@@ -404,14 +405,28 @@ def _trusted(cls: type[_Node]) -> Callable[..., Any]:
         "    given = 0",
         *body,
         "    o = new(cls)",
-        f"    put(o, '__dict__', {{{', '.join(entries)}}})",
-        "    put(o, '__pydantic_fields_set__', sets[given])",
-        "    put(o, '__pydantic_extra__', None)",
-        "    put(o, '__pydantic_private__', None)",
+        f"    set0(o, {{{', '.join(entries)}}})",
+        "    set1(o, sets[given])",
+        "    set2(o, None)",
+        "    set3(o, None)",
         "    return o",
     ]) + "\n"
     exec(source, env)  # one flat function per class: a generic loop over the fields costs as much as validating
     return env["trusted"]
+
+
+# The instance slots `_trusted` fills, in the order of its `set0`..`set3`.
+_SLOTS = ("__dict__", "__pydantic_fields_set__", "__pydantic_extra__", "__pydantic_private__")
+
+
+def _slot_setter(cls: type, name: str) -> Callable[[Any, Any], None]:
+    """The `__set__` of the data descriptor that `object.__setattr__(o, name, v)` would call for
+    an instance of `cls` (found the same way, first in the MRO): called directly it is the same
+    store, without the frozen model's `__setattr__` or the name's lookup (0.8 -> 0.6 us a node)."""
+    for klass in cls.__mro__:
+        if name in vars(klass):
+            return vars(klass)[name].__set__
+    raise AttributeError(name)  # pragma: no cover - every pydantic model has the four slots
 
 
 class _TrustedOnFirstUse:

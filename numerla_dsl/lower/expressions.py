@@ -249,40 +249,44 @@ class ExpressionLowering:
         return out
 
     def _pred(self, p: cst.Pred, ctx: Context) -> ir.Pred | None:
-        if type(p) not in _PRED_TYPES:
+        # (type tests by identity, commonest first: the CST's classes are final)
+        kind = type(p)
+        if kind not in _PRED_TYPES:
             return self.named_pred(p, ctx)
-        if type(p) is cst.Compare and len(p.ops) == 1:  # the commonest node: no chain, no `And`
+        if kind is cst.Compare and len(p.ops) == 1:  # the commonest node: no chain, no `And`
             return self.compare(p.operands[0], p.ops[0], p.operands[1], ctx, p.span)
         span = p.span.to_ir()
         text = self._src(p.span)
-        if isinstance(p, cst.BoolLit):
+        if kind is cst.AndP or kind is cst.OrP:
+            pred = self._pred if self.shared is None else self.pred  # (`pred` without its test per argument)
+            args = [pred(a, ctx) for a in p.args]
+            for a in args:  # (not `None in args`: that calls each node's `__eq__`)
+                if a is None:
+                    return None
+            return (ir.And if kind is cst.AndP else ir.Or).trusted(args=args, span=span, text=text)
+        if kind is cst.BoolLit:
             return ir.Const.trusted(value=p.value, span=span, text=text)
-        if isinstance(p, cst.NotP):
+        if kind is cst.NotP:
             arg = self.pred(p.arg, ctx)
             return None if arg is None else ir.Not.trusted(arg=arg, span=span, text=text)
-        if isinstance(p, (cst.AndP, cst.OrP)):
-            args = [self.pred(a, ctx) for a in p.args]
-            if any(a is None for a in args):
-                return None
-            cls = ir.And if isinstance(p, cst.AndP) else ir.Or
-            return cls.trusted(args=args, span=span, text=text)
-        if isinstance(p, cst.Implies):
+        if kind is cst.Implies:
             left = self.pred(p.left, ctx)
             right = self.pred(p.right, ctx)
             if left is None or right is None:
                 return None
             neg = ir.Not.trusted(arg=left, span=p.left.span.to_ir(), text=self._src(p.left.span))
             return ir.Or.trusted(args=[neg, right], span=span, text=text)
-        if isinstance(p, cst.Compare):
+        if kind is cst.Compare:
             parts: list[ir.Pred | None] = []
             for i, op in enumerate(p.ops):
                 left, right = p.operands[i], p.operands[i + 1]
                 pspan = left.span.cover(right.span)
                 parts.append(self.compare(left, op, right, ctx, pspan))
-            if any(x is None for x in parts):
-                return None
+            for x in parts:
+                if x is None:
+                    return None
             return ir.And.trusted(args=parts, span=span, text=text)
-        if isinstance(p, cst.Membership):
+        if kind is cst.Membership:
             return self.membership(p, ctx)
         raise TypeError(f"not a predicate: {p!r}")  # pragma: no cover
 
@@ -329,7 +333,17 @@ class ExpressionLowering:
     def compare(self, left: cst.Expr, op: cst.Name, right: cst.Expr, ctx: Context, span: cst.Span) -> ir.Pred | None:
         """One comparison `left op right`; `span` is the node's (the whole comparison's when it is
         not part of a chain)."""
-        kl, kr = self._kind_of(left), self._kind_of(right)
+        # (`_kind_of` inlined for both sides: this is the front end's commonest call, ~5 per rule)
+        names = self.names
+        kl = kr = None
+        if type(left) is cst.Ref:
+            decl = names.get(left.name)
+            if decl is not None:
+                kl = "plet" if decl.kind == "let" and decl.is_pred else decl.kind
+        if type(right) is cst.Ref:
+            decl = names.get(right.name)
+            if decl is not None:
+                kr = "plet" if decl.kind == "let" and decl.is_pred else decl.kind
         if kl == "broken" or kr == "broken" or (self.broken_names and (self._broken(left) or self._broken(right))):
             return None  # a variable whose declaration has an error: its kind is unknown
         if "enum" in (kl, kr):
@@ -342,9 +356,10 @@ class ExpressionLowering:
         b = self.linear(right, ctx)
         if a is None or b is None:
             return None
-        if op.text == "==":
-            self._check_point(left, op.text, right, a, b)
-        return ir.Cmp.trusted(expr=a.minus_ir(b), op=op.text, span=span.to_ir(), text=self._src(span))  # type: ignore[arg-type]
+        text = op.text
+        if text == "==":
+            self._check_point(left, text, right, a, b)
+        return ir.Cmp.trusted(expr=a.minus_ir(b), op=text, span=span.to_ir(), text=self._src(span))  # type: ignore[arg-type]
 
     def _check_point(self, left: cst.Expr, op: str, right: cst.Expr, a: _Lin, b: _Lin) -> None:
         """`x == 30` where x is a real mode variable in [0, 20]: SSC006."""
