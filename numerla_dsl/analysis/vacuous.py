@@ -2,9 +2,10 @@
 
 Contract: `space and assumes and when_i` is unsat iff rule i is vacuous (its `when` holds for no
 mode). Prefilters: an empty bound-propagation box of the guard proves vacuity; a non-empty box that
-is exactly the guard (one-variable bounds and enumeration tests, no assumptions) disproves it, and
-so does the guard holding (with the assumptions) at a sample point or a random point of its box,
-all without the solver; a rule with the same guard as an earlier one (`same_guard`) takes that rule's answer.
+is exactly the guard (one-variable bounds and enumeration tests) and on which every assumption
+holds (`bounds.truth`) disproves it, and so does the guard holding (with the assumptions) at a
+sample point or a random point of its box, all without the solver; a rule with the same guard as
+an earlier one (`same_guard`) takes that rule's answer.
 Returns None when the rule is not vacuous (or the solver could not tell: never a pass, SSC107).
 """
 
@@ -12,6 +13,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+from numerla_dsl.analysis import bounds
 from numerla_dsl.analysis.reporting import diagnostic
 from numerla_dsl.diagnostics import Code, Diagnostic
 
@@ -51,7 +53,8 @@ def check(p: "Pass", i: int) -> list[Diagnostic] | None:
             return None
     elif p.boxes[i].is_empty():
         p.session.stats.decided_by_bounds += 1
-    elif p.exact[i] and not p.ir.assumes:  # the guard is exactly its box, and the box has modes
+    elif p.exact[i] and all(bounds.truth(a.pred, p.boxes[i]) is True for a in p.ir.assumes):
+        # the guard is exactly its box, the box has modes, and the assumptions hold on all of it
         p.session.stats.decided_by_bounds += 1
         p.vacuity[i] = False
         return None
