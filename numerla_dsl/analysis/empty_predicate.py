@@ -45,26 +45,26 @@ _sub = sub  # a - b over `Expr` (a `Linear` when both are)
 def _any(parts: list[Pred]) -> Pred:
     parts = [p for p in parts if not (isinstance(p, Const) and not p.value)]
     if any(isinstance(p, Const) and p.value for p in parts):
-        return Const(value=True)
+        return Const.trusted(value=True)
     if not parts:
-        return Const(value=False)
-    return parts[0] if len(parts) == 1 else Or(args=parts)
+        return Const.trusted(value=False)
+    return parts[0] if len(parts) == 1 else Or.trusted(args=parts)
 
 
 def _all(parts: list[Pred]) -> Pred:
     parts = [p for p in parts if not (isinstance(p, Const) and p.value)]
     if any(isinstance(p, Const) and not p.value for p in parts):
-        return Const(value=False)
+        return Const.trusted(value=False)
     if not parts:
-        return Const(value=True)
-    return parts[0] if len(parts) == 1 else And(args=parts)
+        return Const.trusted(value=True)
+    return parts[0] if len(parts) == 1 else And.trusted(args=parts)
 
 
 def _cmp(lin: Expr, op: str) -> Pred:
     value = constant_value(lin)
     if value is not None:
-        return Const(value=COMPARE[op](value, 0))
-    return Cmp(expr=lin, op=op)
+        return Const.trusted(value=COMPARE[op](value, 0))
+    return Cmp.trusted(expr=lin, op=op)
 
 
 def choice_fails(value: Fraction, constraints: Sequence[Member | Bound]) -> Pred:
@@ -73,9 +73,9 @@ def choice_fails(value: Fraction, constraints: Sequence[Member | Bound]) -> Pred
     for k in constraints:
         if isinstance(k, Member):
             if not any(not isinstance(v, str) and Fraction(v) == value for v in k.values):
-                return Const(value=True)
+                return Const.trusted(value=True)
             continue
-        parts.append(_cmp(_sub(Linear(const=value), k.bound), NEGATED[k.op]))
+        parts.append(_cmp(_sub(Linear.trusted(const=value), k.bound), NEGATED[k.op]))
     return _any(parts)
 
 
@@ -86,7 +86,7 @@ def control_empty(ir: RulesetIR, control: str, constraints: Sequence[Member | Bo
         for k in constraints:
             if isinstance(k, Member):
                 allowed &= set(k.values)
-        return Const(value=not allowed)
+        return Const.trusted(value=not allowed)
     members = [k for k in constraints if isinstance(k, Member)]
     if isinstance(c, NumericChoice) or members:
         if isinstance(c, NumericChoice):
@@ -95,8 +95,8 @@ def control_empty(ir: RulesetIR, control: str, constraints: Sequence[Member | Bo
             candidates = [Fraction(v) for v in members[0].values if not isinstance(v, str)]
             candidates = [v for v in candidates if c.lo <= v <= c.hi]
         return _all([choice_fails(v, constraints) for v in candidates])
-    lowers: list[tuple[Expr, bool]] = [(Linear(const=c.lo), False)]
-    uppers: list[tuple[Expr, bool]] = [(Linear(const=c.hi), False)]
+    lowers: list[tuple[Expr, bool]] = [(Linear.trusted(const=c.lo), False)]
+    uppers: list[tuple[Expr, bool]] = [(Linear.trusted(const=c.hi), False)]
     for k in constraints:
         assert isinstance(k, Bound)
         if k.op in (">", ">=", "=="):
@@ -152,7 +152,7 @@ def forbid_empty_controls(ir: RulesetIR, allow: AllowSet) -> dict[str, Pred]:
         for bits in range(1 << len(mine)):
             on = [f for i, f in enumerate(mine) if bits >> i & 1]
             cons = [*own.get(name, []), *(k for f in on for k in f.allow.constraints if k.control == name)]
-            guard = [f.when if bits >> i & 1 else Not(arg=f.when) for i, f in enumerate(mine)]
+            guard = [f.when if bits >> i & 1 else Not.trusted(arg=f.when) for i, f in enumerate(mine)]
             cases.append(_all([*guard, control_empty(ir, name, cons)]))
         out[name] = _any(cases)
     return out
@@ -180,7 +180,7 @@ def _interval_sides(control: str, constraints: Sequence[Member | Bound], guard: 
         if k.control != control:
             continue
         if isinstance(k, Member):
-            point = Linear(const=Fraction(k.values[0]))
+            point = Linear.trusted(const=Fraction(k.values[0]))
             lowers.append((point, guard, True))
             uppers.append((point, guard, True))
             continue
@@ -200,8 +200,8 @@ def _narrow_pairs(ir: RulesetIR, allow: AllowSet, skip_float_ends: bool) -> Pred
         if not isinstance(c, Interval):
             continue
         lowers, uppers = _interval_sides(c.name, allow.constraints, None)
-        lowers.insert(0, (Linear(const=c.lo), None, True))  # the declared range is closed
-        uppers.insert(0, (Linear(const=c.hi), None, True))
+        lowers.insert(0, (Linear.trusted(const=c.lo), None, True))  # the declared range is closed
+        uppers.insert(0, (Linear.trusted(const=c.hi), None, True))
         for f in ir.forbids:
             more_lo, more_hi = _interval_sides(c.name, f.allow.constraints, f.when)
             lowers += more_lo
@@ -209,7 +209,7 @@ def _narrow_pairs(ir: RulesetIR, allow: AllowSet, skip_float_ends: bool) -> Pred
         if skip_float_ends:
             lowers = [x for x in lowers if not _closed_float(x)]
             uppers = [x for x in uppers if not _closed_float(x)]
-        w = Linear(const=float_width(ir, c.name))
+        w = Linear.trusted(const=float_width(ir, c.name))
         for lo, lo_when, _ in lowers:
             for hi, hi_when, _ in uppers:
                 when = [g for g in (lo_when, hi_when) if g is not None]

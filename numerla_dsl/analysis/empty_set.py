@@ -138,7 +138,7 @@ def _report_no_float(p: "Pass", index: int | None, allow: AllowSet, span: Span |
     # First a float point where the rule decides and the set is narrow (the sample, then random
     # points): the solver's model may sit where the rule holds only in rationals (`x == 3.86`), and
     # its replay then shows no fallback while a float mode elsewhere would.
-    w = _point_witness(p, index, And(args=[narrow, Not(arg=emp)]), box, shows)
+    w = _point_witness(p, index, And.trusted(args=[narrow, Not.trusted(arg=emp)]), box, shows)
     if w is None:
         status, w = p.session.find(
             _with(p, region, lambda m: [c.pred(narrow, True, m), c.pred(emp, False, m)]),

@@ -520,7 +520,7 @@ class Pass:
         solver). Each box over-approximates the assumed modes where the rule holds; for a rule whose
         guard is exactly its box (`exact`), a mode satisfying the assumptions is in the box iff the
         guard holds there. False (nothing built) when the `deadline` (`time.monotonic()`) passed."""
-        assume = And(args=[a.pred for a in self.ir.assumes]) if self.ir.assumes else None
+        assume = And.trusted(args=[a.pred for a in self.ir.assumes]) if self.ir.assumes else None
         self.boxes = []
         twins = self.twins
         for k, r in enumerate(self.ir.rules):
@@ -691,7 +691,7 @@ def _checks(p: Pass, out: list[Diagnostic]) -> None:
     if satisfiable:
         assumed = p.space
         if ir.assumes:
-            assumed = bounds.pred_box(And(args=[a.pred for a in ir.assumes]), p.space)
+            assumed = bounds.pred_box(And.trusted(args=[a.pred for a in ir.assumes]), p.space)
         p.status = ["live"] * len(ir.rules)
         # The time-out bounds the whole pass, the boxes and the sample included (`--timeout` is a
         # wall-clock limit): what is cut short is SSC107, never a pass.

@@ -117,21 +117,21 @@ def _ctl_in_new(p: "Pass", control: str, values) -> Pred:
         Cmp.model_construct(expr=Linear.model_construct(coeffs={control: Fraction(1)}, const=-Fraction(v)), op="==")
         for v in values if not isinstance(v, str)
     ]
-    return Or(args=alternatives or [Const(value=False)])
+    return Or.trusted(args=alternatives or [Const.trusted(value=False)])
 
 
 def lift(p: "Pass", q: Pred) -> Pred:
     """A requirement constraint with its controls as plain variables (for boxes and point checks)."""
     if isinstance(q, CtlCmp):
-        return Cmp(expr=_ctl_linear(q.control, q.bound), op=q.op)
+        return Cmp.trusted(expr=_ctl_linear(q.control, q.bound), op=q.op)
     if isinstance(q, CtlIn):
         return _ctl_in(p, q.control, q.values)
     if isinstance(q, And):
-        return And(args=[lift(p, a) for a in q.args])
+        return And.trusted(args=[lift(p, a) for a in q.args])
     if isinstance(q, Or):
-        return Or(args=[lift(p, a) for a in q.args])
+        return Or.trusted(args=[lift(p, a) for a in q.args])
     if isinstance(q, Not):
-        return Not(arg=lift(p, q.arg))
+        return Not.trusted(arg=lift(p, q.arg))
     return q
 
 
@@ -152,9 +152,9 @@ def violation(p: "Pass", req: Require, allow: AllowSet | None) -> Pred:
         for f in p.ir.forbids:  # (v2) a forbid narrows the set where its condition holds
             mine = _lifted(p, f.allow.constraints, mentioned)
             if mine:
-                parts.append(Or(args=[Not(arg=f.when), And(args=mine)]))
-    parts.append(Not(arg=lift(p, req.constraint)))
-    return And(args=parts)
+                parts.append(Or.trusted(args=[Not.trusted(arg=f.when), And.trusted(args=mine)]))
+    parts.append(Not.trusted(arg=lift(p, req.constraint)))
+    return And.trusted(args=parts)
 
 
 def _lifted(p: "Pass", constraints, mentioned: list[str]) -> list[Pred]:
@@ -166,7 +166,7 @@ def _lifted(p: "Pass", constraints, mentioned: list[str]) -> list[Pred]:
         if isinstance(k, Member):
             out.append(_ctl_in(p, k.control, k.values))
         else:
-            out.append(Cmp(expr=_ctl_linear(k.control, k.bound), op=k.op))
+            out.append(Cmp.trusted(expr=_ctl_linear(k.control, k.bound), op=k.op))
     return out
 
 
@@ -195,10 +195,10 @@ def reach(p: "Pass", req: Require) -> bounds.Box:
     if box is None:
         names = controls_in(req.constraint)
         ext, _ = control_box(p, p.space, names)
-        parts: list[Pred] = [req.pred, Not(arg=lift(p, req.constraint))]
+        parts: list[Pred] = [req.pred, Not.trusted(arg=lift(p, req.constraint))]
         parts += [_ctl_in(p, n, p.ir.control(n).choices) for n in names
                   if isinstance(p.ir.control(n), NumericChoice)]
-        whole = bounds.pred_box(And(args=parts), ext)
+        whole = bounds.pred_box(And.trusted(args=parts), ext)
         box = p.reach[req.name] = bounds.Box({n: whole.reals[n] for n in p.space.reals},
                                              {n: whole.enums[n] for n in p.space.enums}, whole.void)
     return box
