@@ -108,20 +108,13 @@ def _report_no_float(p: "Pass", index: int | None, allow: AllowSet, span: Span |
     # `narrow`): a set over `[0, 15]` cut only by moving upper bounds always holds 0 where it is
     # not empty, so no mode shows the fallback and the solver is not asked (on the 1000-rule
     # `random` bench file, 19 of 19 such queries, all sat and none replayed).
-    possible = p.empty_preds.get(("no float", key))
-    if possible is None:
-        possible = p.empty_preds[("no float", key)] = no_float_pred(p.ir, allow)
-    if isinstance(possible, Const) and not possible.value:
-        return []
-    if bounds.truth(possible, box) is False:
-        return []
-    narrow = p.empty_preds.get(("narrow", key))
-    if narrow is None:
-        narrow = p.empty_preds[("narrow", key)] = narrow_pred(p.ir, allow)
-    if isinstance(narrow, Const) and not narrow.value:
-        return []
-    if bounds.truth(narrow, box) is False:
-        return []
+    for kind, make in (("no float", no_float_pred), ("narrow", narrow_pred)):
+        narrow = p.empty_preds.get((kind, key))
+        if narrow is None:
+            narrow = p.empty_preds[(kind, key)] = make(p.ir, allow)
+        if (isinstance(narrow, Const) and not narrow.value) or bounds.truth(narrow, box) is False:
+            return []
+    # (`narrow` is now `narrow_pred`'s, the set the solver is asked about)
     emp = _empty(p, allow)
     who = f"rule `{name}`" if name is not None else "`otherwise`"
     c = p.compiler

@@ -76,18 +76,23 @@ class SingleModeCodegen:
                 return self._one_row_code(tree[1])
             return self._row_code(tree[1], env)  # (parenthesised: an `or` over the near-tie)
         if kind == "enum":
-            _, p, idx = tree
-            if len(idx) == 1:
-                return f"i{p} == {next(iter(idx))}"
-            name = f"_set{len(env)}"
-            env[name] = idx
-            return f"i{p} in {name}"
+            return self._enum_code(tree, env)
         if kind == "and":
             return " and ".join(self._cond_code(k, env, True) for k in tree[1])
         if kind == "or":
             text = " or ".join(self._cond_code(k, env) for k in tree[1])
             return f"({text})" if in_and else text
         return self._tree_code(tree, env)  # const, poly: as `_tree_code` writes them
+
+    @staticmethod
+    def _enum_code(tree: _Tree, env: dict[str, Any]) -> str:
+        """An enumeration test over the member index i<p> (unparenthesised)."""
+        _, p, idx = tree
+        if len(idx) == 1:
+            return f"i{p} == {next(iter(idx))}"
+        name = f"_set{len(env)}"
+        env[name] = idx
+        return f"i{p} in {name}"
 
     def _args_tuple(self) -> str:
         return "(" + ", ".join(f"x{i}" if isinstance(v, I.RealVar) else "0" for i, v in enumerate(self.ir.mode)) + ",)"
@@ -117,12 +122,7 @@ class SingleModeCodegen:
         if kind == "poly":
             return self._poly_code(tree[1], env)
         if kind == "enum":
-            _, p, idx = tree
-            if len(idx) == 1:
-                return f"(i{p} == {next(iter(idx))})"
-            name = f"_set{len(env)}"
-            env[name] = idx
-            return f"(i{p} in {name})"
+            return f"({self._enum_code(tree, env)})"
         joiner = " and " if kind == "and" else " or "
         return "(" + joiner.join(self._tree_code(k, env) for k in tree[1]) + ")"
 
