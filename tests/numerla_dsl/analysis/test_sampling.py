@@ -147,13 +147,12 @@ def test_sample_deciders_are_exact_and_the_overlap_filter_changes_nothing(gen, s
 
 
 def _slabs(n: int) -> I.RulesetIR:
+    """The bench's nested slabs (`random_rules.slabs`): `1*x0 + 2*x1 + 3*x2 + 1*x3 + 2*x4 < c_k`,
+    c_k rising."""
     from numerla_dsl.frontend import check
+    from numerla_dsl.random_rules import slabs
 
-    rules = "\n".join(f"rule r{k}:\n  when 1*x0 + 2*x1 + 3*x2 + 1*x3 + 2*x4 < {(k + 1) * 90 / n:.6f}\n  allow a <= 1\n"
-                      for k in range(n))
-    text = ("ruleset s\nmode {\n" + "".join(f"  x{k} : real [0, 10]\n" for k in range(5)) + "}\n"
-            "action a : {0, 1}\n" + rules + "otherwise allow *\nfallback a = 0\n")
-    ir, diags = check(text, "slabs.ssc")
+    ir, diags = check(slabs(n), "slabs.ssc")
     assert ir is not None, diags
     return ir
 
