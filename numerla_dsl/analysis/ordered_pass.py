@@ -293,21 +293,32 @@ class Pass:
         """(n,) bool: the boxes of every rule that meet rule i's (row i of `overlap_matrix`)."""
         return self._overlap_rows(slice(i, i + 1), len(self.boxes))[0]
 
+    def _columns(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per dimension, the bounds of all rules contiguous (a strided column costs more)."""
+        if self._cols is None:
+            self._cols = (np.ascontiguousarray(self._lo.T), np.ascontiguousarray(self._hi.T),
+                          np.ascontiguousarray(self._enum.T))
+        return self._cols
+
+    def hulls_meeting(self, lo: np.ndarray, hi: np.ndarray, enum: np.ndarray, upto: int | None = None) -> np.ndarray:
+        """(upto,) bool: the float hulls of rules j < upto (all by default) meet the float box
+        `lo`, `hi` with member masks `enum`, every dimension in one comparison."""
+        upto = len(self.boxes) if upto is None else upto
+        lo_t, hi_t, enum_t = self._columns()
+        meet = lo_t[:, :upto] <= hi[:, None]
+        meet &= hi_t[:, :upto] >= lo[:, None]
+        ok = np.logical_and.reduce(meet, axis=0) if meet.shape[0] else np.ones(upto, bool)
+        if self._enum.shape[1]:
+            ok &= np.logical_and.reduce((enum_t[:, :upto] & enum[:, None]) != 0, axis=0)
+        return ok
+
     def _overlap_rows(self, rows: slice, upto: int) -> np.ndarray:
         """[r, j] for the rules r in `rows` and j < upto: their boxes meet (one 2-D comparison per
         dimension: a reduction over a short last axis costs several times more)."""
         lo, hi = self._lo[rows], self._hi[rows]
-        if self._cols is None:  # per dimension, the bounds of all rules contiguous (a strided column costs more)
-            self._cols = (np.ascontiguousarray(self._lo.T), np.ascontiguousarray(self._hi.T),
-                          np.ascontiguousarray(self._enum.T))
-        lo_t, hi_t, enum_t = self._cols
-        if lo.shape[0] == 1:  # one row (files beyond the matrix): every dimension in one comparison
-            meet = lo_t[:, :upto] <= hi[0][:, None]
-            meet &= hi_t[:, :upto] >= lo[0][:, None]
-            ok = np.logical_and.reduce(meet, axis=0) if meet.shape[0] else np.ones(upto, bool)
-            if self._enum.shape[1]:
-                ok &= np.logical_and.reduce((enum_t[:, :upto] & self._enum[rows][0][:, None]) != 0, axis=0)
-            return ok[None, :]
+        if lo.shape[0] == 1:  # one row (files beyond the matrix)
+            return self.hulls_meeting(lo[0], hi[0], self._enum[rows][0], upto)[None, :]
+        lo_t, hi_t, enum_t = self._columns()
         ok = np.ones((lo.shape[0], upto), bool)
         for k in range(lo.shape[1]):
             ok &= lo_t[None, k, :upto] <= hi[:, k, None]

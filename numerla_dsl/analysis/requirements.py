@@ -216,9 +216,7 @@ def _misses(p: "Pass", req: Require, i: int) -> bool:
         reals = [v.name for v in p.ir.mode if not isinstance(v, EnumVar)]
         enums = [v for v in p.ir.mode if isinstance(v, EnumVar)]
         lo, hi, bits = p._float_row(box, reals, enums)
-        meet = np.all(p._lo <= np.asarray(hi, float), axis=1) & np.all(p._hi >= np.asarray(lo, float), axis=1)
-        if enums:
-            meet &= np.all((p._enum & np.asarray(bits, np.int64)) != 0, axis=1)
+        meet = p.hulls_meeting(np.asarray(lo, float), np.asarray(hi, float), np.asarray(bits, np.int64))
         miss = box.derived["rules missed"] = ~meet
     return bool(miss[i])
 
